@@ -1,0 +1,161 @@
+"""Command-line entry points of irldc_core.
+
+``irldc-teach`` (``python -m irldc_core.cli teach``): the grid-world teaching
+loop of ALGORITHM.md §6 with a simulated teacher — stage 1 from a demonstration
+point (A5 by default), then critiques — with a progress bar, a score table and
+a PNG learning curve.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .domains.gridworld import GridWorld
+from .domains.spec import DomainError
+from .evaluation import Scorer
+from .framework import EXPLORATION, IRLDCLearner, run_teaching
+from .points import parse_point
+from .teachers import SimulatedTeacher, demonstrations, optimal_actions
+
+
+def teach_parser():
+    p = argparse.ArgumentParser(prog="irldc-teach", description=(
+        "Teach the grid world's style with a simulated teacher: demonstrations first "
+        "(ALGORITHM.md §11 point), then critiques (Algorithm 1, §6)."))
+    p.add_argument("--domain", default="grid_10x10", help="domain YAML file or shipped name (default: %(default)s)")
+    p.add_argument("--point", default="A5", help="demonstrations: A1..A8, B1..B10 or C (default: %(default)s)")
+    p.add_argument("--budget", type=int, default=300, help="critiques the teacher will give (default: %(default)s)")
+    p.add_argument("--batch", type=int, default=10, help="interaction steps per MLIRLDC update (default: %(default)s)")
+    p.add_argument("--exploration", choices=EXPLORATION, default="probabilistic", help="learner policy (default: %(default)s)")
+    p.add_argument("--epsilon", type=float, default=0.0, help="the teacher's feedback error (default: %(default)s)")
+    p.add_argument("--beta", type=float, default=5.0, help="Boltzmann inverse temperature β (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    p.add_argument("--out", default="out/teach", help="output folder for curve.png and run.json (default: %(default)s)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def teach_main(argv=None):
+    args = teach_parser().parse_args(argv)
+    try:
+        point = parse_point(args.point)
+        world = GridWorld(args.domain)
+    except (DomainError, ValueError) as exc:
+        print(f"irldc-teach: {exc}", file=sys.stderr)
+        return 2
+    if world.true_theta is None:
+        print(f"irldc-teach: {world.spec.source}: true_theta: missing (the simulated teacher needs it)", file=sys.stderr)
+        return 2
+    for name in ("budget", "batch"):
+        if getattr(args, name) < 1:
+            print(f"irldc-teach: --{name} must be ≥ 1", file=sys.stderr)
+            return 2
+    if not 0.0 <= args.epsilon < 1.0:
+        print("irldc-teach: --epsilon must be in [0, 1)", file=sys.stderr)
+        return 2
+
+    mdp = world.mdp
+    scorer = Scorer(mdp, world.true_theta)
+    optimal = optimal_actions(mdp, world.true_theta)
+    rng = np.random.default_rng(args.seed)
+    demos = demonstrations(world, optimal, point.steps, point.optimality, rng)
+    teacher = SimulatedTeacher(optimal, args.epsilon, rng=rng.integers(2**32))
+    learner = IRLDCLearner(mdp, beta=args.beta, epsilon=args.epsilon)
+
+    print(f"domain {world.name}: {mdp.n_states} states, {mdp.n_actions} actions, features {', '.join(world.feature_names)}")
+    print(f"stage 1: {len(demos.pairs)} demonstration steps at point {point.name} "
+          f"(realised optimality {demos.optimality:.0%}); stage 2: up to {args.budget} critiques, "
+          f"ε = {args.epsilon}, {args.exploration} exploration")
+    bar = _progress(args.budget, args.no_progress)
+    t0 = time.perf_counter()
+    done = [0]
+
+    def tick(n):
+        bar.update(n - done[0])
+        done[0] = n
+
+    run = run_teaching(world, learner, teacher, demos.pairs, budget=args.budget, batch=args.batch,
+                       exploration=args.exploration, scorer=scorer, rng=rng.integers(2**32), progress=tick)
+    bar.close()
+    seconds = time.perf_counter() - t0
+    crit, score = run.curve()
+    base = scorer.baselines
+
+    print()
+    print(score_table(crit, score, base, scorer))
+    hit = crit[np.argmax(score >= 0.98)] if np.any(score >= 0.98) else None
+    print(f"\nteacher level (normalised ≥ 0.98) first reached after "
+          f"{'%d critiques' % hit if hit is not None else 'never (within the budget)'}; "
+          f"{len(crit) - 1} MLIRLDC updates in {seconds:.1f} s")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    plot_curve(out / "curve.png", crit, score, f"IRLDC on {world.name}, point {point.name}, ε = {args.epsilon}")
+    summary = {
+        "domain": world.name, "domain_file": world.spec.source, "domain_sha256": world.spec.sha256,
+        "point": point.name, "seed": args.seed, "epsilon": args.epsilon, "beta": args.beta,
+        "exploration": args.exploration, "batch": args.batch, "budget": args.budget,
+        "teacher_score": base.teacher, "random_score": base.random,
+        "curve": [{"critiques": int(c), "normalised_score": float(s)} for c, s in zip(crit, score)],
+        "final_theta": dict(zip(world.feature_names, map(float, run.records[-1].theta))),
+        "seconds": seconds,
+    }
+    (out / "run.json").write_text(json.dumps(summary, indent=2))
+    print(f"wrote {out / 'curve.png'} and {out / 'run.json'}")
+    return 0
+
+
+def score_table(crit, score, base, scorer, rows=10):
+    """A plain-text table: normalised and raw score against critiques used."""
+    idx = np.unique(np.linspace(0, len(crit) - 1, min(rows, len(crit))).round().astype(int))
+    lines = [f"{'critiques':>10}  {'normalised':>10}  {'raw score':>10}",
+             f"{'-' * 10}  {'-' * 10}  {'-' * 10}"]
+    for i in idx:
+        raw = base.random + score[i] * (base.teacher - base.random)
+        lines.append(f"{crit[i]:>10d}  {score[i]:>10.3f}  {raw:>10.2f}")
+    lines.append(f"{'teacher':>10}  {1.0:>10.3f}  {base.teacher:>10.2f}")
+    lines.append(f"{'random':>10}  {0.0:>10.3f}  {base.random:>10.2f}")
+    return "\n".join(lines)
+
+
+def plot_curve(path, crit, score, title):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    ax.plot(crit, score, color="tab:blue", lw=2, label="IRLDC")
+    ax.axhline(1.0, color="tab:green", ls="--", label="teacher policy")
+    ax.axhline(0.0, color="tab:red", ls=":", label="random policy")
+    ax.set_xlabel("number of feedbacks (critiques)")
+    ax.set_ylabel("normalised expected-value score")
+    ax.set_title(title, fontsize=10)
+    ax.set_ylim(min(-0.1, float(np.min(score)) - 0.05), 1.1)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _progress(total, disabled):
+    from tqdm import tqdm
+    return tqdm(total=total, unit="critique", desc="teaching", disable=disabled, dynamic_ncols=True)
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    commands = {"teach": teach_main}
+    if not argv or argv[0] not in commands:
+        print("usage: python -m irldc_core.cli {teach} [options]", file=sys.stderr)
+        return 2
+    return commands[argv[0]](argv[1:])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

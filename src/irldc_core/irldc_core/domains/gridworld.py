@@ -1,0 +1,131 @@
+"""The simulated-navigation grid world (paper §5.1; ALGORITHM.md §11).
+
+One binary feature per cell (ground, puddle, grass, obstacle, goal by default),
+five actions ``0 up, 1 down, 2 left, 3 right, 4 stay`` and
+``state = row * cols + col`` (ARCHITECTURE.md). Every action fails with
+probability ``failure`` into a random one-step move (up, down, left or right,
+uniformly); moves off the map stay put. Goal cells are absorbing: an episode
+ends there, and for planning the goal keeps paying its reward.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..mdp import TabularMDP
+from .spec import DomainSpec, load_domain
+
+MOVES = {0: (1, 0), 1: (-1, 0), 2: (0, -1), 3: (0, 1), 4: (0, 0)}   # action -> (d_row, d_col)
+ACTION_WORDS = ("up", "down", "left", "right", "stay")
+
+
+class GridWorld:
+    """A grid domain: ``.mdp``, ``.true_theta``, ``.feature_names``, numbering helpers.
+
+    ``GridWorld()`` is the shipped 10×10 domain; ``GridWorld("path.yaml")`` or
+    ``GridWorld(spec)`` any other; ``GridWorld.random(rows, cols, seed)`` a random
+    layout of the same features (for benchmarks and property tests).
+    """
+
+    def __init__(self, domain="grid_10x10", *, failure=None, gamma=None):
+        spec = domain if isinstance(domain, DomainSpec) else load_domain(domain)
+        if spec.kind != "grid":
+            raise ValueError(f"{spec.source}: kind is {spec.kind!r}, GridWorld needs 'grid'")
+        self.spec = spec
+        self.name = spec.name
+        self.rows, self.cols = spec.rows, spec.cols
+        self.feature_names = spec.features
+        self.action_names = spec.actions
+        self.failure = spec.failure if failure is None else float(failure)
+        self.gamma = spec.gamma if gamma is None else float(gamma)
+        n = self.rows * self.cols
+        self.n_states, self.n_actions = n, len(MOVES)
+        index = {f: i for i, f in enumerate(self.feature_names)}
+        self.cell_feature = np.array([index[spec.cell(s // self.cols, s % self.cols)] for s in range(n)])
+        goal_idx = [index[g] for g in spec.goal]
+        self.is_goal = np.isin(self.cell_feature, goal_idx)
+        self.goal_states = np.flatnonzero(self.is_goal)
+        self.true_theta = None if spec.true_theta is None else np.array(spec.true_theta)
+        self.next_cell = self._move_table()
+        self.mdp = TabularMDP(self._transitions(), np.eye(len(self.feature_names))[self.cell_feature],
+                              self.gamma, self._start())
+
+    @classmethod
+    def random(cls, rows, cols, seed=0, *, probabilities=(0.45, 0.15, 0.25, 0.15)):
+        """A random layout with the default features; the goal in the top-right corner."""
+        base = load_domain("grid_10x10")
+        rng = np.random.default_rng(seed)
+        symbols = np.array([".", "p", "g", "x"])
+        lines = ["".join(rng.choice(symbols, size=cols, p=probabilities)) for _ in range(rows)]
+        lines[0] = lines[0][:-1] + "*"
+        raw = dict(base.raw, name=f"grid_{rows}x{cols}_seed{seed}", rows=rows, cols=cols, cells=lines)
+        from .spec import parse_domain
+        return cls(parse_domain(raw, source=f"<random {rows}x{cols} seed {seed}>"))
+
+    # ---- numbering (ARCHITECTURE.md)
+    def state(self, row, col):
+        return row * self.cols + col
+
+    def row_col(self, state):
+        return divmod(int(state), self.cols)
+
+    def describe(self, state, action=None):
+        """Words for a person: ``"cell (2, 3) on grass: up"``."""
+        r, c = self.row_col(state)
+        text = f"cell ({r}, {c}) on {self.feature_names[self.cell_feature[state]]}"
+        return text if action is None else f"{text}: {ACTION_WORDS[int(action)]}"
+
+    # ---- dynamics
+    def _move_table(self):
+        rows, cols = self.rows, self.cols
+        r, c = np.divmod(np.arange(rows * cols), cols)
+        table = np.empty((rows * cols, len(MOVES)), dtype=np.int64)
+        for a, (dr, dc) in MOVES.items():
+            nr, nc = r + dr, c + dc
+            inside = (0 <= nr) & (nr < rows) & (0 <= nc) & (nc < cols)
+            table[:, a] = np.where(inside, nr * cols + nc, r * cols + c)
+        return table
+
+    def _transitions(self):
+        n, k = self.n_states, self.n_actions
+        f = self.failure
+        rows, cols, vals = [], [], []
+        for a in range(k):
+            rows.append(np.arange(n) * k + a)
+            cols.append(self.next_cell[:, a])
+            vals.append(np.full(n, 1.0 - f))
+            for d in range(4):          # failure: a random one-step move
+                rows.append(np.arange(n) * k + a)
+                cols.append(self.next_cell[:, d])
+                vals.append(np.full(n, f / 4))
+        P = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(n * k, n)).tolil()
+        for g in self.goal_states:
+            for a in range(k):
+                P.rows[g * k + a], P.data[g * k + a] = [g], [1.0]
+        P = P.tocsr()
+        P.sum_duplicates()
+        return P
+
+    def _start(self):
+        n = self.n_states
+        mu = np.zeros(n)
+        if self.spec.start == "uniform":
+            mu[~self.is_goal] = 1.0
+        else:
+            for entry in self.spec.start:
+                mu[self.state(entry[0], entry[1])] += 1.0
+        return mu / mu.sum()
+
+    def step(self, state, action, rng):
+        """Sample the next state from ``T[state, action, :]``."""
+        row = state * self.n_actions + action
+        lo, hi = self.mdp.P.indptr[row], self.mdp.P.indptr[row + 1]
+        return int(rng.choice(self.mdp.P.indices[lo:hi], p=self.mdp.P.data[lo:hi]))
+
+    def is_terminal(self, state):
+        return bool(self.is_goal[state])
+
+    def sample_start(self, rng):
+        return int(rng.choice(self.n_states, p=self.mdp.start))

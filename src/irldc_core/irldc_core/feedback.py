@@ -1,0 +1,118 @@
+"""The teacher's feedback model and MLIRLDC (ALGORITHM.md §4, §5).
+
+§4: each critique ``(s, a_f, f)`` credits ``f (1 − ε)`` to ``a_f`` and
+``f ε / (k − 1)`` to every other action of ``s``; ``U`` sums the credits and
+
+    π_T(a|s) = (U(s,a) − min_b U(s,b) + ξ) / Σ_c (U(s,c) − min_b U(s,b) + ξ)
+
+§5: every pair of ``D_T ∪ D_L`` is enhanced to the teacher's preferred action
+(tie rule below) and the likelihood is weighted by ``w · π_T(a*|s)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .likelihood import DEFAULT_BETA, fit_table, validate_pairs
+from .mdp import TabularMDP
+
+DEFAULT_XI = 1e-3
+
+
+def validate_critiques(critiques, n_states, n_actions, name="critiques"):
+    """Integer (M, 3) array of (state, action, ±1), or ValueError naming the row."""
+    arr = np.asarray(critiques)
+    if arr.size == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name}: expected shape (M, 3) of (state, action, ±1), got {arr.shape}")
+    if not np.issubdtype(arr.dtype, np.integer):
+        if not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
+            raise ValueError(f"{name}: entries must be integers")
+    arr = arr.astype(np.int64)
+    validate_pairs(arr[:, :2], n_states, n_actions, name)
+    bad = np.flatnonzero((arr[:, 2] != 1) & (arr[:, 2] != -1))
+    if bad.size:
+        raise ValueError(f"{name}: row {bad[0]} has value {arr[bad[0], 2]}, expected +1 (good) or -1 (bad)")
+    return arr
+
+
+def utilities(critiques, n_states, n_actions, epsilon):
+    """``U (n, k)``: the summed credits of §4 (with ε = 0, #good − #bad)."""
+    epsilon = float(epsilon)
+    if not (0.0 <= epsilon < 1.0):
+        raise ValueError(f"epsilon: must be in [0, 1), got {epsilon}")
+    c = validate_critiques(critiques, n_states, n_actions)
+    k = n_actions
+    U = np.zeros((n_states, k))
+    if len(c) == 0:
+        return U
+    f = c[:, 2].astype(float)
+    other = f * epsilon / (k - 1) if k > 1 else np.zeros_like(f)
+    # Every action of s gets the "other" share; the criticised one gets f(1-ε) instead.
+    np.add.at(U, c[:, 0], other[:, None] * np.ones(k))
+    np.add.at(U, (c[:, 0], c[:, 1]), f * (1.0 - epsilon) - other)
+    return U
+
+
+def teacher_model(critiques, n_states, n_actions, epsilon, xi=DEFAULT_XI):
+    """``π_T (n, k)``: the teacher's preference model of §4 (uniform where no critique)."""
+    if not xi > 0:
+        raise ValueError(f"xi: must be positive, got {xi}")
+    U = utilities(critiques, n_states, n_actions, epsilon)
+    shifted = U - U.min(axis=1, keepdims=True) + xi
+    return shifted / shifted.sum(axis=1, keepdims=True)
+
+
+def enhance(pairs, pi_T, rtol=1e-9):
+    """Enhanced demonstrations (§5 step 2): ``(pairs (N', 2), shares (N',))``.
+
+    Each ``(s, a)`` becomes ``(s, a*)``, ``a* = argmax_b π_T(b|s)``. **(project rule)**
+    If ``a`` is among the maximisers it is kept; otherwise the pair is split evenly
+    over the tied maximisers, each part carrying ``1/#ties``.
+    """
+    n, k = pi_T.shape
+    pairs = validate_pairs(pairs, n, k)
+    if len(pairs) == 0:
+        return pairs, np.zeros(0)
+    rows = pi_T[pairs[:, 0]]
+    best = rows.max(axis=1, keepdims=True)
+    is_max = rows >= best * (1.0 - rtol)
+    keep = is_max[np.arange(len(pairs)), pairs[:, 1]]
+    kept = pairs[keep]
+    split_idx, split_act = np.nonzero(is_max[~keep])
+    moved_states = pairs[~keep][split_idx, 0]
+    ties = is_max[~keep].sum(axis=1)[split_idx]
+    out = np.concatenate([kept, np.column_stack([moved_states, split_act])]).astype(np.int64)
+    shares = np.concatenate([np.ones(len(kept)), 1.0 / ties])
+    return out, shares
+
+
+def dc_weight_table(demos, critiques, n_states, n_actions, epsilon, xi=DEFAULT_XI, *, enhanced=True):
+    """``C[s, a] = Σ w · π_T(a|s)`` over the enhanced pairs: the weights of ``L_DC`` (§5 step 3).
+
+    ``enhanced=False`` (an ablation) skips step 2 and weights the pairs as demonstrated.
+    """
+    pi_T = teacher_model(critiques, n_states, n_actions, epsilon, xi)
+    if enhanced:
+        pairs, shares = enhance(demos, pi_T)
+    else:
+        pairs = validate_pairs(demos, n_states, n_actions, "demos")
+        shares = np.ones(len(pairs))
+    w = shares * pi_T[pairs[:, 0], pairs[:, 1]] if len(pairs) else shares
+    flat = np.bincount(pairs[:, 0] * n_actions + pairs[:, 1], weights=w, minlength=n_states * n_actions)
+    return flat.reshape(n_states, n_actions), pi_T
+
+
+def mlirldc(mdp: TabularMDP, demos, critiques, beta=DEFAULT_BETA, epsilon=0.0, theta0=None, *,
+            xi=DEFAULT_XI, enhance=True, full_output=False, **options):
+    """MLIRLDC (§5): θ from demonstrations ``D_T ∪ D_L`` (``demos (N, 2)``) and
+    ``critiques (M, 3)`` with assumed feedback error ``epsilon``, warm-started at ``theta0``.
+
+    ``enhance=False`` is the no-enhancement ablation. Options go to
+    :func:`irldc_core.likelihood.fit_table`. ``full_output=True`` returns
+    the :class:`~irldc_core.likelihood.FitResult`.
+    """
+    C, _ = dc_weight_table(demos, critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance)
+    result = fit_table(mdp, C, beta, theta0, **options)
+    return result if full_output else result.theta

@@ -1,0 +1,171 @@
+"""The interactive framework: the paper's Algorithm 1 (ALGORITHM.md §6).
+
+    θ ← MLIRL(D_T)               (θ ← 0 when D_T is empty)
+    repeat until the teacher is satisfied or the critique budget is spent:
+        plan π_θ; interact N steps with the exploration policy;
+        every critiqued (s, a, f) joins D_L and F;
+        θ ← MLIRLDC(D_T ∪ D_L, F, θ)
+
+The loop is written against a small learner interface so that IRLDC, its
+ablations and the §9 baselines share one interaction protocol:
+``learner.start(demos)`` then ``learner.update(demos, experience, critiques)``,
+with ``learner.act_policy()`` (the (n, k) policy it acts with),
+``learner.greedy_q()`` (values for greedy exploration) and
+``learner.eval_policy()`` (the (n,) policy that is scored).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, List, Optional
+
+import numpy as np
+
+from .evaluation import greedy_policy
+from .feedback import DEFAULT_XI, mlirldc
+from .likelihood import DEFAULT_BETA, mlirl
+from .planning import soft_solve
+
+EXPLORATION = ("probabilistic", "greedy", "random")
+BATCH_MODES = ("steps", "critiques")
+
+
+class IRLDCLearner:
+    """IRLDC: MLIRL on ``D_T`` first, then MLIRLDC on ``D_T ∪ D_L`` and ``F`` (§5).
+
+    Ablations: ``enhance=False`` keeps the demonstrated actions (weights ``π_T(a|s)``
+    only); ``use_experience=False`` drops ``D_L`` (the critiques still shape ``π_T``).
+    """
+
+    name = "IRLDC"
+
+    def __init__(self, mdp, *, beta=DEFAULT_BETA, epsilon=0.0, xi=DEFAULT_XI, enhance=True,
+                 use_experience=True, **fit_options):
+        self.mdp, self.beta, self.epsilon, self.xi = mdp, beta, epsilon, xi
+        self.enhance, self.use_experience = enhance, use_experience
+        self.fit_options = fit_options
+        self.theta = np.zeros(mdp.n_features)
+        self._sol = None
+
+    def start(self, demos):
+        self.theta = mlirl(self.mdp, demos, self.beta, **self.fit_options) if len(demos) else np.zeros(self.mdp.n_features)
+        self._plan()
+
+    def update(self, demos, experience, critiques):
+        pairs = np.concatenate([demos, experience]) if self.use_experience else demos
+        self.theta = mlirldc(self.mdp, pairs, critiques, self.beta, self.epsilon, self.theta, xi=self.xi,
+                             enhance=self.enhance, **self.fit_options)
+        self._plan()
+
+    def _plan(self):
+        self._sol = soft_solve(self.mdp, self.theta, self.beta, warm=self._sol, jacobian=False)
+
+    def act_policy(self):
+        return self._sol.pi
+
+    def greedy_q(self):
+        return self._sol.Q
+
+    def eval_policy(self):
+        return greedy_policy(self.mdp, self.theta)
+
+
+@dataclass
+class TeachingRecord:
+    critiques: int          # critiques used so far
+    steps: int              # interaction steps so far
+    theta: Optional[np.ndarray]
+    score: float            # normalised score (nan without a scorer)
+
+
+@dataclass
+class TeachingRun:
+    records: List[TeachingRecord] = field(default_factory=list)
+    experience: Optional[np.ndarray] = None     # (N, 2) D_L
+    critiques: Optional[np.ndarray] = None      # (M, 3) F
+    satisfied: bool = False
+
+    def curve(self):
+        return (np.array([r.critiques for r in self.records]), np.array([r.score for r in self.records]))
+
+
+def choose_action(rng, exploration, pi_row, q_row):
+    """One action by the exploration policy of §6."""
+    k = len(pi_row)
+    if exploration == "probabilistic":
+        return int(min(np.searchsorted(np.cumsum(pi_row), rng.random() * pi_row.sum(), side="right"), k - 1))
+    if exploration == "greedy":
+        best = np.flatnonzero(q_row >= q_row.max() - 1e-12 * max(1.0, abs(q_row.max())))
+        return int(best[0] if len(best) == 1 else rng.choice(best))
+    if exploration == "random":
+        return int(rng.integers(k))
+    raise ValueError(f"exploration: expected one of {', '.join(EXPLORATION)}, got {exploration!r}")
+
+
+def run_teaching(env, learner, teacher, demos=None, *, budget=300, batch=10, batch_mode="steps",
+                 exploration="probabilistic", episode_len=50, scorer=None, satisfied_at=None,
+                 rng=None, max_steps=None, progress: Optional[Callable[[int], None]] = None) -> TeachingRun:
+    """Algorithm 1 (§6) until ``budget`` critiques are used or the teacher is satisfied.
+
+    ``env``: ``sample_start(rng)``, ``step(s, a, rng)``, ``is_terminal(s)``.
+    ``teacher.critique(s, a)`` returns ``+1``, ``-1`` or ``None``.
+    ``batch``: steps (``batch_mode="steps"``) or critiques (``"critiques"``) per update.
+    ``scorer``: an :class:`~irldc_core.evaluation.Scorer`; ``satisfied_at``: a normalised
+    score at which the teacher declares itself satisfied. ``progress(n)`` is called with the
+    critiques used after each update.
+    """
+    if batch_mode not in BATCH_MODES:
+        raise ValueError(f"batch_mode: expected one of {', '.join(BATCH_MODES)}, got {batch_mode!r}")
+    if exploration not in EXPLORATION:
+        raise ValueError(f"exploration: expected one of {', '.join(EXPLORATION)}, got {exploration!r}")
+    if batch < 1:
+        raise ValueError(f"batch: must be ≥ 1, got {batch}")
+    rng = np.random.default_rng(rng)
+    demos = np.zeros((0, 2), dtype=np.int64) if demos is None else np.asarray(demos, dtype=np.int64).reshape(-1, 2)
+    max_steps = max_steps if max_steps is not None else 200 * max(budget, 1)
+    learner.start(demos)
+    run = TeachingRun()
+
+    def record(n_crit, n_steps):
+        score = scorer.normalised_policy(learner.eval_policy()) if scorer is not None else math.nan
+        run.records.append(TeachingRecord(n_crit, n_steps, getattr(learner, "theta", None), score))
+        return score
+
+    score = record(0, 0)
+    experience, critiques = [], []
+    steps = 0
+    s, t = env.sample_start(rng), 0
+    while len(critiques) < budget and steps < max_steps:
+        if satisfied_at is not None and score >= satisfied_at:
+            run.satisfied = True
+            break
+        pi, Q = learner.act_policy(), learner.greedy_q()
+        batch_steps = batch_crit = 0
+        while len(critiques) < budget and steps < max_steps:
+            a = choose_action(rng, exploration, pi[s], Q[s])
+            s_next = env.step(s, a, rng)
+            f = teacher.critique(s, a)
+            steps += 1
+            batch_steps += 1
+            if f is not None:
+                experience.append((s, a))
+                critiques.append((s, a, f))
+                batch_crit += 1
+            s, t = s_next, t + 1
+            if env.is_terminal(s) or t >= episode_len:
+                s, t = env.sample_start(rng), 0
+            if (batch_steps if batch_mode == "steps" else batch_crit) >= batch:
+                break
+        if batch_crit == 0 and batch_mode == "steps":
+            continue
+        learner.update(demos, np.array(experience, dtype=np.int64).reshape(-1, 2),
+                       np.array(critiques, dtype=np.int64).reshape(-1, 3))
+        score = record(len(critiques), steps)
+        if progress is not None:
+            progress(len(critiques))
+    if satisfied_at is not None and score >= satisfied_at:
+        run.satisfied = True
+    run.experience = np.array(experience, dtype=np.int64).reshape(-1, 2)
+    run.critiques = np.array(critiques, dtype=np.int64).reshape(-1, 3)
+    return run

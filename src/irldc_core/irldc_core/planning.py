@@ -1,0 +1,273 @@
+"""Boltzmann ("soft") planning with gradients, and hard planning for evaluation.
+
+ALGORITHM.md §2 (after Babeş-Vroman et al., ICML 2011, "MLIRL"): for reward
+``R_θ = θ · φ`` and inverse temperature ``β``
+
+    Q(s,a) = R_θ(s,a) + γ Σ_s' T[s,a,s'] V(s')
+    π(a|s) = exp(β Q(s,a)) / Σ_b exp(β Q(s,b))
+    V(s)   = Σ_a π(a|s) Q(s,a)
+
+and its Jacobian ``dQ = ∂Q/∂θ`` from the differentiated recursion. Writing
+``w(s,a) = π(a|s) (1 + β (Q(s,a) − V(s)))`` the §2 recursion for ``dV`` is
+``dV(s) = Σ_a w(s,a) dQ(s,a)``: substituting ``dπ`` and using ``Σ_a π Q = V``.
+So at the fixed point ``(I − γ W P) dV = W Φ`` — a linear system with the
+very matrix that is the Jacobian of the soft Bellman residual in ``V``.
+
+Two solvers for the same fixed point:
+
+* ``method="newton"`` (default): Newton's method on ``F(V) = V − B(V)``,
+  with ``J = I − γ W P`` factorised once per iteration (dense LU for small
+  ``n``, sparse LU otherwise). It converges quadratically, warm starts from a
+  previous ``V``, and the factorisation at the solution gives ``dV`` exactly.
+  A Newton step that does not shrink the residual is replaced by a plain
+  sweep (the soft backup is not a non-expansion for every β — Asadi &
+  Littman, ICML 2017 — so both are guarded by an iteration cap).
+* ``method="sweep"``: the §2 recursion as written: ``[V | dV]`` advanced
+  together by one sparse product per iteration until the relative change of
+  ``Q`` and ``dQ`` is below ``tol``.
+
+Non-convergence within ``max_iter`` is reported (``converged=False`` and a
+``ConvergenceWarning``), never looped on.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import NamedTuple, Optional
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .mdp import TabularMDP
+
+DENSE_MAX_STATES = 800
+
+
+class ConvergenceWarning(RuntimeWarning):
+    """A fixed-point iteration hit its cap before reaching its tolerance."""
+
+
+class SoftSolution(NamedTuple):
+    """The soft Bellman fixed point for one θ (shapes: n states, k actions, m features)."""
+
+    Q: np.ndarray              # (n, k)
+    dQ: Optional[np.ndarray]   # (n, k, m), None when not requested
+    pi: np.ndarray             # (n, k)  Boltzmann policy
+    log_pi: np.ndarray         # (n, k)  log-softmax of β Q, never log(π)
+    V: np.ndarray              # (n,)
+    iterations: int
+    converged: bool
+    residual: float
+
+
+def soft_q(mdp: TabularMDP, theta, beta, *, warm=None, tol=1e-10, max_iter=None, method="newton"):
+    """``(Q, dQ, pi)`` for ``θ`` at inverse temperature ``β`` (ALGORITHM.md §2).
+
+    ``Q (n, k)``, ``dQ (n, k, m)`` with ``dQ[s, a, i] = ∂Q(s,a)/∂θ_i``, ``pi (n, k)``.
+    ``warm`` is a previous :class:`SoftSolution` (or a ``V`` array) to start from.
+    """
+    sol = soft_solve(mdp, theta, beta, warm=warm, tol=tol, max_iter=max_iter, method=method)
+    return sol.Q, sol.dQ, sol.pi
+
+
+def soft_solve(mdp: TabularMDP, theta, beta, *, warm=None, tol=1e-10, max_iter=None,
+               method="newton", jacobian=True) -> SoftSolution:
+    """The full :class:`SoftSolution`; see :func:`soft_q`."""
+    beta = float(beta)
+    if not (beta > 0 and np.isfinite(beta)):
+        raise ValueError(f"beta: must be a positive finite number, got {beta}")
+    R = mdp.reward(theta)
+    if not np.all(np.isfinite(R)):
+        raise ValueError("theta: gives a non-finite reward")
+    V0 = None
+    if warm is not None:
+        V0 = np.asarray(warm.V if isinstance(warm, SoftSolution) else warm, dtype=float)
+        if V0.shape != (mdp.n_states,) or not np.all(np.isfinite(V0)):
+            V0 = None
+    if method == "newton":
+        sol = _newton(mdp, R, beta, V0, tol, 100 if max_iter is None else max_iter, jacobian)
+    elif method == "sweep":
+        sol = _sweep(mdp, R, beta, V0, tol, 100_000 if max_iter is None else max_iter, jacobian)
+    else:
+        raise ValueError(f"method: expected 'newton' or 'sweep', got {method!r}")
+    if not sol.converged:
+        warnings.warn(f"soft_q: no convergence after {sol.iterations} iterations "
+                      f"(residual {sol.residual:.3g}, β={beta})", ConvergenceWarning, stacklevel=3)
+    return sol
+
+
+def _softmax(Q, beta):
+    """π and log π by a max-shifted log-sum-exp: large β·Q never overflows."""
+    z = beta * Q
+    z = z - z.max(axis=1, keepdims=True)
+    e = np.exp(z)
+    Z = e.sum(axis=1, keepdims=True)
+    return e / Z, z - np.log(Z)
+
+
+def _backup(mdp, R, V, beta):
+    Q = R + mdp.gamma * (mdp.P @ V).reshape(R.shape)
+    pi, log_pi = _softmax(Q, beta)
+    return Q, pi, log_pi, np.einsum("sa,sa->s", pi, Q)
+
+
+class LinearSolver:
+    """Factorisation of ``I − γ W P`` for an (n, k) weight table ``W``.
+
+    ``W = π`` gives policy evaluation; ``W = π (1 + β (Q − V))`` gives the
+    Newton / Jacobian system of §2. Dense LU below ``DENSE_MAX_STATES`` states,
+    sparse LU above.
+    """
+
+    def __init__(self, mdp: TabularMDP, W):
+        n, k = mdp.n_states, mdp.n_actions
+        if n <= DENSE_MAX_STATES:
+            Pd = _dense_P(mdp)
+            A = np.eye(n) - mdp.gamma * np.einsum("sa,sat->st", W, Pd)
+            self._lu = sla.lu_factor(A, check_finite=False)
+            self._dense = True
+        else:
+            Wm = sp.csr_matrix((W.ravel(), np.arange(n * k), np.arange(0, n * k + 1, k)), shape=(n, n * k))
+            A = sp.identity(n, format="csc") - mdp.gamma * (Wm @ mdp.P).tocsc()
+            self._lu = spla.splu(A, permc_spec="COLAMD")
+            self._dense = False
+
+    def solve(self, b, trans=False):
+        if self._dense:
+            return sla.lu_solve(self._lu, b, trans=1 if trans else 0, check_finite=False)
+        return self._lu.solve(np.asarray(b, dtype=float), trans="T" if trans else "N")
+
+
+def _dense_P(mdp):
+    Pd = getattr(mdp, "_P_dense3", None)
+    if Pd is None:
+        Pd = mdp.P.toarray().reshape(mdp.n_states, mdp.n_actions, mdp.n_states)
+        mdp._P_dense3 = Pd
+    return Pd
+
+
+def _newton(mdp, R, beta, V0, tol, max_iter, jacobian):
+    n, k = R.shape
+    V = np.zeros(n) if V0 is None else V0.copy()
+    Q, pi, log_pi, BV = _backup(mdp, R, V, beta)
+    res = np.abs(V - BV).max()
+    it = 0
+    while True:
+        converged = res <= tol * max(1.0, np.abs(BV).max())
+        if converged or it >= max_iter:
+            break
+        it += 1
+        W = pi * (1.0 + beta * (Q - BV[:, None]))
+        res_n = np.inf
+        try:
+            step = LinearSolver(mdp, W).solve(V - BV)
+        except (np.linalg.LinAlgError, RuntimeError, ValueError):
+            step = None
+        # Damped Newton: halve the step until the residual shrinks (a few tries).
+        t = 1.0
+        while step is not None and np.all(np.isfinite(step)) and t >= 1.0 / 16:
+            V_new = V - t * step
+            Q_n, pi_n, log_pi_n, BV_n = _backup(mdp, R, V_new, beta)
+            res_n = np.abs(V_new - BV_n).max()
+            if res_n < res:
+                break
+            t *= 0.5
+        if not np.isfinite(res_n) or res_n >= res:
+            # Guard: fall back to one plain sweep V ← B(V).
+            V_new = BV
+            Q_n, pi_n, log_pi_n, BV_n = _backup(mdp, R, V_new, beta)
+            res_n = np.abs(V_new - BV_n).max()
+        V, Q, pi, log_pi, BV, res = V_new, Q_n, pi_n, log_pi_n, BV_n, res_n
+    # Report the values at the last backup: Q and π are consistent with BV.
+    dQ = None
+    if jacobian:
+        W = pi * (1.0 + beta * (Q - BV[:, None]))
+        Phi = mdp.features
+        WPhi = np.einsum("sa,sam->sm", W, Phi)
+        dV = LinearSolver(mdp, W).solve(WPhi)
+        dQ = Phi + mdp.gamma * (mdp.P @ dV).reshape(n, k, -1)
+    return SoftSolution(Q, dQ, pi, log_pi, BV, it, bool(converged), float(res))
+
+
+def _sweep(mdp, R, beta, V0, tol, max_iter, jacobian):
+    """The §2 recursion as written: one sparse product advances [V | dV]."""
+    n, k = R.shape
+    m = mdp.n_features
+    Phi = mdp.features
+    X = np.zeros((n, 1 + m if jacobian else 1))
+    if V0 is not None:
+        X[:, 0] = V0
+    Q = dQ = None
+    converged = False
+    it = 0
+    res = np.inf
+    while it < max_iter:
+        it += 1
+        Y = (mdp.P @ X).reshape(n, k, -1)
+        Q_new = R + mdp.gamma * Y[:, :, 0]
+        pi, log_pi = _softmax(Q_new, beta)
+        V = np.einsum("sa,sa->s", pi, Q_new)
+        X[:, 0] = V
+        if jacobian:
+            dQ_new = Phi + mdp.gamma * Y[:, :, 1:]
+            W = pi * (1.0 + beta * (Q_new - V[:, None]))
+            X[:, 1:] = np.einsum("sa,sam->sm", W, dQ_new)
+        if Q is not None:
+            res = np.abs(Q_new - Q).max() / max(1.0, np.abs(Q_new).max())
+            if jacobian:
+                res = max(res, np.abs(dQ_new - dQ).max() / max(1.0, np.abs(dQ_new).max()))
+            converged = res <= tol
+        Q = Q_new
+        if jacobian:
+            dQ = dQ_new
+        if converged:
+            break
+    return SoftSolution(Q, dQ, pi, log_pi, V, it, bool(converged), float(res))
+
+
+# ----------------------------------------------------------------- hard planning (§8)
+
+def policy_evaluation(mdp: TabularMDP, R, policy):
+    """``V^π`` for reward ``R (n, k)`` and a policy given as ``(n, k)`` probabilities
+    or ``(n,)`` action indices: the linear solve ``(I − γ P_π) V = R_π`` (§8)."""
+    policy = _policy_table(mdp, policy)
+    return LinearSolver(mdp, policy).solve(np.einsum("sa,sa->s", policy, R))
+
+
+def _policy_table(mdp, policy):
+    policy = np.asarray(policy)
+    if policy.ndim == 1:
+        table = np.zeros((mdp.n_states, mdp.n_actions))
+        table[np.arange(mdp.n_states), policy.astype(int)] = 1.0
+        return table
+    return policy.astype(float)
+
+
+def hard_q(mdp: TabularMDP, R, *, max_iter=200):
+    """Optimal ``Q*`` for reward ``R (n, k)`` by policy iteration (exact solves).
+
+    Returns ``(Q, policy)`` with ``policy (n,)`` the greedy action (lowest index on ties).
+    """
+    R = np.asarray(R, dtype=float)
+    n, k = R.shape
+    policy = R.argmax(axis=1)
+    for _ in range(max_iter):
+        V = policy_evaluation(mdp, R, policy)
+        Q = R + mdp.gamma * (mdp.P @ V).reshape(n, k)
+        best = Q.max(axis=1)
+        # Keep the current action unless another is better beyond rounding: stops cycling on ties.
+        current = Q[np.arange(n), policy]
+        improve = best > current + 1e-10 * max(1.0, np.abs(best).max())
+        if not improve.any():
+            return Q, policy
+        policy = np.where(improve, Q.argmax(axis=1), policy)
+    warnings.warn("hard_q: policy iteration hit its cap", ConvergenceWarning, stacklevel=2)
+    return Q, policy
+
+
+def optimal_action_sets(Q, rtol=1e-8):
+    """Boolean (n, k): the actions within rounding of the best in each state (ties kept)."""
+    best = Q.max(axis=1, keepdims=True)
+    return Q >= best - rtol * max(1.0, np.abs(Q).max())
