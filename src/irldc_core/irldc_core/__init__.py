@@ -23,3 +23,4 @@ __all__ = [
     "optimal_actions", "IRLDCLearner", "run_teaching",
 ]
 __version__ = "0.1.0"
+from .domains.arena import ArenaWorld  # noqa: E402  (appended: the e-puck arena, ALGORITHM.md §12)

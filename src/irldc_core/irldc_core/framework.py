@@ -54,12 +54,13 @@ class IRLDCLearner:
 
     def update(self, demos, experience, critiques):
         pairs = np.concatenate([demos, experience]) if self.use_experience else demos
-        self.theta = mlirldc(self.mdp, pairs, critiques, self.beta, self.epsilon, self.theta, xi=self.xi,
-                             enhance=self.enhance, **self.fit_options)
-        self._plan()
+        fit = mlirldc(self.mdp, pairs, critiques, self.beta, self.epsilon, self.theta, xi=self.xi,
+                      enhance=self.enhance, warm=self._sol, full_output=True, **self.fit_options)
+        self.theta, self.last_fit = fit.theta, fit
+        self._sol = fit.solution
 
     def _plan(self):
-        self._sol = soft_solve(self.mdp, self.theta, self.beta, warm=self._sol, jacobian=False)
+        self._sol = soft_solve(self.mdp, self.theta, self.beta, warm=self._sol)
 
     def act_policy(self):
         return self._sol.pi

@@ -95,10 +95,12 @@ def log_likelihood(mdp: TabularMDP, theta, pairs, weights, beta, **options):
 
 
 def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, method="lbfgs", l2=DEFAULT_L2,
-              max_iter=200, tol=1e-7, lr=0.01, bound=100.0, solver_tol=1e-10) -> FitResult:
+              max_iter=200, tol=1e-7, lr=0.01, bound=100.0, solver_tol=1e-10, warm=None) -> FitResult:
     """Maximise ``Σ C log π_θ − (l2/2) ΣC ‖θ‖²`` over θ, warm-starting every solve.
 
     ``method``: ``"lbfgs"`` (L-BFGS-B within ``±bound``) or ``"gradient"`` (plain ascent, rate ``lr``).
+    ``warm``: a :class:`SoftSolution` near ``theta0`` (e.g. the previous fit's ``solution``)
+    to start the first planning solve from.
     """
     beta = float(beta)
     m = mdp.n_features
@@ -108,7 +110,7 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, method="lbfgs", l2=DEFAU
     total = float(C.sum())
     lam = l2 * total
     t0 = time.perf_counter()
-    cache = {"sol": None, "evals": 0}
+    cache = {"sol": warm, "evals": 0}
 
     def evaluate(theta):
         sol = soft_solve(mdp, theta, beta, warm=cache["sol"], tol=solver_tol)

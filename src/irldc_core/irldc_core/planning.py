@@ -43,6 +43,8 @@ import scipy.sparse.linalg as spla
 from .mdp import TabularMDP
 
 DENSE_MAX_STATES = 800
+NONMONOTONE = 100.0
+SWEEP_UNTIL = 1e-3
 
 
 class ConvergenceWarning(RuntimeWarning):
@@ -60,6 +62,7 @@ class SoftSolution(NamedTuple):
     iterations: int
     converged: bool
     residual: float
+    factor: Optional["LinearSolver"] = None   # last factorisation of I − γWP, reused by warm starts
 
 
 def soft_q(mdp: TabularMDP, theta, beta, *, warm=None, tol=1e-10, max_iter=None, method="newton"):
@@ -81,13 +84,15 @@ def soft_solve(mdp: TabularMDP, theta, beta, *, warm=None, tol=1e-10, max_iter=N
     R = mdp.reward(theta)
     if not np.all(np.isfinite(R)):
         raise ValueError("theta: gives a non-finite reward")
-    V0 = None
+    V0, factor = None, None
     if warm is not None:
         V0 = np.asarray(warm.V if isinstance(warm, SoftSolution) else warm, dtype=float)
         if V0.shape != (mdp.n_states,) or not np.all(np.isfinite(V0)):
             V0 = None
+        elif isinstance(warm, SoftSolution) and warm.factor is not None and warm.factor.mdp is mdp:
+            factor = warm.factor
     if method == "newton":
-        sol = _newton(mdp, R, beta, V0, tol, 100 if max_iter is None else max_iter, jacobian)
+        sol = _newton(mdp, R, beta, V0, factor, tol, 300 if max_iter is None else max_iter, jacobian)
     elif method == "sweep":
         sol = _sweep(mdp, R, beta, V0, tol, 100_000 if max_iter is None else max_iter, jacobian)
     else:
@@ -123,19 +128,27 @@ class LinearSolver:
 
     def __init__(self, mdp: TabularMDP, W):
         n, k = mdp.n_states, mdp.n_actions
+        self.mdp = mdp
         if n <= DENSE_MAX_STATES:
             Pd = _dense_P(mdp)
             A = np.eye(n) - mdp.gamma * np.einsum("sa,sat->st", W, Pd)
             self._lu = sla.lu_factor(A, check_finite=False)
-            self._dense = True
+            self.dense = True
         else:
             Wm = sp.csr_matrix((W.ravel(), np.arange(n * k), np.arange(0, n * k + 1, k)), shape=(n, n * k))
             A = sp.identity(n, format="csc") - mdp.gamma * (Wm @ mdp.P).tocsc()
             self._lu = spla.splu(A, permc_spec="COLAMD")
-            self._dense = False
+            self.dense = False
+
+    @staticmethod
+    def apply(mdp, W, x):
+        """``(I − γ W P) x`` for the weights ``W (n, k)``; ``x`` is (n,) or (n, m)."""
+        n, k = W.shape
+        Px = (mdp.P @ x).reshape((n, k) + x.shape[1:])
+        return x - mdp.gamma * np.einsum("sa,sa...->s...", W, Px)
 
     def solve(self, b, trans=False):
-        if self._dense:
+        if self.dense:
             return sla.lu_solve(self._lu, b, trans=1 if trans else 0, check_finite=False)
         return self._lu.solve(np.asarray(b, dtype=float), trans="T" if trans else "N")
 
@@ -148,47 +161,110 @@ def _dense_P(mdp):
     return Pd
 
 
-def _newton(mdp, R, beta, V0, tol, max_iter, jacobian):
+def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
+    """Newton on ``F(V) = V − B(V)``, reusing a factorisation while it still contracts.
+
+    A factorisation ``J_old`` from a nearby θ (a warm start) is reused for chord steps
+    ``V ← V − J_old⁻¹ F(V)`` as long as each shrinks the residual by half; otherwise ``J``
+    is refactorised at the current point (a true Newton step). Far from the solution
+    Newton behaves like policy iteration — the residual may grow for a few steps before
+    it collapses — so a fresh step is taken unless it blows the residual up beyond
+    ``NONMONOTONE`` × the best seen; then it is halved a few times, and as a last resort
+    replaced by one plain sweep.
+    """
     n, k = R.shape
     V = np.zeros(n) if V0 is None else V0.copy()
     Q, pi, log_pi, BV = _backup(mdp, R, V, beta)
     res = np.abs(V - BV).max()
     it = 0
+    # Far from the solution, Newton behaves like policy iteration and needs about as many
+    # steps as the map is wide; plain sweeps shrink the residual by γ each, whatever the
+    # size. So sweep (cheap) until the residual is small, then let Newton finish.
+    while res > SWEEP_UNTIL * max(1.0, np.abs(BV).max()) and it < max_iter:
+        V = BV
+        Q, pi, log_pi, BV = _backup(mdp, R, V, beta)
+        res = np.abs(V - BV).max()
+        it += 1
+    best = res
+    solver, fresh = (factor if factor is not None and not factor.dense else None), False
     while True:
         converged = res <= tol * max(1.0, np.abs(BV).max())
         if converged or it >= max_iter:
             break
         it += 1
-        W = pi * (1.0 + beta * (Q - BV[:, None]))
-        res_n = np.inf
-        try:
-            step = LinearSolver(mdp, W).solve(V - BV)
-        except (np.linalg.LinAlgError, RuntimeError, ValueError):
-            step = None
-        # Damped Newton: halve the step until the residual shrinks (a few tries).
+        if solver is None:
+            solver, fresh = _factor(mdp, pi * (1.0 + beta * (Q - BV[:, None]))), True
+        step = _safe_solve(solver, V - BV) if solver is not None else None
+        accepted = False
         t = 1.0
-        while step is not None and np.all(np.isfinite(step)) and t >= 1.0 / 16:
+        while step is not None and t >= 1.0 / 8:
             V_new = V - t * step
             Q_n, pi_n, log_pi_n, BV_n = _backup(mdp, R, V_new, beta)
             res_n = np.abs(V_new - BV_n).max()
-            if res_n < res:
+            if not fresh:                       # chord step: must contract, else refactorise
+                accepted = res_n <= 0.5 * res
+                break
+            if np.isfinite(res_n) and res_n < NONMONOTONE * best:
+                accepted = True
                 break
             t *= 0.5
-        if not np.isfinite(res_n) or res_n >= res:
-            # Guard: fall back to one plain sweep V ← B(V).
+        if not accepted and not fresh:
+            solver = None                       # stale factorisation: retry with a fresh one
+            it -= 1
+            continue
+        if not accepted:
             V_new = BV
             Q_n, pi_n, log_pi_n, BV_n = _backup(mdp, R, V_new, beta)
             res_n = np.abs(V_new - BV_n).max()
         V, Q, pi, log_pi, BV, res = V_new, Q_n, pi_n, log_pi_n, BV_n, res_n
-    # Report the values at the last backup: Q and π are consistent with BV.
+        best = min(best, res)
+        fresh = False
     dQ = None
     if jacobian:
+        # Report values at the last backup: Q and π are consistent with BV.
         W = pi * (1.0 + beta * (Q - BV[:, None]))
         Phi = mdp.features
-        WPhi = np.einsum("sa,sam->sm", W, Phi)
-        dV = LinearSolver(mdp, W).solve(WPhi)
+        dV, solver = _jacobian_solve(mdp, W, np.einsum("sa,sam->sm", W, Phi), solver)
         dQ = Phi + mdp.gamma * (mdp.P @ dV).reshape(n, k, -1)
-    return SoftSolution(Q, dQ, pi, log_pi, BV, it, bool(converged), float(res))
+    return SoftSolution(Q, dQ, pi, log_pi, BV, it, bool(converged), float(res), solver)
+
+
+def _factor(mdp, W):
+    try:
+        return LinearSolver(mdp, W)
+    except (np.linalg.LinAlgError, RuntimeError, ValueError):
+        return None
+
+
+def _safe_solve(solver, b):
+    try:
+        x = solver.solve(b)
+    except (np.linalg.LinAlgError, RuntimeError, ValueError):
+        return None
+    return x if np.all(np.isfinite(x)) else None
+
+
+def _jacobian_solve(mdp, W, b, solver, rtol=1e-13, max_refine=25):
+    """``(I − γ W P) dV = b``: iterative refinement on a reused sparse factorisation, else a
+    fresh one (always fresh for dense problems, where factorising costs less than refining)."""
+    if solver is not None and not solver.dense:
+        x = _safe_solve(solver, b)
+        scale = max(np.abs(b).max(), 1e-300)
+        prev = np.inf
+        for _ in range(max_refine if x is not None else 0):
+            r = b - LinearSolver.apply(mdp, W, x)
+            err = np.abs(r).max()
+            if err <= rtol * scale:
+                return x, solver
+            if err > 0.1 * prev:           # slow contraction: a fresh factorisation is cheaper
+                break
+            prev = err
+            dx = _safe_solve(solver, r)
+            if dx is None:
+                break
+            x = x + dx
+    solver = LinearSolver(mdp, W)
+    return solver.solve(b), solver
 
 
 def _sweep(mdp, R, beta, V0, tol, max_iter, jacobian):

@@ -1,0 +1,179 @@
+"""The e-puck arena (paper §5.3; ALGORITHM.md §12).
+
+A grid of coloured floor cells (white, green, blue, gray, red by default) and a
+robot with a heading. Numbering (ARCHITECTURE.md): frame ``arena`` with x to
+the right, y up and the origin at the outer corner of cell (row 0, col 0);
+``row = ⌊y / cell⌋``, ``col = ⌊x / cell⌋``; heading ``0 +x, 1 +y, 2 −x, 3 −y``
+(counter-clockwise); ``state = (row * cols + col) * 4 + heading``; actions
+``0 forward, 1 backward, 2 rotate_cw, 3 rotate_ccw, 4 stay``.
+
+Nominal motion: forward/backward move one cell along/against the heading and
+are blocked at the walls (the robot stays); the rotations turn by 90°; stay
+stays. **(project rule)** with probability ``failure`` a primitive ends in the
+nominal outcome of an action drawn uniformly from all five (so the intended
+outcome keeps ``1 − failure + failure / 5``), the arena's counterpart of the
+grid world's random one-step move. Goal cells are absorbing, as in the grid
+world. On the robot the model is replaced by one estimated from logged
+triplets (§7); :attr:`ArenaWorld.next_state` is the nominal prior for that.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..mdp import TabularMDP
+from .spec import DomainSpec, load_domain
+
+N_HEADINGS = 4
+HEADING_VECTORS = ((0, 1), (1, 0), (0, -1), (-1, 0))     # heading -> (d_row, d_col)
+HEADING_WORDS = ("east", "north", "west", "south")       # +x, +y, −x, −y
+ACTION_WORDS = ("forward", "backward", "rotate clockwise", "rotate counter-clockwise", "stay")
+FORWARD, BACKWARD, ROTATE_CW, ROTATE_CCW, STAY = range(5)
+
+
+class ArenaWorld:
+    """An arena domain: ``.mdp``, ``.true_theta``, ``.feature_names``, numbering helpers.
+
+    ``ArenaWorld()`` is the shipped arena A; ``ArenaWorld("arena_b")``,
+    ``ArenaWorld("path.yaml")`` or ``ArenaWorld(spec)`` any other. ``failure``
+    and ``gamma`` override the file's values.
+    """
+
+    def __init__(self, domain="arena_a", *, failure=None, gamma=None):
+        spec = domain if isinstance(domain, DomainSpec) else load_domain(domain)
+        if spec.kind != "arena":
+            raise ValueError(f"{spec.source}: kind is {spec.kind!r}, ArenaWorld needs 'arena'")
+        self.spec = spec
+        self.name = spec.name
+        self.rows, self.cols = spec.rows, spec.cols
+        self.cell_size = float(spec.cell_size)
+        self.width, self.height = self.cols * self.cell_size, self.rows * self.cell_size
+        self.feature_names = spec.features
+        self.action_names = spec.actions
+        self.failure = spec.failure if failure is None else float(failure)
+        if not 0.0 <= self.failure <= 1.0:
+            raise ValueError(f"failure: must be a probability, got {self.failure}")
+        self.gamma = spec.gamma if gamma is None else float(gamma)
+        n_cells = self.rows * self.cols
+        self.n_states, self.n_actions = n_cells * N_HEADINGS, len(ACTION_WORDS)
+        index = {f: i for i, f in enumerate(self.feature_names)}
+        cell_feature = np.array([index[spec.cell(c // self.cols, c % self.cols)] for c in range(n_cells)])
+        self.cell_feature = np.repeat(cell_feature, N_HEADINGS)           # (n,) per state
+        self.is_goal = np.isin(self.cell_feature, [index[g] for g in spec.goal])
+        self.goal_states = np.flatnonzero(self.is_goal)
+        self.true_theta = None if spec.true_theta is None else np.array(spec.true_theta)
+        self.next_state = self._nominal_table()                            # (n, k)
+        self.mdp = TabularMDP(self._transitions(), np.eye(len(self.feature_names))[self.cell_feature],
+                              self.gamma, self._start())
+
+    # ---- numbering (ARCHITECTURE.md)
+    def state(self, row, col, heading):
+        if not (0 <= row < self.rows and 0 <= col < self.cols and 0 <= heading < N_HEADINGS):
+            raise ValueError(f"(row, col, heading) = ({row}, {col}, {heading}) is outside the "
+                             f"{self.rows}x{self.cols} arena")
+        return (int(row) * self.cols + int(col)) * N_HEADINGS + int(heading)
+
+    def cell_heading(self, state):
+        """``(row, col, heading)`` of ``state``."""
+        cell, heading = divmod(int(state), N_HEADINGS)
+        row, col = divmod(cell, self.cols)
+        return row, col, heading
+
+    def cell_centre(self, row, col):
+        """``(x, y)`` in metres, frame ``arena``."""
+        return ((col + 0.5) * self.cell_size, (row + 0.5) * self.cell_size)
+
+    def state_pose(self, state):
+        """The pose ``(x, y, yaw)`` a state stands for: its cell centre and heading."""
+        row, col, heading = self.cell_heading(state)
+        x, y = self.cell_centre(row, col)
+        return x, y, heading_yaw(heading)
+
+    def pose_to_state(self, x, y, yaw):
+        """The discrete state of a pose in frame ``arena``; ``ValueError`` off the arena."""
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
+            raise ValueError(f"pose ({x}, {y}, {yaw}) is not finite")
+        if not (0.0 <= x < self.width and 0.0 <= y < self.height):
+            raise ValueError(f"pose ({x:.3f}, {y:.3f}) m is off the {self.width:.2f} x {self.height:.2f} m arena")
+        row, col = int(y // self.cell_size), int(x // self.cell_size)
+        return self.state(row, col, yaw_heading(yaw))
+
+    def describe(self, state, action=None):
+        """Words for a person: ``"cell (2, 3) facing north: forward"``."""
+        row, col, heading = self.cell_heading(state)
+        text = f"cell ({row}, {col}) facing {HEADING_WORDS[heading]}"
+        return text if action is None else f"{text}: {ACTION_WORDS[int(action)]}"
+
+    def feature_of(self, state):
+        return self.feature_names[self.cell_feature[int(state)]]
+
+    # ---- dynamics
+    def _nominal_table(self):
+        n = self.n_states
+        cell, heading = np.divmod(np.arange(n), N_HEADINGS)
+        row, col = np.divmod(cell, self.cols)
+        d_row = np.array([v[0] for v in HEADING_VECTORS])[heading]
+        d_col = np.array([v[1] for v in HEADING_VECTORS])[heading]
+        table = np.empty((n, self.n_actions), dtype=np.int64)
+        for action, sign in ((FORWARD, 1), (BACKWARD, -1)):
+            r, c = row + sign * d_row, col + sign * d_col
+            inside = (0 <= r) & (r < self.rows) & (0 <= c) & (c < self.cols)
+            table[:, action] = np.where(inside, (r * self.cols + c) * N_HEADINGS + heading, np.arange(n))
+        table[:, ROTATE_CW] = cell * N_HEADINGS + (heading - 1) % N_HEADINGS
+        table[:, ROTATE_CCW] = cell * N_HEADINGS + (heading + 1) % N_HEADINGS
+        table[:, STAY] = np.arange(n)
+        return table
+
+    def _transitions(self):
+        n, k, f = self.n_states, self.n_actions, self.failure
+        rows = np.repeat(np.arange(n * k), 1 + k)
+        cols = np.concatenate([self.next_state[:, :, None],
+                               np.broadcast_to(self.next_state[:, None, :], (n, k, k))], axis=2).ravel()
+        vals = np.tile(np.concatenate([[1.0 - f], np.full(k, f / k)]), n * k)
+        P = sp.csr_matrix((vals, (rows, cols)), shape=(n * k, n))
+        P.sum_duplicates()
+        goal_rows = (self.goal_states[:, None] * k + np.arange(k)).ravel()
+        keep = np.ones(n * k, dtype=bool)
+        keep[goal_rows] = False
+        absorbing = sp.csr_matrix((np.ones(len(goal_rows)), (goal_rows, np.repeat(self.goal_states, k))),
+                                  shape=(n * k, n))
+        P = sp.diags(keep.astype(float)) @ P + absorbing
+        P = sp.csr_matrix(P)
+        P.eliminate_zeros()
+        return P
+
+    def _start(self):
+        mu = np.zeros(self.n_states)
+        if self.spec.start == "uniform":
+            mu[~self.is_goal] = 1.0
+        else:
+            for entry in self.spec.start:
+                headings = [entry[2]] if len(entry) == 3 else range(N_HEADINGS)
+                for h in headings:
+                    mu[self.state(entry[0], entry[1], h)] += 1.0 / len(headings)
+        return mu / mu.sum()
+
+    def step(self, state, action, rng):
+        """Sample the next state from ``T[state, action, :]``."""
+        row = state * self.n_actions + action
+        lo, hi = self.mdp.P.indptr[row], self.mdp.P.indptr[row + 1]
+        return int(rng.choice(self.mdp.P.indices[lo:hi], p=self.mdp.P.data[lo:hi]))
+
+    def is_terminal(self, state):
+        return bool(self.is_goal[state])
+
+    def sample_start(self, rng):
+        return int(rng.choice(self.n_states, p=self.mdp.start))
+
+
+def heading_yaw(heading):
+    """Yaw (rad) of a heading index: ``0 → 0``, ``1 → π/2``, ``2 → π``, ``3 → −π/2``."""
+    return math.atan2(math.sin(heading * math.pi / 2), math.cos(heading * math.pi / 2))
+
+
+def yaw_heading(yaw):
+    """The heading index nearest to ``yaw`` (rad)."""
+    return int(round(yaw / (math.pi / 2))) % N_HEADINGS

@@ -1,0 +1,11 @@
+"""The paper's experiments as named, reproducible runs (``irldc-experiment``; docs/RESULTS.md).
+
+``STUDIES`` maps a sub-command name to a :class:`~.registry.Study`; the paper's
+simulated-navigation studies (§5.1) register themselves from :mod:`.paper`.
+Another domain adds its studies with :func:`~.registry.register`.
+"""
+
+from .registry import STUDIES, Study, register
+from . import paper  # noqa: F401  (registers the paper's studies)
+
+__all__ = ["STUDIES", "Study", "register"]

@@ -1,0 +1,100 @@
+"""``irldc-experiment``: the paper's simulated-navigation studies (§5.1, Figs. 3–9), one sub-command each.
+
+    irldc-experiment compare-a5 --reps 100 --jobs 2 --out out/paper
+    irldc-experiment all --scheduler tcp://10.0.0.5:8786
+
+Every study writes ``<study>.csv`` (tidy: one row per repetition and budget),
+``<study>.json`` (the summary docs/RESULTS.md quotes) and its figures (PNG and
+PDF) into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from . import STUDIES
+from .runner import SchedulerError, now, open_executor, run_studies, write_outputs
+
+
+def parser():
+    p = argparse.ArgumentParser(prog="irldc-experiment", description=(
+        "Reproduce the paper's simulated-navigation study (ALGORITHM.md §11, Table 2): "
+        "one sub-command per figure, or 'all'."))
+    sub = p.add_subparsers(dest="study", metavar="STUDY", required=True)
+    sub.add_parser("list", help="list the studies and exit")
+    names = list(STUDIES) + ["all"]
+    for name in names:
+        s = STUDIES.get(name)
+        help_text = f"{s.figure}: {s.title}" if s else "every study above, on one pool"
+        q = sub.add_parser(name, help=help_text, description=help_text)
+        q.add_argument("--reps", type=int, default=100, help="repetitions per method and point (default: %(default)s, as in the paper)")
+        q.add_argument("--seed", type=int, default=0, help="base seed; results depend only on it (default: %(default)s)")
+        q.add_argument("--jobs", type=int, default=1, help="local worker processes (default: %(default)s; ignored with --scheduler)")
+        q.add_argument("--out", default="out/paper", help="output folder (default: %(default)s)")
+        q.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                       help="Dask scheduler address (e.g. tcp://host:8786); without it a local process pool runs")
+        q.add_argument("--max-budget", type=int, default=None,
+                       help="cap every curve at this many critiques (quick runs; default: each study's own)")
+        q.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def _fail(message):
+    print(f"irldc-experiment: {message}", file=sys.stderr)
+    return 2
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parser().parse_args(argv)
+    if args.study == "list":
+        for name, s in STUDIES.items():
+            print(f"{name:16s} {s.figure:8s} {s.title}")
+        return 0
+    if args.reps < 1:
+        return _fail("--reps must be ≥ 1")
+    if args.jobs < 1:
+        return _fail("--jobs must be ≥ 1")
+    if args.seed < 0:
+        return _fail("--seed must be ≥ 0")
+    if args.max_budget is not None and args.max_budget < 0:
+        return _fail("--max-budget must be ≥ 0")
+    studies = [s for s in STUDIES.values() if s.in_all] if args.study == "all" else [STUDIES[args.study]]
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return _fail(f"--out {out}: {exc.strerror or exc}")
+    command = "irldc-experiment " + " ".join(shlex.quote(a) for a in argv)
+    print(f"{len(studies)} stud{'y' if len(studies) == 1 else 'ies'} ({', '.join(s.name for s in studies)}), "
+          f"{args.reps} repetitions each, seed {args.seed}, "
+          + (f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.jobs} local worker(s)"), flush=True)
+    t0 = time.perf_counter()
+    started = now()
+    try:
+        with open_executor(args.jobs, args.scheduler) as executor:
+            rows = run_studies(studies, reps=args.reps, seed=args.seed, executor=executor,
+                               max_budget=args.max_budget, show_progress=not args.no_progress)
+    except SchedulerError as exc:
+        return _fail(str(exc))
+    except KeyboardInterrupt:
+        return _fail("interrupted; nothing written")
+    seconds = time.perf_counter() - t0
+    n_tasks = sum(len({(r.method, r.point, r.repetition) for r in rows[s.name]}) for s in studies)
+    meta = {"command": command, "reps": args.reps, "seed": args.seed, "started": started,
+            "seconds_all_studies": seconds, "repetitions_per_second": n_tasks / seconds,
+            "executor": args.scheduler or f"local process pool, {args.jobs} worker(s)",
+            "max_budget": args.max_budget}
+    for s in studies:
+        paths = write_outputs(s, rows[s.name], out, meta)
+        print(f"{s.name}: " + ", ".join(str(p) for p in paths))
+    print(f"{n_tasks} repetitions in {seconds:.1f} s ({n_tasks / seconds:.2f} per second)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

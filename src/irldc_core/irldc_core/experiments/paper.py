@@ -1,0 +1,265 @@
+"""The simulated-navigation study of the paper (§5.1, Table 2; ALGORITHM.md §11) as data.
+
+One :class:`GridStudy` per figure, registered under its sub-command name.
+Methods (ALGORITHM.md §9): IRLDC, its ablations (no enhancement; no learner
+experience), policy combination, demonstration filtering and standard MLIRL
+with extra optimal demonstrations.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from functools import partial
+from pathlib import Path
+from typing import Callable, Optional, Tuple
+
+import numpy as np
+
+from ..points import ALL_A, ALL_B, parse_point
+from . import plots
+from .grid import GridTask, grid_context, run_grid_task
+from .registry import Study, register
+from .summary import area, below_everywhere, crossing_ratio, curve_summaries, find, mean_at
+
+IRLDC = "IRLDC"
+NO_ENHANCE = "IRLDC without enhancement"
+NO_EXPERIENCE = "IRLDC without learner experience"
+POLICY_COMBINATION = "policy combination"
+FILTERING = "demonstration filtering"
+MLIRL_EXTRA = "MLIRL + extra optimal demos"
+
+
+@dataclass(frozen=True)
+class Arm:
+    method: str             # label in CSV and figures
+    kind: str               # see GridTask.kind
+    options: tuple = ()     # sorted (name, value) pairs
+
+
+def arm(method, kind, **options):
+    return Arm(method, kind, tuple(sorted(options.items())))
+
+
+# The IRLDC configuration of every study (see docs/RESULTS.md, "what got us there").
+IRLDC_OPTIONS = {"batch": 10, "batch_mode": "steps", "beta": 5.0}
+
+
+def irldc(method=IRLDC, **options):
+    return arm(method, "irldc", **{**IRLDC_OPTIONS, **options})
+
+
+COMPARISON_ARMS = (
+    irldc(),
+    irldc(NO_ENHANCE, enhance=False),
+    irldc(NO_EXPERIENCE, use_experience=False),
+    arm(POLICY_COMBINATION, "policy_combination", batch=10, consistency=0.95),
+    arm(FILTERING, "filtering", batch=10),
+    arm(MLIRL_EXTRA, "mlirl_extra"),
+)
+
+
+def point(name):
+    """``(label, steps, optimality)`` from ``A5``/``B2``/``C`` or ``"<steps>@<percent>"``."""
+    m = re.fullmatch(r"(\d+)@(\d+)", name)
+    if m:
+        return name, int(m.group(1)), int(m.group(2)) / 100.0
+    p = parse_point(name)
+    return p.name, p.steps, p.optimality
+
+
+@dataclass(frozen=True)
+class GridStudy:
+    name: str
+    title: str
+    figure: str
+    arms: Tuple[Arm, ...]
+    points: Tuple[str, ...]
+    budget: int                     # critiques (or extra pairs) at the end of the curve; 0 = stage 1
+    step: int = 10
+    findings: Optional[Callable] = None
+    plot: Optional[Callable] = None
+    error_model: str = "habitual"
+    notes: str = ""
+    extra: dict = field(default_factory=dict)
+
+    def budgets(self, max_budget=None):
+        top = self.budget if max_budget is None else min(self.budget, max_budget)
+        return tuple(range(0, top + 1, self.step)) if top > 0 else (0,)
+
+    def tasks(self, reps, seed, max_budget=None):
+        budgets = self.budgets(max_budget)
+        out = []
+        for a in self.arms:
+            for name in self.points:
+                label, steps, optimality = point(name)
+                for rep in range(reps):
+                    out.append(GridTask(self.name, a.method, a.kind, label, steps, optimality, rep, seed,
+                                        budgets, a.options, error_model=self.error_model))
+        return out
+
+    def summarise(self, rows):
+        world = grid_context("grid_10x10")
+        curves = curve_summaries(rows)
+        out = {"study": self.name, "title": self.title, "figure": self.figure, "notes": self.notes,
+               "baselines": {"teacher": world.scorer.baselines.teacher, "random": world.scorer.baselines.random},
+               "methods": {a.method: dict(a.options, kind=a.kind) for a in self.arms},
+               "error_model": self.error_model, "curves": curves}
+        if self.findings is not None:
+            out["findings"] = self.findings(curves)
+        return out
+
+    def draw(self, rows, summary, out_dir):
+        stem = Path(out_dir) / self.name
+        if self.plot is not None:
+            return self.plot(self, summary, stem)
+        return plots.curves_figure(stem, summary["curves"], title=f"{self.figure}: {self.title}",
+                                   baselines=summary["baselines"])
+
+    def study(self):
+        return Study(self.name, self.title, self.figure, self.tasks, run_grid_task, self.summarise, self.draw)
+
+
+# --- findings, one per claim of ALGORITHM.md §11 ---------------------------------------------
+
+def _reach(c):
+    return {"teacher_level_at": c["teacher_level_at"], "runs_reaching": c["runs_reaching_teacher_level"],
+            "median_first_reach": c["median_first_reach"], "final_mean": c["final_mean"],
+            "final_std": c["final_std"], "repetitions": c["repetitions"]}
+
+
+def comparison_findings(curves, point_name):
+    ir, pc = find(curves, IRLDC), find(curves, POLICY_COMBINATION)
+    out = {
+        "stage1_mean": ir["start_mean"], "stage1_std": ir["start_std"],
+        "methods": {c["method"]: _reach(c) for c in curves},
+        "policy_combination_not_below_irldc_at": below_everywhere(pc, ir),
+        "area": {c["method"]: area(c) for c in curves},
+    }
+    if point_name == "B2":
+        out["eq15_ratio"] = crossing_ratio(ir, find(curves, MLIRL_EXTRA), (0.8, 0.85, 0.9, 0.95, 0.98))
+    return out
+
+
+def nonoptimal_findings(curves):
+    c = find(curves, IRLDC, "C")
+    budgets = [0, 50, 100, 200, c["budgets"][-1]]
+    return {
+        "mean_at": {k["point"]: {str(b): mean_at(k, b) for b in budgets} for k in curves},
+        "reach": {k["point"]: _reach(k) for k in curves},
+        # claim 3: points whose mean is below critiques-alone (C) at every budget > 0
+        "below_feedback_only_everywhere": [k["point"] for k in curves
+                                           if k["point"] != "C" and not below_everywhere(k, c)],
+        "area": {k["point"]: area(k) for k in curves},
+    }
+
+
+def sparse_findings(curves):
+    return {"reach": {k["point"]: _reach(k) for k in curves}, "area": {k["point"]: area(k) for k in curves}}
+
+
+def feedback_only_findings(curves):
+    out = {}
+    for k in curves:
+        xs, m = np.asarray(k["budgets"]), np.asarray(k["mean"])
+        thirds = np.array_split(np.arange(len(xs)), 3)
+        out[k["method"]] = dict(_reach(k), gain_per_third=[float(m[t[-1]] - m[max(t[0] - 1, 0)]) for t in thirds],
+                                mean_at={str(b): mean_at(k, b) for b in (0, 50, 100, 200, 300, int(xs[-1]))})
+    return out
+
+
+def exploration_findings(curves):
+    return {"methods": {k["method"]: dict(_reach(k), area=area(k)) for k in curves},
+            "order_by_area": [k["method"] for k in sorted(curves, key=area)]}
+
+
+def error_findings(curves):
+    out = {}
+    for k in curves:
+        m = np.asarray(k["mean"])
+        out[k["method"]] = dict(_reach(k), area=area(k), rise=float(m[-1] - m[0]),
+                                mean_at={str(b): mean_at(k, b) for b in (0, 50, 100, 200, int(k["budgets"][-1]))})
+    return {"methods": out}
+
+
+# --- figures beyond the default --------------------------------------------------------------
+
+def _point_colors(curves):
+    import matplotlib.pyplot as plt
+    cmap = plt.get_cmap("viridis")
+    colors = []
+    for c in curves:
+        _, steps, o = point(c["point"])
+        colors.append("black" if steps == 0 else cmap(o if o < 1.0 else steps / 110.0))
+    return colors
+
+
+def plot_by_point(study, summary, stem):
+    curves = summary["curves"]
+    labels = []
+    for c in curves:
+        _, steps, o = point(c["point"])
+        labels.append("C (no demonstrations)" if steps == 0 else f"{c['point']} ({steps} steps, {o:.0%})")
+    return plots.curves_figure(stem, curves, title=f"{study.figure}: {study.title}", baselines=summary["baselines"],
+                               labels=labels, colors=_point_colors(curves))
+
+
+def plot_sparse(study, summary, stem):
+    paths = plot_by_point(study, summary, stem)
+    pts = [c for c in summary["curves"] if c["teacher_level_at"] is not None]
+    paths += plots.needed_figure(Path(f"{stem}_needed"), [point(c["point"])[1] for c in pts],
+                                 [c["teacher_level_at"] for c in pts],
+                                 title="Fig. 6a: feedbacks IRLDC needs against demonstration size")
+    return paths
+
+
+def plot_comparison(study, summary, stem):
+    return plots.curves_figure(stem, summary["curves"], title=f"{study.figure}: {study.title}",
+                               xlabel=plots.PAIRS_AXIS, baselines=summary["baselines"])
+
+
+def stage1_summarise(study, rows):
+    out = GridStudy.summarise(study, rows)
+    out["points"] = [{"point": c["point"], "steps": point(c["point"])[1], "optimality": point(c["point"])[2],
+                      "mean": c["start_mean"], "std": c["start_std"], "repetitions": c["repetitions"]}
+                     for c in out.pop("curves")]
+    return out
+
+
+def plot_stage1(study, summary, stem):
+    return plots.stage1_figure(stem, summary["points"], baselines=summary["baselines"])
+
+
+class Stage1Study(GridStudy):
+    def summarise(self, rows):
+        return stage1_summarise(self, rows)
+
+
+OPTIMALITIES = tuple(range(20, 101, 10))
+STAGE1_POINTS = tuple(f"{n}@{o}" for n in (20, 50, 100, 200) for o in OPTIMALITIES) + tuple(
+    f"{10 * i}@100" for i in (1, 3, 4, 6, 7, 8, 9))
+
+PAPER_STUDIES = (
+    Stage1Study("stage1", "stage 1 (MLIRL on the demonstrations alone)", "Fig. 3",
+                (arm("MLIRL (stage 1)", "stage1", beta=5.0),), STAGE1_POINTS, 0, plot=plot_stage1),
+    GridStudy("compare-a5", "comparison at A5 (100 steps, 60 % optimal)", "Fig. 4a", COMPARISON_ARMS, ("A5",), 300,
+              findings=partial(comparison_findings, point_name="A5"), plot=plot_comparison),
+    GridStudy("compare-b2", "comparison at B2 (20 optimal steps)", "Fig. 4b", COMPARISON_ARMS, ("B2",), 300,
+              findings=partial(comparison_findings, point_name="B2"), plot=plot_comparison),
+    GridStudy("nonoptimal", "IRLDC with non-optimal demonstrations", "Fig. 5", (irldc(),),
+              ALL_A + ("B10", "C"), 300, findings=nonoptimal_findings, plot=plot_by_point),
+    GridStudy("sparse", "IRLDC with sparse optimal demonstrations", "Fig. 6", (irldc(),),
+              ALL_B + ("C",), 300, findings=sparse_findings, plot=plot_sparse),
+    GridStudy("feedback-only", "learning from critiques alone (point C)", "Fig. 7",
+              (irldc(), arm(POLICY_COMBINATION, "policy_combination", batch=10, consistency=0.95)), ("C",), 600,
+              findings=feedback_only_findings),
+    GridStudy("exploration", "learner policy in stage 2 (A5)", "Fig. 8",
+              tuple(irldc(f"IRLDC, {e}", exploration=e) for e in ("probabilistic", "greedy", "random")), ("A5",), 300,
+              findings=exploration_findings),
+    GridStudy("feedback-error", "feedback error (A5)", "Fig. 9a",
+              tuple(irldc(f"IRLDC, ε = {e}", epsilon=e) for e in (0.0, 0.1, 0.3, 0.5)), ("A5",), 300,
+              findings=error_findings, notes="ε = 0.3 is not in the paper's Table 2; added to show 'below 50 %'."),
+)
+
+for _spec in PAPER_STUDIES:
+    register(_spec.study())

@@ -1,0 +1,115 @@
+"""Run studies on a ``concurrent.futures`` executor and write their outputs.
+
+The executor is a local :class:`~concurrent.futures.ProcessPoolExecutor` or,
+with a scheduler address, a Dask ``distributed`` cluster through
+``Client.get_executor()`` — the same ``submit``/``as_completed`` code path.
+Results are gathered by task index, so the CSV does not depend on which
+worker finished first.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import json
+import multiprocessing
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from .grid import Row
+
+CSV_FIELDS = Row._fields
+
+
+class SchedulerError(RuntimeError):
+    """The Dask scheduler could not be reached."""
+
+
+@contextlib.contextmanager
+def open_executor(jobs=1, scheduler=None, *, connect_timeout=10):
+    """A local process pool of ``jobs`` workers, or the executor of a Dask cluster at ``scheduler``."""
+    if scheduler is None:
+        # spawn: workers start clean (no inherited threads), as Dask's do.
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            yield pool
+        return
+    from distributed import Client
+    try:
+        client = Client(scheduler, timeout=connect_timeout, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SchedulerError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
+    try:
+        with client.get_executor(pure=False) as executor:
+            yield executor
+    finally:
+        client.close()
+
+
+def execute(executor, jobs, progress=None):
+    """Run ``jobs`` — a list of ``(function, task)`` — and return their results in list order.
+
+    ``progress()`` is called once per finished job.
+    """
+    futures = {executor.submit(fn, task): i for i, (fn, task) in enumerate(jobs)}
+    results = [None] * len(jobs)
+    for future in as_completed(futures):
+        results[futures[future]] = future.result()
+        if progress is not None:
+            progress()
+    return results
+
+
+def run_studies(studies, *, reps, seed, executor, max_budget=None, show_progress=True):
+    """``{study name: rows}`` for every study, all repetitions on one executor."""
+    from tqdm import tqdm
+
+    jobs, owner = [], []
+    for study in studies:
+        for task in study.tasks(reps, seed, max_budget):
+            jobs.append((study.run, task))
+            owner.append(study.name)
+    with tqdm(total=len(jobs), unit="rep", desc="repetitions", disable=not show_progress,
+              dynamic_ncols=True, smoothing=0.05) as bar:
+        results = execute(executor, jobs, progress=lambda: bar.update(1))
+    rows = {study.name: [] for study in studies}
+    for name, result in zip(owner, results):
+        rows[name].extend(result)
+    return rows
+
+
+def write_csv(path, rows):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(CSV_FIELDS)
+        for r in rows:
+            w.writerow([r.study, r.method, r.point, r.repetition, r.critiques, r.extra_pairs,
+                        repr(float(r.score)), repr(float(r.normalised))])
+    return path
+
+
+def read_csv(path):
+    """The rows of a study CSV written by :func:`write_csv`."""
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        if tuple(reader.fieldnames or ()) != CSV_FIELDS:
+            raise ValueError(f"{path}: expected columns {', '.join(CSV_FIELDS)}, got {reader.fieldnames}")
+        return [Row(d["study"], d["method"], d["point"], int(d["repetition"]), int(d["critiques"]),
+                    int(d["extra_pairs"]), float(d["score"]), float(d["normalised"])) for d in reader]
+
+
+def write_outputs(study, rows, out_dir, meta):
+    """CSV, JSON summary and figures of one study in ``out_dir``; returns the paths written."""
+    out_dir = Path(out_dir)
+    csv_path = write_csv(out_dir / f"{study.name}.csv", rows)
+    summary = dict(study.summarise(rows), **meta)
+    json_path = out_dir / f"{study.name}.json"
+    json_path.write_text(json.dumps(summary, indent=1, ensure_ascii=False))
+    figures = study.plot(rows, summary, out_dir)
+    return [csv_path, json_path, *figures]
+
+
+def now():
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
