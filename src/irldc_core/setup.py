@@ -23,6 +23,8 @@ setup(
     entry_points={
         "console_scripts": [
             "irldc-teach = irldc_core.cli:teach_main",
+            "irldc-experiment = irldc_core.experiments.cli:main",
+            "irldc-highway = irldc_core.domains.highway_cli:main",
         ],
     },
 )

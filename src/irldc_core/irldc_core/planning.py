@@ -40,11 +40,14 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from ._kernels import soft_sweep
 from .mdp import TabularMDP
 
 DENSE_MAX_STATES = 800
-NONMONOTONE = 100.0
 SWEEP_UNTIL = 1e-3
+MAX_SWEEPS = 20_000
+NEWTON_TRIES = 40
+NONMONOTONE = 100.0
 
 
 class ConvergenceWarning(RuntimeWarning):
@@ -92,7 +95,7 @@ def soft_solve(mdp: TabularMDP, theta, beta, *, warm=None, tol=1e-10, max_iter=N
         elif isinstance(warm, SoftSolution) and warm.factor is not None and warm.factor.mdp is mdp:
             factor = warm.factor
     if method == "newton":
-        sol = _newton(mdp, R, beta, V0, factor, tol, 300 if max_iter is None else max_iter, jacobian)
+        sol = _newton(mdp, R, beta, V0, factor, tol, 100 if max_iter is None else max_iter, jacobian)
     elif method == "sweep":
         sol = _sweep(mdp, R, beta, V0, tol, 100_000 if max_iter is None else max_iter, jacobian)
     else:
@@ -161,72 +164,155 @@ def _dense_P(mdp):
     return Pd
 
 
-def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
-    """Newton on ``F(V) = V − B(V)``, reusing a factorisation while it still contracts.
+class _Newton(NamedTuple):
+    V: np.ndarray
+    Q: np.ndarray
+    pi: np.ndarray
+    log_pi: np.ndarray
+    BV: np.ndarray
+    residual: float
+    iterations: int
+    converged: bool
+    solver: Optional["LinearSolver"]
 
-    A factorisation ``J_old`` from a nearby θ (a warm start) is reused for chord steps
-    ``V ← V − J_old⁻¹ F(V)`` as long as each shrinks the residual by half; otherwise ``J``
-    is refactorised at the current point (a true Newton step). Far from the solution
-    Newton behaves like policy iteration — the residual may grow for a few steps before
-    it collapses — so a fresh step is taken unless it blows the residual up beyond
-    ``NONMONOTONE`` × the best seen; then it is halved a few times, and as a last resort
-    replaced by one plain sweep.
+
+def _newton_local(mdp, R, beta, V, tol, max_iter, solver=None, slack=NONMONOTONE):
+    """Newton on ``F(V) = V − B(V)`` from ``V``; stops when a step fails.
+
+    A factorisation from a nearby problem is first reused for chord steps
+    ``V ← V − J_old⁻¹ F(V)`` while each halves the residual; otherwise ``J = I − γWP``
+    is refactorised at the current point. Far from the solution Newton behaves like
+    policy iteration — the residual may grow for a few steps before it collapses — so a
+    fresh step is taken unless it leaves the residual above ``slack`` × the best seen
+    (halved up to three times); if none qualifies, Newton is outside its basin.
     """
-    n, k = R.shape
-    V = np.zeros(n) if V0 is None else V0.copy()
     Q, pi, log_pi, BV = _backup(mdp, R, V, beta)
     res = np.abs(V - BV).max()
-    it = 0
-    # Far from the solution, Newton behaves like policy iteration and needs about as many
-    # steps as the map is wide; plain sweeps shrink the residual by γ each, whatever the
-    # size. So sweep (cheap) until the residual is small, then let Newton finish.
-    while res > SWEEP_UNTIL * max(1.0, np.abs(BV).max()) and it < max_iter:
-        V = BV
-        Q, pi, log_pi, BV = _backup(mdp, R, V, beta)
-        res = np.abs(V - BV).max()
-        it += 1
     best = res
-    solver, fresh = (factor if factor is not None and not factor.dense else None), False
+    fresh = False
+    it = 0
     while True:
-        converged = res <= tol * max(1.0, np.abs(BV).max())
-        if converged or it >= max_iter:
-            break
-        it += 1
+        if res <= tol * max(1.0, np.abs(BV).max()):
+            return _Newton(V, Q, pi, log_pi, BV, res, it, True, solver)
+        if it >= max_iter:
+            return _Newton(V, Q, pi, log_pi, BV, res, it, False, solver)
         if solver is None:
             solver, fresh = _factor(mdp, pi * (1.0 + beta * (Q - BV[:, None]))), True
-        step = _safe_solve(solver, V - BV) if solver is not None else None
+            if solver is None:
+                return _Newton(V, Q, pi, log_pi, BV, res, it, False, None)
+        step = _safe_solve(solver, V - BV)
         accepted = False
         t = 1.0
         while step is not None and t >= 1.0 / 8:
-            V_new = V - t * step
-            Q_n, pi_n, log_pi_n, BV_n = _backup(mdp, R, V_new, beta)
-            res_n = np.abs(V_new - BV_n).max()
+            V_n = V - t * step
+            Q_n, pi_n, log_pi_n, BV_n = _backup(mdp, R, V_n, beta)
+            res_n = np.abs(V_n - BV_n).max()
             if not fresh:                       # chord step: must contract, else refactorise
                 accepted = res_n <= 0.5 * res
                 break
-            if np.isfinite(res_n) and res_n < NONMONOTONE * best:
+            if np.isfinite(res_n) and res_n < slack * best:
                 accepted = True
                 break
             t *= 0.5
-        if not accepted and not fresh:
-            solver = None                       # stale factorisation: retry with a fresh one
-            it -= 1
-            continue
         if not accepted:
-            V_new = BV
-            Q_n, pi_n, log_pi_n, BV_n = _backup(mdp, R, V_new, beta)
-            res_n = np.abs(V_new - BV_n).max()
-        V, Q, pi, log_pi, BV, res = V_new, Q_n, pi_n, log_pi_n, BV_n, res_n
+            if fresh:
+                return _Newton(V, Q, pi, log_pi, BV, res, it, False, solver)
+            solver = None                       # stale factorisation: retry with a fresh one
+            continue
+        it += 1
+        V, Q, pi, log_pi, BV, res = V_n, Q_n, pi_n, log_pi_n, BV_n, res_n
         best = min(best, res)
         fresh = False
+
+
+def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
+    """The soft fixed point for reward ``R``: sweeps, Newton, and accelerated sweeps.
+
+    1. From a cold start, cheap fused sweeps until the residual is ``SWEEP_UNTIL``·|V|.
+    2. Newton (:func:`_newton_local`), quadratic once in its basin, for up to
+       ``NEWTON_TRIES`` steps.
+    3. The Boltzmann backup is not a contraction for every β (Asadi & Littman 2017):
+       near-degenerate fixed points exist whose Newton basin is tiny. There, sweeps
+       with Anderson acceleration (:func:`_anderson_sweeps`) still make steady
+       progress; they run to the tolerance (at most ``MAX_SWEEPS``) and Newton polishes.
+    ``max_iter`` caps the Newton steps; the reported ``iterations`` add the sweeps.
+    """
+    n, k = R.shape
+    V = np.zeros(n) if V0 is None else V0.copy()
+    solver = None if factor is None or factor.dense else factor
+    sweeps = 0
+    if V0 is None:
+        _, _, _, BV = _backup(mdp, R, V, beta)
+        scale = max(1.0, np.abs(BV).max())
+        if np.abs(V - BV).max() > SWEEP_UNTIL * scale:
+            V, sweeps = _anderson_sweeps(mdp, R, beta, BV, SWEEP_UNTIL * scale, MAX_SWEEPS, memory=0)
+    out = _newton_local(mdp, R, beta, V, tol, min(max_iter, NEWTON_TRIES), solver)
+    iterations = out.iterations
+    if not out.converged and iterations < max_iter:
+        scale = max(1.0, np.abs(out.BV).max())
+        start = out.V if out.residual < np.abs(V - _backup(mdp, R, V, beta)[3]).max() else V
+        V, used = _anderson_sweeps(mdp, R, beta, start, tol * scale, MAX_SWEEPS)
+        sweeps += used
+        out = _newton_local(mdp, R, beta, V, tol, max_iter - iterations, out.solver, slack=1.0)
+        iterations += out.iterations
     dQ = None
+    solver = out.solver
     if jacobian:
-        # Report values at the last backup: Q and π are consistent with BV.
-        W = pi * (1.0 + beta * (Q - BV[:, None]))
+        # Values at the last backup: Q and π are consistent with BV.
+        W = out.pi * (1.0 + beta * (out.Q - out.BV[:, None]))
         Phi = mdp.features
         dV, solver = _jacobian_solve(mdp, W, np.einsum("sa,sam->sm", W, Phi), solver)
         dQ = Phi + mdp.gamma * (mdp.P @ dV).reshape(n, k, -1)
-    return SoftSolution(Q, dQ, pi, log_pi, BV, it, bool(converged), float(res), solver)
+    return SoftSolution(out.Q, dQ, out.pi, out.log_pi, out.BV, iterations + sweeps, out.converged,
+                        float(out.residual), solver)
+
+
+def _anderson_sweeps(mdp, R, beta, V, until, max_iter, memory=6):
+    """Fused value sweeps ``V ← B(V)`` with Anderson acceleration (Walker & Ni 2011)
+    until ``|B(V) − V| ≤ until``; returns ``(V, sweeps used)``.
+
+    Plain sweeps shrink the residual by about γ each and much less near a
+    near-degenerate fixed point; mixing the last ``memory`` iterates by least squares
+    restores fast convergence. A mixed step that grows the residual restarts the history.
+    """
+    n, k = R.shape
+    P = mdp.P
+    R = np.ascontiguousarray(R)
+    Q, pi, none = np.zeros((n, k)), np.empty((n, k)), np.empty((n, k, 0))
+    out = np.empty((n, 1))
+
+    def backup(v):
+        soft_sweep(P.indptr, P.indices, P.data, k, mdp.gamma, beta, R, none, v.reshape(n, 1), out, Q, none, pi, False)
+        return out[:, 0].copy()
+
+    dG, dF = [], []
+    g_prev = f_prev = None
+    best = np.inf
+    for it in range(1, max_iter + 1):
+        g = backup(V)
+        f = g - V
+        res = np.abs(f).max()
+        if res <= until:
+            return g, it
+        if res > 10 * best:                   # the mixture went astray: restart from here
+            dG.clear()
+            dF.clear()
+            g_prev = None
+        best = min(best, res)
+        if g_prev is not None:
+            dG.append(g - g_prev)
+            dF.append(f - f_prev)
+            if len(dG) > memory:
+                dG.pop(0)
+                dF.pop(0)
+        g_prev, f_prev = g, f
+        if dF and memory:
+            Fm = np.column_stack(dF)
+            coef, *_ = np.linalg.lstsq(Fm, f, rcond=None)
+            V = g - np.column_stack(dG) @ coef
+        else:
+            V = g
+    return V, max_iter
 
 
 def _factor(mdp, W):
@@ -268,39 +354,35 @@ def _jacobian_solve(mdp, W, b, solver, rtol=1e-13, max_refine=25):
 
 
 def _sweep(mdp, R, beta, V0, tol, max_iter, jacobian):
-    """The §2 recursion as written: one sparse product advances [V | dV]."""
+    """The §2 recursion as written: one fused pass over ``P`` advances ``[V | dV]``."""
     n, k = R.shape
     m = mdp.n_features
-    Phi = mdp.features
+    P = mdp.P
     X = np.zeros((n, 1 + m if jacobian else 1))
     if V0 is not None:
         X[:, 0] = V0
-    Q = dQ = None
+    X_out = np.empty_like(X)
+    Q = np.full((n, k), np.inf)
+    dQ = np.full((n, k, m), np.inf) if jacobian else np.empty((n, k, 0))
+    pi = np.empty((n, k))
+    R = np.ascontiguousarray(R)
     converged = False
-    it = 0
     res = np.inf
+    it = 0
     while it < max_iter:
         it += 1
-        Y = (mdp.P @ X).reshape(n, k, -1)
-        Q_new = R + mdp.gamma * Y[:, :, 0]
-        pi, log_pi = _softmax(Q_new, beta)
-        V = np.einsum("sa,sa->s", pi, Q_new)
-        X[:, 0] = V
+        q_change, q_abs, dq_change, dq_abs = soft_sweep(
+            P.indptr, P.indices, P.data, k, mdp.gamma, beta, R, mdp.features, X, X_out, Q, dQ, pi, jacobian)
+        X, X_out = X_out, X
+        res = q_change / max(1.0, q_abs)
         if jacobian:
-            dQ_new = Phi + mdp.gamma * Y[:, :, 1:]
-            W = pi * (1.0 + beta * (Q_new - V[:, None]))
-            X[:, 1:] = np.einsum("sa,sam->sm", W, dQ_new)
-        if Q is not None:
-            res = np.abs(Q_new - Q).max() / max(1.0, np.abs(Q_new).max())
-            if jacobian:
-                res = max(res, np.abs(dQ_new - dQ).max() / max(1.0, np.abs(dQ_new).max()))
-            converged = res <= tol
-        Q = Q_new
-        if jacobian:
-            dQ = dQ_new
-        if converged:
+            res = max(res, dq_change / max(1.0, dq_abs))
+        if res <= tol:
+            converged = True
             break
-    return SoftSolution(Q, dQ, pi, log_pi, V, it, bool(converged), float(res))
+    log_pi = beta * Q - beta * Q.max(axis=1, keepdims=True)
+    log_pi -= np.log(np.exp(log_pi).sum(axis=1, keepdims=True))
+    return SoftSolution(Q, dQ if jacobian else None, pi, log_pi, X[:, 0].copy(), it, bool(converged), float(res))
 
 
 # ----------------------------------------------------------------- hard planning (§8)

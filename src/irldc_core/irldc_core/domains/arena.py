@@ -177,3 +177,50 @@ def heading_yaw(heading):
 def yaw_heading(yaw):
     """The heading index nearest to ``yaw`` (rad)."""
     return int(round(yaw / (math.pi / 2))) % N_HEADINGS
+
+
+# ---- the arena's transition model from logged triplets (ALGORITHM.md §7)
+MODEL_FORMAT = "irldc-arena-transitions-1"
+
+
+def estimate_arena_transitions(world: ArenaWorld, triplets, *, alpha=0.1):
+    """``T̂`` ``(n*k, n)`` from ``(state, action, next_state)`` triplets, the nominal motion as prior.
+
+    §7 with ``prior = world.next_state``; goal rows stay absorbing, as in the nominal model
+    (an episode ends there, whatever the robot did next).
+    """
+    from ..transitions import estimate_transitions
+    T = estimate_transitions(triplets, world.n_states, world.n_actions, alpha=alpha,
+                             prior=world.next_state).tolil()
+    for g in world.goal_states:
+        for a in range(world.n_actions):
+            T.rows[g * world.n_actions + a], T.data[g * world.n_actions + a] = [int(g)], [1.0]
+    return sp.csr_matrix(T)
+
+
+def save_transition_model(path, world: ArenaWorld, triplets, *, alpha=0.1):
+    """Write the triplets and the §7 model they give to ``path`` (``.npz``), tied to the domain file's hash."""
+    trip = np.asarray(triplets, dtype=np.int64).reshape(-1, 3)
+    T = estimate_arena_transitions(world, trip, alpha=alpha)
+    np.savez_compressed(path, format=MODEL_FORMAT, domain=world.name, domain_sha256=world.spec.sha256,
+                        triplets=trip, alpha=alpha, data=T.data, indices=T.indices, indptr=T.indptr,
+                        shape=np.array(T.shape))
+    return T
+
+
+def load_transition_model(path, world: ArenaWorld):
+    """The ``(n*k, n)`` CSR model saved by :func:`save_transition_model`; ``ValueError`` naming the file."""
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            fields = {k: f[k] for k in f.files}
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: not a transition model file ({exc})") from None
+    if str(fields.get("format", "")) != MODEL_FORMAT:
+        raise ValueError(f"{path}: format is {fields.get('format')!r}, expected {MODEL_FORMAT!r}")
+    if str(fields["domain_sha256"]) != world.spec.sha256:
+        raise ValueError(f"{path}: estimated on another domain file ({fields['domain']}); "
+                         f"{world.spec.source} has changed or is a different arena")
+    shape = tuple(int(v) for v in fields["shape"])
+    if shape != (world.n_states * world.n_actions, world.n_states):
+        raise ValueError(f"{path}: shape {shape} does not fit {world.name}")
+    return sp.csr_matrix((fields["data"], fields["indices"], fields["indptr"]), shape=shape)

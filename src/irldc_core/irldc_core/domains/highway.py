@@ -269,3 +269,18 @@ class HighwayWorld:
 
     def state_of(self, state) -> HighwayState:
         return self._decoded[int(state)]
+
+
+def perceive(pairs, error, n_actions, rng):
+    """Demonstrations as the learner perceives them (paper §5.2): each action is replaced,
+    with probability ``error``, by one of the other ``k − 1`` actions chosen uniformly.
+
+    ``pairs (N, 2)`` of (state, action); returns a new array.
+    """
+    if not 0.0 <= error <= 1.0:
+        raise ValueError(f"error: must be a probability, got {error}")
+    pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    wrong = rng.random(len(pairs)) < error
+    shift = rng.integers(1, n_actions, size=len(pairs))
+    pairs[wrong, 1] = (pairs[wrong, 1] + shift[wrong]) % n_actions
+    return pairs

@@ -9,13 +9,13 @@ The road is drawn from the far end of the window (top) down to the learner's
 row (``gap = 0``, bottom); lane dividers scroll one dash per decision so that
 a person sees the road move even when the traffic pattern repeats::
 
-     left   middle  right
-    |      :      :      |
+      left  middle right
+    |                    |
     | [==] :      :      |   2 ahead
-    |      :      : [==] |   1 ahead
+    |               [==] |   1 ahead
     |      : /^^\\ :      |   alongside
-    |      :      :      |
-     high speed, middle lane        decision 12: speed up ^^
+    |                    |
+     high speed, middle lane          decision 12: speed up ^^
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def render_road(world: HighwayWorld, state, action=None, *, step=None, critique=
     lines = []
     if title:
         lines.append(_paint(title, "bold", colour))
-    lines.append(" " + "".join(name.center(CELL + 1) for name in world.lanes).rstrip())
+    lines.append(" " + " ".join(name.center(CELL) for name in world.lanes).rstrip())
     lines.append(_border(tick + W, colour))
     for gap in range(W - 1, -1, -1):
         cells = []
@@ -72,7 +72,8 @@ def render_road(world: HighwayWorld, state, action=None, *, step=None, critique=
         verdict = ""
         if critique is not None:
             verdict = "  " + (_paint("good", "good", colour) if critique > 0 else _paint("bad", "bad", colour))
-        where = f"{where:<34} decision{number}: {ACTION_WORDS[int(action)]} {ARROWS[int(action)]}{verdict}"
+        pad = " " * max(1, 34 - len(strip_ansi(where)))
+        where = f"{where}{pad}decision{number}: {ACTION_WORDS[int(action)]} {ARROWS[int(action)]}{verdict}"
     lines.append(where.rstrip())
     if status:
         lines.append(status)

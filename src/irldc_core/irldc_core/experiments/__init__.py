@@ -7,5 +7,6 @@ Another domain adds its studies with :func:`~.registry.register`.
 
 from .registry import STUDIES, Study, register
 from . import paper  # noqa: F401  (registers the paper's studies)
+from . import highway  # noqa: F401  (registers the highway study, paper §5.2)
 
 __all__ = ["STUDIES", "Study", "register"]

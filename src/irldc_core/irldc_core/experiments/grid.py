@@ -7,9 +7,9 @@ process ran it or in what order.
 
 Random streams **(project rule)**: every stream comes from a
 :class:`numpy.random.SeedSequence` keyed by names, not by position.
-The demonstrations of a repetition are keyed by ``(seed, point, repetition)``
-only, so every method and every study at point A5 starts from the same
-demonstrations (a paired comparison); the interaction (teacher errors,
+The demonstrations of a repetition are keyed by ``(seed, size, optimality,
+error model, repetition)`` only, so every method and every study at point A5
+starts from the same demonstrations (a paired comparison); the interaction (teacher errors,
 exploration, extra optimal demonstrations) is keyed by
 ``(seed, study, method, point, repetition)``.
 """
@@ -22,13 +22,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..baselines import FilteringLearner, PolicyCombinationLearner, mlirl_extra_optimal
+from ..baselines import PolicyCombinationLearner
 from ..domains.gridworld import GridWorld
 from ..evaluation import Scorer
-from ..framework import IRLDCLearner, run_teaching
+from ..framework import run_teaching
 from ..likelihood import mlirl
 from ..teachers import SimulatedTeacher, demonstrations, optimal_actions
 from .curves import at_budgets
+from .learners import RestartingFilteringLearner, RestartingIRLDCLearner, extra_optimal_fit
 
 DEMO_STREAM = 0x44454D4F    # "DEMO": the spawn-key tag of demonstration streams
 
@@ -67,7 +68,10 @@ def stable_key(text):
 
 
 def demo_seed(task: GridTask):
-    return np.random.SeedSequence(task.seed, spawn_key=(DEMO_STREAM, stable_key(task.point), task.repetition))
+    # Keyed by what the demonstrations are (size, optimality), not by the point's label:
+    # A5 of a comparison and "100@60" of stage 1 are the same demonstrations.
+    what = f"{task.steps}@{round(task.optimality * 100)}:{task.error_model}"
+    return np.random.SeedSequence(task.seed, spawn_key=(DEMO_STREAM, stable_key(what), task.repetition))
 
 
 def interaction_seed(task: GridTask):
@@ -94,14 +98,15 @@ def run_grid_task(task: GridTask):
     opts = dict(task.options)
     demos = demonstrations(ctx.world, ctx.optimal, task.steps, task.optimality,
                            np.random.default_rng(demo_seed(task)), model=task.error_model).pairs
-    teacher_seq, loop_seq = interaction_seed(task).spawn(2)
+    teacher_seq, loop_seq, fit_seq = interaction_seed(task).spawn(3)
     if task.kind == "stage1":
         norm = np.array([ctx.scorer.normalised(mlirl(ctx.world.mdp, demos, opts.get("beta", 5.0)))
                          if len(demos) else ctx.scorer.normalised(np.zeros(ctx.world.mdp.n_features))])
         return _rows(task, ctx, [0], norm, extra=False)
     if task.kind == "mlirl_extra":
-        return _rows(task, ctx, task.budgets, _extra_optimal_curve(task, ctx, demos, loop_seq, opts), extra=True)
-    learner = _learner(task.kind, ctx.world.mdp, opts)
+        return _rows(task, ctx, task.budgets, _extra_optimal_curve(task, ctx, demos, loop_seq, fit_seq, opts),
+                     extra=True)
+    learner = _learner(task.kind, ctx.world.mdp, opts, np.random.default_rng(fit_seq))
     epsilon = float(opts.get("epsilon", 0.0))
     teacher = SimulatedTeacher(ctx.optimal, epsilon, rng=np.random.default_rng(teacher_seq))
     run = run_teaching(ctx.world, learner, teacher, demos, budget=max(task.budgets),
@@ -112,28 +117,32 @@ def run_grid_task(task: GridTask):
     return _rows(task, ctx, task.budgets, at_budgets(crit, norm, task.budgets), extra=False)
 
 
-def _learner(kind, mdp, opts):
+def _learner(kind, mdp, opts, fit_rng):
     beta = float(opts.get("beta", 5.0))
+    restarts = int(opts.get("restarts", 0))
     if kind == "irldc":
         # The learner's assumed feedback error ε (§4) defaults to the teacher's true one.
         assumed = float(opts.get("assumed_epsilon", opts.get("epsilon", 0.0)))
-        return IRLDCLearner(mdp, beta=beta, epsilon=assumed, enhance=bool(opts.get("enhance", True)),
-                            use_experience=bool(opts.get("use_experience", True)))
+        return RestartingIRLDCLearner(mdp, beta=beta, epsilon=assumed, enhance=bool(opts.get("enhance", True)),
+                                      use_experience=bool(opts.get("use_experience", True)),
+                                      restarts=restarts, rng=fit_rng)
     if kind == "policy_combination":
         return PolicyCombinationLearner(mdp, beta=beta, consistency=float(opts.get("consistency", 0.95)))
     if kind == "filtering":
-        return FilteringLearner(mdp, beta=beta)
+        return RestartingFilteringLearner(mdp, beta=beta, restarts=restarts, rng=fit_rng)
     raise ValueError(f"method kind: unknown {kind!r}")
 
 
-def _extra_optimal_curve(task, ctx, demos, seq, opts):
+def _extra_optimal_curve(task, ctx, demos, seq, fit_seq, opts):
     """MLIRL on ``D_T`` plus the first ``b`` pairs of one optimal demonstration stream, per budget b."""
     extra = demonstrations(ctx.world, ctx.optimal, max(task.budgets), 1.0, np.random.default_rng(seq),
                            model=task.error_model).pairs
     beta = float(opts.get("beta", 5.0))
+    restarts = int(opts.get("restarts", 0))
+    fit_rng = np.random.default_rng(fit_seq)
     theta, out = None, []
     for b in task.budgets:
-        theta = mlirl_extra_optimal(ctx.world.mdp, demos, extra[:b], beta, theta)
+        theta = extra_optimal_fit(ctx.world.mdp, demos, extra[:b], beta, theta, restarts, fit_rng)
         out.append(ctx.scorer.normalised(theta))
     return np.array(out)
 

@@ -9,7 +9,7 @@ with extra optimal demonstrations.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import Callable, Optional, Tuple
@@ -81,7 +81,7 @@ class GridStudy:
     plot: Optional[Callable] = None
     error_model: str = "habitual"
     notes: str = ""
-    extra: dict = field(default_factory=dict)
+    in_all: bool = True
 
     def budgets(self, max_budget=None):
         top = self.budget if max_budget is None else min(self.budget, max_budget)
@@ -117,7 +117,8 @@ class GridStudy:
                                    baselines=summary["baselines"])
 
     def study(self):
-        return Study(self.name, self.title, self.figure, self.tasks, run_grid_task, self.summarise, self.draw)
+        return Study(self.name, self.title, self.figure, self.tasks, run_grid_task, self.summarise, self.draw,
+                     in_all=self.in_all)
 
 
 # --- findings, one per claim of ALGORITHM.md §11 ---------------------------------------------
@@ -159,11 +160,15 @@ def sparse_findings(curves):
 
 
 def feedback_only_findings(curves):
-    out = {}
+    # eq. 15 from scratch: critiques alone (IRLDC) against optimal pairs alone (MLIRL)
+    out = {"eq15_ratio": crossing_ratio(find(curves, IRLDC), find(curves, MLIRL_EXTRA),
+                                        (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.98))}
     for k in curves:
         xs, m = np.asarray(k["budgets"]), np.asarray(k["mean"])
-        thirds = np.array_split(np.arange(len(xs)), 3)
-        out[k["method"]] = dict(_reach(k), gain_per_third=[float(m[t[-1]] - m[max(t[0] - 1, 0)]) for t in thirds],
+        # the gain of the mean curve over each third of the budget range ("slowly at first")
+        edges = np.searchsorted(xs, np.linspace(0, xs[-1], 4))
+        gains = [float(m[min(b, len(m) - 1)] - m[a]) for a, b in zip(edges[:-1], edges[1:])]
+        out[k["method"]] = dict(_reach(k), gain_per_third=gains,
                                 mean_at={str(b): mean_at(k, b) for b in (0, 50, 100, 200, 300, int(xs[-1]))})
     return out
 
@@ -251,7 +256,8 @@ PAPER_STUDIES = (
     GridStudy("sparse", "IRLDC with sparse optimal demonstrations", "Fig. 6", (irldc(),),
               ALL_B + ("C",), 300, findings=sparse_findings, plot=plot_sparse),
     GridStudy("feedback-only", "learning from critiques alone (point C)", "Fig. 7",
-              (irldc(), arm(POLICY_COMBINATION, "policy_combination", batch=10, consistency=0.95)), ("C",), 600,
+              (irldc(), arm(POLICY_COMBINATION, "policy_combination", batch=10, consistency=0.95),
+               arm(MLIRL_EXTRA, "mlirl_extra")), ("C",), 600,
               findings=feedback_only_findings),
     GridStudy("exploration", "learner policy in stage 2 (A5)", "Fig. 8",
               tuple(irldc(f"IRLDC, {e}", exploration=e) for e in ("probabilistic", "greedy", "random")), ("A5",), 300,
@@ -259,6 +265,12 @@ PAPER_STUDIES = (
     GridStudy("feedback-error", "feedback error (A5)", "Fig. 9a",
               tuple(irldc(f"IRLDC, ε = {e}", epsilon=e) for e in (0.0, 0.1, 0.3, 0.5)), ("A5",), 300,
               findings=error_findings, notes="ε = 0.3 is not in the paper's Table 2; added to show 'below 50 %'."),
+    # Not a figure of the paper: the levers tried to bring IRLDC at A5 to teacher level sooner.
+    GridStudy("levers-a5", "IRLDC levers at A5 (not in the paper)", "-",
+              (irldc(), irldc("IRLDC, batch 5", batch=5), irldc("IRLDC, β = 2", beta=2.0),
+               irldc("IRLDC, assumed ε = 0.1", assumed_epsilon=0.1),
+               irldc("IRLDC, restarted fits", restarts=1)), ("A5",), 200,
+              findings=exploration_findings, in_all=False),
 )
 
 for _spec in PAPER_STUDIES:

@@ -1,0 +1,1 @@
+../../irldc_core/irldc_core/domains/data/arena_b.yaml

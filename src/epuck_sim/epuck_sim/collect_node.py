@@ -1,0 +1,139 @@
+"""``collect_transitions``: drive the e-puck to log ``(state, action, next_state)`` and save the §7 model.
+
+Runs beside ``sim`` and ``tracker`` (or a real e-puck and camera) and drives
+the robot through the arena body (:mod:`epuck_sim.arena_body`): at each
+state it tries the action it has tried least there (ties at random), so the
+log covers the arena evenly. Every triplet is appended to ``log`` (CSV,
+flushed line by line) the moment it is observed, so a crash loses nothing
+and ``resume:=true`` continues a log. At the end (``actions`` triplets, or
+Ctrl-C) it writes ``model``: the triplets and
+``T̂ = (count + α·prior) / (count[s,a] + α)`` with the nominal motion as the
+prior (ALGORITHM.md §7; :func:`irldc_core.domains.arena.save_transition_model`),
+which the estimator loads with ``load_transition_model``.
+
+    collect_transitions --ros-args -p use_sim_time:=true -p actions:=400 -p model:=out/arena_a_T.npz
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from irldc_core.domains.arena import ArenaWorld, save_transition_model
+from irldc_core.transitions import count_triplets
+
+from . import ros_common as rc
+from .arena_body import ArenaBody
+
+
+def read_log(path, world):
+    """Triplets ``(N, 3)`` from a CSV log; ``ValueError`` naming the file and line."""
+    rows = []
+    for number, line in enumerate(Path(path).read_text().splitlines(), start=1):
+        if not line.strip() or line.startswith("#"):
+            continue
+        try:
+            s, a, s2 = (int(v) for v in line.split(","))
+        except ValueError:
+            raise ValueError(f"{path}: line {number}: expected 'state,action,next_state', got {line!r}") from None
+        if not (0 <= s < world.n_states and 0 <= a < world.n_actions and 0 <= s2 < world.n_states):
+            raise ValueError(f"{path}: line {number}: ({s}, {a}, {s2}) is outside {world.name}")
+        rows.append((s, a, s2))
+    return np.array(rows, dtype=np.int64).reshape(-1, 3)
+
+
+class Collector(Node):
+    def __init__(self, **kwargs):
+        super().__init__("collect_transitions", **kwargs)
+        domain = rc.declare(self, "domain_file", "arena_a", "arena domain YAML or shipped name", read_only=True)
+        self.target = rc.declare(self, "actions", 200, "triplets to collect (this run plus a resumed log)",
+                                 lo=1, hi=10**7, read_only=True)
+        self.log_path = Path(rc.declare(self, "log", "out/arena_transitions/triplets.csv",
+                                        "CSV log of state,action,next_state (appended, flushed)", read_only=True))
+        self.model_path = Path(rc.declare(self, "model", "out/arena_transitions/model.npz",
+                                          "where the §7 model is written at the end", read_only=True))
+        self.alpha = rc.declare(self, "alpha", 0.1, "Dirichlet weight of the nominal prior (§7)", lo=1e-6, hi=100.0,
+                                read_only=True)
+        resume = rc.declare(self, "resume", False, "continue the log instead of starting a new one", read_only=True)
+        seed = rc.declare(self, "seed", 0, "random seed (ties between least-tried actions)", lo=0, hi=2**31 - 1,
+                          read_only=True)
+        self.world = ArenaWorld(domain)
+        self.rng = np.random.default_rng(seed)
+        self.triplets = read_log(self.log_path, self.world) if resume and self.log_path.exists() else \
+            np.zeros((0, 3), dtype=np.int64)
+        self.counts = count_triplets(self.triplets, self.world.n_states, self.world.n_actions)
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        self.log = open(self.log_path, "a" if resume else "w", encoding="utf-8")
+        if not resume:
+            self.log.write(f"# {self.world.name} {self.world.spec.sha256}\n# state,action,next_state\n")
+            self.log.flush()
+        self.body = ArenaBody(self, self.world)
+        self.current = None               # (state, action) being executed
+        self.done = len(self.triplets) >= self.target
+        self.create_timer(0.05, self.on_tick)
+        self.get_logger().info(f"collecting {self.target} triplets in {self.world.name} "
+                               f"({len(self.triplets)} already logged) into {self.log_path}")
+
+    def on_tick(self):
+        if self.done:
+            return
+        if self.current is not None:
+            next_state = self.body.poll()
+            if next_state is None:
+                return
+            s, a = self.current
+            self.current = None
+            self.log.write(f"{s},{a},{next_state}\n")
+            self.log.flush()
+            self.triplets = np.vstack([self.triplets, [[s, a, next_state]]])
+            self.counts[s, a] += 1
+            if len(self.triplets) % 10 == 0:
+                self.get_logger().info(f"{len(self.triplets)}/{self.target} triplets")
+            self.done = len(self.triplets) >= self.target
+            return
+        s = self.body.state()
+        if s is None:
+            return                        # not localised: the body keeps the robot still
+        tried = self.counts[s]
+        a = int(self.rng.choice(np.flatnonzero(tried == tried.min())))
+        self.current = (s, a)
+        self.body.execute(a)
+
+    def save(self):
+        self.log.close()
+        self.model_path.parent.mkdir(parents=True, exist_ok=True)
+        save_transition_model(self.model_path, self.world, self.triplets, alpha=self.alpha)
+        tried = int((self.counts > 0).sum())
+        self.get_logger().info(f"wrote {self.model_path}: {len(self.triplets)} triplets, {tried} of "
+                               f"{self.counts.size} (state, action) pairs tried")
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    try:
+        node = Collector()
+    except (ValueError, OSError) as exc:
+        print(f"collect_transitions: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        while rclpy.ok() and not node.done:
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if rclpy.ok():
+            node.body.stop()
+        node.save()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

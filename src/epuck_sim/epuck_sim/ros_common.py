@@ -1,0 +1,118 @@
+"""ROS plumbing shared by the sim, tracker and arena body: topics and QoS, parameters, diagnostics.
+
+Topic names and QoS follow ARCHITECTURE.md ("Topics"); names are relative,
+so ``-r __ns:=/robot1`` moves a whole robot.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections import OrderedDict
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Quaternion
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+
+SENSOR = qos_profile_sensor_data
+RELIABLE_10 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+
+CMD_VEL = "cmd_vel"                               # geometry_msgs/Twist, RELIABLE_10
+ODOM = "odom"                                     # nav_msgs/Odometry, SENSOR
+IMAGE = "overhead_camera/image_raw"               # sensor_msgs/Image rgb8, SENSOR
+CAMERA_INFO = "overhead_camera/camera_info"       # sensor_msgs/CameraInfo, SENSOR
+POSE = "epuck/pose"                               # geometry_msgs/PoseStamped frame arena, SENSOR
+GROUND_TRUTH = "sim/ground_truth"                 # geometry_msgs/PoseStamped frame arena, SENSOR
+CLOCK = "clock"                                   # rosgraph_msgs/Clock, default QoS
+DIAGNOSTICS = "diagnostics"                       # diagnostic_msgs/DiagnosticArray, default QoS
+
+ARENA_FRAME = "arena"
+ODOM_FRAME = "odom"
+BASE_FRAME = "base_link"
+CAMERA_FRAME = "overhead_camera"
+
+
+class ParameterError(ValueError):
+    pass
+
+
+def declare(node, name, default, description, *, lo=None, hi=None, read_only=False):
+    """Declare a parameter with its description and range; return its value (range checked)."""
+    desc = ParameterDescriptor(description=description, read_only=read_only)
+    if lo is not None:
+        if isinstance(default, int) and not isinstance(default, bool):
+            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        else:
+            desc.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    value = node.declare_parameter(name, default, desc).value
+    if lo is not None and not lo <= value <= hi:
+        raise ParameterError(f"parameter {name}: {value!r} is outside {lo}..{hi}")
+    return value
+
+
+def yaw_quaternion(yaw):
+    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+
+
+def quaternion_yaw(q):
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+class Diagnostics:
+    """One ``DiagnosticStatus`` for a node, published every ``period`` seconds of the node's clock."""
+
+    def __init__(self, node, *, hardware_id, period=1.0, clock=None):
+        self.node, self.hardware_id = node, hardware_id
+        self.values = OrderedDict()
+        self.level, self.message = DiagnosticStatus.OK, "starting"
+        self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self._timer = node.create_timer(period, self.publish, clock=clock)
+
+    def set(self, key, value):
+        self.values[key] = value
+
+    def count(self, key, n=1):
+        self.values[key] = self.values.get(key, 0) + n
+
+    def status(self, level, message):
+        self.level, self.message = level, message
+
+    def reject(self, topic, problem):
+        """A malformed message: warn, count, keep running."""
+        self.count(f"rejected {topic}")
+        self.node.get_logger().warning(f"rejected a message on {topic}: {problem}")
+
+    def publish(self):
+        status = DiagnosticStatus(level=self.level, name=self.node.get_fully_qualified_name(),
+                                  message=self.message, hardware_id=self.hardware_id)
+        status.values = [KeyValue(key=str(k), value=f"{v:.6g}" if isinstance(v, float) else str(v))
+                         for k, v in self.values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        self._pub.publish(msg)
+
+
+def run(node_class, args=None, *, cleanup=None):
+    """init, construct, spin, destroy, shutdown. A bad configuration is one line on stderr and exit 2."""
+    rclpy.init(args=args)
+    try:
+        node = node_class()
+    except (ValueError, OSError) as exc:       # DomainError and ParameterError are ValueErrors
+        print(f"{node_class.__name__}: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if cleanup is not None:
+            cleanup(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

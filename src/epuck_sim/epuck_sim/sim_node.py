@@ -1,0 +1,196 @@
+"""The ``sim`` node: a pybullet e-puck in its arena, with the interfaces of a real e-puck driver.
+
+In: ``cmd_vel`` (geometry_msgs/Twist). Out: ``odom`` (nav_msgs/Odometry,
+stepper-count dead reckoning that drifts), ``overhead_camera/image_raw``
+(rgb8) and ``overhead_camera/camera_info``, ``sim/ground_truth``
+(PoseStamped, frame ``arena``: for tests and benchmarks only), ``clock`` and
+``diagnostics``. The simulation itself is :class:`epuck_sim.simulation.ArenaSim`.
+
+Time: the node owns simulated time and publishes it on ``clock``; every other
+node runs with ``use_sim_time``. Each tick of a steady wall timer advances the
+simulation by ``tick`` seconds; ``real_time_factor`` paces the ticks
+(``0`` = as fast as the machine allows).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import CameraInfo, Image
+
+from irldc_core.domains.arena import ArenaWorld
+
+from . import ros_common as rc
+from .simulation import ArenaSim, CameraModel
+
+
+def stamp(t):
+    sec = int(math.floor(t))
+    return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+
+
+class SimNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("sim", **kwargs)
+        declare = rc.declare
+        domain = declare(self, "domain_file", "arena_a", "arena domain YAML, or the name of one shipped with "
+                         "irldc_core (arena_a, arena_b)", read_only=True)
+        start = declare(self, "start", [-1, -1, -1], "[row, col, heading] to start in; -1s: sampled from "
+                        "the domain's start distribution", read_only=True)
+        seed = declare(self, "seed", 0, "random seed (start state, wheel slip)", lo=0, hi=2**31 - 1, read_only=True)
+        physics_rate = declare(self, "physics_rate", 240.0, "physics steps per simulated second", lo=60.0,
+                               hi=2000.0, read_only=True)
+        self.tick = declare(self, "tick", 1.0 / 60.0, "simulated seconds per timer tick; odom, ground truth "
+                            "and clock are published every tick", lo=0.001, hi=0.1, read_only=True)
+        self.camera_period = 1.0 / declare(self, "camera_rate", 30.0, "camera frames per simulated second",
+                                           lo=0.5, hi=60.0, read_only=True)
+        camera = CameraModel(width=declare(self, "image_width", 640, "image width, px", lo=64, hi=1920, read_only=True),
+                             height=declare(self, "image_height", 480, "image height, px", lo=48, hi=1080,
+                                            read_only=True),
+                             fov_deg=declare(self, "camera_fov", 46.0, "vertical field of view, degrees", lo=10.0,
+                                             hi=120.0, read_only=True),
+                             camera_height=declare(self, "camera_height", 1.0, "camera above the floor, m",
+                                                   lo=0.3, hi=5.0, read_only=True))
+        wheel_slip = declare(self, "wheel_slip", 0.05, "relative wheel-speed noise (σ) that odometry does not "
+                             "see", lo=0.0, hi=0.5, read_only=True)
+        slip_time = declare(self, "slip_time", 0.5, "correlation time of the wheel slip, s", lo=0.0, hi=10.0,
+                            read_only=True)
+        rtf = declare(self, "real_time_factor", 1.0, "simulated seconds per wall second; 0 = as fast as "
+                      "possible", lo=0.0, hi=100.0)
+        self.cmd_timeout = declare(self, "cmd_vel_timeout", 1.0, "stop the wheels when no cmd_vel came for "
+                                   "this many simulated seconds (0 = never)", lo=0.0, hi=60.0)
+        self.covered = declare(self, "camera_covered", False, "cover the lens: publish black frames (for "
+                               "localisation-loss tests)")
+
+        world = ArenaWorld(domain)
+        pose = None if min(start) < 0 else world.state_pose(world.state(*start))
+        self.sim = ArenaSim(world, pose=pose, physics_rate=physics_rate, camera=camera, wheel_slip=wheel_slip,
+                            slip_time=slip_time, seed=seed)
+        self.world = world
+
+        self.pub_odom = self.create_publisher(Odometry, rc.ODOM, rc.SENSOR)
+        self.pub_image = self.create_publisher(Image, rc.IMAGE, rc.SENSOR)
+        self.pub_info = self.create_publisher(CameraInfo, rc.CAMERA_INFO, rc.SENSOR)
+        self.pub_truth = self.create_publisher(PoseStamped, rc.GROUND_TRUTH, rc.SENSOR)
+        self.pub_clock = self.create_publisher(ClockMsg, rc.CLOCK, 10)
+        self.create_subscription(Twist, rc.CMD_VEL, self.on_cmd_vel, rc.RELIABLE_10)
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.diag = rc.Diagnostics(self, hardware_id=f"epuck_sim/{world.name}", clock=steady)
+        self.timer = self.create_timer(self._period(rtf), self.on_tick, clock=steady)
+        self.next_frame = 0.0
+        self.last_cmd = None
+        self.render_seconds = 0.0
+        self.wall_start, self.sim_start = time.monotonic(), self.sim.time
+        for key in ("frames", "cmd_vel received"):
+            self.diag.set(key, 0)
+        self.diag.status(rc.DiagnosticStatus.OK, "running")
+        gt = self.sim.ground_truth()
+        self.get_logger().info(
+            f"e-puck in {world.name} ({world.rows}x{world.cols} cells of {world.cell_size:.3f} m) at "
+            f"{world.describe(world.pose_to_state(*gt))}; camera {camera.width}x{camera.height} at "
+            f"{1 / self.camera_period:g} Hz, real_time_factor {rtf:g}")
+
+    def _period(self, rtf):
+        return self.tick / rtf if rtf > 0 else 1e-4
+
+    def on_set_parameters(self, parameters):
+        for p in parameters:
+            if p.name == "camera_covered":
+                if not isinstance(p.value, bool):
+                    return SetParametersResult(successful=False, reason="camera_covered: expected a bool")
+                self.covered = p.value
+                self.get_logger().info("camera covered" if p.value else "camera uncovered")
+            elif p.name == "real_time_factor":
+                if isinstance(p.value, bool) or not isinstance(p.value, (int, float)) or not 0 <= p.value <= 100:
+                    return SetParametersResult(successful=False, reason="real_time_factor: expected 0..100")
+                self.timer.timer_period_ns = int(self._period(float(p.value)) * 1e9)
+                self.timer.reset()
+            elif p.name == "cmd_vel_timeout":
+                self.cmd_timeout = float(p.value)
+        return SetParametersResult(successful=True)
+
+    def on_cmd_vel(self, msg):
+        v, w = msg.linear.x, msg.angular.z
+        if not (math.isfinite(v) and math.isfinite(w)):
+            self.diag.reject(rc.CMD_VEL, f"non-finite twist ({v}, {w})")
+            return
+        self.sim.command(v, w)
+        self.last_cmd = self.sim.time
+        self.diag.count("cmd_vel received")
+
+    def on_tick(self):
+        sim = self.sim
+        if self.cmd_timeout > 0 and self.last_cmd is not None and sim.time - self.last_cmd > self.cmd_timeout:
+            sim.command(0.0, 0.0)
+            self.last_cmd = None
+        sim.step(self.tick)
+        now = stamp(sim.time)
+        self.pub_clock.publish(ClockMsg(clock=now))
+        self.publish_odometry(now)
+        self.publish_truth(now)
+        if sim.time + 1e-9 >= self.next_frame:
+            self.next_frame += self.camera_period
+            self.publish_camera(now)
+        wall = time.monotonic() - self.wall_start
+        self.diag.set("sim time", sim.time)
+        self.diag.set("real time factor", (sim.time - self.sim_start) / wall if wall > 0 else 0.0)
+
+    def publish_odometry(self, now):
+        o = self.sim.odometry()
+        msg = Odometry()
+        msg.header.stamp, msg.header.frame_id, msg.child_frame_id = now, rc.ODOM_FRAME, rc.BASE_FRAME
+        msg.pose.pose.position.x, msg.pose.pose.position.y = o.x, o.y
+        msg.pose.pose.orientation = rc.yaw_quaternion(o.yaw)
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = o.v, o.w
+        self.pub_odom.publish(msg)
+
+    def publish_truth(self, now):
+        g = self.sim.ground_truth()
+        msg = PoseStamped()
+        msg.header.stamp, msg.header.frame_id = now, rc.ARENA_FRAME
+        msg.pose.position.x, msg.pose.position.y = g.x, g.y
+        msg.pose.orientation = rc.yaw_quaternion(g.yaw)
+        self.pub_truth.publish(msg)
+
+    def publish_camera(self, now):
+        cam = self.sim.camera
+        started = time.perf_counter()
+        if self.covered:
+            data = bytes(cam.width * cam.height * 3)
+        else:
+            data = self.sim.render().tobytes()
+        self.render_seconds += time.perf_counter() - started
+        img = Image(height=cam.height, width=cam.width, encoding="rgb8", is_bigendian=0, step=cam.width * 3)
+        img.header.stamp, img.header.frame_id = now, rc.CAMERA_FRAME
+        img.data = data
+        self.pub_image.publish(img)
+        K = cam.K
+        info = CameraInfo(height=cam.height, width=cam.width, distortion_model="plumb_bob")
+        info.header = img.header
+        info.d = [0.0] * 5
+        info.k = K.ravel().tolist()
+        info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+        info.p = [K[0, 0], 0.0, K[0, 2], 0.0, 0.0, K[1, 1], K[1, 2], 0.0, 0.0, 0.0, 1.0, 0.0]
+        self.pub_info.publish(info)
+        self.diag.count("frames")
+        self.diag.set("render ms (mean)", 1000.0 * self.render_seconds / self.diag.values["frames"])
+        self.diag.set("camera covered", self.covered)
+
+
+def main(args=None):
+    return rc.run(SimNode, args, cleanup=lambda node: node.sim.close())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,31 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "epuck_sim"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/urdf", glob("urdf/*.urdf")),
+        ("share/" + package_name + "/arenas", glob("arenas/*.yaml")),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="IRLDC team",
+    maintainer_email="team@irldc.dev",
+    description="pybullet e-puck simulation, overhead camera and OpenCV tracker for IRLDC.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "sim = epuck_sim.sim_node:main",
+            "tracker = epuck_sim.tracker_node:main",
+            "collect_transitions = epuck_sim.collect_node:main",
+        ],
+    },
+)

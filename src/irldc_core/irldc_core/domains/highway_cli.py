@@ -1,0 +1,295 @@
+"""``irldc-highway``: a person teaches the highway with the keyboard (paper §5.2).
+
+The interactive framework of ALGORITHM.md §6 in a terminal, with the person as
+the teacher. First the person drives (demonstrations ``D_T``); then the
+learner drives with its Boltzmann policy and the person judges each decision
+while it is on screen (critiques ``F``; the critiqued pairs join ``D_L``);
+every ``--batch`` decisions that drew a critique the learner re-estimates θ
+with MLIRLDC (§5) and re-plans. The road is redrawn once per decision.
+
+On exit (``q``, Ctrl-C or an error) the terminal is restored and the session —
+demonstrations, experience, critiques, θ — is written as JSON to ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import select
+import sys
+import termios
+import tty
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import List, Optional
+
+import numpy as np
+
+from ..evaluation import Scorer
+from ..framework import IRLDCLearner, choose_action
+from .highway import LEFT, NO_OP, RIGHT, SLOW_DOWN, SPEED_UP, HighwayWorld
+from .highway_view import render_road
+from .spec import DomainError
+
+# Key bindings are data (teleop_twist_keyboard style): key name -> meaning.
+DRIVE_KEYS = {"left": LEFT, "a": LEFT, "right": RIGHT, "d": RIGHT, "up": SPEED_UP, "w": SPEED_UP,
+              "down": SLOW_DOWN, "s": SLOW_DOWN, " ": NO_OP, ".": NO_OP}
+CRITIQUE_KEYS = {"g": 1, "+": 1, "b": -1, "-": -1}
+PASS_KEYS = (" ", ".", "n")
+ESCAPES = {"\x1b[A": "up", "\x1b[B": "down", "\x1b[C": "right", "\x1b[D": "left",
+           "\x1bOA": "up", "\x1bOB": "down", "\x1bOC": "right", "\x1bOD": "left"}
+HELP = {
+    "demonstrate": "you drive:  <- / a  left   -> / d  right   ^ / w  speed up   v / s  slow down   "
+                   "space  keep going   |  l  let the learner drive   q  quit",
+    "learn": "the learner drives:  g  good   b  bad   space  no comment   |  u  update now   "
+             "t  take the wheel   q  quit",
+}
+
+
+class KeyReader:
+    """Single keys from a terminal in cbreak mode; arrow escapes become ``"up"``, ``"left"``, ..."""
+
+    def __init__(self, fd):
+        self.fd = fd
+        self._buffer = ""
+
+    def get(self, timeout=None) -> Optional[str]:
+        """The next key, or ``None`` after ``timeout`` seconds (``None``: wait for ever)."""
+        if not self._buffer and not self._fill(timeout):
+            return None
+        if self._buffer.startswith("\x1b"):
+            # An escape sequence may arrive split over reads: wait briefly for the rest.
+            while len(self._buffer) < 3 and self._fill(0.05):
+                pass
+            for seq, name in ESCAPES.items():
+                if self._buffer.startswith(seq):
+                    self._buffer = self._buffer[len(seq):]
+                    return name
+            self._buffer = self._buffer[1:]
+            return "escape"
+        key, self._buffer = self._buffer[0], self._buffer[1:]
+        return key.lower() if key.isalpha() else key
+
+    def _fill(self, timeout):
+        ready, _, _ = select.select([self.fd], [], [], timeout)
+        if not ready:
+            return False
+        data = os.read(self.fd, 64)
+        if not data:
+            raise EOFError("the terminal closed")
+        self._buffer += data.decode("utf-8", errors="replace")
+        return True
+
+
+@dataclass
+class Session:
+    """What the person taught: ``demos (N, 2)``, ``experience (M, 2)``, ``critiques (M, 3)``."""
+    demos: List[tuple] = field(default_factory=list)
+    experience: List[tuple] = field(default_factory=list)
+    critiques: List[tuple] = field(default_factory=list)
+    updates: int = 0
+
+    def arrays(self):
+        return (np.array(self.demos, dtype=np.int64).reshape(-1, 2),
+                np.array(self.experience, dtype=np.int64).reshape(-1, 2),
+                np.array(self.critiques, dtype=np.int64).reshape(-1, 3))
+
+
+class HighwayTeaching:
+    """The teaching loop over a terminal: ``run()`` until the person quits."""
+
+    def __init__(self, world, keys, out, *, beta=5.0, epsilon=0.0, batch=10, pace=0.0, episode_len=50,
+                 colour=True, seed=0, scorer=None):
+        self.world, self.keys, self.out = world, keys, out
+        self.batch, self.pace, self.episode_len, self.colour = batch, pace, episode_len, colour
+        self.scorer = scorer
+        self.rng = np.random.default_rng(seed)
+        self.learner = IRLDCLearner(world.mdp, beta=beta, epsilon=epsilon)
+        self.learner_ready = False
+        self.session = Session()
+        self.mode = "demonstrate"
+        self.decision = 0
+        self.state, self.t = world.sample_start(self.rng), 0
+        self.message = ""
+        self._critiques_at_update = 0      # critiques and decision count at the last update
+        self._decision_at_update = 0
+
+    # ---- drawing
+    def draw(self, action=None, critique=None):
+        title = f"IRLDC highway - {'you drive' if self.mode == 'demonstrate' else 'the learner drives'}"
+        demos, _, crit = self.session.arrays()
+        status = (f" demonstrations {len(demos)}   critiques {len(crit)} "
+                  f"(bad {int((crit[:, 2] < 0).sum()) if len(crit) else 0})   updates {self.session.updates}")
+        if self.scorer is not None and self.learner_ready:
+            status += f"   score {self.scorer.normalised(self.learner.theta):.2f}"
+        lines = render_road(self.world, self.state, action, step=self.decision, critique=critique,
+                            colour=self.colour, title=title, status=status)
+        lines += ["", HELP[self.mode], self.message]
+        sys.stdout.write("\x1b[H\x1b[2J" + "\r\n".join(lines) + "\r\n")
+        sys.stdout.flush()
+
+    # ---- the loop
+    def run(self):
+        self.draw()
+        while True:
+            if self.mode == "demonstrate":
+                if not self._demonstrate_once():
+                    return
+            elif not self._learn_once():
+                return
+
+    def _advance(self, action):
+        self.state = self.world.step(self.state, action, self.rng)
+        self.decision += 1
+        self.t += 1
+        if self.t >= self.episode_len:
+            self.state, self.t = self.world.sample_start(self.rng), 0
+
+    def _demonstrate_once(self):
+        key = self.keys.get()
+        if key == "q":
+            return False
+        if key == "l":
+            self._hand_over()
+        elif key in DRIVE_KEYS:
+            action = DRIVE_KEYS[key]
+            self.session.demos.append((self.state, action))
+            self.message = f"you: {self.world.describe(self.state, action)}"
+            self._advance(action)
+        self.draw()
+        return True
+
+    def _hand_over(self):
+        self.mode = "learn"
+        self.message = "learning from your demonstrations ..."
+        self.draw()
+        demos, experience, critiques = self.session.arrays()
+        if self.learner_ready:
+            self.learner.update(demos, experience, critiques)
+        else:
+            self.learner.start(demos)
+            self.learner_ready = True
+        self.session.updates += 1
+        self.message = "the learner drives: judge each decision"
+
+    def _learn_once(self):
+        sol_pi, sol_q = self.learner.act_policy(), self.learner.greedy_q()
+        action = choose_action(self.rng, "probabilistic", sol_pi[self.state], sol_q[self.state])
+        self.draw(action)
+        key = self.keys.get(self.pace if self.pace > 0 else None)
+        if key == "q":
+            return False
+        if key == "t":
+            self.mode = "demonstrate"
+            self.message = "you drive again"
+            self.draw()
+            return True
+        critique = CRITIQUE_KEYS.get(key)
+        if critique is not None:
+            self.session.experience.append((self.state, action))
+            self.session.critiques.append((self.state, action, critique))
+            self.draw(action, critique)
+        self._advance(action)
+        pending = len(self.session.critiques) - self._critiques_at_update
+        if key == "u" or (pending and self.decision - self._decision_at_update >= self.batch):
+            self._update()
+        return True
+
+    def _update(self):
+        self.message = "updating the reward (MLIRLDC) ..."
+        self.draw()
+        demos, experience, critiques = self.session.arrays()
+        self.learner.update(demos, experience, critiques)
+        self.session.updates += 1
+        self._critiques_at_update = len(critiques)
+        self._decision_at_update = self.decision
+        self.message = f"updated with {len(critiques)} critiques"
+
+    # ---- the record
+    def save(self):
+        demos, experience, critiques = self.session.arrays()
+        record = {
+            "domain": self.world.spec.source, "domain_sha256": self.world.spec.sha256,
+            "feature_names": list(self.world.feature_names), "action_names": list(self.world.action_names),
+            "demos": demos.tolist(), "experience": experience.tolist(), "critiques": critiques.tolist(),
+            "theta": self.learner.theta.tolist() if self.learner_ready else None,
+            "updates": self.session.updates, "decisions": self.decision,
+        }
+        if self.scorer is not None and self.learner_ready:
+            record["style"] = self.world.style
+            record["normalised_score"] = self.scorer.normalised(self.learner.theta)
+        self.out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.out.with_suffix(self.out.suffix + ".tmp")
+        tmp.write_text(json.dumps(record, indent=1))
+        tmp.replace(self.out)
+        return record
+
+
+def parser():
+    p = argparse.ArgumentParser(prog="irldc-highway", description=(
+        "Teach the highway your driving style with the keyboard: drive first (demonstrations), "
+        "then judge the learner's decisions (critiques); the learner re-estimates its reward by "
+        "MLIRLDC (ALGORITHM.md §5, §6)."))
+    p.add_argument("--domain", default="highway", help="highway domain YAML or shipped name (default: %(default)s)")
+    p.add_argument("--style", default=None,
+                   help="a style of the domain to score the learner against (e.g. style1); default: none")
+    p.add_argument("--batch", type=int, default=10, help="decisions per MLIRLDC update (default: %(default)s)")
+    p.add_argument("--pace", type=float, default=1.5,
+                   help="seconds the learner waits for your judgement per decision; 0 = until a key (default: %(default)s)")
+    p.add_argument("--beta", type=float, default=5.0, help="Boltzmann inverse temperature β (default: %(default)s)")
+    p.add_argument("--epsilon", type=float, default=0.0, help="assumed feedback error ε (default: %(default)s)")
+    p.add_argument("--episode-len", type=int, default=50, help="decisions per drive (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the traffic (default: %(default)s)")
+    p.add_argument("--out", default="out/highway_session.json", help="session record (default: %(default)s)")
+    p.add_argument("--no-colour", action="store_true", help="no ANSI colours")
+    return p
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
+    for name in ("batch", "episode_len"):
+        if getattr(args, name) < 1:
+            print(f"irldc-highway: --{name.replace('_', '-')} must be ≥ 1", file=sys.stderr)
+            return 2
+    if args.pace < 0 or not 0.0 <= args.epsilon < 1.0 or not args.beta > 0:
+        print("irldc-highway: --pace must be ≥ 0, --epsilon in [0, 1), --beta > 0", file=sys.stderr)
+        return 2
+    try:
+        world = HighwayWorld(args.domain, style=args.style)
+    except (DomainError, ValueError) as exc:
+        print(f"irldc-highway: {exc}", file=sys.stderr)
+        return 2
+    scorer = Scorer(world.mdp, world.true_theta) if args.style is not None else None
+    fd = sys.stdin.fileno()
+    if not os.isatty(fd):
+        print("irldc-highway: needs an interactive terminal (stdin is not a tty)", file=sys.stderr)
+        return 2
+    teaching = HighwayTeaching(world, KeyReader(fd), Path(args.out), beta=args.beta, epsilon=args.epsilon,
+                               batch=args.batch, pace=args.pace, episode_len=args.episode_len,
+                               colour=not args.no_colour, seed=args.seed, scorer=scorer)
+    saved = termios.tcgetattr(fd)
+    interrupted = False
+    try:
+        tty.setcbreak(fd)
+        sys.stdout.write("\x1b[?25l")          # hide the cursor while the road is drawn
+        teaching.run()
+    except KeyboardInterrupt:
+        interrupted = True
+    except EOFError:
+        interrupted = True
+    finally:
+        termios.tcsetattr(fd, termios.TCSADRAIN, saved)
+        sys.stdout.write("\x1b[?25h\r\n")
+        sys.stdout.flush()
+        record = teaching.save()
+    demos, critiques = record["demos"], record["critiques"]
+    print(f"irldc-highway: {'interrupted; ' if interrupted else ''}saved {len(demos)} demonstrations and "
+          f"{len(critiques)} critiques to {args.out}")
+    if record.get("normalised_score") is not None:
+        print(f"irldc-highway: normalised score against {record['style']}: {record['normalised_score']:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

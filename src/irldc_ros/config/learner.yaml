@@ -1,0 +1,15 @@
+# Parameters of the learner node (irldc_ros/learner.py). `/**/` matches any namespace.
+/**/learner:
+  ros__parameters:
+    domain_file: grid_10x10        # domain YAML file, or the name of a shipped domain
+    domain_mode: grid              # body: grid steps the grid world itself (epuck comes with the simulator)
+    mode: pause                    # mode until irldc/mode says otherwise
+    exploration: probabilistic     # probabilistic | greedy | random (ALGORITHM.md §6)
+    critique_window: 2.0           # seconds to wait for a critique after each decision
+    advance_on_critique: true      # end the window as soon as the critique arrives
+    step_period: 0.5               # minimum seconds between two decisions
+    policy_timeout: 5.0            # seconds to wait for a fresh policy on entering learn mode
+    episode_length: 50             # steps before an episode restarts (also at the goal)
+    seed: -1                       # -1: a fresh random seed
+    first_step: 0                  # step id of the first decision
+    tick: 0.01                     # seconds between polls of the body and the window

@@ -1,0 +1,13 @@
+# Parameters of the reward estimator node (irldc_ros/reward_estimator.py).
+/**/reward_estimator:
+  ros__parameters:
+    domain_file: grid_10x10        # must be the learner's domain file
+    beta: 5.0                      # Boltzmann inverse temperature β (ALGORITHM.md §2)
+    epsilon: 0.0                   # assumed feedback error ε of the teacher (§4)
+    xi: 0.001                      # ξ of the teacher model (§4)
+    batch_mode: steps              # steps | critiques: what a batch counts (§6)
+    batch: 10                      # learner steps (or critiques) per MLIRLDC update
+    log_dir: ~/.ros/irldc/sessions # one JSON-lines log per session
+    resume: true                   # on start, continue the latest session in log_dir
+    frame_id: arena                # frame of irldc/reward_map
+    max_iter: 200                  # optimiser iterations per update

@@ -1,0 +1,447 @@
+"""rosbag2 files of teaching sessions: the topic table, a flushing writer, a strict reader.
+
+A teaching session costs a person's time, so its recording must survive the
+recorder being killed (ARCHITECTURE.md, "Durability"). :class:`SessionBagWriter`
+wraps ``rosbags.rosbag2.Writer``; every :meth:`~SessionBagWriter.flush` puts
+everything written so far into the file, and a full flush (``sync=True``) also
+fsyncs it and rewrites ``metadata.yaml`` to list exactly what is on disk:
+
+- MCAP: the pending chunk is closed and written (its message index after it).
+  Until :meth:`~SessionBagWriter.close` writes the summary and footer, the file
+  is an *unfinished* MCAP: :func:`open_bag` here reads it by scanning its
+  complete records, and the ``mcap recover`` tool (foxglove/mcap) rewrites it
+  as a finished one for other readers.
+- sqlite3: the open transaction is committed.
+
+:func:`open_bag` reads a bag whole and strictly: every problem is a
+:class:`BagError` whose message names the bag and the problem, never a traceback.
+A bag that holds fewer messages than its ``metadata.yaml`` lists is *truncated*;
+an unfinished one may hold more (those written after the last full flush).
+
+The metadata is version 9 (rosbag2 on Jazzy) with the contract's offered QoS per
+topic, the RIHS01 type hashes of the Jazzy interfaces and a non-empty
+``custom_data`` (yaml-cpp's map conversion rejects an empty ``~``).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sqlite3
+import struct
+import tempfile
+import time
+from pathlib import Path
+from typing import Dict, List, NamedTuple, Optional, Tuple
+
+import yaml
+
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
+from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
+from rosbags.typesys import Stores, get_typestore
+
+from . import topics
+
+STORAGES = ("mcap", "sqlite3")
+METADATA_VERSION = 9
+ROS_DISTRO = "jazzy"
+
+
+class TopicSpec(NamedTuple):
+    name: str          # relative, as in ARCHITECTURE.md
+    msgtype: str       # rosbag2 spelling: pkg/msg/Type
+    qos: object        # the contract's rclpy QoSProfile (or a depth)
+
+
+def msgtype_of(cls) -> str:
+    """``std_msgs.msg.Int32MultiArray`` → ``std_msgs/msg/Int32MultiArray``."""
+    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+
+
+def _spec(topic: topics.Topic) -> TopicSpec:
+    return TopicSpec(topic.name, msgtype_of(topic.type), topic.qos)
+
+
+# ARCHITECTURE.md, "Topics": what a session bag holds, with the contract's types and QoS
+# (taken from irldc_ros.topics, the one definition the nodes use).
+SESSION_TOPICS: Tuple[TopicSpec, ...] = tuple(_spec(t) for t in topics.ALL if t is not topics.DIAGNOSTICS)
+CAMERA_TOPICS: Tuple[TopicSpec, ...] = (
+    TopicSpec("overhead_camera/image_raw", "sensor_msgs/msg/Image", qos_profile_sensor_data),
+    TopicSpec("overhead_camera/camera_info", "sensor_msgs/msg/CameraInfo", qos_profile_sensor_data),
+)
+CONTRACT: Dict[str, TopicSpec] = {t.name: t for t in SESSION_TOPICS + CAMERA_TOPICS}
+
+
+class BagError(Exception):
+    """A bag that cannot be written or read as a session; ``str()`` is ``"<bag>: <problem>"``."""
+
+    def __init__(self, path, problem):
+        self.path, self.problem = str(path), problem
+        super().__init__(f"{self.path}: {problem}")
+
+
+def relative_name(topic: str, namespace: str = "/") -> Optional[str]:
+    """``/robot1/irldc/experience`` in namespace ``/robot1`` → ``irldc/experience`` (else None)."""
+    ns = "/" + namespace.strip("/")
+    prefix = "/" if ns == "/" else ns + "/"
+    return topic[len(prefix):] if topic.startswith(prefix) else None
+
+
+def bag_qos(profile) -> Qos:
+    """An rclpy QoS profile (or a keep-last depth) as rosbag2 stores it in ``offered_qos_profiles``."""
+    if isinstance(profile, int):
+        profile = QoSProfile(depth=profile)
+    keep_all = profile.history == HistoryPolicy.KEEP_ALL
+    zero = QosTime(0, 0)          # 0 s = the RMW default (infinite) deadline, lifespan and lease
+    return Qos(QosHistory.KEEP_ALL if keep_all else QosHistory.KEEP_LAST, 0 if keep_all else profile.depth,
+               QosReliability.BEST_EFFORT if profile.reliability == ReliabilityPolicy.BEST_EFFORT
+               else QosReliability.RELIABLE,
+               QosDurability.TRANSIENT_LOCAL if profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+               else QosDurability.VOLATILE,
+               zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+
+
+def rclpy_qos(qos: Qos):
+    """A stored QoS (of a topic outside the contract) as an rclpy profile."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL if qos.history == QosHistory.KEEP_ALL else HistoryPolicy.KEEP_LAST,
+        depth=max(1, qos.depth),
+        reliability=(ReliabilityPolicy.BEST_EFFORT if qos.reliability == QosReliability.BEST_EFFORT
+                     else ReliabilityPolicy.RELIABLE),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if qos.durability == QosDurability.TRANSIENT_LOCAL
+                    else DurabilityPolicy.VOLATILE))
+
+
+def typestore():
+    """The Jazzy interface definitions (message definitions, RIHS01 hashes, CDR)."""
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of ``pkg/msg/Type``."""
+    import importlib
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+# ---------------------------------------------------------------------- writing
+class SessionBagWriter:
+    """A rosbag2 writer that can :meth:`flush`: what was written survives a crash.
+
+    ``storage``: ``"mcap"`` (the Jazzy default) or ``"sqlite3"``. Topics are added
+    with :meth:`add_topic` (fully qualified name, type, offered QoS), messages
+    written as serialised CDR with a receive time in nanoseconds.
+    """
+
+    def __init__(self, path, storage="mcap", *, custom_data=None):
+        if storage not in STORAGES:
+            raise BagError(path, f"storage must be one of {', '.join(STORAGES)}, got {storage!r}")
+        self.path = Path(path)
+        self.storage = storage
+        self._store = typestore()
+        self._custom = {"recorded_by": "irldc_ros recorder", **(custom_data or {})}
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        try:
+            self._writer = Writer(self.path, version=METADATA_VERSION, storage_plugin=plugin)
+            self._writer.open()
+        except (WriterError, OSError) as exc:
+            raise BagError(path, f"cannot create the bag: {exc}") from None
+        self._conns: Dict[str, object] = {}
+        self._qos: Dict[str, Qos] = {}
+        self._counts: Dict[str, int] = {}
+        self._flushed: Dict[str, int] = {}
+        self._t_min, self._t_max = None, None
+        self._flushed_span = (None, None)
+        self._dirty = False
+        self._synced = True
+        self.closed = False
+        self._write_metadata(self._flushed, (None, None), finished=False)
+
+    @property
+    def topics(self):
+        return tuple(self._conns)
+
+    def message_count(self, topic=None):
+        return sum(self._counts.values()) if topic is None else self._counts.get(topic, 0)
+
+    def add_topic(self, topic: str, msgtype: str, qos: Qos):
+        """Add a topic (fully qualified name, ``pkg/msg/Type``, its offered QoS as :func:`bag_qos` gives it)."""
+        if topic in self._conns:
+            return
+        self._conns[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self._store, offered_qos_profiles=[qos])
+        self._qos[topic] = qos
+        self._counts[topic] = 0
+        self._dirty = True
+
+    def write(self, topic: str, t_ns: int, raw: bytes):
+        self._writer.write(self._conns[topic], int(t_ns), bytes(raw))
+        self._counts[topic] += 1
+        self._t_min = t_ns if self._t_min is None else min(self._t_min, t_ns)
+        self._t_max = t_ns if self._t_max is None else max(self._t_max, t_ns)
+        self._dirty = True
+
+    def flush(self, sync=True):
+        """Everything written so far to the file.
+
+        ``sync=False`` hands the data to the operating system: it survives the process being
+        killed. ``sync=True`` also fsyncs it (it survives a power cut) and rewrites
+        ``metadata.yaml`` to list exactly what is on disk; that costs milliseconds.
+        """
+        if self.closed:
+            return
+        storage = self._writer.storage
+        if self._dirty:
+            if self.storage == "mcap":
+                # rosbags keeps the current chunk in memory until it reaches 1 MiB; closing it
+                # early writes it (and its message index) to the file as complete records.
+                if storage.chunk.bio.tell():
+                    storage.close_chunk()
+                storage.bio.flush()
+            else:
+                storage.conn.commit()
+            self._flushed = dict(self._counts)
+            self._flushed_span = (self._t_min, self._t_max)
+            self._dirty = False
+            self._synced = False
+        if sync and not self._synced:
+            if self.storage == "mcap":
+                os.fsync(storage.bio.fileno())
+            self._write_metadata(self._flushed, self._flushed_span, finished=False)
+            self._synced = True
+
+    def close(self):
+        if self.closed:
+            return
+        self._writer.close()          # summary, footer / final commit, its own metadata.yaml
+        self.closed = True
+        self._write_metadata(self._counts, (self._t_min, self._t_max), finished=True)
+
+    def _write_metadata(self, counts, span, *, finished):
+        start, end = span
+        duration = 0 if start is None else end - start
+        start = start if start is not None else time.time_ns()
+        total = sum(counts.values())
+        name = f"{self.path.name}.{'mcap' if self.storage == 'mcap' else 'db3'}"
+        custom = dict(self._custom, recording="finished" if finished else "in progress")
+        info = {
+            "version": METADATA_VERSION,
+            "storage_identifier": self.storage,
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": total,
+            "topics_with_message_count": [
+                {"topic_metadata": {"name": topic, "type": conn.msgtype, "serialization_format": "cdr",
+                                    "offered_qos_profiles": dump_qos_v9([self._qos[topic]]),
+                                    "type_description_hash": conn.digest},
+                 "message_count": counts.get(topic, 0)}
+                for topic, conn in self._conns.items()],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [name],
+            "files": [{"path": name, "starting_time": {"nanoseconds_since_epoch": start},
+                       "duration": {"nanoseconds": duration}, "message_count": total}],
+            "custom_data": custom,
+            "ros_distro": ROS_DISTRO,
+        }
+        meta = self.path / "metadata.yaml"
+        tmp = meta.with_suffix(".yaml.tmp")
+        dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)     # libyaml: 100× faster than pure Python
+        tmp.write_text(yaml.dump({"rosbag2_bagfile_information": info}, Dumper=dumper, sort_keys=False), "utf8")
+        os.replace(tmp, meta)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+# ---------------------------------------------------------------------- reading
+class BagMessage(NamedTuple):
+    topic: str
+    msgtype: str
+    t_ns: int
+    raw: bytes
+
+
+class BagContents(NamedTuple):
+    path: str
+    storage: str
+    topics: Dict[str, str]            # topic -> msgtype
+    qos: Dict[str, List[Qos]]         # topic -> offered QoS profiles
+    messages: List[BagMessage]        # in time order
+    finished: bool                    # False: the recorder did not close it (killed); read up to its last flush
+    metadata_count: int
+
+
+def open_bag(path) -> BagContents:
+    """All messages of a rosbag2 directory, in time order; :class:`BagError` on any problem."""
+    path = Path(path)
+    if not path.is_dir():
+        raise BagError(path, "no such bag directory" if not path.exists() else "not a rosbag2 directory")
+    meta = _read_metadata(path)
+    storage = meta["storage_identifier"]
+    data_path = path / Path(meta["relative_file_paths"][0]).name
+    listed = {t["topic_metadata"]["name"]: t["topic_metadata"]["type"] for t in meta["topics_with_message_count"]}
+    qos = {t["topic_metadata"]["name"]: _parse_qos(path, t["topic_metadata"])
+           for t in meta["topics_with_message_count"]}
+    expected = int(meta["message_count"])
+    finished = (meta.get("custom_data") or {}).get("recording") != "in progress"
+    if storage == "sqlite3" and Path(f"{data_path}-journal").exists():
+        # Killed mid-transaction: the committed part is what a rollback of the journal leaves.
+        topics, messages = _read_sqlite_with_journal(path, data_path)
+        finished = False
+    else:
+        try:
+            topics, messages = _read_with_rosbags(path)
+        except (ReaderError, OSError, ValueError, KeyError, IndexError, struct.error) as exc:
+            if not (storage == "mcap" and isinstance(exc, ReaderError) and "end magic" in str(exc)):
+                raise BagError(path, f"unreadable {storage} storage: {exc or type(exc).__name__}") from None
+            # An MCAP without summary and footer: its recorder never closed it. Read its complete records.
+            topics, messages = _scan_unfinished_mcap(path, data_path)
+            finished = False
+        except Exception as exc:    # apsw and zstd have their own exception types for a corrupt file
+            raise BagError(path, f"unreadable {storage} storage: {type(exc).__name__}: {exc}") from None
+    if len(messages) < expected:
+        raise BagError(path, f"truncated: metadata.yaml lists {expected} messages, the {storage} file holds "
+                             f"{len(messages)} readable ones")
+    for topic, msgtype in listed.items():
+        topics.setdefault(topic, msgtype)
+    messages.sort(key=lambda m: m.t_ns)
+    return BagContents(str(path), storage, topics, qos, messages, finished, expected)
+
+
+def _read_with_rosbags(path):
+    with Reader(path) as reader:
+        topics = {c.topic: c.msgtype for c in reader.connections}
+        messages = [BagMessage(c.topic, c.msgtype, t, bytes(raw)) for c, t, raw in reader.messages()]
+    return topics, messages
+
+
+def _parse_qos(path, topic_metadata):
+    try:
+        return parse_qos(topic_metadata.get("offered_qos_profiles") or [])
+    except (KeyError, TypeError, ValueError, AttributeError):
+        raise BagError(path, f"metadata.yaml: bad offered_qos_profiles for {topic_metadata['name']}") from None
+
+
+def _read_metadata(path):
+    meta_path = path / "metadata.yaml"
+    if not meta_path.exists():
+        raise BagError(path, "not a rosbag2 directory (no metadata.yaml)")
+    try:
+        doc = yaml.safe_load(meta_path.read_text("utf8"))
+        meta = doc["rosbag2_bagfile_information"]
+        version = int(meta["version"])
+        storage = meta["storage_identifier"]
+        files = meta["relative_file_paths"]
+        int(meta["message_count"])
+        for topic in meta["topics_with_message_count"]:
+            topic["topic_metadata"]["name"], topic["topic_metadata"]["type"]
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BagError(path, f"cannot read metadata.yaml: {exc}") from None
+    except yaml.YAMLError:
+        raise BagError(path, "metadata.yaml is not valid YAML") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise BagError(path, f"metadata.yaml is not rosbag2 metadata (missing or bad {exc})") from None
+    if version > METADATA_VERSION:
+        raise BagError(path, f"metadata version {version} is newer than this reader knows ({METADATA_VERSION})")
+    if storage not in STORAGES:
+        raise BagError(path, f"storage {storage!r} is not supported ({', '.join(STORAGES)})")
+    if len(files) != 1:
+        raise BagError(path, f"expected one storage file, metadata.yaml lists {len(files)}")
+    if not (path / Path(files[0]).name).exists():
+        raise BagError(path, f"storage file {Path(files[0]).name} is missing")
+    if (meta.get("compression_mode") or "").lower() not in ("", "none"):
+        raise BagError(path, "compressed bags are not supported; decompress with `ros2 bag convert`")
+    return meta
+
+
+# MCAP opcodes (https://mcap.dev/spec): the records a ros2 MCAP holds.
+_HEADER, _FOOTER, _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK, _DATA_END = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x0F
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+def _scan_unfinished_mcap(bag, data_path):
+    """Schemas, channels and messages of the *complete* records of an MCAP file, in file order."""
+    buf = data_path.read_bytes()
+    if not buf.startswith(_MAGIC):
+        raise BagError(bag, f"{data_path.name} is not an MCAP file")
+    schemas, channels, messages = {}, {}, []
+
+    def records(b, pos, end):
+        while pos + 9 <= end:
+            op = b[pos]
+            (length,) = struct.unpack_from("<Q", b, pos + 1)
+            if pos + 9 + length > end:
+                return                      # the record the kill interrupted
+            yield op, pos + 9, pos + 9 + length
+            pos += 9 + length
+
+    def string(b, pos):
+        (n,) = struct.unpack_from("<I", b, pos)
+        return b[pos + 4:pos + 4 + n].decode("utf8"), pos + 4 + n
+
+    def handle(op, start, stop):
+        if op == _SCHEMA:
+            (sid,) = struct.unpack_from("<H", buf, start)
+            name, _ = string(buf, start + 2)
+            schemas[sid] = name
+        elif op == _CHANNEL:
+            cid, sid = struct.unpack_from("<HH", buf, start)
+            topic, _ = string(buf, start + 4)
+            channels[cid] = (topic, schemas.get(sid, ""))
+        elif op == _MESSAGE:
+            cid, _seq, t_log = struct.unpack_from("<HIQ", buf, start)
+            if cid in channels:
+                topic, msgtype = channels[cid]
+                messages.append(BagMessage(topic, msgtype, t_log, bytes(buf[start + 22:stop])))
+
+    try:
+        for op, start, stop in records(buf, len(_MAGIC), len(buf)):
+            if op in (_FOOTER, _DATA_END):
+                break
+            if op == _CHUNK:
+                compression, pos = string(buf, start + 28)
+                (size,) = struct.unpack_from("<Q", buf, pos)
+                if compression:
+                    raise BagError(bag, f"unfinished MCAP with {compression!r} chunks cannot be recovered here")
+                for inner in records(buf, pos + 8, pos + 8 + size):
+                    handle(*inner)
+            else:
+                handle(op, start, stop)
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise BagError(bag, f"{data_path.name} is corrupt: {exc}") from None
+    return {t: m for t, m in channels.values()}, messages
+
+
+def _read_sqlite_with_journal(bag, db_path):
+    """A recording killed mid-transaction: roll back its hot journal on a copy and read that."""
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / db_path.name
+        shutil.copy2(db_path, copy)
+        shutil.copy2(f"{db_path}-journal", f"{copy}-journal")
+        try:
+            conn = sqlite3.connect(copy)
+            topics = {tid: (name, msgtype) for tid, name, msgtype in conn.execute("SELECT id, name, type FROM topics")}
+            rows = conn.execute("SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp").fetchall()
+            conn.close()
+        except sqlite3.Error as exc:
+            raise BagError(bag, f"unreadable sqlite3 storage: {exc}") from None
+    messages = [BagMessage(*topics[tid], t, bytes(data)) for tid, t, data in rows if tid in topics]
+    return {name: msgtype for name, msgtype in topics.values()}, messages
+
+
+def deserialize(bag_path, message: BagMessage, store=None):
+    """The message as a rosbags dataclass; :class:`BagError` if its bytes are not its type."""
+    store = store or typestore()
+    try:
+        return store.deserialize_cdr(message.raw, message.msgtype)
+    except Exception as exc:       # rosbags raises struct/index/value errors on bad CDR
+        raise BagError(bag_path, f"a {message.msgtype} message on {message.topic} at t={message.t_ns} ns "
+                                 f"does not deserialize: {type(exc).__name__}: {exc}") from None

@@ -1,0 +1,268 @@
+"""The learner node: executes actions and records experience (ALGORITHM.md §6).
+
+Modes (``irldc/mode``):
+
+- ``demonstrate``: every ``irldc/teacher_action`` is executed by the body and
+  published on ``irldc/experience`` as a demonstration (``source 0``, critique 0);
+- ``learn``: choose an action from the latest ``irldc/policy`` by the
+  ``exploration`` policy (probabilistic, greedy, random;
+  :func:`irldc_core.framework.choose_action`), publish ``irldc/decision``
+  ``[step, state, action]``, execute it, wait up to ``critique_window``
+  seconds (node clock, so ``use_sim_time`` works) for an ``irldc/critique``
+  ``[step, ±1]`` (``step -1`` = the latest decision), then publish
+  ``irldc/experience`` with the critique received (or 0, ``source 1``);
+- ``pause``, ``satisfied``: stand still.
+
+After each step it publishes ``irldc/state`` (the state the next action starts
+from); an episode restarts at a goal or after ``episode_length`` steps. The
+body is pluggable (:mod:`irldc_ros.bodies`); ``domain_mode: grid`` steps the
+grid world in-process.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Optional
+
+import numpy as np
+from geometry_msgs.msg import Twist
+from rclpy.node import Node
+
+from irldc_core.framework import EXPLORATION, choose_action
+
+from . import messages as m
+from . import topics
+from .bodies import DOMAIN_MODES, load_world, make_body
+from .diagnostics import Diagnostics
+from .params import declare, guard_choices
+from .runner import run_node
+
+
+class Pending:
+    """The decision or demonstration being executed and its critique."""
+
+    def __init__(self, step, state, action, source, started):
+        self.step, self.state, self.action, self.source = step, state, action, source
+        self.started = started
+        self.next_state: Optional[int] = None
+        self.critique = m.NONE
+
+
+class Learner(Node):
+    def __init__(self, **kwargs):
+        super().__init__("learner", **kwargs)
+        self.domain_file = declare(self, "domain_file", "grid_10x10",
+                                   "domain YAML file, or the name of a domain shipped with irldc_core",
+                                   read_only=True)
+        self.domain_mode = declare(self, "domain_mode", "grid", "body: 'grid' steps the grid world itself",
+                                   choices=DOMAIN_MODES, read_only=True)
+        declare(self, "mode", "pause", "mode until irldc/mode says otherwise", choices=m.MODES, read_only=True)
+        declare(self, "exploration", "probabilistic", "how actions are chosen from the policy (ALGORITHM.md §6)",
+                choices=EXPLORATION)
+        declare(self, "critique_window", 2.0, "seconds to wait for a critique after each decision",
+                lo=0.0, hi=60.0)
+        declare(self, "advance_on_critique", True, "end the critique window as soon as the critique arrives")
+        declare(self, "step_period", 0.5, "minimum seconds between the starts of two decisions", lo=0.0, hi=60.0)
+        declare(self, "policy_timeout", 5.0,
+                "seconds to wait for a fresh policy on entering learn mode before acting on the last one",
+                lo=0.0, hi=600.0)
+        self.episode_length = declare(self, "episode_length", 50, "steps before an episode restarts",
+                                      lo=1, hi=100000, read_only=True)
+        seed = declare(self, "seed", -1, "random seed; -1 for a fresh one", lo=-1, hi=2**31 - 1, read_only=True)
+        self.first_step = declare(self, "first_step", 0, "step id of the first decision (strictly increasing)",
+                                  lo=0, hi=2**31 - 1, read_only=True)
+        tick = declare(self, "tick", 0.01, "seconds between polls of the body and the critique window",
+                       lo=0.001, hi=1.0, read_only=True)
+        guard_choices(self, {"exploration": EXPLORATION})
+
+        self.world = load_world(self.domain_file)
+        self.rng = np.random.default_rng(None if seed < 0 else seed)
+        self.body = make_body(self.domain_mode, self.world, self, self.rng)
+        self.n, self.k = self.world.n_states, self.world.n_actions
+
+        self.mode = self.get_parameter("mode").value
+        self.pi = None
+        self.awaiting_policy_since = None
+        self.pending: Optional[Pending] = None
+        self.next_step = self.first_step
+        self.last_start = None
+        self.t = 0
+        self.warned_no_policy = False
+
+        self.diag = Diagnostics(self, hardware_id=self.world.name)
+        self.pub_state = topics.publisher(self, topics.STATE)
+        self.pub_decision = topics.publisher(self, topics.DECISION)
+        self.pub_experience = topics.publisher(self, topics.EXPERIENCE)
+        self.pub_cmd_vel = topics.publisher(self, topics.CMD_VEL)
+        topics.subscription(self, topics.MODE, self.on_mode)
+        topics.subscription(self, topics.TEACHER_ACTION, self.on_teacher_action)
+        topics.subscription(self, topics.POLICY, self.on_policy)
+        topics.subscription(self, topics.CRITIQUE, self.on_critique)
+        self.timer = self.create_timer(tick, self.on_tick)
+
+        for key in ("decisions", "demonstrations", "critiques good", "critiques bad", "experience published"):
+            self.diag.set(key, 0)
+        self.diag.set("mode", self.mode)
+        self.state = self.body.reset()
+        self.publish_state()
+        self.get_logger().info(f"learner on {self.world.name} ({self.n} states, {self.k} actions), "
+                               f"mode {self.mode}, {self.get_parameter('exploration').value} exploration")
+
+    # ------------------------------------------------------------ subscriptions
+    def on_mode(self, msg):
+        try:
+            mode = m.unpack_mode(msg)
+        except m.MessageError as exc:
+            self.diag.reject(topics.MODE.name, exc)
+            return
+        if mode == self.mode:
+            return
+        self.get_logger().info(f"mode {self.mode} -> {mode}")
+        self.mode = mode
+        self.diag.set("mode", mode)
+        if mode == "learn":
+            self.awaiting_policy_since = self.now()
+        if mode in ("pause", "satisfied"):
+            self.body.stop()
+            self.pub_cmd_vel.publish(Twist())
+
+    def on_teacher_action(self, msg):
+        try:
+            action = m.unpack_action(msg, self.k)
+        except m.MessageError as exc:
+            self.diag.reject(topics.TEACHER_ACTION.name, exc)
+            return
+        if self.mode != "demonstrate":
+            self.diag.reject(topics.TEACHER_ACTION.name,
+                             m.MessageError("wrong_mode", f"{topics.TEACHER_ACTION.name}: action {action} "
+                                            f"ignored in mode {self.mode} (demonstrate mode only)"))
+            return
+        if self.pending is not None or self.body.state() is None:
+            self.diag.reject(topics.TEACHER_ACTION.name,
+                             m.MessageError("busy", f"{topics.TEACHER_ACTION.name}: action {action} ignored, "
+                                            "the previous action is still executing"))
+            return
+        self.start(action, m.DEMONSTRATION)
+
+    def on_policy(self, msg):
+        try:
+            self.pi = m.unpack_policy(msg, self.n, self.k)
+        except m.MessageError as exc:
+            self.diag.reject(topics.POLICY.name, exc)
+            return
+        self.awaiting_policy_since = None
+        self.diag.count("policies received")
+
+    def on_critique(self, msg):
+        try:
+            c = m.unpack_critique(msg)
+        except m.MessageError as exc:
+            self.diag.reject(topics.CRITIQUE.name, exc)
+            return
+        p = self.pending
+        if p is None or p.source != m.OWN:
+            self.diag.reject(topics.CRITIQUE.name, m.MessageError(
+                "unknown_step", f"{topics.CRITIQUE.name}: step {c.step} but no decision is awaiting a critique"))
+            return
+        if c.step not in (m.LATEST, p.step):
+            reason = "late" if c.step < p.step else "unknown_step"
+            self.diag.reject(topics.CRITIQUE.name, m.MessageError(
+                reason, f"{topics.CRITIQUE.name}: step {c.step}, the decision awaiting a critique is step {p.step}"))
+            return
+        if p.critique != m.NONE:
+            self.diag.reject(topics.CRITIQUE.name, m.MessageError(
+                "duplicate", f"{topics.CRITIQUE.name}: step {p.step} was already critiqued"))
+            return
+        p.critique = c.value
+        self.diag.count("critiques good" if c.value == m.GOOD else "critiques bad")
+        if self.get_parameter("advance_on_critique").value:
+            self.on_tick()
+
+    # ------------------------------------------------------------ the step machine
+    def on_tick(self):
+        p = self.pending
+        if p is not None:
+            if p.next_state is None:
+                p.next_state = self.body.poll()
+                if p.next_state is None:
+                    return
+            if p.source == m.OWN and p.critique == m.NONE and not self.window_over(p):
+                return
+            self.finish(p)
+            return
+        if self.mode == "learn":
+            self.maybe_decide()
+
+    def window_over(self, p):
+        window = self.get_parameter("critique_window").value
+        return self.now() - p.started >= window
+
+    def maybe_decide(self):
+        now = self.now()
+        if self.last_start is not None and now - self.last_start < self.get_parameter("step_period").value:
+            return
+        if self.pi is None:
+            if not self.warned_no_policy:
+                self.get_logger().warning(f"learn mode but no {topics.POLICY.name} yet: waiting for the estimator")
+                self.warned_no_policy = True
+            return
+        if self.awaiting_policy_since is not None:
+            # Entering learn mode, the estimator refits on the demonstrations: act on that policy.
+            if now - self.awaiting_policy_since < self.get_parameter("policy_timeout").value:
+                return
+            self.get_logger().warning("no fresh policy since entering learn mode: acting on the last one")
+            self.awaiting_policy_since = None
+        s = self.body.state()
+        if s is None:
+            return
+        row = self.pi[s]
+        # Greedy needs only the argmax of Q, which is the argmax of the Boltzmann π_θ (§2).
+        a = choose_action(self.rng, self.get_parameter("exploration").value, row, row)
+        self.start(a, m.OWN)
+
+    def start(self, action, source):
+        s = self.body.state()
+        step = self.next_step
+        self.next_step += 1
+        self.pending = Pending(step, s, int(action), source, self.now())
+        self.last_start = self.pending.started
+        if source == m.OWN:
+            self.pub_decision.publish(m.pack_decision(m.Decision(step, s, int(action))))
+            self.diag.count("decisions")
+        else:
+            self.diag.count("demonstrations")
+        self.body.execute(action)
+        self.on_tick()
+
+    def finish(self, p):
+        self.pending = None
+        e = m.Experience(p.step, p.state, p.action, p.next_state, p.critique, p.source)
+        self.pub_experience.publish(m.pack_experience(e))
+        self.diag.count("experience published")
+        self.t += 1
+        if self.body.is_terminal(p.next_state) or self.t >= self.episode_length:
+            self.body.reset()
+            self.t = 0
+            self.diag.count("episodes")
+        self.publish_state()
+
+    def publish_state(self):
+        s = self.body.state()
+        if s is not None:
+            self.pub_state.publish(m.pack_state(s))
+            self.diag.set("state", s)
+
+    def now(self):
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def shutdown(self):
+        self.body.stop()
+        self.pub_cmd_vel.publish(Twist())
+
+
+def main(args=None):
+    return run_node(Learner, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,52 @@
+"""Declaring node parameters with descriptions, ranges and choices.
+
+``declare(node, name, default, description, ...)`` declares one parameter with a
+``ParameterDescriptor`` (description, numeric range, read-only flag, the allowed
+choices in ``additional_constraints``) and returns its value; a value outside
+the choices raises :class:`ParameterError` naming the parameter. Values come
+from ``--params-file config/<node>.yaml``, ``-p name:=value`` or in-process
+overrides, in the usual ROS 2 order.
+"""
+
+from __future__ import annotations
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+
+
+class ParameterError(ValueError):
+    pass
+
+
+def declare(node, name, default, description, *, lo=None, hi=None, choices=None, read_only=False):
+    desc = ParameterDescriptor(description=description, read_only=read_only)
+    if lo is not None or hi is not None:
+        if isinstance(default, bool) or not isinstance(default, (int, float)):
+            raise TypeError(f"{name}: a range needs a numeric default")
+        if isinstance(default, int):
+            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        else:
+            desc.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    if choices:
+        desc.additional_constraints = "one of: " + ", ".join(choices)
+    value = node.declare_parameter(name, default, desc).value
+    if choices and value not in choices:
+        raise ParameterError(f"parameter {name}: {value!r} is not one of {', '.join(choices)}")
+    if lo is not None and not lo <= value <= hi:
+        # rclpy checks ranges on set, not always on overrides: check here too.
+        raise ParameterError(f"parameter {name}: {value!r} outside {lo}..{hi}")
+    return value
+
+
+def guard_choices(node, choices_by_name):
+    """Refuse run-time ``ros2 param set`` values outside the choices."""
+
+    def check(parameters):
+        for p in parameters:
+            allowed = choices_by_name.get(p.name)
+            if allowed and p.value not in allowed:
+                return SetParametersResult(successful=False,
+                                           reason=f"{p.name}: {p.value!r} is not one of {', '.join(allowed)}")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(check)

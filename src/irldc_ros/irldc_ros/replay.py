@@ -1,0 +1,333 @@
+"""``irldc-replay BAG``: re-estimate θ from a recorded teaching session, no live graph.
+
+Reads ``irldc/experience`` and the session record (``irldc/session``: the
+domain file and its hash, the estimator's parameters) from the bag, validates
+every record against the contract with the estimator's own unpacking
+(:func:`irldc_ros.messages.unpack_experience`, steps strictly increasing) and
+runs MLIRLDC (ALGORITHM.md §5) on the estimator's inputs: demonstrations
+(``source 0``) and the learner's critiqued steps (``source 1``, critique ±1)
+as ``D_T ∪ D_L``, those critiques as ``F``.
+
+``--schedule estimator`` (default) repeats the live ``reward_estimator``'s
+updates in bag order — one after every ``batch`` learner steps (or critiques),
+one when ``irldc/mode`` has turned ``learn`` or ``satisfied`` and the
+experience stream has been quiet for the estimator's ``settle`` seconds (bag
+time) with new experience, each warm-started from the θ before — and ends with
+one on the full buffer, as ``irldc/update_reward`` does. ``--schedule final``
+fits once, from θ = 0.
+
+Prints θ per feature and, when the domain gives a true θ, the §8 score
+(raw and normalised); writes the same as JSON. A bad bag is one line,
+``irldc-replay: <bag>: <problem>``, and exit status 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+from typing import List, NamedTuple
+
+import numpy as np
+
+from irldc_core import DomainError, Scorer, load_domain, mlirldc
+from irldc_core.domains.spec import builtin_domain_path
+
+from . import bagio
+from . import messages as m
+from . import topics
+from .bodies import DomainNotSupported, load_world
+
+SCHEDULES = ("estimator", "final")
+# The estimator's parameters that shape θ; a session record without `settle` came from an estimator
+# that updated at once on a mode change.
+PARAMETER_DEFAULTS = {"beta": 5.0, "epsilon": 0.0, "xi": 1e-3, "batch_mode": "steps", "batch": 10, "max_iter": 200,
+                      "settle": 0.0}
+
+
+class Session(NamedTuple):
+    header: dict                       # the irldc/session JSON (empty when the bag has none)
+    events: list                       # (kind, t_ns, value): "experience" Experience / "mode" str, in bag order
+    rejected: List[str]                # records skipped under --skip-invalid
+
+
+class Estimate(NamedTuple):
+    theta: np.ndarray
+    log_likelihood: float
+    updates: int
+    pairs: int
+    critiques: int
+    seconds: float
+
+
+def relative_topics(bag: bagio.BagContents, namespace):
+    """``{relative name: fully qualified name}`` of the bag's topics in ``namespace``."""
+    out = {}
+    for topic in bag.topics:
+        rel = bagio.relative_name(topic, namespace)
+        if rel is not None:
+            out[rel] = topic
+    return out
+
+
+def read_session_header(bag, names):
+    """The one session record of the bag (``{}`` if it has none)."""
+    topic = names.get(topics.SESSION.name)
+    if topic is None:
+        return {}
+    _check_type(bag, topic, topics.SESSION.name)
+    headers = {}
+    for msg in bag.messages:
+        if msg.topic == topic:
+            text = bagio.deserialize(bag.path, msg).data
+            try:
+                header = json.loads(text)
+            except json.JSONDecodeError:
+                raise bagio.BagError(bag.path, f"{topic} at t={msg.t_ns} ns is not JSON") from None
+            if not isinstance(header, dict):
+                raise bagio.BagError(bag.path, f"{topic}: expected a JSON object, got {type(header).__name__}")
+            headers[header.get("id")] = header
+    if len(headers) > 1:
+        raise bagio.BagError(bag.path, f"holds {len(headers)} sessions ({', '.join(map(str, headers))}); "
+                                       "irldc-replay re-estimates one session per bag")
+    return next(iter(headers.values()), {})
+
+
+def resolve_domain(bag_path, header, override=None):
+    """The session's domain file: ``--domain``, else the recorded path, else the shipped domain of that
+    name; its SHA-256 must be the one the session recorded."""
+    want = header.get("domain_sha256")
+    candidates = [override] if override else [c for c in (header.get("domain_file"), header.get("domain")) if c]
+    if not candidates:
+        raise bagio.BagError(bag_path, "no session record (irldc/session) names the domain; pass --domain FILE")
+    tried = []
+    for candidate in candidates:
+        path = Path(candidate)
+        if not path.is_file():                  # recorded on another machine: the shipped file of that name
+            path = builtin_domain_path(path.stem)
+        if not path.is_file():
+            tried.append(f"{candidate} (not found)")
+            continue
+        sha = hashlib.sha256(path.read_bytes()).hexdigest()
+        if want and sha != want:
+            tried.append(f"{path} (sha256 {sha[:12]}…, the session's is {want[:12]}…)")
+            continue
+        return path
+    raise bagio.BagError(bag_path, f"the session's domain file is not here: tried {'; '.join(tried)}; "
+                                   "pass --domain FILE with the same contents")
+
+
+def read_events(bag, names, world, *, skip_invalid=False):
+    """The experience records (validated as the estimator validates them) and mode changes, in bag order."""
+    topic = names.get(topics.EXPERIENCE.name)
+    if topic is None:
+        raise bagio.BagError(bag.path, f"no {topics.EXPERIENCE.name} topic: not a teaching-session recording")
+    _check_type(bag, topic, topics.EXPERIENCE.name)
+    mode_topic = names.get(topics.MODE.name)
+    if mode_topic is not None:
+        _check_type(bag, mode_topic, topics.MODE.name)
+    store = bagio.typestore()
+    events, rejected = [], []
+    last_step = -1
+    index = 0
+    for msg in bag.messages:
+        if msg.topic == mode_topic:
+            mode = bagio.deserialize(bag.path, msg, store).data.strip()
+            events.append(("mode", msg.t_ns, mode))
+            continue
+        if msg.topic != topic:
+            continue
+        index += 1
+        try:
+            e = m.unpack_experience(bagio.deserialize(bag.path, msg, store), world.n_states, world.n_actions,
+                                    topic=topic)
+            if e.step <= last_step:
+                raise m.MessageError("unknown_step", f"{topic}: step {e.step} is not after the last recorded "
+                                                     f"step {last_step} (steps strictly increase within a session)")
+        except m.MessageError as exc:
+            problem = f"experience record {index} (t={msg.t_ns} ns) breaks the contract: {exc}"
+            if not skip_invalid:
+                raise bagio.BagError(bag.path, problem) from None
+            rejected.append(problem)
+            continue
+        last_step = e.step
+        events.append(("experience", msg.t_ns, e))
+    if index == 0:
+        raise bagio.BagError(bag.path, f"no experience: {topic} holds no messages")
+    return events, rejected
+
+
+def _check_type(bag, topic, relative):
+    want = bagio.CONTRACT[relative].msgtype
+    got = bag.topics[topic]
+    if got != want:
+        raise bagio.BagError(bag.path, f"{topic} has type {got}; the contract says {want}")
+
+
+def estimator_data(experience):
+    """``(pairs (N, 2), critiques (M, 3))``: D_T ∪ D_L and F, as the reward estimator builds them (§6)."""
+    rows = [(e.state, e.action) for e in experience if e.source == m.DEMONSTRATION or e.critique != m.NONE]
+    crit = [(e.state, e.action, e.critique) for e in experience if e.source == m.OWN and e.critique != m.NONE]
+    return np.array(rows, dtype=np.int64).reshape(-1, 2), np.array(crit, dtype=np.int64).reshape(-1, 3)
+
+
+def estimate(world, events, params, schedule="estimator", progress=None) -> Estimate:
+    """θ by MLIRLDC on the session's records, following ``schedule`` (see the module docstring)."""
+    mdp = world.mdp
+    theta = np.zeros(mdp.n_features)
+    experience, updated_at, updates = [], 0, 0
+    fit = None
+    t0 = time.perf_counter()
+
+    def update():
+        nonlocal theta, updated_at, updates, fit
+        pairs, critiques = estimator_data(experience)
+        fit = mlirldc(mdp, pairs, critiques, params["beta"], params["epsilon"], theta, xi=params["xi"],
+                      full_output=True, max_iter=params["max_iter"])
+        theta = np.asarray(fit.theta, dtype=float)
+        updated_at = len(experience)
+        updates += 1
+
+    def due():
+        since = experience[updated_at:]
+        if params["batch_mode"] == "steps":
+            n = sum(e.source == m.OWN for e in since)
+        else:
+            n = sum(e.source == m.OWN and e.critique != m.NONE for e in since)
+        return n >= params["batch"]
+
+    # A mode change asks for an update that runs once the experience stream has been quiet for
+    # `settle` s (the estimator's settle timer), judged here on the bag's timestamps.
+    settle_ns = int(float(params["settle"]) * 1e9)
+    pending, last_arrival = False, None
+    for kind, t_ns, value in events:
+        if kind == "experience":
+            if schedule == "estimator":
+                if pending and last_arrival is not None and t_ns - last_arrival >= settle_ns:
+                    pending = False
+                    if len(experience) > updated_at:
+                        update()
+            experience.append(value)
+            last_arrival = t_ns
+            if schedule == "estimator" and due():
+                update()
+        elif value in ("learn", "satisfied"):
+            pending = True
+        if progress is not None:
+            progress(1)
+    if schedule == "estimator" and pending and len(experience) > updated_at:
+        update()
+    update()                    # what irldc/update_reward does at the end of a session
+    pairs, critiques = estimator_data(experience)
+    return Estimate(theta, float(fit.log_likelihood), updates, len(pairs), len(critiques), time.perf_counter() - t0)
+
+
+def session_parameters(header, args):
+    recorded = header.get("parameters") if isinstance(header.get("parameters"), dict) else {}
+    params = {k: recorded.get(k, v) for k, v in PARAMETER_DEFAULTS.items()}
+    for key in ("beta", "epsilon"):
+        if getattr(args, key) is not None:
+            params[key] = getattr(args, key)
+    return params
+
+
+def parser():
+    p = argparse.ArgumentParser(prog="irldc-replay", description=(
+        "Re-estimate the reward θ of a recorded IRLDC teaching session (a rosbag2 directory) by MLIRLDC, "
+        "offline; prints θ and, where the domain's true θ is known, the score."))
+    p.add_argument("bag", help="rosbag2 directory recorded by `recorder` (MCAP or sqlite3)")
+    p.add_argument("--domain", help="domain file to use instead of the one the session record names "
+                                    "(its contents must match the recorded hash)")
+    p.add_argument("--schedule", choices=SCHEDULES, default="estimator",
+                   help="estimator: repeat the live estimator's updates, then one on the full buffer; "
+                        "final: one fit from θ = 0 (default: %(default)s)")
+    p.add_argument("--beta", type=float, help="override the session's β")
+    p.add_argument("--epsilon", type=float, help="override the session's assumed feedback error ε")
+    p.add_argument("--namespace", default="/", help="namespace of the recorded robot (default: %(default)s)")
+    p.add_argument("--skip-invalid", action="store_true",
+                   help="skip records that break the contract (as the live estimator does) instead of failing")
+    p.add_argument("--json", metavar="FILE", help="where to write the result (default: out/replay/<bag>.json; "
+                                                  "'-' for stdout only)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def run(args):
+    bag = bagio.open_bag(args.bag)
+    names = relative_topics(bag, args.namespace)
+    header = read_session_header(bag, names)
+    domain_path = resolve_domain(bag.path, header, args.domain)
+    try:
+        world = load_world(domain_path)
+    except (DomainError, DomainNotSupported) as exc:
+        raise bagio.BagError(bag.path, f"domain: {exc}") from None
+    events, rejected = read_events(bag, names, world, skip_invalid=args.skip_invalid)
+    params = session_parameters(header, args)
+    from tqdm import tqdm
+    quiet = args.no_progress or not sys.stderr.isatty()
+    with tqdm(total=len(events), unit="record", desc="re-estimating", disable=quiet, leave=False) as bar:
+        est = estimate(world, events, params, args.schedule, progress=bar.update)
+    result = {
+        "bag": bag.path, "storage": bag.storage, "finished": bag.finished,
+        "session": header.get("id"), "domain": world.name, "domain_file": str(domain_path),
+        "domain_sha256": load_domain(domain_path).sha256, "parameters": params, "schedule": args.schedule,
+        "records": sum(k == "experience" for k, _, _ in events), "rejected": rejected,
+        "pairs": est.pairs, "critiques": est.critiques, "updates": est.updates,
+        "features": list(world.feature_names), "theta": est.theta.tolist(),
+        "log_likelihood": est.log_likelihood, "seconds": est.seconds,
+    }
+    if world.true_theta is not None:
+        scorer = Scorer(world.mdp, world.true_theta)
+        result.update(score=float(scorer.raw(est.theta)), normalised_score=float(scorer.normalised(est.theta)),
+                      teacher_score=float(scorer.baselines.teacher), random_score=float(scorer.baselines.random))
+    return result
+
+
+def report(result):
+    lines = [f"{result['bag']}: session {result['session'] or '(no record)'} on {result['domain']}, "
+             f"{result['records']} experience records → {result['pairs']} pairs, {result['critiques']} critiques; "
+             f"{result['updates']} MLIRLDC updates ({result['schedule']} schedule) in {result['seconds']:.2f} s"]
+    if not result["finished"]:
+        lines.append("  note: the recording was not closed (recorder killed?): read up to its last flush")
+    if result["rejected"]:
+        lines.append(f"  skipped {len(result['rejected'])} records that break the contract; "
+                     f"first: {result['rejected'][0]}")
+    width = max(map(len, result["features"]))
+    lines.append("  θ:")
+    lines += [f"    {name:<{width}}  {value:+10.4f}" for name, value in zip(result["features"], result["theta"])]
+    if "score" in result:
+        lines.append(f"  score (§8): {result['score']:.4f}  (teacher {result['teacher_score']:.4f}, "
+                     f"random {result['random_score']:.4f})  normalised {result['normalised_score']:.3f}")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
+    try:
+        result = run(args)
+    except bagio.BagError as exc:
+        print(f"irldc-replay: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("irldc-replay: interrupted", file=sys.stderr)
+        return 130
+    print(report(result))
+    if args.json != "-":
+        out = Path(args.json) if args.json else Path("out/replay") / f"{Path(result['bag']).name}.json"
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.write_text(json.dumps(result, indent=2))
+        except OSError as exc:
+            print(f"irldc-replay: {out}: cannot write: {exc.strerror or exc}", file=sys.stderr)
+            return 1
+        print(f"wrote {out}")
+    else:
+        print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

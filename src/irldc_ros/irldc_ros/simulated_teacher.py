@@ -1,0 +1,225 @@
+"""The simulated teacher node: a scripted teacher for headless runs and tests (ALGORITHM.md §11).
+
+It knows the domain's true θ*, so it knows the optimal actions
+(:func:`irldc_core.optimal_actions`). A session runs in three stages:
+
+1. ``demonstrate``: sets the mode, then for ``demo_steps`` steps sends the
+   action of its demonstration policy for each ``irldc/state`` the learner
+   reports — optimal in a share ``demo_optimality`` of the states
+   (``demo_model: habitual``, fixed wrong habits elsewhere, or ``random``;
+   :func:`irldc_core.teachers.teacher_policy_table`);
+2. ``learn``: sets the mode and critiques every ``irldc/decision`` good if the
+   action is optimal and bad otherwise, flipped with probability ``epsilon``
+   (:class:`irldc_core.SimulatedTeacher`; ``negative_only``, ``p_critique``);
+3. ``satisfied``: once the normalised score (§8) of the estimator's
+   ``irldc/reward`` reaches ``satisfied_score``, or after ``critique_budget``
+   critiques.
+
+It waits until the learner is on the graph before it starts.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from rclpy.node import Node
+
+from irldc_core import Scorer, SimulatedTeacher, optimal_actions
+from irldc_core.points import parse_point
+from irldc_core.teachers import teacher_policy_table
+
+from . import messages as m
+from . import topics
+from .bodies import load_world
+from .diagnostics import Diagnostics
+from .params import ParameterError, declare
+from .runner import run_node
+
+DEMO_MODELS = ("habitual", "random")
+MODE_SETTLE = 0.3       # seconds between the mode and the first demonstration
+RESEND_AFTER = 3.0      # seconds without a new state before a demonstration is sent again
+
+
+class SimulatedTeacherNode(Node):
+    prog = "simulated_teacher"
+
+    def __init__(self, **kwargs):
+        super().__init__("simulated_teacher", **kwargs)
+        domain_file = declare(self, "domain_file", "grid_10x10", "domain YAML file (needs true_theta)",
+                              read_only=True)
+        point = declare(self, "point", "", "demonstration point A1..A8, B1..B10 or C (ALGORITHM.md §11); "
+                        "overrides demo_steps and demo_optimality when set", read_only=True)
+        self.demo_steps = declare(self, "demo_steps", 100, "demonstration steps before learning",
+                                  lo=0, hi=100000, read_only=True)
+        self.optimality = declare(self, "demo_optimality", 0.6, "optimality degree o of the demonstrations",
+                                  lo=0.0, hi=1.0, read_only=True)
+        self.demo_model = declare(self, "demo_model", "habitual", "demonstration error model",
+                                  choices=DEMO_MODELS, read_only=True)
+        epsilon = declare(self, "epsilon", 0.0, "true feedback error ε: probability a critique is flipped",
+                          lo=0.0, hi=1.0, read_only=True)
+        negative_only = declare(self, "negative_only", False, "give only negative critiques", read_only=True)
+        p_critique = declare(self, "p_critique", 1.0, "probability of critiquing a decision",
+                             lo=0.0, hi=1.0, read_only=True)
+        self.satisfied_score = declare(self, "satisfied_score", 0.98,
+                                       "normalised score (§8) at which the teacher is satisfied; "
+                                       "above 1: never, only the critique budget ends the session",
+                                       lo=-1e9, hi=2.0, read_only=True)
+        self.budget = declare(self, "critique_budget", 300, "critiques before the teacher stops",
+                              lo=0, hi=10**7, read_only=True)
+        seed = declare(self, "seed", -1, "random seed; -1 for a fresh one", lo=-1, hi=2**31 - 1, read_only=True)
+        self.start_delay = declare(self, "start_delay", 1.0,
+                                   "seconds between seeing the learner and the first demonstration",
+                                   lo=0.0, hi=600.0, read_only=True)
+        if point:
+            try:
+                pt = parse_point(point)
+            except ValueError as exc:
+                raise ParameterError(f"parameter point: {exc}") from None
+            self.demo_steps, self.optimality = pt.steps, pt.optimality
+
+        self.world = load_world(domain_file)
+        if self.world.true_theta is None:
+            raise ParameterError(f"{self.world.spec.source}: true_theta: missing (the simulated teacher needs it)")
+        mdp = self.world.mdp
+        self.n, self.k = self.world.n_states, self.world.n_actions
+        self.rng = np.random.default_rng(None if seed < 0 else seed)
+        self.optimal = optimal_actions(mdp, self.world.true_theta)
+        terminal = np.array([self.world.is_terminal(s) for s in range(self.n)])
+        self.demo_policy = teacher_policy_table(self.optimal, self.optimality, self.rng, model=self.demo_model,
+                                                terminal=terminal)
+        self.critic = SimulatedTeacher(self.optimal, epsilon, negative_only=negative_only, p_critique=p_critique,
+                                       rng=self.rng.integers(2**32))
+        self.scorer = Scorer(mdp, self.world.true_theta)
+
+        self.stage = "waiting"
+        self.demos_sent = 0
+        self.demos_optimal = 0
+        self.awaiting_state = False
+        self.critiques = 0
+        self.score = float("nan")
+        self.learner_seen_at = None
+        self.mode_set_at = self.sent_at = 0.0
+        self.demonstrated_at = None
+
+        self.diag = Diagnostics(self, hardware_id=self.world.name)
+        self.pub_mode = topics.publisher(self, topics.MODE)
+        self.pub_action = topics.publisher(self, topics.TEACHER_ACTION)
+        self.pub_critique = topics.publisher(self, topics.CRITIQUE)
+        topics.subscription(self, topics.STATE, self.on_state)
+        topics.subscription(self, topics.DECISION, self.on_decision)
+        topics.subscription(self, topics.REWARD, self.on_reward)
+        self.timer = self.create_timer(0.1, self.on_timer)
+        self.state = None
+        self.refresh()
+        self.get_logger().info(f"simulated teacher: {self.demo_steps} demonstration steps at "
+                               f"{self.optimality:.0%} ({self.demo_model}), then up to {self.budget} critiques "
+                               f"(ε = {epsilon}); satisfied at a normalised score of {self.satisfied_score}")
+
+    def refresh(self):
+        self.diag.set("stage", self.stage)
+        self.diag.set("demonstrations", self.demos_sent)
+        self.diag.set("demonstration optimality",
+                      self.demos_optimal / self.demos_sent if self.demos_sent else float("nan"))
+        self.diag.set("critiques", self.critiques)
+        self.diag.set("score", self.score)
+
+    def set_mode(self, mode):
+        self.stage = mode
+        self.pub_mode.publish(m.pack_mode(mode))
+        self.get_logger().info(f"mode: {mode}")
+        self.refresh()
+        self.diag.publish()
+
+    # ------------------------------------------------------------ stage machine
+    def on_timer(self):
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if self.stage == "demonstrate" and self.demonstrated_at is not None:
+            # Let the last demonstrations reach the estimator before it fits on "learn".
+            if now - self.demonstrated_at >= MODE_SETTLE:
+                self.set_mode("learn")
+            return
+        if self.stage == "demonstrate":
+            # The first action goes out a moment after the mode (two topics: no ordering between them);
+            # an action the learner refused (it had not seen the mode yet) is sent again.
+            if self.demos_sent == 0 and now - self.mode_set_at >= MODE_SETTLE:
+                self.send_demonstration()
+            elif self.awaiting_state and now - self.sent_at >= RESEND_AFTER:
+                self.get_logger().warning("no new state from the learner: sending the demonstration again")
+                self.demos_sent -= 1
+                self.demos_optimal -= int(self.optimal[self.sent_state, self.sent_action])
+                self.send_demonstration()
+            return
+        if self.stage != "waiting":
+            return
+        ready = (self.state is not None and self.pub_mode.get_subscription_count() > 0
+                 and self.pub_action.get_subscription_count() > 0 and self.pub_critique.get_subscription_count() > 0)
+        if not ready:
+            return
+        if self.learner_seen_at is None:
+            self.learner_seen_at = now
+            return
+        if now - self.learner_seen_at < self.start_delay:
+            return
+        self.mode_set_at = now
+        self.set_mode("demonstrate" if self.demo_steps > 0 else "learn")
+
+    def send_demonstration(self):
+        a = int(self.demo_policy[self.state])
+        self.demos_sent += 1
+        self.demos_optimal += int(self.optimal[self.state, a])
+        self.awaiting_state = True
+        self.sent_at = self.get_clock().now().nanoseconds * 1e-9
+        self.sent_state, self.sent_action = self.state, a
+        self.pub_action.publish(m.pack_action(a))
+
+    def on_state(self, msg):
+        try:
+            self.state = m.unpack_state(msg, self.n)
+        except m.MessageError as exc:
+            self.diag.reject(topics.STATE.name, exc)
+            return
+        if self.stage == "demonstrate" and self.awaiting_state:
+            self.awaiting_state = False
+            if self.demos_sent < self.demo_steps:
+                self.send_demonstration()
+            else:
+                self.demonstrated_at = self.get_clock().now().nanoseconds * 1e-9
+
+    def on_decision(self, msg):
+        try:
+            d = m.unpack_decision(msg, self.n, self.k)
+        except m.MessageError as exc:
+            self.diag.reject(topics.DECISION.name, exc)
+            return
+        if self.stage != "learn" or self.critiques >= self.budget:
+            return
+        value = self.critic.critique(d.state, d.action)
+        if value is None:
+            return
+        self.pub_critique.publish(m.pack_critique(m.Critique(d.step, value)))
+        self.critiques += 1
+        self.refresh()
+        if self.critiques >= self.budget:
+            self.get_logger().info(f"critique budget of {self.budget} spent")
+            self.set_mode("satisfied")
+
+    def on_reward(self, msg):
+        try:
+            theta = m.unpack_reward(msg, self.world.feature_names)
+        except m.MessageError as exc:
+            self.diag.reject(topics.REWARD.name, exc)
+            return
+        self.score = float(self.scorer.normalised(theta))
+        self.refresh()
+        if self.stage == "learn" and self.score >= self.satisfied_score and self.satisfied_score <= 1.0:
+            self.get_logger().info(f"normalised score {self.score:.3f} ≥ {self.satisfied_score}: satisfied")
+            self.set_mode("satisfied")
+
+
+def main(args=None):
+    return run_node(SimulatedTeacherNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

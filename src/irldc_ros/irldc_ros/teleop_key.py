@@ -1,0 +1,212 @@
+"""The keyboard teacher: demonstrations and critiques from a person at a terminal.
+
+Like ``teleop_twist_keyboard`` it shows its key table at start, keeps the
+bindings as data, reads single keys from a raw (cbreak) terminal, and on exit
+— ``q``, Ctrl-C or SIGTERM — always publishes mode ``pause`` and a zero
+``cmd_vel`` and restores the terminal. For each ``irldc/decision`` it says in
+words what the robot did (``step 7: cell (2, 3) on grass: up``), so the
+person can answer ``g`` (good) or ``b`` (bad); the critique names that
+decision's step (``-1``, "the latest", before any decision was seen).
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import sys
+import termios
+import threading
+import tty
+
+import rclpy
+from geometry_msgs.msg import Twist
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from irldc_core import load_domain
+
+from . import messages as m
+from . import topics
+from .bodies import DomainNotSupported
+from .diagnostics import Diagnostics
+from .params import declare
+from .runner import Stop, _raise_stop, build_node
+
+# key -> action index, per domain kind (the numbering contract of ARCHITECTURE.md)
+ACTION_KEYS = {
+    "grid": {"i": 0, ",": 1, "j": 2, "l": 3, "k": 4},              # up, down, left, right, stay
+    "arena": {"i": 0, ",": 1, "l": 2, "j": 3, "k": 4},             # forward, backward, cw, ccw, stay
+}
+CRITIQUE_KEYS = {"g": (m.GOOD, "good"), "b": (m.BAD, "bad")}
+MODE_KEYS = {"1": "demonstrate", "2": "learn", " ": "pause", "s": "satisfied"}
+QUIT_KEYS = ("q", "\x03")
+HEADINGS = ("east (+x)", "north (+y)", "west (-x)", "south (-y)")
+
+
+def describe(spec, state, action=None):
+    """Words for a state (and action) of a grid or arena domain."""
+    if spec.kind == "arena":
+        cell, heading = divmod(int(state), 4)
+        r, c = divmod(cell, spec.cols)
+        text = f"cell ({r}, {c}) facing {HEADINGS[heading]} on {spec.cell(r, c)}"
+    else:
+        r, c = divmod(int(state), spec.cols)
+        text = f"cell ({r}, {c}) on {spec.cell(r, c)}"
+    return text if action is None else f"{text}: {spec.actions[int(action)].replace('_', ' ')}"
+
+
+def key_table(spec):
+    keys = ACTION_KEYS[spec.kind]
+    shown = {",": "',' (comma)", " ": "space"}
+    lines = [f"IRLDC keyboard teacher — {spec.name} ({spec.kind})", "",
+             "  demonstrate (in demonstrate mode):"]
+    lines += [f"    {shown.get(k, k):<12} {spec.actions[a].replace('_', ' ')}" for k, a in keys.items()]
+    lines += ["  critique the robot's last decision (in learn mode):"]
+    lines += [f"    {k:<12} {word}" for k, (_, word) in CRITIQUE_KEYS.items()]
+    lines += ["  mode:"]
+    lines += [f"    {shown.get(k, k):<12} {mode}" for k, mode in MODE_KEYS.items()]
+    lines += ["    q / Ctrl-C   quit (pauses the robot)", ""]
+    return "\n".join(lines)
+
+
+class TeleopKey(Node):
+    prog = "teleop_key"
+
+    def __init__(self, out=None, **kwargs):
+        super().__init__("teleop_key", **kwargs)
+        domain_file = declare(self, "domain_file", "grid_10x10", "domain YAML file, or a shipped domain's name",
+                              read_only=True)
+        self.spec = load_domain(domain_file)
+        if self.spec.kind not in ACTION_KEYS:
+            raise DomainNotSupported(f"{self.spec.source}: teleop_key drives grid and arena domains, "
+                                     f"not {self.spec.kind!r}")
+        self.n = self.spec.rows * self.spec.cols * (4 if self.spec.kind == "arena" else 1)
+        self.k = len(self.spec.actions)
+        self.out = out or sys.stdout
+        self.lock = threading.Lock()
+        self.last_decision = None
+        self.mode = None
+        self.diag = Diagnostics(self, hardware_id=self.spec.name)
+        self.pub_mode = topics.publisher(self, topics.MODE)
+        self.pub_action = topics.publisher(self, topics.TEACHER_ACTION)
+        self.pub_critique = topics.publisher(self, topics.CRITIQUE)
+        self.pub_cmd_vel = topics.publisher(self, topics.CMD_VEL)
+        topics.subscription(self, topics.DECISION, self.on_decision)
+        topics.subscription(self, topics.STATE, self.on_state)
+        topics.subscription(self, topics.MODE, self.on_mode)
+
+    def say(self, text):
+        self.out.write(text + "\n")
+        self.out.flush()
+
+    # ------------------------------------------------------------ what the robot does
+    def on_decision(self, msg):
+        try:
+            d = m.unpack_decision(msg, self.n, self.k)
+        except m.MessageError as exc:
+            self.diag.reject(topics.DECISION.name, exc)
+            return
+        with self.lock:
+            self.last_decision = d
+        self.say(f"step {d.step}: {describe(self.spec, d.state, d.action)}   (g good / b bad)")
+
+    def on_state(self, msg):
+        try:
+            s = m.unpack_state(msg, self.n)
+        except m.MessageError as exc:
+            self.diag.reject(topics.STATE.name, exc)
+            return
+        if self.mode == "demonstrate":
+            self.say(f"robot at {describe(self.spec, s)}")
+
+    def on_mode(self, msg):
+        try:
+            self.mode = m.unpack_mode(msg)
+        except m.MessageError as exc:
+            self.diag.reject(topics.MODE.name, exc)
+            return
+        self.say(f"mode: {self.mode}")
+
+    # ------------------------------------------------------------ keys
+    def handle_key(self, key):
+        """Publish what ``key`` means; False to quit."""
+        if key in QUIT_KEYS:
+            return False
+        actions = ACTION_KEYS[self.spec.kind]
+        if key in actions:
+            self.pub_action.publish(m.pack_action(actions[key]))
+            self.diag.count("demonstrations")
+            self.say(f"demonstrate: {self.spec.actions[actions[key]].replace('_', ' ')}")
+        elif key in CRITIQUE_KEYS:
+            value, word = CRITIQUE_KEYS[key]
+            with self.lock:
+                d = self.last_decision
+            step = d.step if d is not None else m.LATEST
+            self.pub_critique.publish(m.pack_critique(m.Critique(step, value)))
+            self.diag.count("critiques")
+            self.say(f"critique: step {step} {word}")
+        elif key in MODE_KEYS:
+            self.pub_mode.publish(m.pack_mode(MODE_KEYS[key]))
+            self.say(f"set mode {MODE_KEYS[key]}")
+        return True
+
+    def stop_robot(self):
+        self.pub_mode.publish(m.pack_mode("pause"))
+        self.pub_cmd_vel.publish(Twist())
+        for pub in (self.pub_mode, self.pub_cmd_vel):
+            pub.wait_for_all_acked(Duration(seconds=1.0))
+
+
+def read_keys(fd, node, should_stop):
+    while not should_stop():
+        ready, _, _ = select.select([fd], [], [], 0.1)
+        if not ready:
+            continue
+        data = os.read(fd, 32)
+        if not data:
+            return
+        for key in data.decode("utf-8", errors="ignore"):
+            if not node.handle_key(key):
+                return
+
+
+def main(args=None):
+    fd = sys.stdin.fileno()
+    if not os.isatty(fd):
+        print("teleop_key: needs an interactive terminal (stdin is not a tty)", file=sys.stderr)
+        return 2
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = signal.signal(signal.SIGTERM, _raise_stop)
+    node = build_node(TeleopKey, "teleop_key")
+    if node is None:
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    saved = termios.tcgetattr(fd)
+    try:
+        tty.setcbreak(fd)
+        print(key_table(node.spec), flush=True)
+        read_keys(fd, node, lambda: not rclpy.ok())
+    except (KeyboardInterrupt, Stop):
+        pass
+    finally:
+        try:
+            node.stop_robot()
+        finally:
+            termios.tcsetattr(fd, termios.TCSADRAIN, saved)
+            signal.signal(signal.SIGTERM, previous)
+            executor.shutdown(timeout_sec=2.0)
+            spinner.join(timeout=2.0)
+            node.destroy_node()
+            rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,72 @@
+"""The topic contract of ARCHITECTURE.md: relative names, message types and QoS.
+
+Every node and tool takes its names and QoS from here, so that a late joiner
+(the recorder, RViz, a restarted node) matches what is published:
+
+- ``irldc/mode``, ``irldc/state``, ``irldc/reward``, ``irldc/policy``,
+  ``irldc/reward_map``, ``irldc/session``: reliable, transient local, depth 1
+  (a late joiner gets the latest value);
+- ``irldc/critique``, ``irldc/experience``: reliable, keep all (nothing a
+  teacher said or a robot did is dropped by the middleware);
+- ``irldc/decision``, ``irldc/teacher_action``, ``cmd_vel``: reliable, depth 10;
+- poses, odometry and camera topics: the sensor-data profile.
+
+Names are relative, so ``--ros-args -r __ns:=/robot1`` moves a whole robot.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+from std_msgs.msg import Float64MultiArray, Int32, Int32MultiArray, String, UInt8
+from visualization_msgs.msg import MarkerArray
+
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+RELIABLE_10 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+SENSOR = qos_profile_sensor_data
+DEFAULT_10 = 10
+
+
+class Topic(NamedTuple):
+    name: str       # relative
+    type: type
+    qos: object     # a QoSProfile, or a depth
+
+
+MODE = Topic("irldc/mode", String, LATCHED)
+TEACHER_ACTION = Topic("irldc/teacher_action", UInt8, RELIABLE_10)
+STATE = Topic("irldc/state", Int32, LATCHED)
+DECISION = Topic("irldc/decision", Int32MultiArray, RELIABLE_10)
+CRITIQUE = Topic("irldc/critique", Int32MultiArray, KEEP_ALL)
+EXPERIENCE = Topic("irldc/experience", Int32MultiArray, KEEP_ALL)
+REWARD = Topic("irldc/reward", Float64MultiArray, LATCHED)
+POLICY = Topic("irldc/policy", Float64MultiArray, LATCHED)
+REWARD_MAP = Topic("irldc/reward_map", MarkerArray, LATCHED)
+SESSION = Topic("irldc/session", String, LATCHED)
+CMD_VEL = Topic("cmd_vel", Twist, RELIABLE_10)
+ODOM = Topic("odom", Odometry, SENSOR)
+POSE = Topic("epuck/pose", PoseStamped, SENSOR)
+DIAGNOSTICS = Topic("diagnostics", DiagnosticArray, DEFAULT_10)
+
+UPDATE_REWARD = "irldc/update_reward"     # std_srvs/Trigger on the estimator
+RESET = "irldc/reset"                     # std_srvs/Trigger on the estimator
+
+ALL = (MODE, TEACHER_ACTION, STATE, DECISION, CRITIQUE, EXPERIENCE, REWARD, POLICY, REWARD_MAP, SESSION,
+       CMD_VEL, ODOM, POSE, DIAGNOSTICS)
+
+
+def publisher(node, topic: Topic):
+    return node.create_publisher(topic.type, topic.name, topic.qos)
+
+
+def subscription(node, topic: Topic, callback, **kwargs):
+    return node.create_subscription(topic.type, topic.name, callback, topic.qos, **kwargs)

@@ -1,0 +1,146 @@
+"""Record a fixture bag from a real run of the project's grid graph.
+
+    python test/bags/record_fixture.py OUT [--teacher-epsilon E] [--point A5] [--budget N] [--seed S]
+                                          [--storage mcap|sqlite3]
+
+Starts, each as its own process (the built executables, as ``irldc-session
+--processes`` does, with the same parameters): ``recorder``, ``learner``,
+``reward_estimator`` and ``simulated_teacher`` on a free ROS_DOMAIN_ID. The
+teacher's feedback error ``--teacher-epsilon`` is separate from the
+estimator's assumed ε (0), so ``--teacher-epsilon 1`` records a teacher whose
+every critique is flipped. When the teacher is satisfied (budget spent or
+score reached) it calls ``irldc/update_reward`` until the estimator's record
+count settles, lets the recorder take the final θ, then stops the nodes and, last, the recorder (SIGINT).
+
+``irldc/policy`` and ``irldc/reward_map`` are not recorded (they are derived
+from θ and would make the fixtures ten times larger).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import shutil
+import subprocess
+import tempfile
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("out", help="bag directory to create")
+    p.add_argument("--teacher-epsilon", type=float, default=0.0)
+    p.add_argument("--point", default="A5")
+    p.add_argument("--budget", type=int, default=300)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--storage", default="mcap")
+    p.add_argument("--timeout", type=float, default=300.0)
+    args = p.parse_args(argv)
+
+    import rclpy
+    from rclpy.node import Node
+    from std_srvs.srv import Trigger
+
+    from irldc_ros import session, topics
+
+    domain, lock = session.claim_domain_id()
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    out = Path(args.out)
+    work = Path(tempfile.mkdtemp(prefix=f"record-{out.name}-"))     # node logs and the estimator's log
+    sargs = session.parser().parse_args(["--point", args.point, "--budget", str(args.budget),
+                                         "--seed", str(args.seed)])
+    params = session.node_parameters(sargs, (work / "logs").resolve())
+    params["simulated_teacher"]["epsilon"] = args.teacher_epsilon
+    # Time for every publisher to match the recorder before the first (volatile) record goes out.
+    params["simulated_teacher"]["start_delay"] = 3.0
+    cfg = session.config_dir()
+    ros_args = ["--ros-args"] + [a for n in session.NODES + ("headless",)
+                                 for a in ("--params-file", str(cfg / f"{n}.yaml"))]
+    procs = []
+
+    def start(name, argv):
+        log = open(work / f"{name}.log", "w")
+        procs.append((name, subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT), log))
+
+    start("recorder", [str(session.executable("recorder")), "-o", str(out), "-s", args.storage,
+                       "--exclude", "irldc/policy", "irldc/reward_map"])
+    time.sleep(1.0)                 # the recorder is on the graph before the first message
+    for name in session.NODES:
+        start(name, [str(session.executable(name))] + ros_args
+              + [a for k, v in params[name].items() for a in ("-p", f"{k}:={session._ros_value(v)}")])
+
+    rclpy.init()
+    node = Node("fixture_monitor")
+    state = {"mode": None, "last": time.monotonic(), "records": 0}
+
+    def on_mode(msg):
+        state["mode"] = msg.data
+
+    def on_experience(msg):
+        state["records"] += 1
+        state["last"] = time.monotonic()
+
+    topics.subscription(node, topics.MODE, on_mode)
+    topics.subscription(node, topics.EXPERIENCE, on_experience)
+    client = node.create_client(Trigger, topics.UPDATE_REWARD)
+    status = 1
+    final = None
+    try:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < args.timeout:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            dead = [(n, pr.returncode) for n, pr, _ in procs if pr.poll() is not None]
+            if dead:
+                print(f"record_fixture: {dead[0][0]} exited with {dead[0][1]}; logs in {work}", file=sys.stderr)
+                break
+            if state["mode"] == "satisfied" and time.monotonic() - state["last"] > 1.0:
+                # The estimator may still be working through its queue: ask until its count settles.
+                previous = None
+                while True:
+                    future = client.call_async(Trigger.Request())
+                    rclpy.spin_until_future_complete(node, future, timeout_sec=30)
+                    final = json.loads(future.result().message)
+                    if final["records"] == previous:
+                        break
+                    previous = final["records"]
+                    time.sleep(1.0)
+                print(future.result().message)
+                time.sleep(1.0)
+                status = 0
+                break
+        else:
+            print(f"record_fixture: no result after {args.timeout} s; logs in {work}", file=sys.stderr)
+    finally:
+        for name, pr, log in reversed(procs):       # the recorder stops last
+            if pr.poll() is None:
+                pr.send_signal(signal.SIGINT)
+                try:
+                    pr.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    pr.kill()
+                    pr.wait()
+            log.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+        lock.close()
+    if final is not None:
+        from irldc_ros.bagio import open_bag
+        recorded = sum(msg.topic == "/irldc/experience" for msg in open_bag(out).messages)
+        print(f"record_fixture: {out}: {recorded} experience records recorded, the estimator holds {final['records']}")
+        if recorded != final["records"]:
+            print("record_fixture: the recorder missed records", file=sys.stderr)
+            status = 1
+    if status == 0:
+        shutil.rmtree(work)
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

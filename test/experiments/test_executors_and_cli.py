@@ -1,0 +1,74 @@
+"""One code path for the local pool and a Dask cluster; clear errors for bad options."""
+
+import subprocess
+import sys
+
+import pytest
+
+from irldc_core.experiments import STUDIES
+from irldc_core.experiments.cli import main
+from irldc_core.experiments.runner import open_executor, run_studies, write_csv
+
+
+def _csv(tmp_path, name, executor, seed=5, study="compare-b2"):
+    rows = run_studies([STUDIES[study]], reps=2, seed=seed, executor=executor, max_budget=20,
+                       show_progress=False)[study]
+    return write_csv(tmp_path / name, rows).read_bytes()
+
+
+def test_the_same_seed_gives_the_same_csv_on_the_local_pool_and_on_a_dask_cluster(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with open_executor(2) as pool:
+        local = _csv(tmp_path, "local.csv", pool)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with open_executor(scheduler=cluster.scheduler_address) as executor:
+            dask = _csv(tmp_path, "dask.csv", executor)
+    assert local == dask
+    assert local.count(b"\n") == 1 + 6 * 2 * 3      # header + methods × reps × budgets
+
+
+def test_a_different_seed_gives_different_results(tmp_path):
+    with open_executor(1) as pool:
+        assert _csv(tmp_path, "a.csv", pool, seed=1, study="exploration") != _csv(tmp_path, "b.csv", pool, seed=2, study="exploration")
+
+
+def test_the_result_does_not_depend_on_the_number_of_workers(tmp_path):
+    with open_executor(1) as one:
+        a = _csv(tmp_path, "one.csv", one, study="feedback-error")
+    with open_executor(2) as two:
+        b = _csv(tmp_path, "two.csv", two, study="feedback-error")
+    assert a == b
+
+
+def test_an_unreachable_scheduler_is_a_message_and_exit_2_without_traceback():
+    proc = subprocess.run([sys.executable, "-c", "import sys; from irldc_core.experiments.cli import main; "
+                           "sys.exit(main(['compare-b2', '--reps', '1', '--scheduler', 'tcp://127.0.0.1:9', "
+                           "'--no-progress', '--out', sys.argv[1]]))", "/tmp/irldc-exp-unused"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["compare-a5", "--reps", "0"], "--reps must be ≥ 1"),
+    (["compare-a5", "--jobs", "0"], "--jobs must be ≥ 1"),
+    (["compare-a5", "--max-budget", "-1"], "--max-budget must be ≥ 0"),
+])
+def test_bad_options_are_rejected_with_a_message(args, message, capsys, tmp_path):
+    assert main(args + ["--out", str(tmp_path)]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_an_unknown_study_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["fig-99"])
+    assert exc.value.code == 2
+    assert "invalid choice" in capsys.readouterr().err
+
+
+def test_the_cli_writes_every_output_of_a_study(tmp_path, capsys):
+    assert main(["feedback-only", "--reps", "1", "--max-budget", "10", "--no-progress", "--out", str(tmp_path)]) == 0
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["feedback-only.csv", "feedback-only.json", "feedback-only.pdf", "feedback-only.png"]
+    assert "repetitions in" in capsys.readouterr().out

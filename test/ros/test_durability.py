@@ -1,0 +1,114 @@
+"""The estimator killed with SIGKILL mid-session and restarted loses nothing: the same records
+and, after the next update, the same θ as an uninterrupted run fed the same experience."""
+
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from irldc_core import GridWorld, optimal_actions
+from irldc_ros import experience_log as xlog
+from irldc_ros import messages as m
+from irldc_ros import topics
+
+pytestmark = pytest.mark.ros
+
+
+def session_records(n_demos=20, n_own=40, seed=3):
+    """Demonstrations, then the learner's own steps critiqued by the optimal action set."""
+    world = GridWorld()
+    optimal = optimal_actions(world.mdp, world.true_theta)
+    rng = np.random.default_rng(seed)
+    records, s = [], world.sample_start(rng)
+    for step in range(n_demos + n_own):
+        own = step >= n_demos
+        a = int(rng.integers(5)) if own else int(np.flatnonzero(optimal[s])[0])
+        s2 = world.step(s, a, rng)
+        critique = (m.GOOD if optimal[s, a] else m.BAD) if own and step % 4 else m.NONE
+        records.append(m.Experience(step, s, a, s2, critique, m.OWN if own else m.DEMONSTRATION))
+        s = world.sample_start(rng) if world.is_terminal(s2) else s2
+    return records
+
+
+class Estimator:
+    """One reward_estimator process on ``log_dir``, fed through the probe."""
+
+    def __init__(self, nodes, probe, log_dir, tag):
+        self.nodes, self.probe, self.log_dir, self.tag = nodes, probe, log_dir, tag
+        self.diag = probe.listen_topic(topics.DIAGNOSTICS)
+        self.pub = probe.publisher(topics.EXPERIENCE)
+        self.start()
+
+    def readers(self):
+        return {bytes(info.endpoint_gid) for info in self.probe.node.get_subscriptions_info_by_topic(
+            "/" + topics.EXPERIENCE.name)}
+
+    def start(self):
+        # A SIGKILLed reader stays on the graph until its DDS lease runs out: wait for a new one.
+        old = self.readers()
+        self.proc = self.nodes.start("reward_estimator", {"log_dir": self.log_dir, "batch": 10, "resume": True},
+                                     tag=f"{self.tag}-{len(self.nodes.procs)}")
+        self.probe.wait_for(lambda: self.readers() - old, 60, "the estimator's experience subscription")
+        self.probe.wait_for(lambda: self.pub.get_subscription_count() >= 1, 60, "a matched estimator")
+
+    def records(self):
+        values = self.probe.diag(self.diag, "/reward_estimator")
+        return int(values["records"]) if values else -1
+
+    def feed(self, records):
+        target = (self.records() if self.records() > 0 else 0) + len(records)
+        for r in records:
+            self.pub.publish(m.pack_experience(r))
+        self.probe.wait_for(lambda: self.records() == target, 60, f"{target} records acknowledged")
+
+    def update(self):
+        return self.probe.call_trigger(topics.UPDATE_REWARD)
+
+
+def test_sigkill_mid_session_loses_no_record_and_gives_the_same_theta(nodes, probe, tmp_path):
+    records = session_records()
+    cut = 35          # after the update at the 10th own step, before the next one
+
+    # the uninterrupted run
+    a = Estimator(nodes, probe, tmp_path / "uninterrupted", "a")
+    a.feed(records)
+    expected = a.update()
+    a.proc.send_signal(signal.SIGINT)
+    a.proc.wait(timeout=30)
+    probe.wait_for(lambda: a.pub.get_subscription_count() == 0, 60, "the first estimator gone")
+    probe.received.clear()
+
+    # the run that is killed
+    b = Estimator(nodes, probe, tmp_path / "killed", "b")
+    b.feed(records[:cut])
+    os.kill(b.proc.pid, signal.SIGKILL)
+    assert b.proc.wait(timeout=30) == -signal.SIGKILL
+    log = xlog.latest_session(tmp_path / "killed")
+    with open(log, "ab") as f:               # as if it had died in the middle of the next write
+        f.write(b'{"kind": "experience", "step": 35, "sta')
+    probe.received.clear()
+    b.start()
+    probe.wait_for(lambda: b.records() == cut, 60, f"{cut} records reloaded")
+    b.feed(records[cut:])
+    got = b.update()
+
+    assert got["records"] == expected["records"] == len(records)
+    assert got["critiques"] == expected["critiques"]
+    assert got["updates"] == expected["updates"]
+    np.testing.assert_allclose(got["theta"], expected["theta"], rtol=0, atol=1e-12)
+    assert "torn last line" in nodes.log(b.proc)
+    loaded = xlog.load(log)
+    assert [e.step for e in loaded.experience] == list(range(len(records)))
+    assert loaded.warnings == []
+
+
+def test_reset_rotates_to_a_new_session_log_and_keeps_the_old_one(nodes, probe, tmp_path):
+    est = Estimator(nodes, probe, tmp_path / "logs", "r")
+    est.feed(session_records()[:5])
+    first = xlog.latest_session(tmp_path / "logs")
+    reply = probe.call_trigger(topics.RESET)
+    assert reply["closed"] == str(first) and reply["log"] != str(first)
+    probe.wait_for(lambda: est.records() == 0, 30, "an empty new session")
+    assert len(xlog.load(first).experience) == 5
+    assert xlog.load(reply["log"]).experience == []

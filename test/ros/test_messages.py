@@ -1,0 +1,74 @@
+"""Message layouts and their validation (irldc_ros.messages): plain functions, no DDS."""
+
+import math
+
+import numpy as np
+import pytest
+from std_msgs.msg import Float64MultiArray, Int32MultiArray, String
+
+from irldc_ros import messages as m
+
+
+def test_records_round_trip_with_the_contract_labels():
+    e = m.Experience(4, 12, 3, 13, m.BAD, m.OWN)
+    msg = m.pack_experience(e)
+    assert msg.layout.dim[0].label == "step,state,action,next_state,critique,source"
+    assert m.unpack_experience(msg, 100, 5) == e
+    assert m.unpack_decision(m.pack_decision(m.Decision(1, 2, 3)), 100, 5) == (1, 2, 3)
+    assert m.unpack_critique(m.pack_critique(m.Critique(m.LATEST, m.GOOD))) == (-1, 1)
+
+
+def test_the_policy_carries_state_and_action_dims():
+    pi = np.full((100, 5), 0.2)
+    msg = m.pack_policy(pi)
+    assert [(d.label, d.size, d.stride) for d in msg.layout.dim] == [("state", 100, 500), ("action", 5, 5)]
+    np.testing.assert_array_equal(m.unpack_policy(msg, 100, 5), pi)
+
+
+def test_the_reward_is_labelled_with_the_feature_names():
+    msg = m.pack_reward([1.0, -2.0], ["grass", "goal"])
+    assert msg.layout.dim[0].label == "grass,goal"
+    np.testing.assert_array_equal(m.unpack_reward(msg, ["grass", "goal"]), [1.0, -2.0])
+    with pytest.raises(m.MessageError, match="features"):
+        m.unpack_reward(msg, ["goal", "grass"])
+
+
+def test_a_hand_typed_message_without_a_layout_is_accepted():
+    assert m.unpack_critique(Int32MultiArray(data=[7, -1])) == m.Critique(7, m.BAD)
+
+
+@pytest.mark.parametrize("values, reason", [
+    ([1], "wrong_length"), ([1, 1, 1], "oversized"), ([0, 0], "bad_value"), ([0, 2], "bad_value"),
+    ([-2, 1], "bad_step"),
+])
+def test_bad_critiques_are_refused_with_a_reason(values, reason):
+    with pytest.raises(m.MessageError) as err:
+        m.unpack_critique(Int32MultiArray(data=values))
+    assert err.value.reason == reason
+
+
+@pytest.mark.parametrize("values, reason", [
+    ([0, 100, 0, 1, 0, 1], "out_of_range"), ([0, 1, 5, 1, 0, 1], "out_of_range"),
+    ([0, 1, 0, -1, 0, 1], "out_of_range"), ([0, 1, 0, 1, 3, 1], "bad_value"), ([0, 1, 0, 1, 0, 2], "bad_value"),
+    ([-1, 1, 0, 1, 0, 1], "bad_step"), ([0, 1, 0, 1, 0], "wrong_length"),
+])
+def test_bad_experience_is_refused_with_a_reason(values, reason):
+    with pytest.raises(m.MessageError) as err:
+        m.unpack_experience(Int32MultiArray(data=values), 100, 5)
+    assert err.value.reason == reason
+
+
+@pytest.mark.parametrize("data, reason", [
+    ([0.2] * 499, "wrong_length"), ([math.nan] + [0.2] * 499, "not_finite"), ([math.inf] + [0.2] * 499, "not_finite"),
+    ([0.2] * 5000, "oversized"), ([0.5] * 500, "out_of_range"), ([-0.2, 0.6, 0.2, 0.2, 0.2] + [0.2] * 495, "out_of_range"),
+])
+def test_bad_policies_are_refused_with_a_reason(data, reason):
+    with pytest.raises(m.MessageError) as err:
+        m.unpack_policy(Float64MultiArray(data=data), 100, 5)
+    assert err.value.reason == reason
+
+
+def test_an_unknown_mode_is_refused_and_a_known_one_passes():
+    assert m.unpack_mode(String(data="learn")) == "learn"
+    with pytest.raises(m.MessageError, match="not one of"):
+        m.unpack_mode(String(data="fly"))

@@ -1,0 +1,75 @@
+"""The headless session (irldc-session): the simulated teacher teaches the grid style over real DDS."""
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from graph_helpers import exe
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def processes_on_domain(domain):
+    """Processes (other than this one) whose environment holds ROS_DOMAIN_ID=domain: the session's."""
+    marker = f"ROS_DOMAIN_ID={domain}".encode()
+    found = []
+    for pid in os.listdir("/proc"):
+        if pid.isdigit() and int(pid) != os.getpid():
+            try:
+                environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+                cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            except OSError:
+                continue
+            if marker in environ:
+                found.append((pid, cmdline))
+    return found
+
+
+def run_session(tmp_path, *args):
+    out = tmp_path / "session"
+    result = subprocess.run([exe("irldc-session"), "--out", str(out), "--no-progress", "--seed", "0", *args],
+                            capture_output=True, text=True, timeout=400)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    return out, result, json.loads((out / "run.json").read_text())
+
+
+def test_separate_processes_teach_the_grid_style_to_a_normalised_score_of_090(ros_domain, tmp_path):
+    out, result, run = run_session(tmp_path, "--processes", "--budget", "120")
+    assert run["final"]["normalised_score"] >= 0.9
+    assert run["final"]["critiques"] == 120             # every critique the teacher gave was recorded
+    assert "teacher" in result.stdout and "random" in result.stdout and "final normalised score" in result.stdout
+    for node in ("learner", "reward_estimator", "simulated_teacher"):
+        assert (out / f"{node}.log").read_text()        # each ran as its own process
+    assert processes_on_domain(ros_domain) == []         # and none is left behind
+
+
+def test_one_process_session_with_a_score_threshold_ends_when_the_teacher_is_satisfied(ros_domain, tmp_path):
+    _, result, run = run_session(tmp_path, "--budget", "300", "--satisfied-at", "0.95", "--point", "B2")
+    assert run["final"]["normalised_score"] >= 0.9
+    assert run["final"]["critiques"] < 300
+
+
+def test_ctrl_c_stops_the_session_and_every_node_process(ros_domain, tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "session"
+    proc = subprocess.Popen([exe("irldc-session"), "--processes", "--out", str(out), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(processes_on_domain(ros_domain)) < 4 and time.monotonic() < deadline:   # session + 3 nodes
+            time.sleep(0.2)
+        assert len(processes_on_domain(ros_domain)) == 4, processes_on_domain(ros_domain)
+        time.sleep(2.0)
+        proc.send_signal(signal.SIGINT)
+        output, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130 and "interrupted" in output
+    assert processes_on_domain(ros_domain) == []

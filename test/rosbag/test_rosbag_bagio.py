@@ -1,0 +1,90 @@
+"""The session bag writer and reader: rosbag2 metadata a Jazzy ``ros2 bag info`` reads, flushing, recovery."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from conftest import BAGS
+
+WRITE_AND_DIE = """
+import os, sys
+from rclpy.serialization import serialize_message
+from irldc_ros import bagio, messages as m
+bag = bagio.SessionBagWriter(sys.argv[1], sys.argv[2])
+qos = bagio.bag_qos(bagio.CONTRACT["irldc/experience"].qos)
+bag.add_topic("/irldc/experience", "std_msgs/msg/Int32MultiArray", qos)
+for i in range(25):
+    bag.write("/irldc/experience", 1000 + i, serialize_message(m.pack_experience(m.Experience(i, i, 0, i, 0, 0))))
+    if i % 10 == 9:
+        bag.flush(sync=i == 9)          # records 0..9 fully flushed, 10..19 handed to the OS
+os._exit(9)                              # killed: 20..24 were never flushed
+"""
+
+
+def steps(bag):
+    from irldc_ros.bagio import deserialize
+    return [int(deserialize(bag.path, msg).data[0]) for msg in bag.messages if msg.topic == "/irldc/experience"]
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_writer_killed_mid_session_leaves_every_flushed_record_readable(tmp_path, storage):
+    from irldc_ros.bagio import open_bag
+    path = tmp_path / "bag"
+    proc = subprocess.run([sys.executable, "-c", WRITE_AND_DIE, str(path), storage], capture_output=True, text=True)
+    assert proc.returncode == 9, proc.stderr
+    bag = open_bag(path)
+    assert not bag.finished and steps(bag) == list(range(20))
+
+
+def test_metadata_is_version_9_with_the_fields_a_jazzy_ros2_bag_info_decodes():
+    """rosbag2_storage's yaml.hpp reads these keys with these types (custom_data as a string map)."""
+    info = yaml.safe_load((BAGS / "grid_good" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap" and info["ros_distro"] == "jazzy"
+    assert info["relative_file_paths"] == ["grid_good.mcap"] and info["files"][0]["path"] == "grid_good.mcap"
+    assert isinstance(info["custom_data"], dict) and all(isinstance(v, str) for v in info["custom_data"].values())
+    assert info["compression_format"] == "" and info["compression_mode"] == ""
+    assert info["message_count"] == sum(t["message_count"] for t in info["topics_with_message_count"])
+    for topic in info["topics_with_message_count"]:
+        meta = topic["topic_metadata"]
+        assert meta["serialization_format"] == "cdr" and meta["type_description_hash"].startswith("RIHS01_")
+        qos, = meta["offered_qos_profiles"]
+        assert qos["reliability"] in ("reliable", "best_effort") and qos["history"] in ("keep_last", "keep_all")
+        assert set(qos) == {"history", "depth", "reliability", "durability", "deadline", "lifespan", "liveliness",
+                            "liveliness_lease_duration", "avoid_ros_namespace_conventions"}
+
+
+def test_type_hashes_in_the_bag_are_those_of_the_jazzy_interfaces():
+    from irldc_ros.bagio import typestore
+    store = typestore()
+    info = yaml.safe_load((BAGS / "grid_good" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    for topic in info["topics_with_message_count"]:
+        meta = topic["topic_metadata"]
+        assert meta["type_description_hash"] == store.hash_rihs01(meta["type"])
+
+
+def test_the_contract_qos_is_what_the_bag_offers():
+    from irldc_ros.bagio import open_bag
+    from rosbags.interfaces import QosDurability, QosHistory
+    bag = open_bag(BAGS / "grid_good")
+    assert bag.qos["/irldc/experience"][0].history == QosHistory.KEEP_ALL
+    assert bag.qos["/irldc/session"][0].durability == QosDurability.TRANSIENT_LOCAL
+
+
+def test_a_truncated_finished_bag_is_reported_as_truncated():
+    from irldc_ros.bagio import BagError, open_bag
+    with pytest.raises(BagError, match=r"truncated: metadata.yaml lists 124 messages, the mcap file holds \d+"):
+        open_bag(BAGS / "truncated")
+
+
+def test_garbage_in_the_storage_file_is_a_bag_error_not_a_crash(tmp_path):
+    from irldc_ros.bagio import BagError, open_bag
+    import shutil
+    bag = tmp_path / "grid_short_sqlite3"
+    shutil.copytree(BAGS / "grid_short_sqlite3", bag)
+    db = bag / "grid_short_sqlite3.db3"
+    db.write_bytes(os.urandom(db.stat().st_size))
+    with pytest.raises(BagError, match="unreadable sqlite3 storage"):
+        open_bag(bag)

@@ -1,0 +1,178 @@
+"""The recorder and the player over real DDS, and offline re-estimation against the live estimator."""
+
+import json
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from conftest import BAGS
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def node(ros_domain):
+    import rclpy
+    from rclpy.node import Node
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    n = Node("rosbag_test", context=context)
+    yield n
+    n.destroy_node()
+    rclpy.shutdown(context=context)
+
+
+def spin_until(node, predicate, timeout=20.0):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout
+    try:
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            executor.spin_once(timeout_sec=0.05)
+        return predicate()
+    finally:
+        executor.remove_node(node)
+
+
+def experience_msgs(n):
+    from irldc_ros import messages as m
+    # demonstrations along the bottom row of the 10x10 grid, then critiqued own steps
+    return [m.pack_experience(m.Experience(i, i % 10, 3, (i + 1) % 10, 0 if i < n // 2 else (1 if i % 3 else -1),
+                                           0 if i < n // 2 else 1)) for i in range(n)]
+
+
+def publish_session(node, n_records):
+    from std_msgs.msg import String
+    from irldc_ros import messages as m
+    from irldc_ros import topics
+    pubs = {t.name: topics.publisher(node, t) for t in (topics.SESSION, topics.MODE, topics.EXPERIENCE, topics.REWARD)}
+    assert spin_until(node, lambda: all(p.get_subscription_count() > 0 for p in pubs.values())), \
+        "the recorder never subscribed"
+    spin_until(node, lambda: False, timeout=0.5)      # the recorder's side of the match, too
+    pubs[topics.SESSION.name].publish(String(data=json.dumps({"id": "test", "domain": "grid_10x10"})))
+    pubs[topics.MODE.name].publish(m.pack_mode("demonstrate"))
+    for msg in experience_msgs(n_records):
+        pubs[topics.EXPERIENCE.name].publish(msg)
+    pubs[topics.REWARD.name].publish(m.pack_reward(np.arange(5.0), ["ground", "puddle", "grass", "obstacle", "goal"]))
+    return pubs
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_recorder_writes_the_session_topics_with_their_jazzy_type_hashes(node, processes, tmp_path, storage):
+    from irldc_ros.bagio import open_bag
+    bag_path = tmp_path / "bag"
+    rec = processes("recorder", "-o", bag_path, "-s", storage, log=tmp_path / "recorder.log")
+    pubs = publish_session(node, 20)
+    live_hash = str(node.get_publishers_info_by_topic("/irldc/experience")[0].topic_type_hash)
+    time.sleep(1.0)
+    assert rec.stop() == 0
+    bag = open_bag(bag_path)
+    counts = {t: sum(msg.topic == t for msg in bag.messages) for t in bag.topics}
+    assert bag.storage == storage and bag.finished
+    assert counts["/irldc/experience"] == 20 and counts["/irldc/session"] == 1 and counts["/irldc/reward"] == 1
+    meta = (bag_path / "metadata.yaml").read_text()
+    assert "ros_distro: jazzy" in meta and f"type_description_hash: {live_hash}" in meta
+    del pubs
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_killed_recorder_leaves_a_bag_readable_up_to_its_last_flush(node, processes, tmp_path, storage):
+    from irldc_ros.bagio import BagError, deserialize, open_bag
+    bag_path = tmp_path / "bag"
+    rec = processes("recorder", "-o", bag_path, "-s", storage, log=tmp_path / "recorder.log")
+    pubs = publish_session(node, 30)
+
+    def recorded():
+        try:
+            return sum(msg.topic == "/irldc/experience" for msg in open_bag(bag_path).messages)
+        except BagError:
+            return 0
+
+    deadline = time.monotonic() + 15
+    while recorded() < 30 and time.monotonic() < deadline:   # flushed as it goes, while recording
+        time.sleep(0.2)
+    rec.stop(signal.SIGKILL)
+    bag = open_bag(bag_path)
+    assert not bag.finished
+    steps = [int(deserialize(bag.path, msg).data[0]) for msg in bag.messages if msg.topic == "/irldc/experience"]
+    assert steps == list(range(30))
+    del pubs
+
+
+def test_player_replays_every_record_in_order_under_a_remapped_name(node, processes, tmp_path):
+    from irldc_ros import topics
+    from irldc_ros.bagio import deserialize, open_bag
+    got = []
+    node.create_subscription(topics.EXPERIENCE.type, "replayed/experience", lambda msg: got.append(list(msg.data)),
+                             topics.EXPERIENCE.qos)
+    player = processes("player", BAGS / "grid_short", "--as-fast-as-possible", "--remap",
+                       "irldc/experience:=replayed/experience", "--wait-for", "replayed/experience",
+                       log=tmp_path / "player.log")
+    bag = open_bag(BAGS / "grid_short")
+    want = [deserialize(bag.path, msg).data.tolist() for msg in bag.messages if msg.topic == "/irldc/experience"]
+    assert spin_until(node, lambda: len(got) >= len(want), timeout=30), (tmp_path / "player.log").read_text()
+    assert got == want
+    assert player.proc.wait(timeout=15) == 0
+
+
+def test_player_keeps_the_recorded_timing_scaled_by_rate_from_the_start_offset(node, processes, tmp_path):
+    from irldc_ros import topics
+    from irldc_ros.bagio import open_bag
+    bag = open_bag(BAGS / "grid_short")
+    t0 = bag.messages[0].t_ns
+    exp = [msg.t_ns for msg in bag.messages if msg.topic == "/irldc/experience"]
+    offset = (exp[0] - t0) / 1e9 - 0.05                 # just before the first record
+    rate = 0.25
+    arrivals, modes = [], []
+    topics.subscription(node, topics.EXPERIENCE, lambda msg: arrivals.append(time.monotonic()))
+    topics.subscription(node, topics.MODE, lambda msg: modes.append(msg.data))
+    processes("player", BAGS / "grid_short", "--rate", rate, "--start-offset", offset,
+              "--wait-for", "irldc/experience", log=tmp_path / "player.log")
+    assert spin_until(node, lambda: len(arrivals) == len(exp), timeout=30), (tmp_path / "player.log").read_text()
+    span, recorded = arrivals[-1] - arrivals[0], (exp[-1] - exp[0]) / 1e9
+    assert 0.8 * recorded / rate <= span <= 1.5 * recorded / rate + 0.5
+    assert modes == []              # the mode was set before the offset
+
+
+def test_offline_estimate_equals_the_live_estimator_fed_the_same_bag(node, processes, tmp_path, replayed):
+    """Equal means: the same records, pairs, critiques and number of updates, and θ within 1e-3 (max-abs,
+    |θ| ≈ 2) — the optimiser's resolution: on this bag, fitting from θ = 0 instead of warm-started
+    moves θ by 1.0e-4, and a mode message that overtakes a record over DDS moves a warm start."""
+    from std_srvs.srv import Trigger
+    from irldc_ros import topics
+    from irldc_ros.diagnostics import status_values
+    offline = replayed(BAGS / "grid_good")
+    p = offline["parameters"]
+    processes("reward_estimator", "--ros-args", "-p", "domain_file:=grid_10x10", "-p", f"beta:={p['beta']}",
+              "-p", f"settle:={p['settle']}",
+              "-p", f"epsilon:={p['epsilon']}", "-p", f"batch:={p['batch']}", "-p", f"batch_mode:={p['batch_mode']}",
+              "-p", f"log_dir:={tmp_path / 'logs'}", "-p", "resume:=false", log=tmp_path / "estimator.log")
+    from irldc_ros.bagio import open_bag
+    bag = open_bag(BAGS / "grid_good")
+    first_mode = next(msg.t_ns for msg in bag.messages if msg.topic == "/irldc/mode")
+    offset = (first_mode - bag.messages[0].t_ns) / 1e9 - 0.1      # the idle start is not played
+    # Original timing: the estimator's mode-triggered updates wait for a quiet experience stream
+    # (its `settle` time), so the gaps between records decide them, offline and online alike.
+    player = processes("player", BAGS / "grid_good", "--topics", "irldc/experience", "irldc/mode",
+                       "--start-offset", offset, "--wait-for", "irldc/experience", log=tmp_path / "player.log")
+    assert player.proc.wait(timeout=90) == 0, (tmp_path / "player.log").read_text()
+    held = {}
+    topics.subscription(node, topics.DIAGNOSTICS,
+                        lambda msg: held.update(status_values(msg, "reward_estimator") or {}))
+    assert spin_until(node, lambda: int(held.get("records", -1)) == offline["records"], timeout=120), held
+    client = node.create_client(Trigger, topics.UPDATE_REWARD)      # the final update, on the full buffer
+    assert client.wait_for_service(timeout_sec=20)
+    future = client.call_async(Trigger.Request())
+    assert spin_until(node, future.done, timeout=60)
+    online = json.loads(future.result().message)
+    assert (online["records"], online["pairs"], online["critiques"], online["updates"]) == \
+        (offline["records"], offline["pairs"], offline["critiques"], offline["updates"])
+    gap = np.max(np.abs(np.subtract(online["theta"], offline["theta"])))
+    print(f"offline vs live estimator: max |Δθ| = {gap:.3g}")
+    assert gap <= 1e-3
