@@ -40,7 +40,6 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ._kernels import soft_sweep
 from .mdp import TabularMDP
 
 DENSE_MAX_STATES = 800
@@ -228,7 +227,9 @@ def _newton_local(mdp, R, beta, V, tol, max_iter, solver=None, slack=NONMONOTONE
 def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
     """The soft fixed point for reward ``R``: sweeps, Newton, and accelerated sweeps.
 
-    1. From a cold start, cheap fused sweeps until the residual is ``SWEEP_UNTIL``·|V|.
+    1. From a cold start on a large map, cheap fused sweeps until the residual is
+       ``SWEEP_UNTIL``·|V| (far from the solution Newton behaves like policy iteration,
+       needing about as many steps as the map is wide; a sweep costs far less).
     2. Newton (:func:`_newton_local`), quadratic once in its basin, for up to
        ``NEWTON_TRIES`` steps.
     3. The Boltzmann backup is not a contraction for every β (Asadi & Littman 2017):
@@ -241,7 +242,7 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
     V = np.zeros(n) if V0 is None else V0.copy()
     solver = None if factor is None or factor.dense else factor
     sweeps = 0
-    if V0 is None:
+    if V0 is None and n > DENSE_MAX_STATES:     # small maps: Newton steps cost less than sweeps
         _, _, _, BV = _backup(mdp, R, V, beta)
         scale = max(1.0, np.abs(BV).max())
         if np.abs(V - BV).max() > SWEEP_UNTIL * scale:
@@ -275,6 +276,8 @@ def _anderson_sweeps(mdp, R, beta, V, until, max_iter, memory=6):
     near-degenerate fixed point; mixing the last ``memory`` iterates by least squares
     restores fast convergence. A mixed step that grows the residual restarts the history.
     """
+    from ._kernels import soft_sweep      # numba: compiled (or loaded from cache) on first use
+
     n, k = R.shape
     P = mdp.P
     R = np.ascontiguousarray(R)
@@ -355,6 +358,8 @@ def _jacobian_solve(mdp, W, b, solver, rtol=1e-13, max_refine=25):
 
 def _sweep(mdp, R, beta, V0, tol, max_iter, jacobian):
     """The §2 recursion as written: one fused pass over ``P`` advances ``[V | dV]``."""
+    from ._kernels import soft_sweep
+
     n, k = R.shape
     m = mdp.n_features
     P = mdp.P
