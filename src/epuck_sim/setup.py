@@ -14,6 +14,7 @@ setup(
         ("share/" + package_name + "/urdf", glob("urdf/*.urdf")),
         ("share/" + package_name + "/arenas", glob("arenas/*.yaml")),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/models", glob("models/*.npz") + glob("models/*.csv") + glob("models/*.md")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

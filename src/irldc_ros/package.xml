@@ -8,6 +8,10 @@
   <license>Apache-2.0</license>
 
   <exec_depend>irldc_core</exec_depend>
+  <exec_depend>epuck_sim</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>

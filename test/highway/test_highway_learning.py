@@ -22,10 +22,12 @@ def final_scores(rows, budget):
 
 
 @pytest.mark.parametrize("style", study.STYLES)
-@pytest.mark.parametrize("seed", [0, 1])
-def test_style_is_learned_from_sparse_misperceived_demos_and_negative_critiques(style, seed):
-    task = study.HighwayTask(style, "D20", repetition=0, seed=seed, budgets=(0, 50))
-    vs_proxy, vs_designed = final_scores(study.run_highway_task(task), 50)
+@pytest.mark.parametrize("repetition", [0, 2])
+def test_style_is_learned_from_sparse_misperceived_demos_and_negative_critiques(style, repetition):
+    # 20 optimal steps perceived with 30 % error, then 30 "bad" critiques (repetitions of the
+    # study's seed 0, so these are rows of docs/RESULTS.md's Table 3).
+    task = study.HighwayTask(style, "D20", repetition=repetition, seed=0, budgets=(0, 30))
+    vs_proxy, vs_designed = final_scores(study.run_highway_task(task), 30)
     assert vs_proxy >= LEARNED and vs_designed >= LEARNED
 
 

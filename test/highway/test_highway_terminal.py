@@ -118,3 +118,14 @@ def test_a_bad_domain_file_is_named_without_a_traceback(tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert str(bad) in proc.stderr and "window" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_an_unwritable_session_file_is_named_and_exits_1(terminal, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    term = terminal(["--out", str(blocker / "session.json"), "--pace", "0", "--no-colour"])
+    term.read_until("you drive:")
+    term.send("q")
+    assert term.wait() == 1
+    assert term.attrs() == term.initial_attrs
+    assert "cannot write the session" in term.output and "Traceback" not in term.output

@@ -26,8 +26,8 @@ CONFIG = ROOT / "src" / "irldc_ros" / "config"
 rclpy = pytest.importorskip("rclpy")
 
 
-def exe(name):
-    path = EXE_DIR / name
+def exe(name, package="irldc_ros"):
+    path = ROOT / "install" / package / "lib" / package / name
     if not os.access(path, os.X_OK):
         pytest.fail(f"{path} is missing: run ./project setup")
     return str(path)
@@ -50,9 +50,9 @@ class Nodes:
         self.log_dir = Path(log_dir)
         self.procs = []
 
-    def start(self, name, params=None, namespace=None, params_files=(), tag=None):
+    def start(self, name, params=None, namespace=None, params_files=(), tag=None, package="irldc_ros"):
         log = open(self.log_dir / f"{tag or name}.log", "w")
-        proc = subprocess.Popen([exe(name)] + ros_args(params, namespace, params_files), stdout=log,
+        proc = subprocess.Popen([exe(name, package)] + ros_args(params, namespace, params_files), stdout=log,
                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         proc.log_path = log.name
         self.procs.append((proc, log))

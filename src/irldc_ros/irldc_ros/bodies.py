@@ -26,7 +26,13 @@ constructor and creates its own subscriptions and publishers with
 
 :class:`GridBody` (``domain_mode: grid``) steps the grid world itself with
 :meth:`irldc_core.GridWorld.step`, so the whole teaching loop runs without a
-robot. The e-puck arena body comes with the simulator (``domain_mode: epuck``).
+robot. ``domain_mode: epuck`` drives the e-puck (simulated or real) in an arena
+domain through :class:`epuck_sim.arena_body.ArenaBody` (closed-loop primitives
+on ``epuck/pose``, stopped while localisation is lost).
+
+:func:`planning_mdp` is the MDP the estimator and the simulated teacher plan
+on: the domain's nominal model, or the model estimated from logged triplets
+(ALGORITHM.md §7) that ``collect_transitions`` saved.
 """
 
 from __future__ import annotations
@@ -35,22 +41,46 @@ from typing import Optional
 
 import numpy as np
 
-from irldc_core import GridWorld, load_domain
+from irldc_core import GridWorld, TabularMDP, load_domain
+from irldc_core.domains.arena import ArenaWorld, load_transition_model
 
 DOMAIN_MODES = ("grid", "epuck")
+BODY_KIND = {"grid": "grid", "epuck": "arena"}     # domain_mode -> the domain kind it drives
 
 
 class DomainNotSupported(ValueError):
     pass
 
 
-def load_world(domain_file) -> GridWorld:
-    """The tabular domain of a domain file (grid kind); clear errors otherwise."""
+class ModelFileError(ValueError):
+    """A transition-model file that cannot be used (names the file and the problem)."""
+
+
+def load_world(domain_file):
+    """The tabular domain of a domain file: a :class:`GridWorld` or an :class:`ArenaWorld`."""
     spec = load_domain(domain_file)
-    if spec.kind != "grid":
-        raise DomainNotSupported(f"{spec.source}: kind {spec.kind!r} is not supported by these nodes yet "
-                                 "(grid domains only; arenas come with the e-puck simulator)")
-    return GridWorld(spec)
+    if spec.kind == "grid":
+        return GridWorld(spec)
+    if spec.kind == "arena":
+        return ArenaWorld(spec)
+    raise DomainNotSupported(f"{spec.source}: kind {spec.kind!r} is not supported by these nodes "
+                             "(grid and arena domains only)")
+
+
+def planning_mdp(world, transition_model="") -> TabularMDP:
+    """``world.mdp``, or the same MDP with the §7 transition model saved at ``transition_model``."""
+    if not transition_model:
+        return world.mdp
+    if not isinstance(world, ArenaWorld):
+        raise ModelFileError(f"{transition_model}: an estimated transition model needs an arena domain, "
+                             f"{world.spec.source} is a {world.spec.kind}")
+    try:
+        T = load_transition_model(transition_model, world)
+    except (ValueError, KeyError) as exc:
+        raise ModelFileError(str(exc) if str(transition_model) in str(exc)
+                             else f"{transition_model}: {exc}") from None
+    mdp = world.mdp
+    return TabularMDP(T, mdp.features, mdp.gamma, mdp.start)
 
 
 class GridBody:
@@ -93,7 +123,19 @@ class GridBody:
 
 
 def make_body(domain_mode, world, node=None, rng=None):
+    """The body for ``domain_mode``; ``DomainNotSupported`` if it does not fit the domain's kind."""
+    want = BODY_KIND.get(domain_mode)
+    if want is None:
+        raise DomainNotSupported(f"domain_mode {domain_mode!r}: expected one of {', '.join(DOMAIN_MODES)}")
+    if world.spec.kind != want:
+        fits = [m for m, k in BODY_KIND.items() if k == world.spec.kind]
+        raise DomainNotSupported(f"{world.spec.source}: domain_mode {domain_mode} drives {want} domains, "
+                                 f"this one is a {world.spec.kind} domain"
+                                 + (f" (use domain_mode {fits[0]})" if fits else ""))
     if domain_mode == "grid":
         return GridBody(world, rng)
-    raise DomainNotSupported(f"domain_mode {domain_mode!r}: the e-puck body comes with the simulator "
-                             "(use domain_mode: grid)")
+    if node is None:
+        raise ValueError("domain_mode epuck: the arena body needs the node (epuck/pose in, cmd_vel out)")
+    # Imported here: epuck_sim is only needed on a robot, and it must never import irldc_ros.
+    from epuck_sim.arena_body import ArenaBody
+    return ArenaBody(node, world, rng)

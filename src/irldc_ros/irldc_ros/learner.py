@@ -15,8 +15,13 @@ Modes (``irldc/mode``):
 
 After each step it publishes ``irldc/state`` (the state the next action starts
 from); an episode restarts at a goal or after ``episode_length`` steps. The
-body is pluggable (:mod:`irldc_ros.bodies`); ``domain_mode: grid`` steps the
-grid world in-process.
+body is pluggable (:mod:`irldc_ros.bodies`): ``domain_mode: grid`` steps the
+grid world in-process; ``domain_mode: epuck`` drives the e-puck in an arena
+domain — the five actions as closed-loop primitives on ``epuck/pose``
+(odometry between camera fixes), the state numbered as in ARCHITECTURE.md.
+While the body reports no state (localisation lost for more than 0.5 s: the
+body has already sent a zero Twist) the learner neither decides nor accepts
+demonstrations; it resumes, and publishes ``irldc/state``, when poses return.
 """
 
 from __future__ import annotations
@@ -54,7 +59,8 @@ class Learner(Node):
         self.domain_file = declare(self, "domain_file", "grid_10x10",
                                    "domain YAML file, or the name of a domain shipped with irldc_core",
                                    read_only=True)
-        self.domain_mode = declare(self, "domain_mode", "grid", "body: 'grid' steps the grid world itself",
+        self.domain_mode = declare(self, "domain_mode", "grid", "body: 'grid' steps a grid domain itself; 'epuck' drives the "
+                                   "e-puck in an arena domain (epuck/pose and odom in, cmd_vel out)",
                                    choices=DOMAIN_MODES, read_only=True)
         declare(self, "mode", "pause", "mode until irldc/mode says otherwise", choices=m.MODES, read_only=True)
         declare(self, "exploration", "probabilistic", "how actions are chosen from the policy (ALGORITHM.md §6)",
@@ -88,6 +94,7 @@ class Learner(Node):
         self.last_start = None
         self.t = 0
         self.warned_no_policy = False
+        self.published_state = None
 
         self.diag = Diagnostics(self, hardware_id=self.world.name)
         self.pub_state = topics.publisher(self, topics.STATE)
@@ -137,10 +144,15 @@ class Learner(Node):
                              m.MessageError("wrong_mode", f"{topics.TEACHER_ACTION.name}: action {action} "
                                             f"ignored in mode {self.mode} (demonstrate mode only)"))
             return
-        if self.pending is not None or self.body.state() is None:
+        if self.pending is not None:
             self.diag.reject(topics.TEACHER_ACTION.name,
                              m.MessageError("busy", f"{topics.TEACHER_ACTION.name}: action {action} ignored, "
                                             "the previous action is still executing"))
+            return
+        if self.body.state() is None:
+            self.diag.reject(topics.TEACHER_ACTION.name,
+                             m.MessageError("no_state", f"{topics.TEACHER_ACTION.name}: action {action} ignored, "
+                                            "the robot is not localised"))
             return
         self.start(action, m.DEMONSTRATION)
 
@@ -190,6 +202,9 @@ class Learner(Node):
                 return
             self.finish(p)
             return
+        s = self.body.state()
+        if s is not None and s != self.published_state:
+            self.publish_state()       # localised at last, or again after a loss
         if self.mode == "learn":
             self.maybe_decide()
 
@@ -248,8 +263,11 @@ class Learner(Node):
 
     def publish_state(self):
         s = self.body.state()
+        for key, value in getattr(self.body, "counters", {}).items():
+            self.diag.set(key, value)
         if s is not None:
             self.pub_state.publish(m.pack_state(s))
+            self.published_state = s
             self.diag.set("state", s)
 
     def now(self):

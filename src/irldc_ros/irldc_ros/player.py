@@ -94,14 +94,15 @@ class Player(Node):
             self.reliable[topic] = getattr(qos, "reliability", ReliabilityPolicy.RELIABLE) == ReliabilityPolicy.RELIABLE
 
     def wait_for(self, names, timeout):
-        """Until each publisher named (relative, as played) has a subscriber; False on timeout."""
-        by_name = {p.topic_name.lstrip("/"): p for p in self.pubs.values()}
-        missing = [n for n in names if n.lstrip("/") not in by_name]
+        """Until each publisher named (as played, relative to the namespace) has a subscriber; False on timeout."""
+        by_name = {p.topic_name: p for p in self.pubs.values()}
+        resolved = {n: self.resolve_topic_name(n) for n in names}
+        missing = [n for n, r in resolved.items() if r not in by_name]
         if missing:
             raise PlayError(f"--wait-for: nothing is played on {', '.join(missing)}")
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            if all(by_name[n.lstrip("/")].get_subscription_count() > 0 for n in names):
+            if all(by_name[r].get_subscription_count() > 0 for r in resolved.values()):
                 time.sleep(MATCH_SETTLE)
                 return True
             time.sleep(0.05)

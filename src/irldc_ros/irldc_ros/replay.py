@@ -258,6 +258,12 @@ def parser():
 def run(args):
     bag = bagio.open_bag(args.bag)
     names = relative_topics(bag, args.namespace)
+    if topics.EXPERIENCE.name not in names:
+        others = sorted(t[: -len(topics.EXPERIENCE.name) - 1] or "/" for t in bag.topics
+                        if t.endswith("/" + topics.EXPERIENCE.name))
+        if others:
+            raise bagio.BagError(bag.path, f"no {topics.EXPERIENCE.name} in namespace {args.namespace}; the bag "
+                                           f"has it in {', '.join(others)}: pass --namespace")
     header = read_session_header(bag, names)
     domain_path = resolve_domain(bag.path, header, args.domain)
     try:

@@ -15,6 +15,12 @@ the latest session log in ``log_dir`` is reloaded (``resume``). Demonstrations
 and publishes ``irldc/reward`` (θ), ``irldc/policy`` (the Boltzmann π_θ of the
 fit, §2), ``irldc/reward_map`` and diagnostics. ``irldc/reset`` starts a new
 session (a new log, θ = 0). ``irldc/session`` carries the session as JSON.
+
+It plans on the domain's nominal transition model, or — ``transition_model``,
+the ``.npz`` that ``collect_transitions`` saved — on the model estimated from
+the robot's logged ``(state, action, next_state)`` triplets (ALGORITHM.md §7;
+:func:`irldc_core.domains.arena.load_transition_model`, which refuses a model
+made for another domain file).
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ from irldc_core import mlirldc, soft_solve
 from . import experience_log as xlog
 from . import messages as m
 from . import topics
-from .bodies import load_world
+from .bodies import load_world, planning_mdp
 from .diagnostics import Diagnostics
 from .params import declare
 from .reward_map import reward_map
@@ -64,6 +70,9 @@ class RewardEstimator(Node):
                                "directory of the session logs (one JSON-lines file per session)", read_only=True)
         p["resume"] = declare(self, "resume", True, "on start, continue the latest session log in log_dir",
                               read_only=True)
+        p["transition_model"] = declare(self, "transition_model", "",
+                                        "§7 transition model (.npz from collect_transitions) to plan on; "
+                                        "empty: the domain's nominal model", read_only=True)
         p["frame_id"] = declare(self, "frame_id", "arena", "frame of irldc/reward_map", read_only=True)
         p["max_iter"] = declare(self, "max_iter", 200, "optimiser iterations per update", lo=1, hi=100000,
                                 read_only=True)
@@ -74,7 +83,10 @@ class RewardEstimator(Node):
         self.p = p
         self.world = load_world(p["domain_file"])
         self.spec = self.world.spec
-        self.mdp = self.world.mdp
+        self.mdp = planning_mdp(self.world, p["transition_model"])
+        self.get_logger().info(f"planning on {self.world.name} with the "
+                               + (f"transition model {p['transition_model']} (§7)" if p["transition_model"]
+                                  else "nominal transition model"))
         self.n, self.k = self.world.n_states, self.world.n_actions
         self.cell = self.spec.cell_size or 1.0
 

@@ -18,10 +18,10 @@ from rclpy.signals import SignalHandlerOptions
 
 from irldc_core import DomainError
 
-from .bodies import DomainNotSupported
+from .bodies import DomainNotSupported, ModelFileError
 from .params import ParameterError
 
-CONFIG_ERRORS = (DomainError, DomainNotSupported, ParameterError)
+CONFIG_ERRORS = (DomainError, DomainNotSupported, ModelFileError, ParameterError)
 
 
 class Stop(Exception):

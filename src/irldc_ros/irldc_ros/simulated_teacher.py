@@ -15,7 +15,10 @@ It knows the domain's true θ*, so it knows the optimal actions
    ``irldc/reward`` reaches ``satisfied_score``, or after ``critique_budget``
    critiques.
 
-It waits until the learner is on the graph before it starts.
+It waits until the learner is on the graph (and has reported a state) before
+it starts. Optimal actions and the score are computed on the estimator's MDP:
+the domain's nominal model, or the §7 model given as ``transition_model`` (in
+an arena, the one estimated from the robot's logged triplets).
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from irldc_core.teachers import teacher_policy_table
 
 from . import messages as m
 from . import topics
-from .bodies import load_world
+from .bodies import load_world, planning_mdp
 from .diagnostics import Diagnostics
 from .params import ParameterError, declare
 from .runner import run_node
@@ -71,6 +74,9 @@ class SimulatedTeacherNode(Node):
         self.start_delay = declare(self, "start_delay", 1.0,
                                    "seconds between seeing the learner and the first demonstration",
                                    lo=0.0, hi=600.0, read_only=True)
+        transition_model = declare(self, "transition_model", "",
+                                   "§7 transition model (.npz) the estimator plans on; empty: the nominal model",
+                                   read_only=True)
         if point:
             try:
                 pt = parse_point(point)
@@ -81,7 +87,7 @@ class SimulatedTeacherNode(Node):
         self.world = load_world(domain_file)
         if self.world.true_theta is None:
             raise ParameterError(f"{self.world.spec.source}: true_theta: missing (the simulated teacher needs it)")
-        mdp = self.world.mdp
+        mdp = planning_mdp(self.world, transition_model)
         self.n, self.k = self.world.n_states, self.world.n_actions
         self.rng = np.random.default_rng(None if seed < 0 else seed)
         self.optimal = optimal_actions(mdp, self.world.true_theta)

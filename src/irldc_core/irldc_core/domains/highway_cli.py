@@ -221,7 +221,7 @@ class HighwayTeaching:
             record["normalised_score"] = self.scorer.normalised(self.learner.theta)
         self.out.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.out.with_suffix(self.out.suffix + ".tmp")
-        tmp.write_text(json.dumps(record, indent=1))
+        tmp.write_text(json.dumps(record))
         tmp.replace(self.out)
         return record
 
@@ -269,20 +269,25 @@ def main(argv=None):
                                batch=args.batch, pace=args.pace, episode_len=args.episode_len,
                                colour=not args.no_colour, seed=args.seed, scorer=scorer)
     saved = termios.tcgetattr(fd)
-    interrupted = False
+    interrupted, record, save_error = False, None, None
     try:
         tty.setcbreak(fd)
         sys.stdout.write("\x1b[?25l")          # hide the cursor while the road is drawn
         teaching.run()
-    except KeyboardInterrupt:
-        interrupted = True
-    except EOFError:
+    except (KeyboardInterrupt, EOFError):
         interrupted = True
     finally:
         termios.tcsetattr(fd, termios.TCSADRAIN, saved)
         sys.stdout.write("\x1b[?25h\r\n")
         sys.stdout.flush()
-        record = teaching.save()
+        try:                                   # whatever ended the session, keep what was taught
+            record = teaching.save()
+        except OSError as exc:
+            save_error = exc
+    if save_error is not None:
+        print(f"irldc-highway: {args.out}: cannot write the session: {save_error.strerror or save_error}",
+              file=sys.stderr)
+        return 1
     demos, critiques = record["demos"], record["critiques"]
     print(f"irldc-highway: {'interrupted; ' if interrupted else ''}saved {len(demos)} demonstrations and "
           f"{len(critiques)} critiques to {args.out}")

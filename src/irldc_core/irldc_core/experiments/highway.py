@@ -213,7 +213,9 @@ def plot(rows, summary, out_dir):
             ax.set_xlabel(FEEDBACK_AXIS)
             ax.grid(alpha=0.3)
             ax.set_ylim(-0.2, 1.05)
-        axes[0].set_ylabel(SCORE_AXIS + " (demos perceived with 30 % error)")
+        axes[0].set_ylabel(SCORE_AXIS)
+        fig.suptitle(f"Table 3, {style}: IRLDC from demonstrations perceived with 30 % error, then critiques",
+                     fontsize=10)
         axes[1].legend(loc="lower right", fontsize=7, ncol=2)
         fig.tight_layout()
         paths += save(fig, Path(out_dir) / f"highway_{style}")
