@@ -9,7 +9,7 @@ import pytest
 
 from irldc_core.domains.highway import LEFT, NO_OP, RIGHT, SLOW_DOWN, SPEED_UP, HighwayWorld
 
-from conftest import _find_program
+from highway_terminal import _find_program
 
 ARROW_LEFT, ARROW_UP, ARROW_RIGHT, ARROW_DOWN = "\x1b[D", "\x1b[A", "\x1b[C", "\x1b[B"
 

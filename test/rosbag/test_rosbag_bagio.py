@@ -7,7 +7,7 @@ import sys
 import pytest
 import yaml
 
-from conftest import BAGS
+from bag_helpers import BAGS
 
 WRITE_AND_DIE = """
 import os, sys

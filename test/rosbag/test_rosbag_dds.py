@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import BAGS
+from bag_helpers import BAGS
 
 pytestmark = pytest.mark.ros
 

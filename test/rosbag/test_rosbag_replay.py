@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import BAGS, run_tool
+from bag_helpers import BAGS, run_tool
 
 
 def test_a_good_teachers_session_re_estimates_to_a_normalised_score_of_at_least_0_9(replayed):

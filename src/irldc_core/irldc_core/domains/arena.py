@@ -25,6 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..mdp import TabularMDP
+from .base import SampledDomain
 from .spec import DomainSpec, load_domain
 
 N_HEADINGS = 4
@@ -34,7 +35,7 @@ ACTION_WORDS = ("forward", "backward", "rotate clockwise", "rotate counter-clock
 FORWARD, BACKWARD, ROTATE_CW, ROTATE_CCW, STAY = range(5)
 
 
-class ArenaWorld:
+class ArenaWorld(SampledDomain):
     """An arena domain: ``.mdp``, ``.true_theta``, ``.feature_names``, numbering helpers.
 
     ``ArenaWorld()`` is the shipped arena A; ``ArenaWorld("arena_b")``,
@@ -156,17 +157,6 @@ class ArenaWorld:
                     mu[self.state(entry[0], entry[1], h)] += 1.0 / len(headings)
         return mu / mu.sum()
 
-    def step(self, state, action, rng):
-        """Sample the next state from ``T[state, action, :]``."""
-        row = state * self.n_actions + action
-        lo, hi = self.mdp.P.indptr[row], self.mdp.P.indptr[row + 1]
-        return int(rng.choice(self.mdp.P.indices[lo:hi], p=self.mdp.P.data[lo:hi]))
-
-    def is_terminal(self, state):
-        return bool(self.is_goal[state])
-
-    def sample_start(self, rng):
-        return int(rng.choice(self.n_states, p=self.mdp.start))
 
 
 def heading_yaw(heading):

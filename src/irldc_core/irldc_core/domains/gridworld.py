@@ -14,13 +14,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..mdp import TabularMDP
+from .base import SampledDomain
 from .spec import DomainSpec, load_domain
 
 MOVES = {0: (1, 0), 1: (-1, 0), 2: (0, -1), 3: (0, 1), 4: (0, 0)}   # action -> (d_row, d_col)
 ACTION_WORDS = ("up", "down", "left", "right", "stay")
 
 
-class GridWorld:
+class GridWorld(SampledDomain):
     """A grid domain: ``.mdp``, ``.true_theta``, ``.feature_names``, numbering helpers.
 
     ``GridWorld()`` is the shipped 10×10 domain; ``GridWorld("path.yaml")`` or
@@ -118,14 +119,3 @@ class GridWorld:
                 mu[self.state(entry[0], entry[1])] += 1.0
         return mu / mu.sum()
 
-    def step(self, state, action, rng):
-        """Sample the next state from ``T[state, action, :]``."""
-        row = state * self.n_actions + action
-        lo, hi = self.mdp.P.indptr[row], self.mdp.P.indptr[row + 1]
-        return int(rng.choice(self.mdp.P.indices[lo:hi], p=self.mdp.P.data[lo:hi]))
-
-    def is_terminal(self, state):
-        return bool(self.is_goal[state])
-
-    def sample_start(self, rng):
-        return int(rng.choice(self.n_states, p=self.mdp.start))

@@ -38,6 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..mdp import TabularMDP
+from .base import SampledDomain
 from .spec import DomainError, DomainSpec, load_domain
 
 ACTIONS = ("left", "right", "speed_up", "slow_down", "no_op")
@@ -109,7 +110,7 @@ def parse_highway(spec: DomainSpec) -> HighwaySpec:
     return HighwaySpec(tuple(lanes), tuple(speeds), tuple(cells), window, float(arrival), parsed)
 
 
-class HighwayWorld:
+class HighwayWorld(SampledDomain):
     """The highway domain: ``.mdp``, ``.feature_names``, ``.true_theta``, numbering helpers.
 
     ``HighwayWorld()`` is the shipped domain with its default style;
@@ -255,17 +256,8 @@ class HighwayWorld:
         mu = (~self.is_collision).astype(float)
         return mu / mu.sum()
 
-    def step(self, state, action, rng):
-        """Sample the next state from ``T[state, action, :]``."""
-        row = int(state) * self.n_actions + int(action)
-        lo, hi = self.mdp.P.indptr[row], self.mdp.P.indptr[row + 1]
-        return int(rng.choice(self.mdp.P.indices[lo:hi], p=self.mdp.P.data[lo:hi]))
-
     def is_terminal(self, state):
-        return False
-
-    def sample_start(self, rng):
-        return int(rng.choice(self.n_states, p=self.mdp.start))
+        return False            # the road never ends: episodes stop at their length
 
     def state_of(self, state) -> HighwayState:
         return self._decoded[int(state)]

@@ -1,0 +1,82 @@
+"""Helpers for the rosbag tests: the fixture bags and the built executables."""
+
+import json
+import os
+import signal
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+BAGS = ROOT / "test" / "bags"
+EXE = ROOT / "install" / "irldc_ros" / "lib" / "irldc_ros"
+
+
+def executable(name):
+    path = EXE / name
+    if not os.access(path, os.X_OK):
+        pytest.fail(f"{path} is not built: run ./project setup")
+    return str(path)
+
+
+def run_tool(name, *args, timeout=120, cwd=None):
+    """Run a built executable to completion; CompletedProcess with text output."""
+    return subprocess.run([executable(name), *map(str, args)], capture_output=True, text=True, timeout=timeout,
+                          cwd=cwd)
+
+
+def replay_json(bag, tmp_path, *args):
+    out = tmp_path / f"{Path(bag).name}.json"
+    proc = run_tool("irldc-replay", bag, "--json", out, "--no-progress", *args)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(out.read_text())
+
+
+@pytest.fixture(scope="session")
+def replayed():
+    """``replayed(bag, *args)``: the irldc-replay result for a bag, computed in this process once."""
+    from irldc_ros import replay
+    cache = {}
+
+    def get(bag, *args):
+        key = (str(bag),) + args
+        if key not in cache:
+            cache[key] = replay.run(replay.parser().parse_args([str(bag), "--no-progress", *args]))
+        return cache[key]
+
+    return get
+
+
+class Process:
+    """A built executable running in the background; stopped (SIGINT, then SIGKILL) at the end."""
+
+    def __init__(self, name, *args, log=None):
+        self.log = open(log, "w") if log else subprocess.DEVNULL
+        self.proc = subprocess.Popen([executable(name), *map(str, args)], stdout=self.log, stderr=subprocess.STDOUT)
+
+    def stop(self, sig=signal.SIGINT, timeout=15):
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        if self.log is not subprocess.DEVNULL:
+            self.log.close()
+        return self.proc.returncode
+
+
+@pytest.fixture
+def processes():
+    started = []
+
+    def start(name, *args, log=None):
+        p = Process(name, *args, log=log)
+        started.append(p)
+        return p
+
+    yield start
+    for p in reversed(started):
+        p.stop(timeout=5)
