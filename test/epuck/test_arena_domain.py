@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import yaml
 
-from irldc_core import ArenaWorld, DomainError, baselines, load_domain
+from irldc_core import ArenaWorld, DomainError, load_domain
+from irldc_core.evaluation import baselines
 from irldc_core.domains.arena import BACKWARD, FORWARD, ROTATE_CCW, ROTATE_CW, STAY
 from irldc_core.domains.spec import builtin_domain_path
 

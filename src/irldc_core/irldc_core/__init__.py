@@ -8,7 +8,7 @@ ALGORITHM.md. A pure-Python library: it never imports rclpy.
 
 from .domains.gridworld import GridWorld
 from .domains.spec import DomainError, DomainSpec, load_domain
-from .evaluation import Scorer, baselines, expected_value_score, normalised_score
+from .evaluation import Scorer, expected_value_score, normalised_score
 from .feedback import enhance, mlirldc, teacher_model
 from .framework import IRLDCLearner, run_teaching
 from .likelihood import log_likelihood, mlirl
@@ -18,9 +18,11 @@ from .teachers import SimulatedTeacher, demonstrations, optimal_actions
 
 __all__ = [
     "TabularMDP", "soft_q", "soft_solve", "SoftSolution", "ConvergenceWarning", "log_likelihood", "mlirl",
-    "teacher_model", "enhance", "mlirldc", "expected_value_score", "baselines", "normalised_score", "Scorer",
+    "teacher_model", "enhance", "mlirldc", "expected_value_score", "normalised_score", "Scorer",
     "GridWorld", "DomainSpec", "DomainError", "load_domain", "SimulatedTeacher", "demonstrations",
     "optimal_actions", "IRLDCLearner", "run_teaching",
 ]
 __version__ = "0.1.0"
+# ``irldc_core.baselines`` is the module of §9 baselines; the teacher/random score
+# baselines of §8 are ``irldc_core.evaluation.baselines`` (one name, one meaning).
 from .domains.arena import ArenaWorld  # noqa: E402  (appended: the e-puck arena, ALGORITHM.md §12)
