@@ -59,11 +59,18 @@ def test_sim_and_tracker_publish_every_topic_and_the_tracked_pose_matches_ground
     node.create_subscription(PoseStamped, "epuck/pose", got["pose"].append, SENSOR)
     node.create_subscription(PoseStamped, "sim/ground_truth",
                              lambda m: got["truth"].__setitem__(stamp_key(m.header), m), SENSOR)
-    spin_until(node, lambda: len(got["pose"]) >= 5 and got["odom"] and got["clock"], 60, "poses from the tracker")
+    def shared_stamp():
+        return {stamp_key(i.header) for i in got["info"]} & {stamp_key(i.header) for i in got["image"]}
+
+    def poses_with_truth():
+        return [p for p in got["pose"] if stamp_key(p.header) in got["truth"]]
+
+    # Best-effort topics: a busy probe may miss messages, so wait until each kind has been seen together.
+    spin_until(node, lambda: len(poses_with_truth()) >= 3 and got["odom"] and got["clock"] and shared_stamp(),
+               60, "poses from the tracker with their ground truth, and a camera frame with its camera_info")
     image, info = got["image"][-1], got["info"][-1]
     assert (image.encoding, image.width, image.height, len(image.data)) == ("rgb8", 640, 480, 640 * 480 * 3)
     assert info.k[0] > 0 and info.width == 640 and info.header.frame_id == image.header.frame_id
-    assert {stamp_key(i.header) for i in got["info"]} & {stamp_key(i.header) for i in got["image"]}
     assert got["odom"][-1].header.frame_id == "odom"
     matched = [(p, got["truth"][stamp_key(p.header)]) for p in got["pose"] if stamp_key(p.header) in got["truth"]]
     assert matched, "no pose shares a stamp with the ground truth"

@@ -144,9 +144,11 @@ def test_the_estimator_plans_on_a_saved_section_7_transition_model(nodes, probe,
     for step, (s, a) in enumerate(demos):
         pub.publish(m.pack_experience(m.Experience(step, s, a, int(world.next_state[s, a]), m.NONE,
                                                    m.DEMONSTRATION)))
-    probe.wait_for(lambda: len(probe.messages(policy_name)) >= 1, 30, "the initial policy")
+    diag_name = probe.listen_topic(topics.DIAGNOSTICS)
+    probe.wait_for(lambda: (probe.diag(diag_name, "reward_estimator") or {}).get("records") == str(len(demos)),
+                   30, "the estimator to record every demonstration")
     reply = probe.call_trigger(topics.UPDATE_REWARD)
-    assert reply["records"] == len(demos)
+    assert reply["records"] == len(demos) and reply["updates"] == 1
     theta = np.array(reply["theta"])
     probe.wait_for(lambda: len(probe.messages(policy_name)) >= 2, 30, "the policy of the update")
     pi = m.unpack_policy(probe.messages(policy_name)[-1], world.n_states, world.n_actions)
@@ -188,3 +190,21 @@ def test_the_learner_refuses_a_demonstration_while_the_robot_is_not_localised(no
     probe.wait_for(lambda: (probe.diag(diag_name, "learner") or {}).get("rejected irldc/teacher_action no_state") == "1",
                    30, "the rejection in diagnostics")
     assert probe.messages(experience_name) == []
+
+
+def test_the_session_refuses_a_transition_model_of_another_arena_before_starting_anything(ros_domain, tmp_path):
+    model = skewed_model(ArenaWorld("arena_b"), tmp_path / "arena_b_model.npz")
+    run = subprocess.run([exe("irldc-session"), "--domain", "arena_a", "--transition-model", str(model),
+                          "--out", str(tmp_path / "session"), "--no-progress"],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2
+    assert str(model) in run.stderr and "another domain file" in run.stderr
+    assert "Traceback" not in run.stderr + run.stdout
+    assert not (tmp_path / "session" / "sim.log").exists()         # no node was started
+
+
+def test_the_session_help_lists_the_arena_options():
+    run = subprocess.run([exe("irldc-session"), "--help"], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    for option in ("--domain", "--collect", "--transition-model", "--real-time-factor", "--demo-optimality"):
+        assert option in run.stdout

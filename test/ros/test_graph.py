@@ -17,7 +17,9 @@ NS = "/robot1"
 
 def test_executables_start_appear_on_the_graph_and_answer(nodes, probe, tmp_path):
     for name in ("reward_estimator", "learner", "simulated_teacher"):
-        nodes.start(name, {"log_dir": tmp_path / "logs"} if name == "reward_estimator" else {}, namespace=NS)
+        # The teacher must not start teaching here (records stay 0): a start delay longer than the test.
+        params = {"reward_estimator": {"log_dir": tmp_path / "logs"}, "simulated_teacher": {"start_delay": 600.0}}
+        nodes.start(name, params.get(name, {}), namespace=NS)
     diag = probe.listen_topic(topics.DIAGNOSTICS, NS)
     state = probe.listen_topic(topics.STATE, NS)
     policy = probe.listen_topic(topics.POLICY, NS)

@@ -20,17 +20,26 @@ machine at ``control_rate``:
   was when poses return. ``state()`` and ``poll()`` return None meanwhile, so
   the learner waits.
 
-``reset()`` cannot teleport a robot: an episode starts where the robot stands
-(the state of the current pose, None if it is not localised yet).
+``reset()`` cannot teleport a robot by itself: without ``respawn_service`` an
+episode starts where the robot stands (the state of the current pose, None if
+it is not localised yet). With ``respawn_service`` (a std_srvs/Trigger; the
+simulator's ``sim/respawn``, or on a real robot a node that asks a person to
+put the robot back) ``reset()`` calls it and ``state()`` is None until a pose
+taken after the robot was put down arrives; the reply's message may be JSON
+with the simulated ``time`` of the placement, else the time of the reply is
+used. A service that does not answer within ``respawn_timeout`` seconds is
+given up on (a warning): the episode starts where the robot stands.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Optional
 
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
+from std_srvs.srv import Trigger
 
 from irldc_core.domains.arena import ArenaWorld
 
@@ -44,7 +53,7 @@ def _seconds(stamp):
 
 class ArenaBody:
     def __init__(self, node, world: ArenaWorld, rng=None, *, control_rate=20.0, lost_timeout=0.5,
-                 params=PrimitiveParams()):
+                 params=PrimitiveParams(), respawn_service="", respawn_timeout=10.0):
         self.node, self.world, self.params = node, world, params
         self.n_states, self.n_actions = world.n_states, world.n_actions
         self.fuser = PoseFuser()
@@ -55,7 +64,12 @@ class ArenaBody:
         self.was_lost = True
         self.lost_latched = False
         self.counters = {"poses": 0, "poses rejected": 0, "localisation lost": 0, "actions": 0,
-                         "actions timed out": 0}
+                         "actions timed out": 0, "respawns": 0}
+        self.respawn_client = node.create_client(Trigger, respawn_service) if respawn_service else None
+        self.respawn_timeout = float(respawn_timeout)
+        self.respawn_since = None        # time reset() asked for a respawn; None when not respawning
+        self.respawn_future = None
+        self.respawned_at = None         # poses stamped after this show the robot where it was put
         self.pub_cmd = node.create_publisher(Twist, rc.CMD_VEL, rc.RELIABLE_10)
         node.create_subscription(PoseStamped, rc.POSE, self.on_pose, rc.SENSOR)
         node.create_subscription(Odometry, rc.ODOM, self.on_odom, rc.SENSOR)
@@ -76,7 +90,12 @@ class ArenaBody:
             self.node.get_logger().warning(f"rejected {rc.POSE}: frame {msg.header.frame_id!r}, "
                                            f"values {values} (frame 'arena', finite values expected)")
             return
-        self.fuser.add_fix(_seconds(msg.header.stamp), (p.x, p.y, rc.quaternion_yaw(q)))
+        t_fix = _seconds(msg.header.stamp)
+        if self.respawn_since is not None:
+            if self.respawned_at is None or t_fix <= self.respawned_at:
+                return                    # taken before the robot was put down: not where it is now
+            self.respawn_since = self.respawned_at = None
+        self.fuser.add_fix(t_fix, (p.x, p.y, rc.quaternion_yaw(q)))
         self.watchdog.feed(self.now())
         self.lost_timer.reset()
         self.lost_latched = False
@@ -89,7 +108,7 @@ class ArenaBody:
 
     # ---- the body interface (irldc_ros.bodies)
     def localised(self):
-        return not self.lost_latched and not self.watchdog.lost(self.now()) and self.fuser.pose() is not None
+        return self.respawn_since is None and not self.lost_latched and not self.watchdog.lost(self.now()) and self.fuser.pose() is not None
 
     def state(self) -> Optional[int]:
         if not self.localised():
@@ -101,6 +120,8 @@ class ArenaBody:
 
     def reset(self) -> Optional[int]:
         self.stop()
+        if self.respawn_client is not None:
+            self.respawn_since, self.respawn_future, self.respawned_at = self.now(), None, None
         return self.state()
 
     def execute(self, action):
@@ -129,6 +150,36 @@ class ArenaBody:
         return self.primitive is not None or self.pending_action is not None
 
     # ---- the state machine
+    def respawn_step(self, t):
+        if self.respawn_future is None:
+            if self.respawn_client.service_is_ready():
+                self.respawn_future = self.respawn_client.call_async(Trigger.Request())
+            elif t - self.respawn_since > self.respawn_timeout:
+                self.give_up_respawn(f"no {self.respawn_client.srv_name} service")
+            return
+        if not self.respawn_future.done():
+            if t - self.respawn_since > self.respawn_timeout:
+                self.give_up_respawn(f"{self.respawn_client.srv_name} did not answer")
+            return
+        if self.respawned_at is None:
+            reply = self.respawn_future.result()
+            if reply is None or not reply.success:
+                self.give_up_respawn(f"{self.respawn_client.srv_name} failed: "
+                                     f"{getattr(reply, 'message', 'no reply')}")
+                return
+            try:
+                self.respawned_at = float(json.loads(reply.message)["time"])
+            except (ValueError, KeyError, TypeError):
+                self.respawned_at = t
+            self.counters["respawns"] += 1
+            self.fuser.forget()
+        elif t - self.respawned_at > self.respawn_timeout:
+            self.give_up_respawn("no pose since the robot was put down")
+
+    def give_up_respawn(self, why):
+        self.node.get_logger().warning(f"respawn given up ({why}): the episode starts where the robot stands")
+        self.respawn_since = self.respawn_future = self.respawned_at = None
+
     def on_lost(self):
         self.lost_latched = True
         if self.busy:
@@ -136,6 +187,9 @@ class ArenaBody:
 
     def on_control(self):
         t = self.now()
+        if self.respawn_since is not None:
+            self.respawn_step(t)
+            return
         lost = not self.localised()
         if lost != self.was_lost:
             self.was_lost = lost

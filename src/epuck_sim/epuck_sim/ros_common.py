@@ -7,6 +7,7 @@ so ``-r __ns:=/robot1`` moves a whole robot.
 from __future__ import annotations
 
 import math
+import signal
 import sys
 from collections import OrderedDict
 
@@ -14,9 +15,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Quaternion
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
+from rclpy.signals import SignalHandlerOptions
 
 SENSOR = qos_profile_sensor_data
 RELIABLE_10 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -97,22 +99,41 @@ class Diagnostics:
         self._pub.publish(msg)
 
 
+class _Stop(Exception):
+    """Raised in the main thread by SIGTERM."""
+
+
+def _raise_stop(signum, frame):
+    raise _Stop(signal.Signals(signum).name)
+
+
 def run(node_class, args=None, *, cleanup=None):
-    """init, construct, spin, destroy, shutdown. A bad configuration is one line on stderr and exit 2."""
-    rclpy.init(args=args)
+    """init, construct, spin, destroy, shutdown. A bad configuration is one line on stderr and exit 2.
+
+    SIGINT and SIGTERM end the spin between callbacks, with the context still valid (rclpy's own
+    handler shuts the context down under a running take, which ends in a traceback).
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = node_class()
     except (ValueError, OSError) as exc:       # DomainError and ParameterError are ValueErrors
         print(f"{node_class.__name__}: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    previous = signal.signal(signal.SIGTERM, _raise_stop)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)
+    except (KeyboardInterrupt, _Stop, ExternalShutdownException):
         pass
     finally:
+        signal.signal(signal.SIGTERM, previous)
         if cleanup is not None:
             cleanup(node)
+        executor.remove_node(node)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -6,6 +6,11 @@ stepper-count dead reckoning that drifts), ``overhead_camera/image_raw``
 (PoseStamped, frame ``arena``: for tests and benchmarks only), ``clock`` and
 ``diagnostics``. The simulation itself is :class:`epuck_sim.simulation.ArenaSim`.
 
+Service ``sim/respawn`` (std_srvs/Trigger): put the robot, at rest, on a state
+drawn from the domain's start distribution — what a person does between two
+episodes of the real experiment. The reply's message is JSON
+``{"state", "time", "pose"}``: poses stamped after ``time`` show the new place.
+
 Time: the node owns simulated time and publishes it on ``clock``; every other
 node runs with ``use_sim_time``. Each tick of a steady wall timer advances the
 simulation by ``tick`` seconds; ``real_time_factor`` paces the ticks
@@ -14,9 +19,12 @@ simulation by ``tick`` seconds; ``real_time_factor`` paces the ticks
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
+
+import numpy as np
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist
@@ -26,11 +34,15 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image
+from std_srvs.srv import Trigger
 
 from irldc_core.domains.arena import ArenaWorld
 
 from . import ros_common as rc
 from .simulation import ArenaSim, CameraModel
+
+
+RESPAWN = "sim/respawn"          # std_srvs/Trigger
 
 
 def stamp(t):
@@ -76,6 +88,7 @@ class SimNode(Node):
         self.sim = ArenaSim(world, pose=pose, physics_rate=physics_rate, camera=camera, wheel_slip=wheel_slip,
                             slip_time=slip_time, seed=seed)
         self.world = world
+        self.start_rng = np.random.default_rng(seed + 1)
 
         self.pub_odom = self.create_publisher(Odometry, rc.ODOM, rc.SENSOR)
         self.pub_image = self.create_publisher(Image, rc.IMAGE, rc.SENSOR)
@@ -84,6 +97,7 @@ class SimNode(Node):
         self.pub_clock = self.create_publisher(ClockMsg, rc.CLOCK, 10)
         self.create_subscription(Twist, rc.CMD_VEL, self.on_cmd_vel, rc.RELIABLE_10)
         self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.create_service(Trigger, RESPAWN, self.on_respawn)
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag = rc.Diagnostics(self, hardware_id=f"epuck_sim/{world.name}", clock=steady)
@@ -119,6 +133,17 @@ class SimNode(Node):
             elif p.name == "cmd_vel_timeout":
                 self.cmd_timeout = float(p.value)
         return SetParametersResult(successful=True)
+
+    def on_respawn(self, request, response):
+        state = self.world.sample_start(self.start_rng)
+        pose = self.world.state_pose(state)
+        self.sim.place(*pose)
+        self.last_cmd = None
+        self.diag.count("respawns")
+        response.success = True
+        response.message = json.dumps({"state": int(state), "time": self.sim.time, "pose": list(pose)})
+        self.get_logger().info(f"respawned at {self.world.describe(state)}")
+        return response
 
     def on_cmd_vel(self, msg):
         v, w = msg.linear.x, msg.angular.z

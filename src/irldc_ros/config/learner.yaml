@@ -2,7 +2,7 @@
 /**/learner:
   ros__parameters:
     domain_file: grid_10x10        # domain YAML file, or the name of a shipped domain
-    domain_mode: grid              # body: grid steps the grid world itself (epuck comes with the simulator)
+    domain_mode: grid              # body: grid steps a grid domain itself; epuck drives the e-puck in an arena
     mode: pause                    # mode until irldc/mode says otherwise
     exploration: probabilistic     # probabilistic | greedy | random (ALGORITHM.md §6)
     critique_window: 2.0           # seconds to wait for a critique after each decision
@@ -12,4 +12,5 @@
     episode_length: 50             # steps before an episode restarts (also at the goal)
     seed: -1                       # -1: a fresh random seed
     first_step: 0                  # step id of the first decision
+    respawn_service: ""            # epuck: Trigger putting the robot on a start state per episode (sim/respawn)
     tick: 0.01                     # seconds between polls of the body and the window

@@ -9,5 +9,6 @@
     batch: 10                      # learner steps (or critiques) per MLIRLDC update
     log_dir: ~/.ros/irldc/sessions # one JSON-lines log per session
     resume: true                   # on start, continue the latest session in log_dir
+    transition_model: ""           # §7 model (.npz from collect_transitions); empty: the nominal model
     frame_id: arena                # frame of irldc/reward_map
     max_iter: 200                  # optimiser iterations per update

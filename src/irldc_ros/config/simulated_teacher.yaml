@@ -12,4 +12,5 @@
     satisfied_score: 0.98          # normalised score at which the teacher is satisfied
     critique_budget: 300           # critiques before it stops
     seed: -1
+    transition_model: ""           # the estimator's §7 model, for the optimal actions and the score
     start_delay: 1.0               # seconds between seeing the learner and starting

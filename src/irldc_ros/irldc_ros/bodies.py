@@ -122,8 +122,11 @@ class GridBody:
         return self.world.describe(state, action)
 
 
-def make_body(domain_mode, world, node=None, rng=None):
-    """The body for ``domain_mode``; ``DomainNotSupported`` if it does not fit the domain's kind."""
+def make_body(domain_mode, world, node=None, rng=None, **options):
+    """The body for ``domain_mode``; ``DomainNotSupported`` if it does not fit the domain's kind.
+
+    ``options`` go to the arena body (``respawn_service``, ``lost_timeout``, ...).
+    """
     want = BODY_KIND.get(domain_mode)
     if want is None:
         raise DomainNotSupported(f"domain_mode {domain_mode!r}: expected one of {', '.join(DOMAIN_MODES)}")
@@ -138,4 +141,4 @@ def make_body(domain_mode, world, node=None, rng=None):
         raise ValueError("domain_mode epuck: the arena body needs the node (epuck/pose in, cmd_vel out)")
     # Imported here: epuck_sim is only needed on a robot, and it must never import irldc_ros.
     from epuck_sim.arena_body import ArenaBody
-    return ArenaBody(node, world, rng)
+    return ArenaBody(node, world, rng, **options)

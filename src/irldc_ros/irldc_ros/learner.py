@@ -79,11 +79,16 @@ class Learner(Node):
                                   lo=0, hi=2**31 - 1, read_only=True)
         tick = declare(self, "tick", 0.01, "seconds between polls of the body and the critique window",
                        lo=0.001, hi=1.0, read_only=True)
+        respawn = declare(self, "respawn_service", "",
+                          "epuck: std_srvs/Trigger that puts the robot on a start state at each episode start "
+                          "(the simulator's sim/respawn); empty: episodes start where the robot stands",
+                          read_only=True)
         guard_choices(self, {"exploration": EXPLORATION})
 
         self.world = load_world(self.domain_file)
         self.rng = np.random.default_rng(None if seed < 0 else seed)
-        self.body = make_body(self.domain_mode, self.world, self, self.rng)
+        options = {"respawn_service": respawn} if self.domain_mode == "epuck" else {}
+        self.body = make_body(self.domain_mode, self.world, self, self.rng, **options)
         self.n, self.k = self.world.n_states, self.world.n_actions
 
         self.mode = self.get_parameter("mode").value
@@ -257,6 +262,7 @@ class Learner(Node):
         self.t += 1
         if self.body.is_terminal(p.next_state) or self.t >= self.episode_length:
             self.body.reset()
+            self.published_state = None      # say the start state, even if it is where the last episode ended
             self.t = 0
             self.diag.count("episodes")
         self.publish_state()

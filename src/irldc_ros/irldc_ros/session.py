@@ -47,7 +47,8 @@ from irldc_core.points import parse_point
 
 NODES = ("learner", "reward_estimator", "simulated_teacher")
 ROBOT_NODES = ("sim", "tracker")            # epuck_sim, arena domains only
-ARENA_DEFAULTS = {"demo_steps": 20, "demo_optimality": 0.6, "budget": 100, "satisfied_at": 0.98}
+ARENA_DEFAULTS = {"demo_steps": 20, "demo_optimality": 0.8, "budget": 100, "satisfied_at": 0.98,
+                  "episode_length": 10}
 GRID_DEFAULTS = {"point": "A5", "budget": 150, "satisfied_at": None}
 LOCK_DIR = Path(os.environ.get("IRLDC_DOMAIN_LOCK_DIR", "/tmp/irldc-ros-domains"))
 
@@ -62,7 +63,7 @@ def parser():
                    help="domain YAML file or shipped name: grid_10x10, arena_a, arena_b (default: %(default)s)")
     p.add_argument("--point", default=None,
                    help="demonstrations: A1..A8, B1..B10 or C (default: A5 on a grid; on an arena "
-                        f"{ARENA_DEFAULTS['demo_steps']} steps at {ARENA_DEFAULTS['demo_optimality']:.0%})")
+                        f"{ARENA_DEFAULTS['demo_steps']} steps at {100 * ARENA_DEFAULTS['demo_optimality']:.0f}%% optimality)")
     p.add_argument("--demo-steps", type=int, default=None, help="demonstration steps (instead of --point)")
     p.add_argument("--demo-optimality", type=float, default=None,
                    help="optimality degree of the demonstrations (instead of --point)")
@@ -221,6 +222,10 @@ def node_parameters(args, plan, log_dir):
         # Entering learn mode the estimator refits on the demonstrations; sim time runs faster than the
         # wall clock here, so give it more simulated seconds before the learner acts on the old policy.
         params["learner"]["policy_timeout"] = 30.0
+        # Each episode starts on a start state of the domain (the sim puts the robot there, as a person
+        # would): short episodes spread the demonstrations and the critiques over the arena.
+        params["learner"]["respawn_service"] = "sim/respawn"
+        params["learner"]["episode_length"] = ARENA_DEFAULTS["episode_length"]
         params["sim"] = {"domain_file": args.domain, "real_time_factor": float(args.real_time_factor),
                          "seed": args.seed, **clock}
         params["tracker"] = {"domain_file": args.domain, **clock}
@@ -479,7 +484,10 @@ def main(argv=None):
         seconds = time.monotonic() - t0
         theta = np.array(final["theta"])
         final_score = float(scorer.normalised(theta))
-        curve = monitor.curve + [(final["critiques"], final_score)]
+        curve = []
+        for point in monitor.curve + [(final["critiques"], final_score)]:
+            if not curve or point != curve[-1]:         # the estimator re-publishes unchanged θ on mode changes
+                curve.append(point)
         crit = np.array([c for c, _ in curve])
         score = np.array([s for _, s in curve])
         print()

@@ -7,6 +7,12 @@ bindings as data, reads single keys from a raw (cbreak) terminal, and on exit
 words what the robot did (``step 7: cell (2, 3) on grass: up``), so the
 person can answer ``g`` (good) or ``b`` (bad); the critique names that
 decision's step (``-1``, "the latest", before any decision was seen).
+
+On a highway domain (paper §5.2; ``domain_mode: highway`` on the learner) every
+decision is drawn as the road — :func:`irldc_core.domains.highway_view.render_road`,
+the learner's car among the traffic ahead, the action taken and, once given, the
+verdict — with the same words below it, redrawn in place per decision when the
+output is a terminal (``redraw``), in ANSI colour unless ``colour`` is off.
 """
 
 from __future__ import annotations
@@ -27,6 +33,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from irldc_core import load_domain
+from irldc_core.domains.highway import HighwayWorld
+from irldc_core.domains.highway_view import render_road
 
 from . import messages as m
 from . import topics
@@ -39,15 +47,19 @@ from .runner import Stop, _raise_stop, build_node
 ACTION_KEYS = {
     "grid": {"i": 0, ",": 1, "j": 2, "l": 3, "k": 4},              # up, down, left, right, stay
     "arena": {"i": 0, ",": 1, "l": 2, "j": 3, "k": 4},             # forward, backward, cw, ccw, stay
+    "highway": {"j": 0, "l": 1, "i": 2, ",": 3, "k": 4},           # left, right, speed up, slow down, no-op
 }
 CRITIQUE_KEYS = {"g": (m.GOOD, "good"), "b": (m.BAD, "bad")}
 MODE_KEYS = {"1": "demonstrate", "2": "learn", " ": "pause", "s": "satisfied"}
 QUIT_KEYS = ("q", "\x03")
+CLEAR = "\x1b[H\x1b[J"           # cursor home, clear to the end: the road is redrawn in place
 HEADINGS = ("east (+x)", "north (+y)", "west (-x)", "south (-y)")
 
 
-def describe(spec, state, action=None):
-    """Words for a state (and action) of a grid or arena domain."""
+def describe(spec, state, action=None, world=None):
+    """Words for a state (and action) of a grid, arena or (given its ``world``) highway domain."""
+    if spec.kind == "highway":
+        return world.describe(state, action)
     if spec.kind == "arena":
         cell, heading = divmod(int(state), 4)
         r, c = divmod(cell, spec.cols)
@@ -56,6 +68,14 @@ def describe(spec, state, action=None):
         r, c = divmod(int(state), spec.cols)
         text = f"cell ({r}, {c}) on {spec.cell(r, c)}"
     return text if action is None else f"{text}: {spec.actions[int(action)].replace('_', ' ')}"
+
+
+def key_hint(spec):
+    """One line of the keys, under the road view (which replaces the key table on screen)."""
+    keys = ACTION_KEYS[spec.kind]
+    shown = {",": ","}
+    acts = " ".join(f"{shown.get(k, k)} {spec.actions[a].replace('_', ' ')}" for k, a in keys.items())
+    return f"keys: {acts} | g good, b bad | 1 demonstrate, 2 learn, space pause, s satisfied, q quit"
 
 
 def key_table(spec):
@@ -79,14 +99,22 @@ class TeleopKey(Node):
         super().__init__("teleop_key", **kwargs)
         domain_file = declare(self, "domain_file", "grid_10x10", "domain YAML file, or a shipped domain's name",
                               read_only=True)
+        self.colour = declare(self, "colour", True, "highway: ANSI colours in the road view")
+        self.redraw = declare(self, "redraw", True, "highway: redraw the road in place per decision when the "
+                                                    "output is a terminal (off: print each view below the last)")
         self.spec = load_domain(domain_file)
         if self.spec.kind not in ACTION_KEYS:
-            raise DomainNotSupported(f"{self.spec.source}: teleop_key drives grid and arena domains, "
+            raise DomainNotSupported(f"{self.spec.source}: teleop_key drives grid, arena and highway domains, "
                                      f"not {self.spec.kind!r}")
-        self.n = self.spec.rows * self.spec.cols * (4 if self.spec.kind == "arena" else 1)
+        self.world = HighwayWorld(self.spec) if self.spec.kind == "highway" else None
+        if self.world is not None:
+            self.n = self.world.n_states
+        else:
+            self.n = self.spec.rows * self.spec.cols * (4 if self.spec.kind == "arena" else 1)
         self.k = len(self.spec.actions)
         self.out = out or sys.stdout
         self.lock = threading.Lock()
+        self.write_lock = threading.Lock()
         self.last_decision = None
         self.mode = None
         self.diag = Diagnostics(self, hardware_id=self.spec.name)
@@ -99,8 +127,22 @@ class TeleopKey(Node):
         topics.subscription(self, topics.MODE, self.on_mode)
 
     def say(self, text):
-        self.out.write(text + "\n")
-        self.out.flush()
+        with self.write_lock:
+            self.out.write(text + "\n")
+            self.out.flush()
+
+    def show_road(self, state, action=None, *, step=None, critique=None, words=""):
+        """The highway view: the road, then ``words``, redrawn in place on a terminal."""
+        lines = render_road(self.world, state, action, step=step, critique=critique, colour=self.colour,
+                            title=f"IRLDC keyboard teacher — {self.spec.name}")
+        lines += [words, key_hint(self.spec)]
+        in_place = self.redraw and hasattr(self.out, "isatty") and self.out.isatty()
+        with self.write_lock:
+            self.out.write((CLEAR if in_place else "") + "\n".join(lines) + "\n")
+            self.out.flush()
+
+    def describe(self, state, action=None):
+        return describe(self.spec, state, action, self.world)
 
     # ------------------------------------------------------------ what the robot does
     def on_decision(self, msg):
@@ -111,7 +153,11 @@ class TeleopKey(Node):
             return
         with self.lock:
             self.last_decision = d
-        self.say(f"step {d.step}: {describe(self.spec, d.state, d.action)}   (g good / b bad)")
+        words = f"step {d.step}: {self.describe(d.state, d.action)}   (g good / b bad)"
+        if self.world is not None:
+            self.show_road(d.state, d.action, step=d.step, words=words)
+        else:
+            self.say(words)
 
     def on_state(self, msg):
         try:
@@ -120,7 +166,10 @@ class TeleopKey(Node):
             self.diag.reject(topics.STATE.name, exc)
             return
         if self.mode == "demonstrate":
-            self.say(f"robot at {describe(self.spec, s)}")
+            if self.world is not None:
+                self.show_road(s, words=f"car at {self.describe(s)}   (j/l change lane, i/, speed)")
+            else:
+                self.say(f"robot at {self.describe(s)}")
 
     def on_mode(self, msg):
         try:
@@ -147,7 +196,11 @@ class TeleopKey(Node):
             step = d.step if d is not None else m.LATEST
             self.pub_critique.publish(m.pack_critique(m.Critique(step, value)))
             self.diag.count("critiques")
-            self.say(f"critique: step {step} {word}")
+            if self.world is not None and d is not None:
+                self.show_road(d.state, d.action, step=d.step, critique=value,
+                               words=f"step {d.step}: {self.describe(d.state, d.action)}   critique: {word}")
+            else:
+                self.say(f"critique: step {step} {word}")
         elif key in MODE_KEYS:
             self.pub_mode.publish(m.pack_mode(MODE_KEYS[key]))
             self.say(f"set mode {MODE_KEYS[key]}")
