@@ -30,6 +30,9 @@ on the arena MDPs, stepping A on its §7 model and B on its nominal model, with
 (:class:`CrossArenaLearner`). It is fast; use it for many repetitions.
 
 Rows: ``method`` is the learner, ``point`` the condition ``"<taught> → <evaluated in>"``.
+The graph sessions are kept under ``$IRLDC_EPUCK_STUDY_DIR`` (default
+``out/epuck-sessions``), one folder per seed, settings and repetition; a
+re-run reuses every finished session (its ``run.json`` and log) and scores it again.
 """
 
 from __future__ import annotations
@@ -272,10 +275,10 @@ def _session_result(out):
 
 def model_b(task: EpuckTask):
     """B's §7 model, collected through the graph once per seed (``irldc-session --collect``), under a lock."""
-    folder = Path(task.work_dir) / f"seed{task.seed}" / "arena_b_collect"
+    folder = Path(task.work_dir) / f"seed{task.seed}" / f"arena_b_collect{task.collect}"
     folder.mkdir(parents=True, exist_ok=True)
     model = folder / "transitions" / "model.npz"
-    with open(folder.parent / "arena_b_collect.lock", "w") as lock:
+    with open(folder.parent / f"arena_b_collect{task.collect}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not model.is_file():
             _session(["--domain", "arena_b", "--collect", str(task.collect), "--demo-steps", "0", "--budget", "1",
@@ -287,7 +290,9 @@ def run_graph_task(task: EpuckTask):
     """One repetition of Table 4 through the real node graph (see the module docstring)."""
     path_b = model_b(task)
     A, B = arena("arena_a", shipped_model_a()), arena("arena_b", path_b)
-    folder = Path(task.work_dir) / f"seed{task.seed}" / f"rep{task.repetition}"
+    # A finished session is reused only by a task of the same settings (the folder names them).
+    settings = f"demos{task.demo_steps}at{round(100 * task.demo_optimality)}_budget{task.budget}"
+    folder = Path(task.work_dir) / f"seed{task.seed}" / settings / f"rep{task.repetition}"
     seed = str(task.seed * 1000 + task.repetition)
     common = ["--budget", str(task.budget), "--satisfied-at", str(SATISFIED_AT), "--batch", str(BATCH),
               "--seed", seed]
