@@ -48,8 +48,9 @@ def main(argv=None):
     from std_srvs.srv import Trigger
 
     from irldc_ros import session, topics
+    from irldc_ros.domain_ids import claim_domain_id
 
-    domain, lock = session.claim_domain_id()
+    domain, lock = claim_domain_id()
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     out = Path(args.out)

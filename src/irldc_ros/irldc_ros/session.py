@@ -28,7 +28,6 @@ never hear each other; discovery is localhost-only unless ``--network``.
 from __future__ import annotations
 
 import argparse
-import fcntl
 import json
 import os
 import signal
@@ -45,12 +44,13 @@ from irldc_core.cli import score_table
 from irldc_core.framework import EXPLORATION
 from irldc_core.points import parse_point
 
+from .domain_ids import claim_domain_id
+
 NODES = ("learner", "reward_estimator", "simulated_teacher")
 ROBOT_NODES = ("sim", "tracker")            # epuck_sim, arena domains only
 ARENA_DEFAULTS = {"demo_steps": 20, "demo_optimality": 0.8, "budget": 100, "satisfied_at": 0.98,
                   "episode_length": 10}
 GRID_DEFAULTS = {"point": "A5", "budget": 150, "satisfied_at": None}
-LOCK_DIR = Path(os.environ.get("IRLDC_DOMAIN_LOCK_DIR", "/tmp/irldc-ros-domains"))
 
 
 def parser():
@@ -96,22 +96,6 @@ def parser():
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--verbose", action="store_true", help="show the nodes' INFO logs (one-process mode)")
     return p
-
-
-def claim_domain_id():
-    """A free ROS_DOMAIN_ID (0–101) held by an exclusive file lock for this process's life."""
-    LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    start = (os.getpid() * 7) % 102
-    for i in range(102):
-        domain = (start + i) % 102
-        handle = open(LOCK_DIR / f"{domain}.lock", "w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError("no free ROS_DOMAIN_ID in 0..101")
 
 
 def config_dir():
