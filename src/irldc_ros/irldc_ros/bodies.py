@@ -44,8 +44,8 @@ import numpy as np
 from irldc_core import GridWorld, TabularMDP, load_domain
 from irldc_core.domains.arena import ArenaWorld, load_transition_model
 
-DOMAIN_MODES = ("grid", "epuck")
-BODY_KIND = {"grid": "grid", "epuck": "arena"}     # domain_mode -> the domain kind it drives
+DOMAIN_MODES = ("grid", "epuck", "highway")
+BODY_KIND = {"grid": "grid", "epuck": "arena", "highway": "highway"}   # domain_mode -> the domain kind it drives
 
 
 class DomainNotSupported(ValueError):
@@ -57,14 +57,16 @@ class ModelFileError(ValueError):
 
 
 def load_world(domain_file):
-    """The tabular domain of a domain file: a :class:`GridWorld` or an :class:`ArenaWorld`."""
+    """The tabular domain of a domain file: a :class:`GridWorld`, :class:`ArenaWorld` or ``HighwayWorld``."""
     spec = load_domain(domain_file)
     if spec.kind == "grid":
         return GridWorld(spec)
     if spec.kind == "arena":
         return ArenaWorld(spec)
-    raise DomainNotSupported(f"{spec.source}: kind {spec.kind!r} is not supported by these nodes "
-                             "(grid and arena domains only)")
+    if spec.kind == "highway":
+        from irldc_core.domains.highway import HighwayWorld
+        return HighwayWorld(spec)
+    raise DomainNotSupported(f"{spec.source}: kind {spec.kind!r} is not supported by these nodes")
 
 
 def planning_mdp(world, transition_model="") -> TabularMDP:
@@ -137,6 +139,9 @@ def make_body(domain_mode, world, node=None, rng=None, **options):
                                  + (f" (use domain_mode {fits[0]})" if fits else ""))
     if domain_mode == "grid":
         return GridBody(world, rng)
+    if domain_mode == "highway":
+        from .highway_body import HighwayBody
+        return HighwayBody(world, rng)
     if node is None:
         raise ValueError("domain_mode epuck: the arena body needs the node (epuck/pose in, cmd_vel out)")
     # Imported here: epuck_sim is only needed on a robot, and it must never import irldc_ros.
