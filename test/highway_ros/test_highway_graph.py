@@ -12,13 +12,10 @@ from graph_helpers import exe, ros_args
 from highway_pty import Terminal
 from irldc_core.domains.highway import HighwayWorld
 from irldc_core.domains.highway_view import render_road
-from irldc_ros import bodies
 from irldc_ros import messages as m
 from irldc_ros import topics
 
-pytestmark = [pytest.mark.ros, pytest.mark.skipif(
-    "highway" not in bodies.DOMAIN_MODES,
-    reason="bodies.make_body does not offer domain_mode highway yet (the one-line wiring of HighwayBody)")]
+pytestmark = pytest.mark.ros
 
 LEARNER = {"domain_file": "highway", "domain_mode": "highway", "seed": 3, "critique_window": 30.0,
            "step_period": 0.2, "policy_timeout": 0.5, "advance_on_critique": True}

@@ -267,8 +267,9 @@ class RewardEstimator(Node):
     def publish_estimate(self, pi):
         self.pub_policy.publish(m.pack_policy(pi))
         self.pub_reward.publish(m.pack_reward(self.theta, self.world.feature_names))
-        self.pub_map.publish(reward_map(self.world, self.theta, frame_id=self.p["frame_id"], cell=self.cell,
-                                        stamp=self.get_clock().now().to_msg()))
+        if hasattr(self.world, "rows"):        # a map of cells (grid, arena); the highway has none
+            self.pub_map.publish(reward_map(self.world, self.theta, frame_id=self.p["frame_id"], cell=self.cell,
+                                            stamp=self.get_clock().now().to_msg()))
 
     def summary(self, fit=None):
         pairs, critiques = self.data()
