@@ -425,7 +425,12 @@ def _read_sqlite_with_journal(bag, db_path):
     with tempfile.TemporaryDirectory() as tmp:
         copy = Path(tmp) / db_path.name
         shutil.copy2(db_path, copy)
-        shutil.copy2(f"{db_path}-journal", f"{copy}-journal")
+        try:
+            shutil.copy2(f"{db_path}-journal", f"{copy}-journal")
+        except FileNotFoundError:
+            # A live recorder committed meanwhile (the journal is gone): the database file
+            # is consistent again, so read a fresh copy of it without a journal.
+            shutil.copy2(db_path, copy)
         try:
             conn = sqlite3.connect(copy)
             topics = {tid: (name, msgtype) for tid, name, msgtype in conn.execute("SELECT id, name, type FROM topics")}
