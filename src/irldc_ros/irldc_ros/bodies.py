@@ -105,7 +105,7 @@ class GridBody:
 
     def execute(self, action):
         if self._state is None:
-            raise RuntimeError("GridBody.execute before reset")
+            raise RuntimeError(f"{type(self).__name__}.execute before reset")
         self._next = self.world.step(self._state, int(action), self.rng)
 
     def poll(self) -> Optional[int]:

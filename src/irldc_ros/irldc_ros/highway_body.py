@@ -15,51 +15,20 @@ shipped road; actions ``0 left, 1 right, 2 speed_up, 3 slow_down, 4 no_op``.
 
 from __future__ import annotations
 
-from typing import Optional
-
-import numpy as np
-
 from irldc_core.domains.highway import HighwayWorld
 
+from .bodies import GridBody
 
-class HighwayBody:
-    """A simulated car on the highway: each decision samples ``T[s, a, ·]`` (the body interface of bodies.py)."""
+
+class HighwayBody(GridBody):
+    """A simulated car on the highway: each decision samples ``T[s, a, ·]``, as the grid body does."""
 
     def __init__(self, world: HighwayWorld, rng=None):
         if not isinstance(world, HighwayWorld):
             raise TypeError(f"HighwayBody drives a HighwayWorld, got {type(world).__name__}")
-        self.world = world
-        self.n_states, self.n_actions = world.n_states, world.n_actions
-        self.rng = np.random.default_rng(rng)
-        self._state = None
-        self._next = None
-
-    def reset(self) -> int:
-        self._state = self.world.sample_start(self.rng)
-        self._next = None
-        return self._state
-
-    def state(self) -> Optional[int]:
-        return self._state
+        super().__init__(world, rng)
 
     def execute(self, action):
-        if self._state is None:
-            raise RuntimeError("HighwayBody.execute before reset")
         if not 0 <= int(action) < self.n_actions:
             raise ValueError(f"action {action} is outside 0..{self.n_actions - 1}")
-        self._next = self.world.step(self._state, int(action), self.rng)
-
-    def poll(self) -> Optional[int]:
-        if self._next is None:
-            return None
-        self._state, self._next = self._next, None
-        return self._state
-
-    def stop(self):
-        pass            # one decision is one instantaneous model step: nothing is left moving
-
-    def is_terminal(self, state) -> bool:
-        return self.world.is_terminal(state)
-
-    def describe(self, state, action=None) -> str:
-        return self.world.describe(state, action)
+        super().execute(action)
