@@ -10,7 +10,7 @@ import time
 import pytest
 
 from graph_helpers import exe, ros_args
-from highway_pty import Terminal
+from pty_terminal import Terminal
 from irldc_core.domains.highway import HighwayWorld
 from irldc_core.domains.highway_view import render_road
 from irldc_ros import messages as m

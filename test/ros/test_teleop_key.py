@@ -1,7 +1,6 @@
 """teleop_key through a real pseudo-terminal: keys become the right messages, the terminal is restored."""
 
 import os
-import select
 import subprocess
 import termios
 import time
@@ -10,39 +9,11 @@ import pytest
 from std_msgs.msg import Int32MultiArray
 
 from graph_helpers import exe, ros_args
+from pty_terminal import Terminal
 from irldc_ros import messages as m
 from irldc_ros import topics
 
 pytestmark = pytest.mark.ros
-
-
-class Terminal:
-    """The master side of a pty whose slave is the teleop's stdin/stdout."""
-
-    def __init__(self):
-        self.master, self.slave = os.openpty()
-        self.output = ""
-
-    def read(self, seconds=0.2):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            ready, _, _ = select.select([self.master], [], [], 0.05)
-            if ready:
-                try:
-                    self.output += os.read(self.master, 4096).decode(errors="replace")
-                except OSError:
-                    return self.output
-        return self.output
-
-    def wait_for_text(self, text, timeout=30):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if text in self.read(0.1):
-                return
-        raise AssertionError(f"{text!r} never appeared; terminal shows:\n{self.output}")
-
-    def press(self, keys):
-        os.write(self.master, keys.encode())
 
 
 def test_keys_become_messages_and_the_terminal_is_restored(probe, tmp_path):

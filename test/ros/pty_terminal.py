@@ -1,4 +1,5 @@
-"""A pseudo-terminal for teleop_key: the test holds the master side, the teleop's stdin/stdout is the slave."""
+"""A pseudo-terminal for teleop_key (grid, arena or highway): the test holds the master side, the
+teleop's stdin/stdout is the slave."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ from irldc_core.domains.highway_view import strip_ansi
 
 
 class Terminal:
+    """The master side of a pty whose slave is the teleop's stdin/stdout."""
+
     def __init__(self):
         self.master, self.slave = os.openpty()
         self.output = ""
