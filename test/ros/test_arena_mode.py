@@ -100,6 +100,8 @@ def test_the_learner_stops_the_robot_when_poses_stop_for_half_a_second_and_resum
     assert list(probe.messages(decision_name)[0].data) == [0, start, FORWARD]
     x0 = watch.snapshot()[1][-1][1]
     probe.wait_for(lambda: watch.snapshot()[1][-1][1] - x0 > 0.02, 30, "the robot to drive forward")
+    # The probe's own best-effort pose subscription may match late on a loaded machine.
+    probe.wait_for(lambda: watch.snapshot()[2], 30, "tracked poses reaching the probe")
 
     set_parameter(probe, "sim", "camera_covered", True)
     t_cover = watch.snapshot()[0]
