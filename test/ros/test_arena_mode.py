@@ -95,12 +95,13 @@ def test_the_learner_stops_the_robot_when_poses_stop_for_half_a_second_and_resum
     start = world.state(1, 1, 0)
     # Once localised the learner says where it stands (state numbering of ARCHITECTURE.md).
     probe.wait_for(lambda: [s.data for s in probe.messages(state_name)] == [start], 60, "the learner's first state")
+    # The probe's own best-effort subscriptions may match late on a loaded or fresh machine.
+    probe.wait_for(lambda: watch.snapshot()[1] and watch.snapshot()[2], 60, "ground truth and poses in the probe")
     pub_policy.publish(m.pack_policy(forward_policy(world)))
     probe.wait_for(lambda: probe.messages(decision_name), 30, "the first decision")
     assert list(probe.messages(decision_name)[0].data) == [0, start, FORWARD]
     x0 = watch.snapshot()[1][-1][1]
     probe.wait_for(lambda: watch.snapshot()[1][-1][1] - x0 > 0.02, 30, "the robot to drive forward")
-    # The probe's own best-effort pose subscription may match late on a loaded machine.
     probe.wait_for(lambda: watch.snapshot()[2], 30, "tracked poses reaching the probe")
 
     set_parameter(probe, "sim", "camera_covered", True)
