@@ -1,7 +1,17 @@
-"""Record a fixture bag from a real run of the project's grid graph.
+"""Record a fixture bag from a real run of the project's graph (the grid, or an e-puck arena).
 
     python test/bags/record_fixture.py OUT [--teacher-epsilon E] [--point A5] [--budget N] [--seed S]
                                           [--storage mcap|sqlite3]
+    python test/bags/record_fixture.py OUT --domain arena_a [--budget N] [--seed S]
+
+Arena (``--domain`` names an arena): the ``recorder`` (on sim time) beside
+``irldc-session --domain arena_a`` on the same free ROS_DOMAIN_ID — pybullet
+sim, camera tracker, learner, reward estimator and simulated teacher as
+separate processes, exactly the README's ``./project demo``. The recorder
+stops after the session has ended (its last ``irldc/reward`` is the
+estimator's answer to ``irldc/update_reward`` on the full buffer). ``odom`` and
+``cmd_vel`` are not recorded in the arena either: at the sim's rates they would
+be 3.2 MB and 130 kB; ``epuck/pose`` (the camera localisation) is.
 
 Starts, each as its own process (the built executables, as ``irldc-session
 --processes`` does, with the same parameters): ``recorder``, ``learner``,
@@ -41,7 +51,10 @@ def main(argv=None):
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--storage", default="mcap")
     p.add_argument("--timeout", type=float, default=300.0)
+    p.add_argument("--domain", default="grid_10x10", help="grid_10x10 (default) or an arena domain")
     args = p.parse_args(argv)
+    if args.domain != "grid_10x10":
+        return record_arena(args)
 
     import rclpy
     from rclpy.node import Node
@@ -120,13 +133,7 @@ def main(argv=None):
             print(f"record_fixture: no result after {args.timeout} s; logs in {work}", file=sys.stderr)
     finally:
         for name, pr, log in reversed(procs):       # the recorder stops last
-            if pr.poll() is None:
-                pr.send_signal(signal.SIGINT)
-                try:
-                    pr.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    pr.kill()
-                    pr.wait()
+            stop(pr, timeout=10)
             log.close()
         node.destroy_node()
         rclpy.try_shutdown()
@@ -140,6 +147,60 @@ def main(argv=None):
             status = 1
     if status == 0:
         shutil.rmtree(work)
+    return status
+
+
+def stop(proc, timeout):
+    """SIGINT (the recorder then closes its bag), SIGKILL after ``timeout`` s."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def record_arena(args):
+    from irldc_ros import session
+    from irldc_ros.bagio import open_bag
+    from irldc_ros.domain_ids import claim_domain_id
+
+    domain, lock = claim_domain_id()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    out = Path(args.out)
+    work = Path(tempfile.mkdtemp(prefix=f"record-{out.name}-"))
+    rec_log = open(work / "recorder.log", "w")
+    recorder = subprocess.Popen([str(session.executable("recorder")), "-o", str(out), "-s", args.storage,
+                                 # odom (the sim's odometry) would be 3 MB of a 3.4 MB bag, cmd_vel another 130 kB
+                                 "--exclude", "irldc/policy", "irldc/reward_map", "odom", "cmd_vel",
+                                 "--ros-args", "-p", "use_sim_time:=true"],
+                                env=env, stdout=rec_log, stderr=subprocess.STDOUT)
+    status = 1
+    try:
+        time.sleep(2.0)             # the recorder is on the graph before the session's first message
+        cmd = [str(session.executable("irldc-session")), "--domain", args.domain, "--domain-id", str(domain),
+               "--seed", str(args.seed), "--out", str(work / "session"), "--timeout", str(args.timeout),
+               "--no-progress", "--start-delay", "5"] + (["--budget", str(args.budget)] if args.budget != 300 else [])
+        print("record_fixture: " + " ".join(cmd[1:]), flush=True)
+        status = subprocess.run(cmd, env=env).returncode
+        time.sleep(1.0)
+    finally:
+        stop(recorder, timeout=20)
+        rec_log.close()
+        lock.close()
+    if status == 0:
+        run = json.loads((work / "session" / "run.json").read_text())
+        recorded = sum(msg.topic == "/irldc/experience" for msg in open_bag(out).messages)
+        print(f"record_fixture: {out}: {recorded} experience records recorded, the session's estimator holds "
+              f"{run['final']['records']}; live normalised score {run['final']['normalised_score']:.3f}")
+        if recorded != run["final"]["records"]:
+            print("record_fixture: the recorder missed records", file=sys.stderr)
+            status = 1
+    if status == 0:
+        shutil.rmtree(work)
+    else:
+        print(f"record_fixture: logs in {work}", file=sys.stderr)
     return status
 
 

@@ -24,7 +24,20 @@ def test_the_same_seed_gives_the_same_csv_on_the_local_pool_and_on_a_dask_cluste
         with open_executor(scheduler=cluster.scheduler_address) as executor:
             dask = _csv(tmp_path, "dask.csv", executor)
     assert local == dask
-    assert local.count(b"\n") == 1 + 6 * 2 * 3      # header + methods × reps × budgets
+    # header + (methods × reps) × budgets
+    assert local.count(b"\n") == 1 + len(STUDIES["compare-b2"].tasks(2, 5, 20)) * 3
+
+
+def test_each_study_is_handed_over_as_soon_as_its_last_repetition_is_in(tmp_path):
+    """What `irldc-experiment all` writes per study, so a stopped long run keeps what it finished."""
+    seen = []
+    with open_executor(2) as pool:
+        rows = run_studies([STUDIES["exploration"], STUDIES["feedback-error"]], reps=2, seed=1, executor=pool,
+                           max_budget=10, show_progress=False,
+                           on_study_done=lambda study, r: seen.append((study.name, r)))
+    assert sorted(name for name, _ in seen) == ["exploration", "feedback-error"]
+    for name, r in seen:
+        assert r == rows[name] and len(r) == len(STUDIES[name].tasks(2, 1, 10)) * 2
 
 
 def test_a_different_seed_gives_different_results(tmp_path):

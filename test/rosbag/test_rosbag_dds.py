@@ -140,26 +140,35 @@ def test_player_keeps_the_recorded_timing_scaled_by_rate_from_the_start_offset(n
     assert modes == []              # the mode was set before the offset
 
 
-def test_offline_estimate_equals_the_live_estimator_fed_the_same_bag(node, processes, tmp_path, replayed):
+# (bag, playback rate): the arena session ran on sim time, faster than the wall clock, so its
+# gaps are long enough to play at 4× and still keep every gap on the same side of `settle`.
+LIVE_REPLAYS = [("grid_good", 1.0), ("arena_a", 4.0)]
+
+
+@pytest.mark.parametrize("name, rate", LIVE_REPLAYS)
+def test_offline_estimate_equals_the_live_estimator_fed_the_same_bag(node, processes, tmp_path, replayed, name, rate):
     """Equal means: the same records, pairs, critiques and number of updates, and θ within 1e-3 (max-abs,
-    |θ| ≈ 2) — the optimiser's resolution: on this bag, fitting from θ = 0 instead of warm-started
-    moves θ by 1.0e-4, and a mode message that overtakes a record over DDS moves a warm start."""
+    |θ| ≈ 2) — the optimiser's resolution: on grid_good, fitting from θ = 0 instead of warm-started
+    moves θ by 1.0e-4, and a mode message that overtakes a record over DDS moves a warm start.
+    The arena estimator plans on the §7 transition model the session record names, as offline."""
     from std_srvs.srv import Trigger
     from irldc_ros import topics
     from irldc_ros.diagnostics import status_values
-    offline = replayed(BAGS / "grid_good")
+    offline = replayed(BAGS / name)
     p = offline["parameters"]
-    processes("reward_estimator", "--ros-args", "-p", "domain_file:=grid_10x10", "-p", f"beta:={p['beta']}",
-              "-p", f"settle:={p['settle']}",
+    model = ["-p", f"transition_model:={offline['transition_model']}"] if offline["transition_model"] else []
+    processes("reward_estimator", "--ros-args", "-p", f"domain_file:={offline['domain_file']}",
+              "-p", f"beta:={p['beta']}", "-p", f"settle:={p['settle']}",
               "-p", f"epsilon:={p['epsilon']}", "-p", f"batch:={p['batch']}", "-p", f"batch_mode:={p['batch_mode']}",
-              "-p", f"log_dir:={tmp_path / 'logs'}", "-p", "resume:=false", log=tmp_path / "estimator.log")
+              "-p", f"log_dir:={tmp_path / 'logs'}", "-p", "resume:=false", *model, log=tmp_path / "estimator.log")
     from irldc_ros.bagio import open_bag
-    bag = open_bag(BAGS / "grid_good")
+    bag = open_bag(BAGS / name)
     first_mode = next(msg.t_ns for msg in bag.messages if msg.topic == "/irldc/mode")
-    offset = (first_mode - bag.messages[0].t_ns) / 1e9 - 0.1      # the idle start is not played
+    # the idle start is not played (a recorder on sim time stamps what came before the first /clock 0)
+    offset = max(0.0, (first_mode - bag.messages[0].t_ns) / 1e9 - 0.1)
     # Original timing: the estimator's mode-triggered updates wait for a quiet experience stream
     # (its `settle` time), so the gaps between records decide them, offline and online alike.
-    player = processes("player", BAGS / "grid_good", "--topics", "irldc/experience", "irldc/mode",
+    player = processes("player", BAGS / name, "--topics", "irldc/experience", "irldc/mode", "--rate", rate,
                        "--start-offset", offset, "--wait-for", "irldc/experience", log=tmp_path / "player.log")
     assert player.proc.wait(timeout=90) == 0, (tmp_path / "player.log").read_text()
     held = {}
@@ -174,5 +183,5 @@ def test_offline_estimate_equals_the_live_estimator_fed_the_same_bag(node, proce
     assert (online["records"], online["pairs"], online["critiques"], online["updates"]) == \
         (offline["records"], offline["pairs"], offline["critiques"], offline["updates"])
     gap = np.max(np.abs(np.subtract(online["theta"], offline["theta"])))
-    print(f"offline vs live estimator: max |Δθ| = {gap:.3g}")
+    print(f"{name}: offline vs live estimator: max |Δθ| = {gap:.3g}")
     assert gap <= 1e-3

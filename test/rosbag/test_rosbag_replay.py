@@ -19,14 +19,43 @@ def test_a_session_whose_critiques_are_all_flipped_does_not_reach_0_9(replayed):
     assert result["normalised_score"] < 0.9
 
 
-def test_offline_theta_equals_the_last_theta_the_live_estimator_published_in_the_recording(replayed):
+@pytest.mark.parametrize("name", ["grid_good", "arena_a"])
+def test_offline_theta_equals_the_last_theta_the_live_estimator_published_in_the_recording(replayed, name):
     """The recording ends with the estimator's reply to irldc/update_reward on the full buffer
     (equal to the optimiser's resolution, 1e-3: see test_rosbag_dds)."""
     from irldc_ros.bagio import deserialize, open_bag
-    bag = open_bag(BAGS / "grid_good")
+    bag = open_bag(BAGS / name)
     live = [deserialize(bag.path, msg).data for msg in bag.messages if msg.topic == "/irldc/reward"][-1]
-    result = replayed(BAGS / "grid_good")
+    result = replayed(BAGS / name)
     np.testing.assert_allclose(result["theta"], live, rtol=0, atol=1e-3)
+
+
+def test_an_arena_session_re_estimates_on_its_transition_model_to_at_least_0_9(replayed):
+    """The e-puck arena session (pybullet sim, camera tracker, the whole graph): θ from the bag
+    alone, planned and scored on the §7 model the estimator used (found by the session record)."""
+    result = replayed(BAGS / "arena_a")
+    assert result["domain"] == "arena_a" and result["features"] == ["white", "green", "blue", "gray", "red"]
+    assert result["transition_model"].endswith("arena_a_transitions.npz")
+    assert result["records"] == 40 and result["critiques"] == 20
+    assert result["normalised_score"] >= 0.9
+    nominal = replayed(BAGS / "arena_a", "--transition-model", "nominal")
+    assert nominal["transition_model"] is None
+    assert nominal["teacher_score"] != pytest.approx(result["teacher_score"])      # another MDP was planned on
+
+
+def test_arena_bag_holds_the_camera_localisation(replayed):
+    from irldc_ros.bagio import open_bag
+    bag = open_bag(BAGS / "arena_a")
+    poses = [msg for msg in bag.messages if msg.topic == "/epuck/pose"]
+    assert len(poses) > 100 and poses[0].msgtype == "geometry_msgs/msg/PoseStamped"
+
+
+def test_a_missing_transition_model_is_one_line_naming_the_bag_and_the_file():
+    proc = run_tool("irldc-replay", BAGS / "arena_a", "--transition-model", "/no/such/model.npz",
+                    "--json", "-", "--no-progress")
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    line, = proc.stderr.strip().splitlines()
+    assert line.startswith(f"irldc-replay: {BAGS / 'arena_a'}: ") and "/no/such/model.npz (not found)" in line
 
 
 def test_replay_prints_theta_per_feature_and_the_score_and_writes_json(tmp_path):

@@ -37,6 +37,7 @@ on: the domain's nominal model, or the model estimated from logged triplets
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Optional
 
 import numpy as np
@@ -67,6 +68,12 @@ def load_world(domain_file):
         from irldc_core.domains.highway import HighwayWorld
         return HighwayWorld(spec)
     raise DomainNotSupported(f"{spec.source}: kind {spec.kind!r} is not supported by these nodes")
+
+
+def file_sha256(path):
+    """The SHA-256 (hex) of a file's bytes."""
+    import hashlib
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def planning_mdp(world, transition_model="") -> TabularMDP:

@@ -16,6 +16,11 @@ time) with new experience, each warm-started from the θ before — and ends wit
 one on the full buffer, as ``irldc/update_reward`` does. ``--schedule final``
 fits once, from θ = 0.
 
+On an arena it plans, as the estimator did, on the §7 transition model the
+session record names (checked by its SHA-256; a model recorded on another
+machine is looked for among the models ``epuck_sim`` ships), or on the one
+``--transition-model`` gives.
+
 Prints θ per feature and, when the domain gives a true θ, the §8 score
 (raw and normalised); writes the same as JSON. A bad bag is one line,
 ``irldc-replay: <bag>: <problem>``, and exit status 1.
@@ -24,8 +29,8 @@ Prints θ per feature and, when the domain gives a true θ, the §8 score
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -39,7 +44,7 @@ from irldc_core.domains.spec import builtin_domain_path
 from . import bagio
 from . import messages as m
 from . import topics
-from .bodies import DomainNotSupported, load_world
+from .bodies import DomainNotSupported, ModelFileError, file_sha256, load_world, planning_mdp
 
 SCHEDULES = ("estimator", "final")
 # The estimator's parameters that shape θ; a session record without `settle` came from an estimator
@@ -111,13 +116,48 @@ def resolve_domain(bag_path, header, override=None):
         if not path.is_file():
             tried.append(f"{candidate} (not found)")
             continue
-        sha = hashlib.sha256(path.read_bytes()).hexdigest()
+        sha = file_sha256(path)
         if want and sha != want:
             tried.append(f"{path} (sha256 {sha[:12]}…, the session's is {want[:12]}…)")
             continue
         return path
     raise bagio.BagError(bag_path, f"the session's domain file is not here: tried {'; '.join(tried)}; "
                                    "pass --domain FILE with the same contents")
+
+
+def resolve_model(bag_path, header, world, override=None):
+    """``(mdp, model path or None)``: the §7 transition model the session's estimator planned on."""
+    if override == "nominal":
+        return world.mdp, None
+    recorded = (header.get("parameters") or {}).get("transition_model") or ""
+    if override:
+        candidates = [Path(override)]
+    elif recorded:
+        candidates = [Path(recorded)]
+        if not candidates[0].is_file():         # recorded on another machine: the shipped model of that name
+            from .session import shipped_model
+            shipped = shipped_model(world)
+            if shipped is not None and shipped.name == candidates[0].name:
+                candidates.append(shipped)
+    else:
+        return world.mdp, None
+    want = None if override else header.get("transition_model_sha256")
+    tried = []
+    for path in candidates:
+        if not path.is_file():
+            tried.append(f"{path} (not found)")
+            continue
+        if want and file_sha256(path) != want:
+            tried.append(f"{path} (sha256 differs from the session's {want[:12]}…)")
+            continue
+        try:
+            return planning_mdp(world, str(path)), path
+        except ModelFileError as exc:
+            raise bagio.BagError(bag_path, f"transition model: {exc}") from None
+    if override:
+        raise bagio.BagError(bag_path, f"--transition-model: tried {'; '.join(tried)}")
+    raise bagio.BagError(bag_path, f"the session planned on the transition model {recorded}, not here: tried "
+                                   f"{'; '.join(tried)}; pass --transition-model FILE (or nominal)")
 
 
 def read_events(bag, names, world, *, skip_invalid=False):
@@ -174,9 +214,10 @@ def estimator_data(experience):
     return np.array(rows, dtype=np.int64).reshape(-1, 2), np.array(crit, dtype=np.int64).reshape(-1, 3)
 
 
-def estimate(world, events, params, schedule="estimator", progress=None) -> Estimate:
-    """θ by MLIRLDC on the session's records, following ``schedule`` (see the module docstring)."""
-    mdp = world.mdp
+def estimate(world, events, params, schedule="estimator", progress=None, mdp=None) -> Estimate:
+    """θ by MLIRLDC on the session's records, following ``schedule`` (see the module docstring),
+    planning on ``mdp`` (default: the domain's nominal ``world.mdp``)."""
+    mdp = world.mdp if mdp is None else mdp
     theta = np.zeros(mdp.n_features)
     experience, updated_at, updates = [], 0, 0
     fit = None
@@ -244,6 +285,9 @@ def parser():
     p.add_argument("--schedule", choices=SCHEDULES, default="estimator",
                    help="estimator: repeat the live estimator's updates, then one on the full buffer; "
                         "final: one fit from θ = 0 (default: %(default)s)")
+    p.add_argument("--transition-model", metavar="FILE",
+                   help="§7 transition model (.npz) to plan on instead of the one the session record names; "
+                        "'nominal' for the domain's nominal model (arena domains)")
     p.add_argument("--beta", type=float, help="override the session's β")
     p.add_argument("--epsilon", type=float, help="override the session's assumed feedback error ε")
     p.add_argument("--namespace", default="/", help="namespace of the recorded robot (default: %(default)s)")
@@ -270,23 +314,25 @@ def run(args):
         world = load_world(domain_path)
     except (DomainError, DomainNotSupported) as exc:
         raise bagio.BagError(bag.path, f"domain: {exc}") from None
+    mdp, model = resolve_model(bag.path, header, world, args.transition_model)
     events, rejected = read_events(bag, names, world, skip_invalid=args.skip_invalid)
     params = session_parameters(header, args)
     from tqdm import tqdm
     quiet = args.no_progress or not sys.stderr.isatty()
     with tqdm(total=len(events), unit="record", desc="re-estimating", disable=quiet, leave=False) as bar:
-        est = estimate(world, events, params, args.schedule, progress=bar.update)
+        est = estimate(world, events, params, args.schedule, progress=bar.update, mdp=mdp)
     result = {
         "bag": bag.path, "storage": bag.storage, "finished": bag.finished,
         "session": header.get("id"), "domain": world.name, "domain_file": str(domain_path),
-        "domain_sha256": load_domain(domain_path).sha256, "parameters": params, "schedule": args.schedule,
+        "domain_sha256": load_domain(domain_path).sha256,
+        "transition_model": None if model is None else str(model), "parameters": params, "schedule": args.schedule,
         "records": sum(k == "experience" for k, _, _ in events), "rejected": rejected,
         "pairs": est.pairs, "critiques": est.critiques, "updates": est.updates,
         "features": list(world.feature_names), "theta": est.theta.tolist(),
         "log_likelihood": est.log_likelihood, "seconds": est.seconds,
     }
     if world.true_theta is not None:
-        scorer = Scorer(world.mdp, world.true_theta)
+        scorer = Scorer(mdp, world.true_theta)
         result.update(score=float(scorer.raw(est.theta)), normalised_score=float(scorer.normalised(est.theta)),
                       teacher_score=float(scorer.baselines.teacher), random_score=float(scorer.baselines.random))
     return result
@@ -296,6 +342,8 @@ def report(result):
     lines = [f"{result['bag']}: session {result['session'] or '(no record)'} on {result['domain']}, "
              f"{result['records']} experience records → {result['pairs']} pairs, {result['critiques']} critiques; "
              f"{result['updates']} MLIRLDC updates ({result['schedule']} schedule) in {result['seconds']:.2f} s"]
+    if result["transition_model"]:
+        lines.append(f"  planned and scored on the transition model {result['transition_model']} (§7)")
     if not result["finished"]:
         lines.append("  note: the recording was not closed (recorder killed?): read up to its last flush")
     if result["rejected"]:
@@ -320,6 +368,14 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("irldc-replay: interrupted", file=sys.stderr)
         return 130
+    try:
+        return _write(args, result)
+    except BrokenPipeError:                     # `irldc-replay BAG | head`: stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+
+
+def _write(args, result):
     print(report(result))
     if args.json != "-":
         out = Path(args.json) if args.json else Path("out/replay") / f"{Path(result['bag']).name}.json"

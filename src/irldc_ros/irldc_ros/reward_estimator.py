@@ -39,7 +39,7 @@ from irldc_core import mlirldc, soft_solve
 from . import experience_log as xlog
 from . import messages as m
 from . import topics
-from .bodies import load_world, planning_mdp
+from .bodies import file_sha256, load_world, planning_mdp
 from .diagnostics import Diagnostics
 from .params import declare
 from .reward_map import reward_map
@@ -137,6 +137,9 @@ class RewardEstimator(Node):
             self.header = {"id": None, "domain": self.world.name, "domain_file": self.spec.source,
                            "domain_sha256": self.spec.sha256, "parameters": dict(self.p),
                            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+            if self.p["transition_model"]:
+                # irldc-replay plans on the same §7 model: it checks the file by this hash
+                self.header["transition_model_sha256"] = file_sha256(self.p["transition_model"])
             self.log = xlog.ExperienceLog.create(self.p["log_dir"], self.header)
             self.get_logger().info(f"new session log {self.log.path}")
         self.header = dict(self.header, id=self.log.path.stem, log=str(self.log.path))

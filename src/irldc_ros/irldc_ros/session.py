@@ -89,6 +89,10 @@ def parser():
     p.add_argument("--step-period", type=float, default=0.02,
                    help="minimum seconds between decisions (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    p.add_argument("--start-delay", type=float, default=0.5,
+                   help="seconds (graph clock) the simulated teacher waits after seeing the learner before its "
+                        "first demonstration; more gives a recorder started alongside time to match "
+                        "(default: %(default)s)")
     p.add_argument("--out", default="out/session", help="folder for run.json, the session log and node logs (default: %(default)s)")
     p.add_argument("--timeout", type=float, default=600.0, help="give up after this many seconds (default: %(default)s)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or a free one)")
@@ -181,7 +185,8 @@ class Plan:
         for name, ok in (("budget", self.budget >= 1), ("batch", args.batch >= 1),
                          ("epsilon", 0.0 <= args.epsilon < 1.0), ("critique-window", args.critique_window >= 0),
                          ("demo-steps", self.demo_steps >= 0), ("demo-optimality", 0.0 <= self.demo_optimality <= 1.0),
-                         ("collect", args.collect >= 0), ("real-time-factor", 0.0 <= args.real_time_factor <= 100.0)):
+                         ("collect", args.collect >= 0),
+                         ("start-delay", 0.0 <= args.start_delay <= 600.0), ("real-time-factor", 0.0 <= args.real_time_factor <= 100.0)):
             if not ok:
                 return name
         return None
@@ -200,7 +205,7 @@ def node_parameters(args, plan, log_dir):
                               "demo_optimality": float(plan.demo_optimality), "epsilon": args.epsilon,
                               "critique_budget": plan.budget,
                               "satisfied_score": 2.0 if plan.satisfied_at is None else plan.satisfied_at,
-                              "seed": args.seed + 1, "start_delay": 0.5, **model, **clock},
+                              "seed": args.seed + 1, "start_delay": float(args.start_delay), **model, **clock},
     }
     if plan.arena:
         # Entering learn mode the estimator refits on the demonstrations; sim time runs faster than the

@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+from tqdm import tqdm
+
 from . import STUDIES
 from .runner import SchedulerError, now, open_executor, run_studies, write_outputs
 
@@ -75,23 +77,32 @@ def main(argv=None):
           + (f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.jobs} local worker(s)"), flush=True)
     t0 = time.perf_counter()
     started = now()
+    written = []
+
+    def write(study, rows):
+        # Each study is written as soon as its last repetition is in (a stopped `all` keeps them).
+        seconds = time.perf_counter() - t0
+        n = len({(r.method, r.point, r.repetition) for r in rows})
+        meta = {"command": command, "reps": args.reps, "seed": args.seed, "started": started,
+                "seconds_until_written": seconds, "repetitions": n,
+                "executor": args.scheduler or f"local process pool, {args.jobs} worker(s)",
+                "max_budget": args.max_budget}
+        paths = write_outputs(study, rows, out, meta)
+        written.append((study.name, n))
+        tqdm.write(f"{study.name} ({n} repetitions, done after {seconds:.1f} s): "
+                   + ", ".join(str(p) for p in paths))
+
     try:
         with open_executor(args.jobs, args.scheduler) as executor:
-            rows = run_studies(studies, reps=args.reps, seed=args.seed, executor=executor,
-                               max_budget=args.max_budget, show_progress=not args.no_progress)
+            run_studies(studies, reps=args.reps, seed=args.seed, executor=executor,
+                        max_budget=args.max_budget, show_progress=not args.no_progress, on_study_done=write)
     except SchedulerError as exc:
         return _fail(str(exc))
     except KeyboardInterrupt:
-        return _fail("interrupted; nothing written")
+        kept = ", ".join(name for name, _ in written) or "nothing"
+        return _fail(f"interrupted; written so far: {kept}")
     seconds = time.perf_counter() - t0
-    n_tasks = sum(len({(r.method, r.point, r.repetition) for r in rows[s.name]}) for s in studies)
-    meta = {"command": command, "reps": args.reps, "seed": args.seed, "started": started,
-            "seconds_all_studies": seconds, "repetitions_per_second": n_tasks / seconds,
-            "executor": args.scheduler or f"local process pool, {args.jobs} worker(s)",
-            "max_budget": args.max_budget}
-    for s in studies:
-        paths = write_outputs(s, rows[s.name], out, meta)
-        print(f"{s.name}: " + ", ".join(str(p) for p in paths))
+    n_tasks = sum(n for _, n in written)
     print(f"{n_tasks} repetitions in {seconds:.1f} s ({n_tasks / seconds:.2f} per second)")
     return 0
 

@@ -28,6 +28,7 @@ NO_EXPERIENCE = "IRLDC without learner experience"
 POLICY_COMBINATION = "policy combination"
 FILTERING = "demonstration filtering"
 MLIRL_EXTRA = "MLIRL + extra optimal demos"
+RESTARTED = "IRLDC, restarted fits"
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,8 @@ def irldc(method=IRLDC, **options):
 
 COMPARISON_ARMS = (
     irldc(),
+    # the same learner with one random restart per update (experiments/learners.py; RESULTS.md, "levers")
+    irldc(RESTARTED, restarts=1),
     irldc(NO_ENHANCE, enhance=False),
     irldc(NO_EXPERIENCE, use_experience=False),
     arm(POLICY_COMBINATION, "policy_combination", batch=10, consistency=0.95),
@@ -269,7 +272,7 @@ PAPER_STUDIES = (
     GridStudy("levers-a5", "IRLDC levers at A5 (not in the paper)", "-",
               (irldc(), irldc("IRLDC, batch 5", batch=5), irldc("IRLDC, β = 2", beta=2.0),
                irldc("IRLDC, assumed ε = 0.1", assumed_epsilon=0.1),
-               irldc("IRLDC, restarted fits", restarts=1)), ("A5",), 200,
+               irldc(RESTARTED, restarts=1)), ("A5",), 200,
               findings=exploration_findings, in_all=False),
 )
 

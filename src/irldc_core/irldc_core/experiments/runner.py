@@ -46,36 +46,54 @@ def open_executor(jobs=1, scheduler=None, *, connect_timeout=10):
         client.close()
 
 
-def execute(executor, jobs, progress=None):
+def execute(executor, jobs, progress=None, done=None):
     """Run ``jobs`` — a list of ``(function, task)`` — and return their results in list order.
 
-    ``progress()`` is called once per finished job.
+    ``progress()`` is called once per finished job, ``done(i, result)`` with each result as it arrives.
     """
     futures = {executor.submit(fn, task): i for i, (fn, task) in enumerate(jobs)}
     results = [None] * len(jobs)
     for future in as_completed(futures):
-        results[futures[future]] = future.result()
+        i = futures[future]
+        results[i] = future.result()
+        if done is not None:
+            done(i, results[i])
         if progress is not None:
             progress()
     return results
 
 
-def run_studies(studies, *, reps, seed, executor, max_budget=None, show_progress=True):
-    """``{study name: rows}`` for every study, all repetitions on one executor."""
+def run_studies(studies, *, reps, seed, executor, max_budget=None, show_progress=True, on_study_done=None):
+    """``{study name: rows}`` for every study, all repetitions on one executor.
+
+    ``on_study_done(study, rows)`` is called as soon as the last repetition of a study is in
+    (studies are submitted in order, so the first finish first): a long ``all`` run keeps
+    every study it finished even if it is stopped later.
+    """
     from tqdm import tqdm
 
     jobs, owner = [], []
-    for study in studies:
+    for k, study in enumerate(studies):
         for task in study.tasks(reps, seed, max_budget):
             jobs.append((study.run, task))
-            owner.append(study.name)
+            owner.append(k)
+    left = [owner.count(k) for k in range(len(studies))]
+    results = [None] * len(jobs)
+
+    def study_rows(k):
+        return [row for i, result in enumerate(results) if owner[i] == k for row in result]
+
+    def done(i, result):
+        results[i] = result
+        k = owner[i]
+        left[k] -= 1
+        if left[k] == 0 and on_study_done is not None:
+            on_study_done(studies[k], study_rows(k))
+
     with tqdm(total=len(jobs), unit="rep", desc="repetitions", disable=not show_progress,
               dynamic_ncols=True, smoothing=0.05) as bar:
-        results = execute(executor, jobs, progress=lambda: bar.update(1))
-    rows = {study.name: [] for study in studies}
-    for name, result in zip(owner, results):
-        rows[name].extend(result)
-    return rows
+        execute(executor, jobs, progress=lambda: bar.update(1), done=done)
+    return {study.name: study_rows(k) for k, study in enumerate(studies)}
 
 
 def write_csv(path, rows):
