@@ -85,3 +85,16 @@ def test_the_cli_writes_every_output_of_a_study(tmp_path, capsys):
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == ["feedback-only.csv", "feedback-only.json", "feedback-only.pdf", "feedback-only.png"]
     assert "repetitions in" in capsys.readouterr().out
+    assert main(["report", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "### Fig. 7: learning from critiques alone (point C)" in out and "| IRLDC |" in out
+
+
+@pytest.mark.parametrize("args, message", [
+    (["report", "--out", "/nonexistent/run"], "report: /nonexistent/run: no such folder"),
+    (["report", "fig-99"], "report: unknown study 'fig-99'"),
+])
+def test_report_errors_are_one_line(args, message, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err

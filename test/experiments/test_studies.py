@@ -113,3 +113,26 @@ def test_feedback_error_arms_differ_only_in_the_teacher_error(outputs):
     assert sorted(m.pop("epsilon") for m in methods.values()) == [0.0, 0.1, 0.3, 0.5]
     rest = list(methods.values())
     assert all(m == rest[0] for m in rest)
+
+
+def test_report_prints_a_table_per_study_from_the_json_summaries(outputs):
+    from irldc_core.experiments.report import report
+    text = report(outputs)
+    for name in NAMES:
+        assert json.loads((outputs / f"{name}.json").read_text())["title"] in text
+    a5 = json.loads((outputs / "compare-a5.json").read_text())
+    irldc_row = next(line for line in text.splitlines() if line.startswith("| IRLDC |"))
+    start = a5["curves"][0]
+    assert irldc_row.split(" | ")[1] == f"{start['mean'][0]:.3f} ± {start['std'][0]:.3f}"
+    assert "| steps | 20% |" in text          # stage 1 as a size × optimality table
+
+
+def test_report_on_a_broken_summary_names_the_file(tmp_path):
+    from irldc_core.experiments.report import ReportError, report
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(ReportError, match="no study summaries"):
+        report(empty)
+    (tmp_path / "compare-a5.json").write_text("{not json")
+    with pytest.raises(ReportError, match=r"compare-a5\.json: cannot read"):
+        report(tmp_path)

@@ -28,6 +28,11 @@ def parser():
         "one sub-command per figure, or 'all'."))
     sub = p.add_subparsers(dest="study", metavar="STUDY", required=True)
     sub.add_parser("list", help="list the studies and exit")
+    r = sub.add_parser("report", help="print the Markdown tables of a finished run (from its JSON summaries)",
+                       description="Print, as Markdown, the tables docs/RESULTS.md quotes, from the "
+                                   "<study>.json summaries a run wrote into --out.")
+    r.add_argument("--out", default="out/paper", help="the run's output folder (default: %(default)s)")
+    r.add_argument("studies", nargs="*", metavar="STUDY", help="only these studies (default: every one found)")
     names = list(STUDIES) + ["all"]
     for name in names:
         s = STUDIES.get(name)
@@ -56,6 +61,16 @@ def main(argv=None):
     if args.study == "list":
         for name, s in STUDIES.items():
             print(f"{name:16s} {s.figure:8s} {s.title}")
+        return 0
+    if args.study == "report":
+        from .report import ReportError, report
+        unknown = [n for n in args.studies if n not in STUDIES]
+        if unknown:
+            return _fail(f"report: unknown study {unknown[0]!r} (see irldc-experiment list)")
+        try:
+            sys.stdout.write(report(args.out, args.studies))
+        except ReportError as exc:
+            return _fail(f"report: {exc}")
         return 0
     if args.reps < 1:
         return _fail("--reps must be ≥ 1")
