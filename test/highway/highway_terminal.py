@@ -74,7 +74,11 @@ class Terminal:
             self._pump(0.1)
         while self._pump(0.05):
             pass
-        return self.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+        try:
+            return self.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f"irldc-highway still running after {timeout} s; the screen ends with:\n"
+                                 f"{self.output[-2000:]}") from None
 
     def close(self):
         if self.proc.poll() is None:
