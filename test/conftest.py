@@ -1,6 +1,9 @@
 """Shared fixtures. Tests import the packages from the colcon install (symlinked to src/)."""
 
+import os
+import signal
 import sys
+import warnings
 from pathlib import Path
 
 import pytest
@@ -10,6 +13,30 @@ for pkg in ("irldc_core", "irldc_ros", "epuck_sim"):
     path = ROOT / "src" / pkg
     if path.is_dir() and str(path) not in sys.path:
         sys.path.append(str(path))
+
+# Started in the background by a non-interactive shell (`.ci/run &`, nohup), this process inherits
+# SIGINT ignored, and so would every program a test starts: each Ctrl-C test would then test nothing
+# (or hang). A handler here makes the children start with the default disposition again.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def leftover_processes(domain):
+    """PIDs of this checkout's programs still running on ROS_DOMAIN_ID=domain (not this process)."""
+    marker, root = f"ROS_DOMAIN_ID={domain}".encode(), str(ROOT).encode()
+    found = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+            cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+        except OSError:
+            continue
+        if marker in environ and root in cmdline:
+            found.append(int(pid))
+    return found
+
 
 @pytest.fixture
 def ros_domain(monkeypatch):
@@ -27,4 +54,13 @@ def ros_domain(monkeypatch):
     try:
         yield domain
     finally:
+        # A process a test failed to stop must not publish into the next test that claims this id.
+        left = leftover_processes(domain)
+        for pid in left:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
+        if left:
+            warnings.warn(f"killed {len(left)} process(es) left running on ROS_DOMAIN_ID={domain}")
         handle.close()

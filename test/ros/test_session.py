@@ -57,7 +57,7 @@ def test_ctrl_c_stops_the_session_and_every_node_process(ros_domain, tmp_path):
     import time
 
     out = tmp_path / "session"
-    # a budget it cannot spend before the Ctrl-C (150 critiques took under 5 s on a quiet machine)
+    # a budget it cannot spend while the test waits: it must stop because of the Ctrl-C, not finish
     proc = subprocess.Popen([exe("irldc-session"), "--processes", "--out", str(out), "--no-progress",
                              "--budget", "100000"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

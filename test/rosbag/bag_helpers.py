@@ -69,7 +69,9 @@ class Process:
 
 
 @pytest.fixture
-def processes():
+def processes(ros_domain):
+    """``processes(name, *args, log=)``: built executables on the test's ROS_DOMAIN_ID, stopped
+    (SIGINT, then SIGKILL) before the domain is released."""
     started = []
 
     def start(name, *args, log=None):

@@ -19,7 +19,6 @@ import os
 import select
 import sys
 import termios
-import time
 import tty
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -73,16 +72,9 @@ class KeyReader:
         return key.lower() if key.isalpha() else key
 
     def _fill(self, timeout):
-        # Waits in slices of at most 0.2 s, so a Ctrl-C (SIGINT) is acted on within 0.2 s even when the
-        # signal was delivered to another thread of the process and the select here was not interrupted.
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while True:
-            left = 0.2 if deadline is None else min(0.2, max(0.0, deadline - time.monotonic()))
-            ready, _, _ = select.select([self.fd], [], [], left)
-            if ready:
-                break
-            if deadline is not None and time.monotonic() >= deadline:
-                return False
+        ready, _, _ = select.select([self.fd], [], [], timeout)
+        if not ready:
+            return False
         data = os.read(self.fd, 64)
         if not data:
             raise EOFError("the terminal closed")
