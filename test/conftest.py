@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from domain_processes import processes_on_domain
+
 ROOT = Path(__file__).resolve().parents[1]
 for pkg in ("irldc_core", "irldc_ros", "epuck_sim"):
     path = ROOT / "src" / pkg
@@ -19,23 +21,6 @@ for pkg in ("irldc_core", "irldc_ros", "epuck_sim"):
 # (or hang). A handler here makes the children start with the default disposition again.
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
-
-
-def leftover_processes(domain):
-    """PIDs of this checkout's programs still running on ROS_DOMAIN_ID=domain (not this process)."""
-    marker, root = f"ROS_DOMAIN_ID={domain}".encode(), str(ROOT).encode()
-    found = []
-    for pid in os.listdir("/proc"):
-        if not pid.isdigit() or int(pid) == os.getpid():
-            continue
-        try:
-            environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
-            cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
-        except OSError:
-            continue
-        if marker in environ and root in cmdline:
-            found.append(int(pid))
-    return found
 
 
 @pytest.fixture
@@ -55,8 +40,8 @@ def ros_domain(monkeypatch):
         yield domain
     finally:
         # A process a test failed to stop must not publish into the next test that claims this id.
-        left = leftover_processes(domain)
-        for pid in left:
+        left = processes_on_domain(domain, under=ROOT)
+        for pid, _ in left:
             try:
                 os.kill(pid, signal.SIGKILL)
             except OSError:

@@ -11,7 +11,7 @@ separate processes, exactly the README's ``./project demo``. The recorder
 stops after the session has ended (its last ``irldc/reward`` is the
 estimator's answer to ``irldc/update_reward`` on the full buffer). ``odom`` and
 ``cmd_vel`` are not recorded in the arena either: at the sim's rates they would
-be 3.2 MB and 130 kB; ``epuck/pose`` (the camera localisation) is.
+be 3.2 MB and 67 kB of message data; ``epuck/pose`` (the camera localisation) is.
 
 Starts, each as its own process (the built executables, as ``irldc-session
 --processes`` does, with the same parameters): ``recorder``, ``learner``,
@@ -172,7 +172,7 @@ def record_arena(args):
     work = Path(tempfile.mkdtemp(prefix=f"record-{out.name}-"))
     rec_log = open(work / "recorder.log", "w")
     recorder = subprocess.Popen([str(session.executable("recorder")), "-o", str(out), "-s", args.storage,
-                                 # odom (the sim's odometry) would be 3 MB of a 3.4 MB bag, cmd_vel another 130 kB
+                                 # odom (the sim's odometry) was 3.2 MB of 3.4 MB of message data, cmd_vel 67 kB
                                  "--exclude", "irldc/policy", "irldc/reward_map", "odom", "cmd_vel",
                                  "--ros-args", "-p", "use_sim_time:=true"],
                                 env=env, stdout=rec_log, stderr=subprocess.STDOUT)

@@ -9,32 +9,17 @@ critiques the learner's own actions until it is satisfied.
 """
 
 import json
-import os
 import subprocess
-from pathlib import Path
 
 import cv2
 import pytest
 
+from domain_processes import processes_on_domain
 from rosgraph import executable
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 NODES = ("sim", "tracker", "learner", "reward_estimator", "simulated_teacher")
-
-
-def processes_on_domain(domain):
-    """Processes other than this one whose environment holds ROS_DOMAIN_ID=domain."""
-    marker = f"ROS_DOMAIN_ID={domain}".encode()
-    found = []
-    for pid in os.listdir("/proc"):
-        if pid.isdigit() and int(pid) != os.getpid():
-            try:
-                if marker in Path(f"/proc/{pid}/environ").read_bytes().split(b"\0"):
-                    found.append(pid)
-            except OSError:
-                continue
-    return found
 
 
 def test_the_simulated_teacher_teaches_its_arena_a_style_to_a_normalised_score_of_090(ros_domain, tmp_path):

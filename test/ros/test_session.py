@@ -1,31 +1,14 @@
 """The headless session (irldc-session): the simulated teacher teaches the grid style over real DDS."""
 
 import json
-import os
 import subprocess
-from pathlib import Path
 
 import pytest
 
+from domain_processes import processes_on_domain
 from graph_helpers import exe
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-
-
-def processes_on_domain(domain):
-    """Processes (other than this one) whose environment holds ROS_DOMAIN_ID=domain: the session's."""
-    marker = f"ROS_DOMAIN_ID={domain}".encode()
-    found = []
-    for pid in os.listdir("/proc"):
-        if pid.isdigit() and int(pid) != os.getpid():
-            try:
-                environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
-                cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-            except OSError:
-                continue
-            if marker in environ:
-                found.append((pid, cmdline))
-    return found
 
 
 def run_session(tmp_path, *args):

@@ -80,20 +80,21 @@ def run_studies(studies, *, reps, seed, executor, max_budget=None, show_progress
     left = [owner.count(k) for k in range(len(studies))]
     results = [None] * len(jobs)
 
-    def study_rows(k):
-        return [row for i, result in enumerate(results) if owner[i] == k for row in result]
+    rows = {}
 
     def done(i, result):
         results[i] = result
         k = owner[i]
         left[k] -= 1
-        if left[k] == 0 and on_study_done is not None:
-            on_study_done(studies[k], study_rows(k))
+        if left[k] == 0:            # in task order, whichever worker finished first
+            rows[studies[k].name] = [row for j, res in enumerate(results) if owner[j] == k for row in res]
+            if on_study_done is not None:
+                on_study_done(studies[k], rows[studies[k].name])
 
     with tqdm(total=len(jobs), unit="rep", desc="repetitions", disable=not show_progress,
               dynamic_ncols=True, smoothing=0.05) as bar:
         execute(executor, jobs, progress=lambda: bar.update(1), done=done)
-    return {study.name: study_rows(k) for k, study in enumerate(studies)}
+    return {study.name: rows.get(study.name, []) for study in studies}
 
 
 def write_csv(path, rows):
