@@ -25,6 +25,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from irldc_core.domains.arena import ArenaWorld, save_transition_model
+from irldc_core.failures import command
 from irldc_core.transitions import count_triplets
 
 from . import ros_common as rc
@@ -113,6 +114,7 @@ class Collector(Node):
                                f"{self.counts.size} (state, action) pairs tried")
 
 
+@command("collect_transitions")
 def main(args=None):
     rclpy.init(args=args)
     try:

@@ -20,6 +20,7 @@ from .domains.gridworld import GridWorld
 from .domains.spec import DomainError
 from .evaluation import Scorer
 from .framework import EXPLORATION, IRLDCLearner, run_teaching
+from .failures import command
 from .points import parse_point
 from .teachers import SimulatedTeacher, demonstrations, optimal_actions
 
@@ -41,6 +42,7 @@ def teach_parser():
     return p
 
 
+@command("irldc-teach")
 def teach_main(argv=None):
     args = teach_parser().parse_args(argv)
     try:
@@ -148,6 +150,7 @@ def _progress(total, disabled):
     return tqdm(total=total, unit="critique", desc="teaching", disable=disabled, dynamic_ncols=True)
 
 
+@command("irldc-teach")
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     commands = {"teach": teach_main}

@@ -33,6 +33,8 @@ from rclpy.node import Node
 from rclpy.qos import ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from irldc_core.failures import command
+
 from . import bagio
 from .runner import Stop, _raise_stop
 
@@ -177,6 +179,7 @@ def split_ros_args(argv):
     return own, [argv[0]] + ros
 
 
+@command("player")
 def main(args=None):
     argv = sys.argv if args is None else args
     own, ros_argv = split_ros_args(argv)

@@ -27,6 +27,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.utilities import remove_ros_args
 
+from irldc_core.failures import command
+
 from . import bagio
 from .diagnostics import Diagnostics
 from .params import ParameterError, declare
@@ -134,6 +136,7 @@ def parser():
     return p
 
 
+@command("recorder")
 def main(args=None):
     argv = sys.argv if args is None else args
     opts = parser().parse_args(remove_ros_args(argv)[1:])

@@ -1,7 +1,9 @@
 """``main()`` for the nodes: init, construct, spin, stop cleanly, destroy, shutdown.
 
 A configuration problem (a bad domain file, a parameter outside its choices)
-prints one line naming it and exits with status 2, no traceback. SIGINT and
+prints one line naming it and exits with status 2, no traceback; any other
+failure is one line and status 1 (:mod:`irldc_core.failures`, traceback with
+``--verbose``). SIGINT and
 SIGTERM end the spin with the context still valid, so a node's ``shutdown()``
 hook can still publish (the learner and the keyboard teacher send a zero
 ``cmd_vel``) before the node is destroyed.
@@ -17,6 +19,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from irldc_core import DomainError
+from irldc_core.failures import command
 
 from .bodies import DomainNotSupported, ModelFileError
 from .params import ParameterError
@@ -42,6 +45,11 @@ def build_node(cls, prog, **kwargs):
 
 
 def run_node(cls, args=None):
+    """Run a node to the end; any other failure is ``prog: problem`` and exit 1 (irldc_core.failures)."""
+    return command(getattr(cls, "prog", cls.__name__.lower()))(_run_node)(args, cls)
+
+
+def _run_node(args, cls):
     prog = cls.__name__.lower()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     previous = signal.signal(signal.SIGTERM, _raise_stop)

@@ -41,6 +41,7 @@ import numpy as np
 
 from irldc_core import DomainError, Scorer
 from irldc_core.cli import score_table
+from irldc_core.failures import command
 from irldc_core.framework import EXPLORATION
 from irldc_core.points import parse_point
 
@@ -357,6 +358,7 @@ def make_monitor(world, scorer, sim_time=False):
     return Monitor()
 
 
+@command("irldc-session", own_verbose=True)
 def main(argv=None):
     args = parser().parse_args(argv)
     from .bodies import ModelFileError, load_world, planning_mdp

@@ -35,6 +35,7 @@ from rclpy.signals import SignalHandlerOptions
 from irldc_core import load_domain
 from irldc_core.domains.highway import HighwayWorld
 from irldc_core.domains.highway_view import render_road
+from irldc_core.failures import command
 
 from . import messages as m
 from . import topics
@@ -226,6 +227,7 @@ def read_keys(fd, node, should_stop):
                 return
 
 
+@command("teleop_key")
 def main(args=None):
     fd = sys.stdin.fileno()
     if not os.isatty(fd):

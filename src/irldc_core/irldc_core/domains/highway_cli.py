@@ -27,6 +27,7 @@ from typing import List, Optional
 import numpy as np
 
 from ..evaluation import Scorer
+from ..failures import command
 from ..framework import IRLDCLearner, choose_action
 from .highway import LEFT, NO_OP, RIGHT, SLOW_DOWN, SPEED_UP, HighwayWorld
 from .highway_view import render_road
@@ -246,6 +247,7 @@ def parser():
     return p
 
 
+@command("irldc-highway")
 def main(argv=None):
     args = parser().parse_args(argv)
     for name in ("batch", "episode_len"):

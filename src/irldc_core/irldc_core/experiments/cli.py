@@ -18,6 +18,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from ..failures import command
 from . import STUDIES
 from .runner import SchedulerError, now, open_executor, run_studies, write_outputs
 
@@ -55,6 +56,7 @@ def _fail(message):
     return 2
 
 
+@command("irldc-experiment")
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser().parse_args(argv)

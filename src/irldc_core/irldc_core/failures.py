@@ -1,0 +1,107 @@
+"""One rule for how a command-line program fails: ``prog: problem``, a non-zero exit, no traceback.
+
+Every command-line program of the workspace (``irldc-teach``, ``irldc-experiment``,
+``irldc-highway``, ``irldc-replay``, ``irldc-session``, ``player``, ``recorder``, the
+nodes through ``irldc_ros.runner`` and ``epuck_sim.ros_common``, ``collect_transitions``)
+runs its ``main`` through :func:`command`. The program still reports the problems it
+expects in its own words; whatever escapes it becomes one line on stderr,
+
+    prog: <what went wrong>
+
+and exit status 1 (130 on Ctrl-C). ``--verbose`` on the command line, or
+``IRLDC_VERBOSE=1`` in the environment, prints the traceback as well (the flag sets the
+variable, so the processes a program starts show theirs too).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+import traceback
+
+VERBOSE_FLAG = "--verbose"
+FAILED, INTERRUPTED = 1, 130
+MAX_PROBLEM_CHARS = 400
+
+
+def verbose_requested(argv=None) -> bool:
+    """``--verbose`` among the arguments (``sys.argv`` by default) or ``IRLDC_VERBOSE`` set to a true value."""
+    argv = sys.argv[1:] if argv is None else argv
+    return VERBOSE_FLAG in list(argv) or os.environ.get("IRLDC_VERBOSE", "").lower() not in ("", "0", "false", "no")
+
+
+def problem(exc: BaseException) -> str:
+    """A failure in one line, in words: ``str(exc)`` where it says something, else its kind."""
+    if isinstance(exc, RecursionError):
+        return "input nested too deeply"
+    if isinstance(exc, MemoryError):
+        return "out of memory"
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f"{exc.filename}: " if exc.filename else ""
+        return f"{where}{exc.strerror}"
+    text = " ".join(str(exc).split())
+    if not text:
+        return type(exc).__name__
+    if len(text) > MAX_PROBLEM_CHARS:
+        text = text[:MAX_PROBLEM_CHARS] + "…"
+    return text if isinstance(exc, ValueError) else f"{type(exc).__name__}: {text}"
+
+
+def report(prog: str, exc: BaseException, verbose: bool = False) -> int:
+    """Print the one line (and with ``verbose`` the traceback first); the exit status."""
+    if isinstance(exc, KeyboardInterrupt):
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return INTERRUPTED
+    if verbose:
+        traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
+    print(f"{prog}: {problem(exc)}", file=sys.stderr)
+    return FAILED
+
+
+def strip_verbose(argv):
+    """``argv`` without ``--verbose`` (outside ``--ros-args``), for programs whose parser does not take it."""
+    out, inside = [], False
+    for arg in argv:
+        if arg == "--ros-args":
+            inside = True
+        elif inside and arg == "--":
+            inside = False
+        if inside or arg != VERBOSE_FLAG:
+            out.append(arg)
+    return out
+
+
+def command(prog: str, *, own_verbose=False):
+    """Decorate ``main(argv=None)``: failures become ``prog: problem`` and exit status 1.
+
+    ``own_verbose``: the program's parser takes ``--verbose`` itself; otherwise the flag is
+    removed from the arguments before ``main`` sees them (``sys.argv`` when ``argv`` is None).
+    """
+    def wrap(main):
+        @functools.wraps(main)
+        def run(argv=None, *args, **kwargs):
+            verbose = verbose_requested(sys.argv[1:] if argv is None else argv)
+            if verbose:                         # inner programs and child processes see it too
+                os.environ["IRLDC_VERBOSE"] = "1"
+            if not own_verbose:
+                if argv is None:
+                    sys.argv[:] = strip_verbose(sys.argv)
+                else:
+                    argv = strip_verbose(list(argv))
+            try:
+                return main(argv, *args, **kwargs)
+            except SystemExit:
+                raise
+            except BrokenPipeError:             # `prog | head`: stop quietly
+                try:
+                    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+                except OSError:
+                    pass
+                return 0
+            except BaseException as exc:        # noqa: BLE001 — the one place every failure ends up
+                if isinstance(exc, GeneratorExit):
+                    raise
+                return report(prog, exc, verbose)
+        return run
+    return wrap
