@@ -26,10 +26,12 @@ class Processes:
     def __init__(self):
         self.procs = []
 
-    def start(self, package, name, *params, **kwargs):
+    def start(self, package, name, *params, remap=(), **kwargs):
         args = [executable(package, name), "--ros-args"]
         for p in params:
             args += ["-p", p]
+        for r in remap:                     # e.g. "__ns:=/robot1"
+            args += ["-r", r]
         proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 env=dict(os.environ), **kwargs)
         self.procs.append(proc)

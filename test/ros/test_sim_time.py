@@ -6,6 +6,7 @@ import pytest
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 
+from epuck_sim.ros_common import stamp
 from irldc_ros import messages as m
 from irldc_ros import topics
 
@@ -28,7 +29,7 @@ def test_the_critique_window_is_measured_in_sim_time(nodes, probe):
     def tick(dt=0.05):
         sim[0] += dt
         msg = Clock()
-        msg.clock.sec, msg.clock.nanosec = int(sim[0]), int(round((sim[0] % 1) * 1e9)) % 1_000_000_000
+        msg.clock = stamp(round(sim[0] * 1e9))
         clock.publish(msg)
 
     def decided():

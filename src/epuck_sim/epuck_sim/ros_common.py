@@ -7,10 +7,12 @@ so ``-r __ns:=/robot1`` moves a whole robot.
 from __future__ import annotations
 
 import math
+import operator
 import signal
 import sys
 from collections import OrderedDict
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Quaternion
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -55,6 +57,19 @@ def declare(node, name, default, description, *, lo=None, hi=None, read_only=Fal
     if lo is not None and not lo <= value <= hi:
         raise ParameterError(f"parameter {name}: {value!r} is outside {lo}..{hi}")
     return value
+
+
+NS_PER_S = 1_000_000_000
+
+
+def stamp(t_ns):
+    """A ``builtin_interfaces/Time`` from integer nanoseconds (whole seconds carry into ``sec``).
+
+    The one way a stamp is made here: from a float, rounding the fraction on its own
+    can give ``nanosec = 10⁹`` (wrapped to 0 without the carry, the stamp jumps back a second).
+    """
+    sec, nanosec = divmod(operator.index(t_ns), NS_PER_S)      # a float is a TypeError, not a rounding
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def yaw_quaternion(yaw):

@@ -14,7 +14,8 @@ episodes of the real experiment. The reply's message is JSON
 Time: the node owns simulated time and publishes it on ``clock``; every other
 node runs with ``use_sim_time``. Each tick of a steady wall timer advances the
 simulation by ``tick`` seconds; ``real_time_factor`` paces the ticks
-(``0`` = as fast as the machine allows).
+(``0`` = as fast as the machine allows). Stamps are made from the simulation's
+integer nanoseconds (:func:`epuck_sim.ros_common.stamp`), so every stream runs forward.
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ import time
 
 import numpy as np
 
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
@@ -43,11 +43,6 @@ from .simulation import ArenaSim, CameraModel
 
 
 RESPAWN = "sim/respawn"          # std_srvs/Trigger
-
-
-def stamp(t):
-    sec = int(math.floor(t))
-    return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
 
 
 class SimNode(Node):
@@ -160,7 +155,7 @@ class SimNode(Node):
             sim.command(0.0, 0.0)
             self.last_cmd = None
         sim.step(self.tick)
-        now = stamp(sim.time)
+        now = rc.stamp(sim.time_ns)
         self.pub_clock.publish(ClockMsg(clock=now))
         self.publish_odometry(now)
         self.publish_truth(now)

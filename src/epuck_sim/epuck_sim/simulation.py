@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 from pathlib import Path
 from typing import NamedTuple
 
@@ -108,9 +109,10 @@ class ArenaSim:
         self.world = world
         self.camera = camera
         self.dt = 1.0 / float(physics_rate)
+        self._step_ns = Fraction(10**9) / Fraction(float(physics_rate))   # exact: no drift, no rounding back
+        self.steps = 0
         self.wheel_slip, self.slip_time = float(wheel_slip), float(slip_time)
         self.rng = np.random.default_rng(seed)
-        self.time = 0.0
         self._slip = np.zeros(2)
         self._cmd = (0.0, 0.0)
         self.client = pybullet.connect(pybullet.DIRECT)
@@ -204,7 +206,17 @@ class ArenaSim:
                                                physicsClientId=c)
             pybullet.stepSimulation(physicsClientId=c)
             self._integrate_odometry(cmd, dt)
-            self.time += dt
+            self.steps += 1
+
+    @property
+    def time_ns(self):
+        """Simulated time in integer nanoseconds (whole physics steps; the stamps are made from it)."""
+        return int(self.steps * self._step_ns)
+
+    @property
+    def time(self):
+        """Simulated time, s."""
+        return self.time_ns * 1e-9
 
     def _integrate_odometry(self, cmd, dt):
         left, right = cmd * WHEEL_RADIUS
