@@ -37,9 +37,10 @@ from typing import NamedTuple, Tuple
 import numpy as np
 import scipy.sparse as sp
 
+from ..limits import MAX_WEIGHT
 from ..mdp import TabularMDP
 from .base import SampledDomain
-from .spec import DomainError, DomainSpec, load_domain
+from .spec import DomainError, DomainSpec, _check_size, _weight, load_domain
 
 ACTIONS = ("left", "right", "speed_up", "slow_down", "no_op")
 ACTION_WORDS = ("move left", "move right", "speed up", "slow down", "keep going")
@@ -71,6 +72,8 @@ def parse_highway(spec: DomainSpec) -> HighwaySpec:
     speeds = data.get("speeds", {"low": 1, "high": 2})
     if not isinstance(speeds, dict) or not speeds:
         raise DomainError(src, "speeds", "expected a mapping speed name -> cells gained per decision")
+    if not all(isinstance(x, str) for x in speeds):
+        raise DomainError(src, "speeds", "every speed needs a name")
     cells = list(speeds.values())
     if not all(isinstance(c, int) and not isinstance(c, bool) and c >= 1 for c in cells):
         raise DomainError(src, "speeds", "every speed must gain a whole number ≥ 1 of cells on the traffic "
@@ -79,13 +82,14 @@ def parse_highway(spec: DomainSpec) -> HighwaySpec:
         raise DomainError(src, "speeds", "speeds must be listed from the lowest to the highest, all different")
     window = data.get("window", 3)
     if not isinstance(window, int) or isinstance(window, bool) or window < 2:
-        raise DomainError(src, "window", f"expected an integer ≥ 2, got {window!r}")
+        raise DomainError(src, "window", f"expected an integer ≥ 2, got {str(window)[:40]}")
     if max(cells) >= window:
         raise DomainError(src, "window", f"must exceed the highest speed ({max(cells)} cells) so a car is seen "
                                          "before it is hit")
+    _check_size(src, "window", N_LANES * len(cells) * (window + 1) ** N_LANES, len(ACTIONS))
     arrival = data.get("arrival", 0.35)
     if isinstance(arrival, bool) or not isinstance(arrival, (int, float)) or not 0.0 <= arrival <= 1.0:
-        raise DomainError(src, "arrival", f"expected a probability, got {arrival!r}")
+        raise DomainError(src, "arrival", f"expected a probability, got {str(arrival)[:40]}")
     want = ["collision"] + [f"lane_{x}" for x in lanes] + [f"speed_{x}" for x in speeds]
     if list(spec.features) != want:
         raise DomainError(src, "features", f"a highway's features are {want}")
@@ -96,17 +100,20 @@ def parse_highway(spec: DomainSpec) -> HighwaySpec:
         raise DomainError(src, "styles", "expected a mapping style name -> {feature: weight}")
     parsed = {}
     for name, weights in styles.items():
+        if not isinstance(name, str):
+            raise DomainError(src, "styles", f"style name {str(name)[:40]} is not a string")
         if not isinstance(weights, dict):
             raise DomainError(src, f"styles.{name}", "expected a mapping feature -> weight")
         for key, val in weights.items():
             if key not in want:
                 raise DomainError(src, f"styles.{name}", f"{key!r} is not a feature")
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-                raise DomainError(src, f"styles.{name}", f"weight of {key!r} must be a finite number")
+            if not _weight(val):
+                raise DomainError(src, f"styles.{name}", f"weight of {key!r} must be a finite number "
+                                                         f"of at most {MAX_WEIGHT:g} in size")
         parsed[str(name)] = np.array([float(weights.get(f, 0.0)) for f in want])
     default = data.get("style")
-    if default is not None and default not in parsed:
-        raise DomainError(src, "style", f"{default!r} is not one of the styles {sorted(parsed)}")
+    if default is not None and (not isinstance(default, str) or default not in parsed):
+        raise DomainError(src, "style", f"{str(default)[:40]!r} is not one of the styles {sorted(parsed)}")
     return HighwaySpec(tuple(lanes), tuple(speeds), tuple(cells), window, float(arrival), parsed)
 
 

@@ -2,7 +2,13 @@
 
 Read with ``yaml.safe_load`` and validated at the boundary (ARCHITECTURE.md,
 "State and action numbering"); every problem raises :class:`DomainError`
-naming the file and the field.
+naming the file and the field: an unknown key, a value of the wrong type or
+outside its range, a file that is not a regular file or over
+:data:`MAX_FILE_BYTES`, YAML nested too deeply, a map with no cell to start
+from, and a domain whose policy π (``n_states × n_actions``) could never be
+sent (over :data:`irldc_core.limits.MAX_ELEMENTS`; said before anything is
+allocated). A highway file's own keys are checked here too
+(:func:`irldc_core.domains.highway.parse_highway`).
 """
 
 from __future__ import annotations
@@ -16,7 +22,20 @@ from typing import Any, Mapping, Optional, Tuple
 
 import yaml
 
+from ..limits import MAX_WEIGHT, TooLarge, check_policy_size, read_regular_file
+
 KINDS = ("grid", "arena", "highway")
+MAX_FILE_BYTES = 4 << 20            # a 447 × 447 map (the largest π allows) is ~200 kB
+MAX_NAME_CHARS = 100
+MAX_FEATURES = 1000
+N_HEADINGS = 4                      # an arena state is a cell and a heading
+COMMON_KEYS = ("name", "kind", "description", "features", "actions", "gamma")
+KEYS = {
+    "grid": COMMON_KEYS + ("rows", "cols", "legend", "cells", "goal", "start", "true_theta", "failure"),
+    "arena": COMMON_KEYS + ("rows", "cols", "legend", "cells", "goal", "start", "true_theta", "failure",
+                            "cell_size"),
+    "highway": COMMON_KEYS + ("lanes", "speeds", "window", "arrival", "styles", "style"),
+}
 DEFAULT_ACTIONS = {
     "grid": ("up", "down", "left", "right", "stay"),
     "arena": ("forward", "backward", "rotate_cw", "rotate_ccw", "stay"),
@@ -67,15 +86,21 @@ def load_domain(path_or_name) -> DomainSpec:
     if not path.suffix and not path.exists():
         path = builtin_domain_path(str(path_or_name))
     try:
-        text = path.read_bytes()
+        text = read_regular_file(path, MAX_FILE_BYTES)
     except OSError as exc:
         raise DomainError(path, None, f"cannot read: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        raise DomainError(path, None, f"cannot read: {exc}") from None
     try:
         data = yaml.safe_load(text)
+    except RecursionError:
+        raise DomainError(path, None, "not valid YAML: nested too deeply") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
         raise DomainError(path, None, f"not valid YAML{where}") from None
+    except (ValueError, TypeError, OverflowError) as exc:     # a value YAML's constructors refuse
+        raise DomainError(path, None, f"not valid YAML: {exc}") from None
     return parse_domain(data, source=str(path), sha256=hashlib.sha256(text).hexdigest())
 
 
@@ -91,21 +116,39 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
             raise DomainError(source, key, f"expected {_kind_name(kind)}, got {type(value).__name__}")
         return value
 
-    name = str(need("name", str))
+    name = need("name", str)
+    if not name or len(name) > MAX_NAME_CHARS or not name.isprintable():
+        raise DomainError(source, "name", f"expected 1 to {MAX_NAME_CHARS} printable characters")
     kind = need("kind", str)
     if kind not in KINDS:
-        raise DomainError(source, "kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")
+        raise DomainError(source, "kind", f"expected one of {', '.join(KINDS)}, got {_shown(kind)}")
+    for key in data:
+        if key not in KEYS[kind]:
+            raise DomainError(source, str(key)[:40], f"unknown key (a {kind} file has {', '.join(KEYS[kind])})")
+    if "description" in data and not isinstance(data["description"], str):
+        raise DomainError(source, "description", "expected a string")
+    features = need("features", list)
+    if (not features or len(features) > MAX_FEATURES
+            or not all(isinstance(f, str) and 0 < len(f) <= MAX_NAME_CHARS for f in features)
+            or len(set(features)) != len(features)):
+        raise DomainError(source, "features", f"expected a list of 1 to {MAX_FEATURES} distinct names")
+    gamma = _number(data, "gamma", 0.95, source)
+    if not 0.0 <= gamma < 1.0:
+        raise DomainError(source, "gamma", f"must be in [0, 1), got {gamma}")
     if kind == "highway":
-        # The highway domain is generated, not drawn: only the common keys are checked here.
-        return DomainSpec(name, kind, 0, 0, tuple(map(str, data.get("features", ()))), (), (), "uniform",
-                          None, tuple(data.get("actions", ())), 0.0, float(data.get("gamma", 0.95)),
+        # The highway domain is generated, not drawn: parse_highway checks its own keys.
+        actions = data.get("actions", [])
+        if not isinstance(actions, list) or not all(isinstance(a, str) for a in actions):
+            raise DomainError(source, "actions", "expected a list of action names")
+        spec = DomainSpec(name, kind, 0, 0, tuple(features), (), (), "uniform", None, tuple(actions), 0.0, gamma,
                           None, source, sha256, data)
+        from .highway import parse_highway        # (highway imports this module)
+        parse_highway(spec)
+        return spec
     rows, cols = need("rows", int), need("cols", int)
     if rows < 1 or cols < 1:
         raise DomainError(source, "rows" if rows < 1 else "cols", "must be a positive integer")
-    features = need("features", list)
-    if not features or not all(isinstance(f, str) for f in features) or len(set(features)) != len(features):
-        raise DomainError(source, "features", "expected a list of distinct names")
+    _check_size(source, "rows", rows * cols * (N_HEADINGS if kind == "arena" else 1), len(DEFAULT_ACTIONS[kind]))
     legend = need("legend", dict)
     for sym, feat in legend.items():
         if not isinstance(sym, str) or len(sym) != 1:
@@ -144,6 +187,9 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
                 raise DomainError(source, "start", f"entry {i} {entry} is outside the {rows}x{cols} map")
             parsed.append(tuple(entry))
         start = tuple(parsed)
+    elif goal and all(feat in goal for line in grid for feat in line):
+        raise DomainError(source, "start", "every cell is a goal: no cell to start from (add a cell that is "
+                                           "not a goal, or list start cells)")
 
     true_theta = None
     if "true_theta" in data:
@@ -153,8 +199,9 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
         for key, val in tt.items():
             if key not in features:
                 raise DomainError(source, "true_theta", f"{key!r} is not a feature")
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-                raise DomainError(source, "true_theta", f"weight of {key!r} must be a finite number")
+            if not _weight(val):
+                raise DomainError(source, "true_theta", f"weight of {key!r} must be a finite number "
+                                                        f"of at most {MAX_WEIGHT:g} in size")
         true_theta = tuple(float(tt.get(f, 0.0)) for f in features)
 
     actions = data.get("actions", list(DEFAULT_ACTIONS.get(kind, ())))
@@ -165,25 +212,51 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
     failure = _number(data, "failure", 0.1 if kind == "grid" else 0.0, source)
     if not 0.0 <= failure <= 1.0:
         raise DomainError(source, "failure", f"must be a probability, got {failure}")
-    gamma = _number(data, "gamma", 0.95, source)
-    if not 0.0 <= gamma < 1.0:
-        raise DomainError(source, "gamma", f"must be in [0, 1), got {gamma}")
     cell_size = None
     if kind == "arena":
         cell_size = _number(data, "cell_size", None, source)
-        if cell_size is None or cell_size <= 0:
-            raise DomainError(source, "cell_size", "an arena needs a positive cell size in metres")
+        if cell_size is None or not 0 < cell_size <= MAX_CELL_SIZE:
+            raise DomainError(source, "cell_size", f"an arena needs a positive cell size in metres "
+                                                   f"(at most {MAX_CELL_SIZE:g})")
     return DomainSpec(name, kind, rows, cols, tuple(features), cell_features, tuple(goal), start, true_theta,
                       tuple(actions), failure, gamma, cell_size, source, sha256, data)
+
+
+MAX_CELL_SIZE = 100.0                # metres
+
+
+def _check_size(source, field_name, n_states, n_actions):
+    """A domain whose π could never be sent is refused here, before anything is allocated."""
+    try:
+        check_policy_size(n_states, n_actions)
+    except TooLarge as exc:
+        raise DomainError(source, field_name, f"too large: {exc}") from None
+
+
+def _weight(val):
+    """A θ component from a file: a finite number of at most MAX_WEIGHT in size."""
+    return not isinstance(val, bool) and isinstance(val, (int, float)) and _finite(val) and abs(val) <= MAX_WEIGHT
 
 
 def _number(data, key, default, source):
     if key not in data:
         return default
     val = data[key]
-    if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-        raise DomainError(source, key, f"expected a finite number, got {val!r}")
+    if isinstance(val, bool) or not isinstance(val, (int, float)) or not _finite(val):
+        raise DomainError(source, key, f"expected a finite number, got {_shown(val)}")
     return float(val)
+
+
+def _finite(val):
+    try:
+        return math.isfinite(val)
+    except OverflowError:               # an integer beyond any float
+        return False
+
+
+def _shown(val, limit=40):
+    text = repr(val)
+    return text if len(text) <= limit else text[:limit] + "…"
 
 
 def _kind_name(kind):

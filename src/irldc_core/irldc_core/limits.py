@@ -1,0 +1,55 @@
+"""Size limits on external inputs, said once (irldc_ros reuses them; irldc_core never imports irldc_ros).
+
+- :data:`MAX_ELEMENTS`: the largest array a message may carry. The policy π is the
+  largest (``n_states × n_actions``), so a domain whose π exceeds it can never be
+  served: :func:`check_policy_size` refuses it when the domain file is read, before
+  anything is allocated (with 5 actions: at most 200 000 states).
+- :data:`MAX_WEIGHT`: the largest ``|θ_i|`` accepted from a file (domain files, session logs).
+- :func:`read_regular_file`: a file's bytes, read only if it is a regular file of at most
+  ``limit`` bytes (a FIFO or ``/dev/zero`` is refused at once, not waited on or read forever).
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+
+MAX_ELEMENTS = 1_000_000
+MAX_WEIGHT = 1e6
+
+
+class TooLarge(ValueError):
+    """An input beyond a limit; the text says the figure and the limit."""
+
+
+def check_policy_size(n_states: int, n_actions: int) -> None:
+    """:class:`TooLarge` when π (``n_states × n_actions``) would exceed :data:`MAX_ELEMENTS`."""
+    if n_states * n_actions > MAX_ELEMENTS:
+        raise TooLarge(f"{n_states} states × {n_actions} actions is a policy of {n_states * n_actions} "
+                       f"entries, more than the {MAX_ELEMENTS} a message can carry "
+                       f"(at most {MAX_ELEMENTS // max(n_actions, 1)} states)")
+
+
+def open_regular(path, flags=os.O_RDONLY):
+    """``(fd, stat)`` of ``path`` opened without blocking; OSError, or ValueError if it is not a regular file."""
+    fd = os.open(path, flags | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise ValueError("not a regular file")
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd, st
+
+
+def read_regular_file(path, limit: int) -> bytes:
+    """The bytes of ``path``: OSError if unreadable, ValueError if not a regular file or over ``limit`` bytes."""
+    fd, st = open_regular(path)
+    with os.fdopen(fd, "rb") as f:
+        if st.st_size > limit:
+            raise TooLarge(f"{st.st_size} bytes, more than the {limit} accepted")
+        data = f.read(limit + 1)
+    if len(data) > limit:                       # grew while being read
+        raise TooLarge(f"more than the {limit} bytes accepted")
+    return data
