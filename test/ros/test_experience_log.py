@@ -1,48 +1,159 @@
-"""The estimator's session log (irldc_ros.experience_log): durable lines, torn tails cut on reload."""
+"""The estimator's session log (irldc_ros.experience_log): durable lines, append-only, every line validated."""
+
+import json
+import os
+import time
+
+import pytest
 
 from irldc_ros import experience_log as xlog
 from irldc_ros.messages import Experience
 
 E1 = Experience(0, 1, 2, 3, 0, 0)
 E2 = Experience(1, 3, 4, 3, -1, 1)
+SIZES = dict(n_states=100, n_actions=5, n_features=2)
 
 
-def test_a_log_reloads_its_header_experience_and_updates(tmp_path):
+def test_a_log_reloads_its_header_experience_modes_and_updates_in_order(tmp_path):
     log = xlog.ExperienceLog.create(tmp_path, {"domain_sha256": "abc"})
     log.append_experience(E1)
+    log.append_mode(0, "learn")
     log.append_update(xlog.Update(1, [0.5, -1.0], -2.0, 0.1))
     log.append_experience(E2)
     log.close()
-    loaded = xlog.load(log.path)
+    loaded = xlog.load(log.path, **SIZES)
     assert loaded.header["domain_sha256"] == "abc"
     assert loaded.experience == [E1, E2]
     assert loaded.updates == [xlog.Update(1, [0.5, -1.0], -2.0, 0.1)]
-    assert loaded.warnings == []
+    assert loaded.events == [("experience", E1), ("mode", 0, "learn"), ("experience", E2)]
+    assert loaded.modes == [(0, "learn")]
+    assert loaded.warnings == [] and loaded.skipped == 0
+    with pytest.raises(ValueError, match="mode"):
+        xlog.ExperienceLog(log.path).append_mode(3, "dance")
 
 
-def test_a_torn_last_line_is_reported_and_cut_so_the_log_can_grow_again(tmp_path):
+def test_a_torn_last_line_is_set_aside_never_truncated(tmp_path):
     log = xlog.ExperienceLog.create(tmp_path, {})
+    log.append_experience(E1)
+    log.close()
+    torn = b'{"kind": "experience", "st'
+    with open(log.path, "ab") as f:
+        f.write(torn)
+    before = log.path.read_bytes()
+    loaded = xlog.load(log.path)
+    assert log.path.read_bytes() == before                      # load only reads
+    assert loaded.experience == [E1] and loaded.skipped == 1 and "torn last line" in loaded.warnings[0]
+    again = xlog.ExperienceLog(log.path)                        # appending sets the torn bytes aside
+    again.append_experience(E2)
+    again.close()
+    assert again.set_aside == log.path.with_name(log.path.name + ".torn-1")
+    assert again.set_aside.read_bytes() == torn
+    after = log.path.read_bytes()
+    assert after.startswith(before)                             # nothing was cut: the log only grew
+    loaded = xlog.load(log.path)
+    assert loaded.experience == [E1, E2] and loaded.warnings == [] and loaded.skipped == 0
+    assert loaded.set_aside == [str(again.set_aside)]
+    with open(log.path, "ab") as f:                             # torn again: a second copy
+        f.write(b'{"kind": "upd')
+    xlog.ExperienceLog(log.path).close()
+    assert log.path.with_name(log.path.name + ".torn-2").read_bytes() == b'{"kind": "upd'
+
+
+def test_a_header_only_log_or_a_complete_last_record_without_newline_is_kept(tmp_path):
+    path = tmp_path / "session-x.jsonl"
+    header = json.dumps({"kind": "session", "domain_sha256": "d" * 64}).encode()
+    path.write_bytes(header)                                    # header only, no newline
+    loaded = xlog.load(path)
+    assert path.read_bytes() == header and loaded.header["domain_sha256"] == "d" * 64
+    path.write_bytes(header + b"\n" + json.dumps(dict(kind="experience", **E1._asdict())).encode())
+    loaded = xlog.load(path)
+    assert loaded.experience == [E1] and "without its newline: used" in loaded.warnings[0]
+    log = xlog.ExperienceLog(path)
+    log.append_experience(E2)
+    log.close()
+    assert log.set_aside is None and xlog.load(path).experience == [E1, E2]
+
+
+BAD_LINES = [
+    dict(kind="experience", **dict(E2._asdict(), step=10 ** 30)),
+    dict(kind="experience", **dict(E2._asdict(), state=500)),
+    dict(kind="experience", **dict(E2._asdict(), state=-1)),
+    dict(kind="experience", **dict(E2._asdict(), next_state=100)),
+    dict(kind="experience", **dict(E2._asdict(), action=5)),
+    dict(kind="experience", **dict(E2._asdict(), critique=5)),
+    dict(kind="experience", **dict(E2._asdict(), source=2)),
+    dict(kind="experience", **dict(E2._asdict(), step="3")),
+    dict(kind="experience", **dict(E2._asdict(), step=True)),
+    dict(kind="update", records=10 ** 30, theta=[0.0, 0.0], log_likelihood=-1.0, seconds=0.1),
+    dict(kind="update", records=5, theta=[0.0, 0.0], log_likelihood=-1.0, seconds=0.1),   # only 1 record before
+    dict(kind="update", records=1, theta=[0.0], log_likelihood=-1.0, seconds=0.1),
+    dict(kind="update", records=1, theta=[1e308, 0.0], log_likelihood=-1.0, seconds=0.1),
+    dict(kind="update", records=1, theta="00", log_likelihood=-1.0, seconds=0.1),
+    dict(kind="update", records=1, theta=[0.0, 0.0], log_likelihood="x", seconds=0.1),
+    dict(kind="update", records=1, theta=[0.0, 0.0], log_likelihood=-1.0, seconds=-1),
+    dict(kind="mode", step=10 ** 30, mode="learn"),
+    dict(kind="mode", step=3, mode="dance"),
+    dict(kind="session", id="late"),
+    dict(kind="nope"),
+    [1, 2, 3],
+]
+RAW_BAD_LINES = [
+    b'{"kind": "update", "records": 1, "theta": [NaN, 0], "log_likelihood": -1, "seconds": 0}',
+    b'{"kind": "experience", "step": ' + b"9" * 5000 + b"}",
+    b"[" * 100000 + b"]" * 100000,
+    b"\xff\xfe not utf-8",
+    b"not json",
+    b"",
+]
+
+
+def test_every_bad_line_is_skipped_counted_and_never_fatal(tmp_path):
+    log = xlog.ExperienceLog.create(tmp_path, {"domain_sha256": "abc"})
     log.append_experience(E1)
     log.close()
     with open(log.path, "ab") as f:
-        f.write(b'{"kind": "experience", "st')
-    loaded = xlog.load(log.path)
-    assert loaded.experience == [E1] and "torn last line" in loaded.warnings[0]
-    again = xlog.ExperienceLog(log.path)
-    again.append_experience(E2)
-    again.close()
-    assert xlog.load(log.path).experience == [E1, E2]
-
-
-def test_a_bad_line_inside_is_skipped_with_its_line_number(tmp_path):
-    log = xlog.ExperienceLog.create(tmp_path, {})
-    log.append_experience(E1)
+        for obj in BAD_LINES:
+            f.write(json.dumps(obj).encode() + b"\n")
+        for raw in RAW_BAD_LINES:
+            f.write(raw + b"\n")
+    log = xlog.ExperienceLog(log.path)
+    log.append_experience(E2)
+    log.append_update(xlog.Update(2, [1.0, -1.0], -3.0, 0.2))
     log.close()
-    with open(log.path, "a") as f:
-        f.write('{"kind": "experience", "step": "x"}\n')
-    loaded = xlog.load(log.path)
-    assert loaded.experience == [E1]
-    assert "line 3" in loaded.warnings[0]
+    loaded = xlog.load(log.path, **SIZES)
+    assert loaded.experience == [E1, E2]
+    assert loaded.updates == [xlog.Update(2, [1.0, -1.0], -3.0, 0.2)]
+    assert loaded.skipped == len(BAD_LINES) + len(RAW_BAD_LINES)
+    shown = loaded.warnings[:xlog.MAX_WARNINGS]
+    assert all(": line " in w and w.endswith("skipped") and "\n" not in w and len(w) < 400 for w in shown)
+    assert "line 3: step 1e+30 outside 0..2147483647" in loaded.warnings[0]
+    assert "state 500 outside 0..99" in loaded.warnings[1]
+    assert loaded.warnings[-1].endswith(f"{loaded.skipped - xlog.MAX_WARNINGS} more bad lines skipped")
+    # without the domain's sizes only the int32 ranges and the kinds are checked
+    assert len(xlog.load(log.path).experience) == 2 + 3      # state 500, next_state 100, action 5 pass
+
+
+def test_a_million_lines_reload_in_seconds(tmp_path):
+    path = tmp_path / "session-big.jsonl"
+    line = json.dumps(dict(kind="experience", **E1._asdict())).encode() + b"\n"
+    n = 100_000
+    with open(path, "wb") as f:
+        f.write(json.dumps({"kind": "session"}).encode() + b"\n")
+        for i in range(n):
+            f.write(line.replace(b'"step": 0', b'"step": %d' % i))
+    t0 = time.perf_counter()
+    loaded = xlog.load(path, **SIZES)
+    seconds = time.perf_counter() - t0
+    assert len(loaded.experience) == n and loaded.skipped == 0
+    assert seconds < 3.0, f"{n} lines in {seconds:.2f} s"       # about 0.4 s here: 10⁶ lines in ~4 s
+
+
+def test_a_fifo_is_not_read(tmp_path):
+    fifo = tmp_path / "session-f.jsonl"
+    os.mkfifo(fifo)
+    with pytest.raises(ValueError, match="not a regular file"):
+        xlog.load(fifo)
+    assert xlog.latest_session(tmp_path) is None
 
 
 def test_each_session_gets_its_own_file_and_the_latest_is_found(tmp_path):

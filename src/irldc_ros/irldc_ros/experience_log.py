@@ -7,12 +7,32 @@ nothing that was acknowledged:
 
     {"kind": "session", "id": ..., "domain_file": ..., "domain_sha256": ..., "started": ..., "parameters": {...}}
     {"kind": "experience", "step": 3, "state": 12, "action": 0, "next_state": 22, "critique": 1, "source": 1}
+    {"kind": "mode", "step": 20, "mode": "learn"}
     {"kind": "update", "records": 40, "theta": [...], "log_likelihood": -51.2, "seconds": 0.21}
+    {"kind": "torn", "bytes": 27, "copy": "session-...jsonl.torn-1"}
 
 ``update`` lines keep the θ each MLIRLDC update reached, so a restarted
-estimator warm-starts from exactly the θ it had. On reload a torn last line
-(the crash came mid-write) is reported and cut off; any other unreadable line
-is reported and skipped. Pure Python: no ROS.
+estimator warm-starts from exactly the θ it had; ``mode`` lines keep the mode
+changes in order among the records (``step``: the learner's step then, −1
+before its first).
+
+**Append-only, never rewritten.** :func:`load` only reads. A last line without
+its newline (the crash came mid-write) is used if it is a complete record and
+otherwise skipped as *torn*. When :class:`ExperienceLog` opens a log to append
+to it and finds such a tail, it copies the torn bytes to ``<log>.torn-<n>``
+(fsync-ed), then appends a newline and a ``torn`` marker line naming the copy
+— nothing is cut off; the torn bytes stay where they were, now a line of their
+own that :func:`load` passes over without a warning (it lists the copy in
+:attr:`Loaded.set_aside`). A complete last record only gets its newline.
+
+**Every line is validated as a message is** (:mod:`irldc_ros.messages`): an
+experience record's step 0..2³¹−1, its states and action within the domain's
+sizes, critique and source in their sets; an update's ``records`` not beyond
+the records before it, θ of the domain's feature count, finite and at most
+:data:`irldc_core.limits.MAX_WEIGHT` in size. Give :func:`load` the domain's
+``n_states``, ``n_actions`` and ``n_features`` for the full check. A bad line
+is skipped, counted (:attr:`Loaded.skipped`) and reported (the first
+:data:`MAX_WARNINGS` in full), never fatal. Pure Python: no ROS.
 """
 
 from __future__ import annotations
@@ -20,14 +40,20 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import List, Optional
 
-from .messages import Experience, experience_from_json
+from irldc_core.limits import MAX_WEIGHT, open_regular
+
+from .messages import INT32_MAX, MODES, Experience, experience_from_json
 
 PREFIX, SUFFIX = "session-", ".jsonl"
+TORN = ".torn-"
+MAX_LINE_BYTES = 1 << 20        # a θ of 1000 features is ~25 kB
+MAX_WARNINGS = 20
 
 
 @dataclass
@@ -45,6 +71,11 @@ class Loaded:
     experience: List[Experience] = field(default_factory=list)
     updates: List[Update] = field(default_factory=list)
     warnings: List[str] = field(default_factory=list)
+    # the experience records and mode markers in file order: ("experience", Experience) / ("mode", step, mode)
+    events: list = field(default_factory=list)
+    modes: list = field(default_factory=list)          # (step, mode) in file order
+    skipped: int = 0                                   # bad lines (torn ones included)
+    set_aside: List[str] = field(default_factory=list)  # the .torn-<n> copies the markers name
 
 
 def new_session_path(directory) -> Path:
@@ -66,11 +97,12 @@ def latest_session(directory) -> Optional[Path]:
 
 
 class ExperienceLog:
-    """Append-only, fsync-ed JSON lines."""
+    """Append-only, fsync-ed JSON lines; a torn tail found on opening is set aside (see the module docstring)."""
 
     def __init__(self, path):
         self.path = Path(path)
-        self._file = open(self.path, "a", encoding="utf-8")
+        self._file = open(self.path, "ab")
+        self.set_aside = self._seal_tail()
 
     @classmethod
     def create(cls, directory, header: dict):
@@ -81,50 +113,195 @@ class ExperienceLog:
     def append_experience(self, e: Experience):
         self._write(dict(kind="experience", **e._asdict()))
 
+    def append_mode(self, step: int, mode: str):
+        if mode not in MODES:
+            raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
+        self._write(dict(kind="mode", step=int(step), mode=mode))
+
     def append_update(self, u: Update):
         self._write(dict(kind="update", records=u.records, theta=list(map(float, u.theta)),
                          log_likelihood=float(u.log_likelihood), seconds=float(u.seconds)))
 
     def _write(self, obj):
-        self._file.write(json.dumps(obj, allow_nan=False) + "\n")
+        self._file.write((json.dumps(obj, allow_nan=False) + "\n").encode("utf-8"))
         self._file.flush()
         os.fsync(self._file.fileno())
+
+    def _seal_tail(self) -> Optional[Path]:
+        """Make the log end in a newline before appending; the path of the torn bytes' copy (or None)."""
+        f = self._file
+        size = os.fstat(f.fileno()).st_size
+        if size == 0:
+            return None
+        with open(self.path, "rb") as r:
+            r.seek(size - 1)
+            if r.read(1) == b"\n":
+                return None
+            start = _last_line_start(r, size)
+            r.seek(start)
+            tail = r.read(min(size - start, MAX_LINE_BYTES + 1))
+            if size - start <= MAX_LINE_BYTES and _is_json_object(tail):
+                f.write(b"\n")                      # a complete record without its newline: keep it
+                f.flush()
+                os.fsync(f.fileno())
+                return None
+            copy = _free_copy_path(self.path)
+            with open(copy, "xb") as out:           # the torn bytes, byte for byte
+                r.seek(start)
+                shutil.copyfileobj(r, out, length=1 << 20)
+                out.flush()
+                os.fsync(out.fileno())
+        f.write(b"\n")
+        f.flush()
+        self._write({"kind": "torn", "bytes": size - start, "copy": copy.name})
+        return copy
 
     def close(self):
         if not self._file.closed:
             self._file.close()
 
 
-def load(path) -> Loaded:
-    """Read a session log; a torn last line is cut off (and reported), other bad lines skipped."""
+def _last_line_start(r, size, block=1 << 16):
+    """The offset just after the last newline of the file (0 if it has none)."""
+    end = size
+    while end > 0:
+        begin = max(0, end - block)
+        r.seek(begin)
+        chunk = r.read(end - begin)
+        i = chunk.rfind(b"\n")
+        if i >= 0:
+            return begin + i + 1
+        end = begin
+    return 0
+
+
+def _free_copy_path(path: Path) -> Path:
+    n = 1
+    while Path(f"{path}{TORN}{n}").exists():
+        n += 1
+    return Path(f"{path}{TORN}{n}")
+
+
+def _is_json_object(raw: bytes) -> bool:
+    try:
+        return isinstance(json.loads(raw), dict)
+    except (ValueError, RecursionError):
+        return False
+
+
+def _finite_number(v):
+    return type(v) in (int, float) and _finite(v)
+
+
+def _finite(v):
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
+class _Lines:
+    """The validation of one log's lines, in file order."""
+
+    def __init__(self, out: Loaded, n_states, n_actions, n_features):
+        self.out, self.n_states, self.n_actions, self.n_features = out, n_states, n_actions, n_features
+
+    def update(self, obj):
+        records, theta = obj.get("records"), obj.get("theta")
+        if type(records) is not int or not 0 <= records <= len(self.out.experience):
+            raise ValueError(f"records {_short(records)}: expected an integer in 0..{len(self.out.experience)} "
+                             "(the experience records before this line)")
+        if not isinstance(theta, list) or (self.n_features is not None and len(theta) != self.n_features):
+            want = "a list" if self.n_features is None else f"a list of {self.n_features} numbers"
+            got = f"{len(theta)} values" if isinstance(theta, list) else type(theta).__name__
+            raise ValueError(f"theta: expected {want} (the domain's features), got {got}")
+        if not all(_finite_number(v) and abs(v) <= MAX_WEIGHT for v in theta):
+            raise ValueError(f"theta: expected finite numbers of at most {MAX_WEIGHT:g} in size")
+        ll, seconds = obj.get("log_likelihood"), obj.get("seconds")
+        if not _finite_number(ll):
+            raise ValueError(f"log_likelihood {_short(ll)}: expected a finite number")
+        if not _finite_number(seconds) or seconds < 0:
+            raise ValueError(f"seconds {_short(seconds)}: expected a finite number ≥ 0")
+        self.out.updates.append(Update(records, [float(v) for v in theta], float(ll), float(seconds)))
+
+    def mode(self, obj):
+        step, mode = obj.get("step"), obj.get("mode")
+        if type(step) is not int or not -1 <= step <= INT32_MAX:
+            raise ValueError(f"step {_short(step)}: expected an integer in -1..{INT32_MAX}")
+        if not isinstance(mode, str) or mode not in MODES:
+            raise ValueError(f"mode {_short(mode)}: expected one of {', '.join(MODES)}")
+        self.out.modes.append((step, mode))
+        self.out.events.append(("mode", step, mode))
+
+
+def _short(value, limit=40):
+    text = repr(value) if not isinstance(value, int) or abs(value) < 10 ** 30 else f"{value:.3g}"
+    return text if len(text) <= limit else text[:limit] + "…"
+
+
+def load(path, *, n_states=None, n_actions=None, n_features=None) -> Loaded:
+    """Read a session log (never writing it): valid lines in, bad ones skipped, counted and reported.
+
+    With the domain's ``n_states``, ``n_actions`` and ``n_features`` every record is checked against them
+    (see the module docstring). OSError / ValueError only when the file itself cannot be read.
+    """
     path = Path(path)
-    data = path.read_bytes()
+    fd, _ = open_regular(path)
+    with os.fdopen(fd, "rb") as f:
+        data = f.read()
     out = Loaded(path, {})
-    if data and not data.endswith(b"\n"):
-        cut = data.rfind(b"\n") + 1
-        out.warnings.append(f"{path}: torn last line ({len(data) - cut} bytes, the write was interrupted): dropped")
-        with open(path, "r+b") as f:
-            f.truncate(cut)
-            f.flush()
-            os.fsync(f.fileno())
-        data = data[:cut]
-    for number, raw in enumerate(data.decode("utf-8", errors="replace").splitlines(), start=1):
+    lines = _Lines(out, n_states, n_actions, n_features)
+    pieces = data.split(b"\n")
+    torn_tail = pieces[-1] != b""               # the last line has no newline
+    if not torn_tail:
+        pieces.pop()
+    experience, events = out.experience, out.events
+    bad = {}                                    # line number -> problem (the first MAX_WARNINGS kept)
+    loads = json.loads
+    last_bad = 0
+    for number, raw in enumerate(pieces, start=1):
         try:
-            obj = json.loads(raw)
-            kind = obj.get("kind") if isinstance(obj, dict) else None
-            if kind == "session" and number == 1:
-                out.header = obj
-            elif kind == "experience":
-                out.experience.append(experience_from_json(obj))
+            if len(raw) > MAX_LINE_BYTES:
+                raise ValueError(f"{len(raw)} bytes, longer than any record ({MAX_LINE_BYTES})")
+            obj = loads(raw)                    # NaN and Infinity: refused by the finite checks
+            kind = obj.get("kind") if obj.__class__ is dict else None
+            if kind == "experience":
+                e = experience_from_json(obj, n_states, n_actions)
+                experience.append(e)
+                events.append(("experience", e))
+            elif kind == "mode":
+                lines.mode(obj)
             elif kind == "update":
-                theta = obj["theta"]
-                if not isinstance(theta, list) or not all(isinstance(v, (int, float)) and math.isfinite(v)
-                                                          for v in theta):
-                    raise ValueError("theta: expected a list of finite numbers")
-                out.updates.append(Update(int(obj["records"]), [float(v) for v in theta],
-                                          float(obj["log_likelihood"]), float(obj["seconds"])))
+                lines.update(obj)
+            elif kind == "session":
+                if number != 1:
+                    raise ValueError("a session header is only the first line")
+                out.header = obj
+            elif kind == "torn":                 # the bad line before it was set aside: not a problem any more
+                out.set_aside.append(str(path.parent / str(obj.get("copy"))))
+                if last_bad == number - 1:
+                    out.skipped -= 1
+                    bad.pop(number - 1, None)
             else:
-                raise ValueError(f"unexpected kind {kind!r}")
-        except (ValueError, KeyError, TypeError) as exc:
-            out.warnings.append(f"{path}: line {number}: {exc}: skipped")
+                raise ValueError(f"unexpected kind {_short(kind)}")
+        except (ValueError, TypeError, RecursionError) as exc:
+            out.skipped += 1
+            last_bad = number
+            if torn_tail and number == len(pieces):
+                problem = (f"torn last line ({len(raw)} bytes, the write was interrupted); set aside when the "
+                           "log is next appended to")
+            elif isinstance(exc, RecursionError):
+                problem = "nested too deeply"
+            elif isinstance(exc, UnicodeDecodeError):
+                problem = "not UTF-8 text"
+            else:
+                problem = str(exc) or type(exc).__name__
+            if len(bad) < MAX_WARNINGS:
+                bad[number] = problem
+            continue
+        if torn_tail and number == len(pieces):
+            out.warnings.append(f"{path}: line {number}: a complete record without its newline: used")
+    out.warnings[:0] = [f"{path}: line {n}: {problem}: skipped" for n, problem in sorted(bad.items())]
+    if out.skipped > len(bad):
+        out.warnings.append(f"{path}: {out.skipped - len(bad)} more bad lines skipped")
     return out

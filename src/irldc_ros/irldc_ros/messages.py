@@ -19,6 +19,9 @@ Every ``unpack_*`` returns a typed record or raises :class:`MessageError`,
 whose ``reason`` is a short key for the diagnostics counters and whose text
 says what was wrong. A message with an empty layout (typed by hand with
 ``ros2 topic pub``) is accepted; a layout that names other fields is not.
+The same ranges hold for the records read back from files:
+:func:`experience_from_json` (session log lines) and
+:func:`validate_session_record` (the ``irldc/session`` JSON, in a bag or live).
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ import numpy as np
 from std_msgs.msg import (Float64MultiArray, Int32, Int32MultiArray, MultiArrayDimension, String,
                           UInt8)
 
+from irldc_core.limits import MAX_ELEMENTS      # larger arrays are refused before they are read
+
 MODES = ("demonstrate", "learn", "pause", "satisfied")
 DECISION_FIELDS = ("step", "state", "action")
 CRITIQUE_FIELDS = ("step", "value")
@@ -36,7 +41,7 @@ EXPERIENCE_FIELDS = ("step", "state", "action", "next_state", "critique", "sourc
 LATEST = -1                 # critique step meaning "the latest decision"
 GOOD, BAD, NONE = 1, -1, 0
 DEMONSTRATION, OWN = 0, 1   # experience source
-MAX_ELEMENTS = 1_000_000    # larger arrays are refused before they are read
+INT32_MAX = 2 ** 31 - 1     # steps and states travel as int32: nothing beyond it is a valid record
 
 
 class MessageError(ValueError):
@@ -170,15 +175,104 @@ def unpack_experience(msg, n_states, n_actions, topic="irldc/experience") -> Exp
     return Experience(step, state, action, next_state, critique, source)
 
 
-def experience_from_json(obj) -> Experience:
-    """An :class:`Experience` from a mapping (a log line); ValueError when a field is missing or not an integer."""
+def experience_from_json(obj, n_states=None, n_actions=None) -> Experience:
+    """An :class:`Experience` from a mapping (a log line), with the ranges :func:`unpack_experience`
+    checks: step 0..2³¹−1, states in ``0..n_states−1`` and the action in ``0..n_actions−1`` (without the
+    domain's sizes: 0..2³¹−1), critique ±1 or 0, source 0 or 1. ValueError saying the field otherwise."""
+    if not isinstance(obj, dict):
+        raise ValueError(f"expected a JSON object, got {type(obj).__name__}")
+    ns = INT32_MAX + 1 if n_states is None else n_states
+    na = INT32_MAX + 1 if n_actions is None else n_actions
+    g = obj.get
+    step, state, action, next_state, critique, source = (g("step"), g("state"), g("action"), g("next_state"),
+                                                         g("critique"), g("source"))
+    if (type(step) is int and type(state) is int and type(action) is int and type(next_state) is int
+            and type(critique) is int and type(source) is int and 0 <= step <= INT32_MAX and 0 <= state < ns
+            and 0 <= action < na and 0 <= next_state < ns and -1 <= critique <= 1 and 0 <= source <= 1):
+        return Experience(step, state, action, next_state, critique, source)    # (a log reloads 10⁶ of these)
     values = []
     for name in EXPERIENCE_FIELDS:
-        v = obj.get(name) if isinstance(obj, dict) else None
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise ValueError(f"field {name!r}: expected an integer, got {v!r}")
+        v = obj.get(name)
+        if type(v) is not int:
+            raise ValueError(f"field {name!r}: expected an integer, got {_shown(v)}")
         values.append(v)
-    return Experience(*values)
+    e = Experience(*values)
+    if not 0 <= e.step <= INT32_MAX:
+        raise ValueError(f"step {_shown(e.step)} outside 0..{INT32_MAX}")
+    for name, value, limit in (("state", e.state, ns), ("action", e.action, na), ("next_state", e.next_state, ns)):
+        if not 0 <= value < limit:
+            raise ValueError(f"{name} {_shown(value)} outside 0..{limit - 1}")
+    if e.critique not in (GOOD, BAD, NONE):
+        raise ValueError(f"critique {_shown(e.critique)}, expected +1, -1 or 0")
+    if e.source not in (DEMONSTRATION, OWN):
+        raise ValueError(f"source {_shown(e.source)}, expected 0 (demonstration) or 1 (own)")
+    return e
+
+
+def _shown(value, limit=40):
+    text = repr(value) if not isinstance(value, int) or abs(value) < 10 ** 30 else f"{value:.3g}"
+    return text if len(text) <= limit else text[:limit] + "…"
+
+
+# ---------------------------------------------------------------- the session record
+SESSION_TOPIC = "irldc/session"
+HEX64 = frozenset("0123456789abcdef")
+# The estimator's parameters a session record carries, with the ranges its node declares:
+# name -> (kind, lowest, highest); replay uses every one of them.
+SESSION_PARAMETERS = {
+    "beta": (float, 1e-3, 1e3), "epsilon": (float, 0.0, 0.99), "xi": (float, 1e-9, 1.0),
+    "batch": (int, 1, 100_000), "max_iter": (int, 1, 100_000), "settle": (float, 0.0, 60.0),
+}
+BATCH_MODES = ("steps", "critiques")
+MAX_TEXT = 4096                     # a path or name in a session record
+
+
+def validate_session_record(header) -> dict:
+    """The ``irldc/session`` JSON object checked field by field (types and ranges of everything replay and the
+    estimator use); returns a copy with numbers as floats/ints. :class:`MessageError` ``bad_session`` naming
+    the field otherwise. Absent fields stay absent (their defaults are the reader's)."""
+    def bad(field, problem):
+        return MessageError("bad_session", f"{SESSION_TOPIC}: {field}: {problem}")
+
+    if not isinstance(header, dict):
+        raise MessageError("bad_session", f"{SESSION_TOPIC}: expected a JSON object, got {type(header).__name__}")
+    out = dict(header)
+    sid = header.get("id")
+    if sid is not None and not (isinstance(sid, str) and len(sid) <= MAX_TEXT
+                                or type(sid) is int and 0 <= sid <= 2 ** 63):
+        raise bad("id", f"expected a string or a non-negative integer, got {_shown(sid)}")
+    for key in ("domain", "domain_file", "started"):
+        value = header.get(key)
+        if value is not None and not (isinstance(value, str) and len(value) <= MAX_TEXT and "\0" not in value):
+            raise bad(key, f"expected a string, got {_shown(value)}")
+    for key in ("domain_sha256", "transition_model_sha256"):
+        value = header.get(key)
+        if value is not None and not (isinstance(value, str) and len(value) == 64 and set(value) <= HEX64):
+            raise bad(key, f"expected 64 hexadecimal digits, got {_shown(value)}")
+    params = header.get("parameters")
+    if params is None:
+        return out
+    if not isinstance(params, dict):
+        raise bad("parameters", f"expected a JSON object, got {type(params).__name__}")
+    checked = dict(params)
+    for key, (kind, lo, hi) in SESSION_PARAMETERS.items():
+        if key not in params:
+            continue
+        value = params[key]
+        number = (type(value) is int if kind is int else type(value) in (int, float))
+        if not number or not lo <= value <= hi:         # NaN and ±inf fail the comparison
+            raise bad(f"parameters.{key}", f"expected {'an integer' if kind is int else 'a number'} "
+                                           f"in {lo:g}..{hi:g}, got {_shown(value)}")
+        checked[key] = kind(value)
+    if "batch_mode" in params and params["batch_mode"] not in BATCH_MODES:
+        raise bad("parameters.batch_mode", f"expected one of {', '.join(BATCH_MODES)}, "
+                                           f"got {_shown(params['batch_mode'])}")
+    for key in ("transition_model", "domain_file"):
+        value = params.get(key)
+        if value is not None and not (isinstance(value, str) and len(value) <= MAX_TEXT):
+            raise bad(f"parameters.{key}", f"expected a string, got {_shown(value)}")
+    out["parameters"] = checked
+    return out
 
 
 def _floats(msg, expected, topic):
