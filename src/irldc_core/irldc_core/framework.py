@@ -11,7 +11,8 @@ ablations and the §9 baselines share one interaction protocol:
 ``learner.start(demos)`` then ``learner.update(demos, experience, critiques)``,
 with ``learner.act_policy()`` (the (n, k) policy it acts with),
 ``learner.greedy_q()`` (values for greedy exploration) and
-``learner.eval_policy()`` (the (n,) policy that is scored).
+``learner.eval_policy()`` (the (n,) policy that is scored). ``exploration="active"``
+acts by the query table of :mod:`irldc_core.active` (issue 15), built after every update.
 """
 
 from __future__ import annotations
@@ -22,12 +23,13 @@ from typing import Callable, List, Optional
 
 import numpy as np
 
+from . import active
 from .evaluation import greedy_policy
 from .feedback import DEFAULT_XI, mlirldc
 from .likelihood import DEFAULT_BETA, mlirl
 from .planning import soft_solve
 
-EXPLORATION = ("probabilistic", "greedy", "random")
+EXPLORATION = ("probabilistic", "greedy", "random", "active")
 BATCH_MODES = ("steps", "critiques")
 
 
@@ -92,12 +94,16 @@ class TeachingRun:
 
 
 def choose_action(rng, exploration, pi_row, q_row):
-    """One action by the exploration policy of §6."""
+    """One action by the exploration policy of §6. For ``"active"`` ``q_row`` is the state's
+    row of the query table (:class:`irldc_core.active.QueryTable`), maximised like greedy's Q;
+    its ties (nothing to learn here or within reach) go by the Boltzmann policy ``pi_row``."""
     k = len(pi_row)
     if exploration == "probabilistic":
         return int(min(np.searchsorted(np.cumsum(pi_row), rng.random() * pi_row.sum(), side="right"), k - 1))
-    if exploration == "greedy":
+    if exploration in ("greedy", "active"):
         best = np.flatnonzero(q_row >= q_row.max() - 1e-12 * max(1.0, abs(q_row.max())))
+        if len(best) > 1 and exploration == "active":
+            return int(best[choose_action(rng, "probabilistic", pi_row[best], None)])
         return int(best[0] if len(best) == 1 else rng.choice(best))
     if exploration == "random":
         return int(rng.integers(k))
@@ -142,9 +148,13 @@ def run_teaching(env, learner, teacher, demos=None, *, budget=300, batch=10, bat
             run.satisfied = True
             break
         pi, Q = learner.act_policy(), learner.greedy_q()
+        queries = None if exploration != "active" else active.for_learner(
+            learner, demos, np.array(experience, dtype=np.int64).reshape(-1, 2),
+            np.array(critiques, dtype=np.int64).reshape(-1, 3), rng=rng)
         batch_steps = batch_crit = 0
         while len(critiques) < budget and steps < max_steps:
-            a = choose_action(rng, exploration, pi[s], Q[s])
+            row = Q[s] if queries is None else queries.observe(critiques[len(critiques) - batch_crit:])[s]
+            a = choose_action(rng, exploration, pi[s], row)
             s_next = env.step(s, a, rng)
             f = teacher.critique(s, a)
             steps += 1

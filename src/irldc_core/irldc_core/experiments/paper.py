@@ -29,6 +29,7 @@ POLICY_COMBINATION = "policy combination"
 FILTERING = "demonstration filtering"
 MLIRL_EXTRA = "MLIRL + extra optimal demos"
 RESTARTED = "IRLDC, restarted fits"
+ACTIVE = "IRLDC, active critiques"
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,10 @@ COMPARISON_ARMS = (
     arm(FILTERING, "filtering", batch=10),
     arm(MLIRL_EXTRA, "mlirl_extra"),
 )
+
+
+# Active critiques (irldc_core.active, issue 15): the same learner acting where a critique teaches most.
+ACTIVE_ARM = irldc(ACTIVE, exploration="active")
 
 
 def point(name):
@@ -250,7 +255,8 @@ STAGE1_POINTS = tuple(f"{n}@{o}" for n in (20, 50, 100, 200) for o in OPTIMALITI
 PAPER_STUDIES = (
     Stage1Study("stage1", "stage 1 (MLIRL on the demonstrations alone)", "Fig. 3",
                 (arm("MLIRL (stage 1)", "stage1", beta=5.0),), STAGE1_POINTS, 0, plot=plot_stage1),
-    GridStudy("compare-a5", "comparison at A5 (100 steps, 60 % optimal)", "Fig. 4a", COMPARISON_ARMS, ("A5",), 300,
+    GridStudy("compare-a5", "comparison at A5 (100 steps, 60 % optimal)", "Fig. 4a", COMPARISON_ARMS + (ACTIVE_ARM,),
+              ("A5",), 300,
               findings=partial(comparison_findings, point_name="A5"), plot=plot_comparison),
     GridStudy("compare-b2", "comparison at B2 (20 optimal steps)", "Fig. 4b", COMPARISON_ARMS, ("B2",), 300,
               findings=partial(comparison_findings, point_name="B2"), plot=plot_comparison),
@@ -260,14 +266,17 @@ PAPER_STUDIES = (
               ALL_B + ("C",), 300, findings=sparse_findings, plot=plot_sparse),
     GridStudy("feedback-only", "learning from critiques alone (point C)", "Fig. 7",
               (irldc(), arm(POLICY_COMBINATION, "policy_combination", batch=10, consistency=0.95),
-               arm(MLIRL_EXTRA, "mlirl_extra")), ("C",), 600,
+               arm(MLIRL_EXTRA, "mlirl_extra"), ACTIVE_ARM), ("C",), 600,
               findings=feedback_only_findings),
     GridStudy("exploration", "learner policy in stage 2 (A5)", "Fig. 8",
-              tuple(irldc(f"IRLDC, {e}", exploration=e) for e in ("probabilistic", "greedy", "random")), ("A5",), 300,
+              tuple(irldc(f"IRLDC, {e}", exploration=e) for e in ("probabilistic", "greedy", "random", "active")),
+              ("A5",), 300,
               findings=exploration_findings),
     GridStudy("feedback-error", "feedback error (A5)", "Fig. 9a",
-              tuple(irldc(f"IRLDC, ε = {e}", epsilon=e) for e in (0.0, 0.1, 0.3, 0.5)), ("A5",), 300,
-              findings=error_findings, notes="ε = 0.3 is not in the paper's Table 2; added to show 'below 50 %'."),
+              tuple(irldc(f"IRLDC, ε = {e}", epsilon=e) for e in (0.0, 0.1, 0.3, 0.5))
+              + tuple(irldc(f"IRLDC, active, ε = {e}", epsilon=e, exploration="active") for e in (0.1, 0.3)), ("A5",), 300,
+              findings=error_findings, notes="ε = 0.3 is not in the paper's Table 2; added to show 'below 50 %'. "
+                                             "The active arms (issue 15) act by irldc_core.active."),
     # Not a figure of the paper: the levers tried to bring IRLDC at A5 to teacher level sooner.
     GridStudy("levers-a5", "IRLDC levers at A5 (not in the paper)", "-",
               (irldc(), irldc("IRLDC, batch 5", batch=5), irldc("IRLDC, β = 2", beta=2.0),

@@ -1,0 +1,312 @@
+"""Active critiques: act where a "good" or "bad" teaches the learner the most (issue 15).
+
+The learner of ALGORITHM.md §6 explores by its Boltzmann policy, greedily or at
+random. ``exploration="active"`` instead keeps a posterior over θ around the
+MLIRLDC estimate and, in the state it stands in, takes the action whose
+critique is expected to tell it the most about which actions are optimal.
+Four steps, each computed once per MLIRLDC update except the last two, which
+are refreshed after every critique of the batch.
+
+1. **Laplace posterior** (:func:`laplace_posterior`). The §5 objective with
+   the prior of :func:`irldc_core.likelihood.fit_table`,
+
+       J(θ) = Σ_{s,a} C[s,a] log π_θ(a|s) − (λ/2) ‖θ‖²,   λ = l2 · Σ C,
+
+   is read as a log posterior; expanding it to second order at its maximiser
+   θ̂ gives ``p(θ | D, F) ≈ N(θ̂, H⁻¹)`` with ``H = −∇²J(θ̂)``. The gradient is
+   exact (§3: ``∇J = β Σ (C − c_s π) dQ − λ θ``, from planning's ``dQ``); ``H``
+   is its central difference, column ``i``:
+
+       H[:, i] = −(∇J(θ̂ + h e_i) − ∇J(θ̂ − h e_i)) / (2h),
+
+   an error of O(h²) from truncation and O(δ/h) from the gradient's own
+   rounding δ, symmetrised as ``(H + Hᵀ)/2``. Where the data leave a direction
+   free — a constant added to every weight of one-hot state features shifts
+   every reward by the same amount and changes no policy — the likelihood's
+   curvature is 0 and at θ̂ it may be slightly negative; every eigenvalue is
+   floored at ``1/prior_scale²`` so that the covariance stays proper (with no
+   data at all, point C, the posterior is ``N(0, prior_scale² I)``).
+   ``temper`` scales the covariance: the critiques and the enhanced pairs are
+   not independent draws of the likelihood (§5 weights them by ``π_T``), so
+   its curvature is a guide, not a calibrated count.
+
+2. **Greedy policies of the posterior** (:func:`optimal_sets`). ``J`` draws
+   ``θ_j = θ̂ + chol(temper · H⁻¹) z_j``, ``z_j ~ N(0, I)``, from a seeded
+   generator; for each, the optimal action sets ``O_j[s, a]`` of hard planning
+   (§8; ties kept, as the simulated teacher keeps them), by policy iteration
+   batched over the draws.
+
+3. **Expected information gain** (:func:`information_gain`). The teacher of §4
+   says "good" to an optimal action and flips its answer with probability ε,
+   so under draw ``j`` the answer at ``(s, a)`` is "good" with probability
+   ``q_j = ε + (1 − 2ε) O_j[s, a]``. The information the answer carries about
+   which draw is right (BALD: Houlsby et al. 2011) is
+
+       I(s, a) = H_b(Σ_j w_j q_j) − Σ_j w_j H_b(q_j) = H_b(ε + (1 − 2ε) p) − H_b(ε),
+
+   with ``H_b`` the binary entropy in bits and ``p = Σ_j w_j O_j[s, a]`` the
+   posterior share of draws in which ``a`` is optimal at ``s``. It is largest
+   where the draws disagree (``p = ½``), 0 where they agree, and shrinks with ε
+   (at ε = ½ no answer tells anything). With ε = 0 it is ``H_b(p)``, the
+   disagreement of the posterior's greedy policies.
+
+   The critiques of the running batch arrive before the next MLIRLDC update,
+   so they reweight the draws at once (a particle update of the same model):
+   ``w_j ∝ Π_{(s,a,f)} P(f | θ_j)``, ``P(good | θ_j) = q_j`` with ε floored at
+   ``min_epsilon`` (the draws are an approximation, and one contradicted answer
+   must not wipe out a draw). A pair just answered then scores little and the
+   learner moves on.
+
+4. **Steering within the task** (:func:`steer`). The learner cannot jump to
+   the states where the posterior disagrees; it acts from where it stands, and
+   every step costs a critique. The query value of an action is the
+   information it buys now plus what it leads to,
+
+       U(s, a) = I(s, a) + γ_q Σ_s' T[s, a, s'] max_b U(s', b),
+
+   a hard Bellman equation with reward ``I`` and discount ``γ_q`` (value
+   iteration, a contraction). ``γ_q = 0`` takes the most informative action
+   here and now; ``γ_q`` near the batch's ``1 − 1/N`` values the information
+   reachable before the next update. The learner takes ``argmax_a U(s, a)``
+   (ties at random, :func:`irldc_core.framework.choose_action`).
+
+:class:`QueryTable` holds steps 1–2 for one estimate and returns the ``(n, k)``
+table ``U`` for the critiques received since (a lookup when none arrived).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Optional
+
+import numpy as np
+
+from .feedback import DEFAULT_XI, dc_weight_table
+from .likelihood import DEFAULT_L2, table_log_likelihood
+from .mdp import TabularMDP
+from .planning import _dense_P, hard_q, optimal_action_sets, soft_solve
+
+# Defaults of the query rule (measured on the grid study: RESULTS.md, "active critiques").
+SAMPLES = 32
+TEMPER = 1.0
+PRIOR_SCALE = 1.0
+MIN_EPSILON = 0.05
+QUERY_DISCOUNT = 0.8
+FD_STEP = 1e-4
+BATCHED_MAX_STATES = 200      # policy iteration batched over the draws (dense n × n) up to this size
+
+
+class Objective(NamedTuple):
+    value: float            # J(θ)
+    gradient: np.ndarray    # ∇J(θ), (m,)
+    solution: object        # the SoftSolution at θ (warm start for the next)
+
+
+def objective(mdp: TabularMDP, C, beta, theta, *, l2=DEFAULT_L2, warm=None, solver_tol=1e-12) -> Objective:
+    """``J(θ) = Σ C log π_θ − (λ/2)‖θ‖²``, ``λ = l2 ΣC``, and its exact gradient (§3, §5).
+
+    The objective :func:`irldc_core.likelihood.fit_table` maximises, before its scaling.
+    """
+    theta = np.asarray(theta, dtype=float)
+    lam = l2 * float(np.sum(C))
+    sol = soft_solve(mdp, theta, beta, warm=warm, tol=solver_tol)
+    L, g = table_log_likelihood(sol, C, beta)
+    return Objective(L - 0.5 * lam * theta @ theta, g - lam * theta, sol)
+
+
+def negative_hessian(mdp: TabularMDP, C, beta, theta, *, l2=DEFAULT_L2, warm=None, step=FD_STEP):
+    """``H = −∇²J(θ)`` (m × m) by central differences of the exact gradient, symmetrised.
+
+    ``2m`` gradient evaluations, each a soft-planning solve warm-started at ``θ``.
+    """
+    theta = np.asarray(theta, dtype=float)
+    m = theta.size
+    if warm is None:
+        warm = objective(mdp, C, beta, theta, l2=l2).solution
+    H = np.empty((m, m))
+    for i in range(m):
+        e = np.zeros(m)
+        e[i] = step * max(1.0, abs(theta[i]))
+        gp = objective(mdp, C, beta, theta + e, l2=l2, warm=warm).gradient
+        gm = objective(mdp, C, beta, theta - e, l2=l2, warm=warm).gradient
+        H[:, i] = -(gp - gm) / (2.0 * e[i])
+    return 0.5 * (H + H.T)
+
+
+class Posterior(NamedTuple):
+    mean: np.ndarray            # θ̂ (m,)
+    precision: np.ndarray       # the floored −∇²J(θ̂) (m, m)
+    covariance: np.ndarray      # temper · precision⁻¹
+    root: np.ndarray            # covariance = root @ root.T
+    hessian: np.ndarray         # −∇²J(θ̂) as computed, before the floor
+
+    def sample(self, rng, count):
+        """``count`` draws θ_j (count, m)."""
+        z = np.random.default_rng(rng).standard_normal((count, self.mean.size))
+        return self.mean + z @ self.root.T
+
+
+def gaussian(mean, covariance) -> Posterior:
+    """A :class:`Posterior` ``N(mean, covariance)`` given directly (tests, hand-built priors)."""
+    mean = np.asarray(mean, dtype=float)
+    cov = np.asarray(covariance, dtype=float)
+    return Posterior(mean, np.linalg.inv(cov), cov, np.linalg.cholesky(cov), np.linalg.inv(cov))
+
+
+def laplace_posterior(mdp: TabularMDP, C, beta, theta, *, l2=DEFAULT_L2, warm=None, temper=TEMPER,
+                      prior_scale=PRIOR_SCALE) -> Posterior:
+    """``N(θ̂, temper · H⁻¹)`` around the estimate ``theta`` (step 1 of the module docstring)."""
+    theta = np.asarray(theta, dtype=float)
+    if not (temper > 0 and prior_scale > 0):
+        raise ValueError(f"temper and prior_scale must be positive, got {temper}, {prior_scale}")
+    H = negative_hessian(mdp, C, beta, theta, l2=l2, warm=warm)
+    vals, vecs = np.linalg.eigh(H)
+    vals = np.maximum(vals, 1.0 / prior_scale ** 2)
+    precision = (vecs * vals) @ vecs.T
+    root = vecs * np.sqrt(temper / vals)
+    return Posterior(theta, precision, root @ root.T, root, H)
+
+
+def optimal_sets(mdp: TabularMDP, thetas, *, start=None, rtol=1e-8, max_iter=100):
+    """Boolean ``(J, n, k)``: the optimal actions (ties kept) of hard planning under each θ_j.
+
+    Policy iteration (§8) batched over the draws: one dense ``n × n`` solve per draw and
+    iteration (``BATCHED_MAX_STATES`` and below), else :func:`irldc_core.planning.hard_q`
+    per draw. ``start`` (n,) is a policy to start from (the greedy policy of the posterior
+    mean: draws near it need one or two iterations; the immediate reward's argmax needs
+    about as many as the map is wide). Ties as :func:`irldc_core.planning.optimal_action_sets`
+    keeps them.
+    """
+    thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
+    n, k = mdp.n_states, mdp.n_actions
+    R = np.einsum("sam,jm->jsa", mdp.features, thetas)
+    if n > BATCHED_MAX_STATES:
+        return np.stack([optimal_action_sets(hard_q(mdp, r)[0]) for r in R])
+    J = len(thetas)
+    Pd = _dense_P(mdp)
+    I_n = np.eye(n)
+    rows = np.arange(n)
+    policy = R.argmax(axis=2) if start is None else np.tile(np.asarray(start, dtype=np.int64), (J, 1))
+    Q = np.empty((J, n, k))
+    todo = np.arange(J)                  # draws whose policy may still improve
+    for _ in range(max_iter):
+        pol = policy[todo]
+        P_pi = Pd[rows[None, :], pol]                                            # (J', n, n)
+        R_pi = np.take_along_axis(R[todo], pol[..., None], axis=2)[..., 0]       # (J', n)
+        V = np.linalg.solve(I_n - mdp.gamma * P_pi, R_pi[..., None])[..., 0]
+        Qt = R[todo] + mdp.gamma * (mdp.P @ V.T).T.reshape(len(todo), n, k)
+        Q[todo] = Qt
+        best = Qt.max(axis=2)
+        scale = np.maximum(1.0, np.abs(Qt).max(axis=(1, 2)))[:, None]
+        current = np.take_along_axis(Qt, pol[..., None], axis=2)[..., 0]
+        improve = best > current + 1e-10 * scale
+        policy[todo] = np.where(improve, Qt.argmax(axis=2), pol)
+        todo = todo[improve.any(axis=1)]
+        if len(todo) == 0:
+            break
+    best = Q.max(axis=2, keepdims=True)
+    scale = np.maximum(1.0, np.abs(Q).max(axis=(1, 2)))[:, None, None]
+    return Q >= best - rtol * scale
+
+
+def binary_entropy(p):
+    """``H_b(p)`` in bits, 0 at p ∈ {0, 1}."""
+    p = np.clip(np.asarray(p, dtype=float), 0.0, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = -(p * np.log2(p) + (1.0 - p) * np.log2(1.0 - p))
+    return np.nan_to_num(h, nan=0.0)
+
+
+def information_gain(share, epsilon):
+    """``I = H_b(ε + (1 − 2ε) p) − H_b(ε)`` for the optimal-share table ``p`` (step 3)."""
+    return binary_entropy(epsilon + (1.0 - 2.0 * epsilon) * np.asarray(share)) - binary_entropy(epsilon)
+
+
+def steer(mdp: TabularMDP, info, discount=QUERY_DISCOUNT, *, tol=1e-6, max_iter=1000, warm=None):
+    """``U = I + γ_q P max U`` by value iteration (step 4); returns ``(U (n, k), V (n,))``."""
+    n, k = info.shape
+    if discount == 0:
+        return info.copy(), info.max(axis=1)
+    V = np.zeros(n) if warm is None else warm
+    scale = max(1.0, float(np.abs(info).max()))
+    for _ in range(max_iter):
+        U = info + discount * (mdp.P @ V).reshape(n, k)
+        V_new = U.max(axis=1)
+        done = np.abs(V_new - V).max() <= tol * scale * (1.0 - discount)
+        V = V_new
+        if done:
+            break
+    return U, V
+
+
+class QueryTable:
+    """The active rule for one posterior: its draws, their optimal sets, and the query
+    table ``U (n, k)`` for the critiques received since (steps 2–4 of the module docstring).
+
+    ``epsilon`` is the learner's assumed feedback error (§4). Deterministic for a given
+    ``rng``. :func:`query_table` builds one from an MLIRLDC estimate.
+    """
+
+    def __init__(self, mdp: TabularMDP, posterior: Posterior, *, epsilon=0.0, rng=None, samples=SAMPLES,
+                 min_epsilon=MIN_EPSILON, discount=QUERY_DISCOUNT):
+        if not 0.0 <= epsilon < 1.0:
+            raise ValueError(f"epsilon: must be in [0, 1), got {epsilon}")
+        if samples < 1:
+            raise ValueError(f"samples: must be ≥ 1, got {samples}")
+        if not 0.0 <= discount < 1.0:
+            raise ValueError(f"discount: must be in [0, 1), got {discount}")
+        self.mdp = mdp
+        self.posterior = posterior
+        self.epsilon = float(epsilon)
+        self.discount = float(discount)
+        self.noise = max(self.epsilon, float(min_epsilon))
+        self.thetas = posterior.sample(rng, int(samples))
+        start = hard_q(mdp, mdp.reward(posterior.mean))[1]
+        self.optimal = optimal_sets(mdp, self.thetas, start=start)          # (J, n, k)
+        self._log_w = np.zeros(len(self.thetas))
+        self._seen = 0
+        self._V = None
+        self._refresh()
+
+    def _refresh(self):
+        w = np.exp(self._log_w - self._log_w.max())
+        self.weights = w / w.sum()
+        self.share = np.einsum("j,jsa->sa", self.weights, self.optimal)
+        self.info = information_gain(self.share, self.epsilon)
+        self.table, self._V = steer(self.mdp, self.info, self.discount, warm=self._V)
+
+    def observe(self, critiques):
+        """Reweight the draws by the critiques ``(M, 3)`` received since the estimate (those
+        already seen are skipped: pass the whole running list) and return :attr:`table`."""
+        c = np.asarray(critiques, dtype=np.int64).reshape(-1, 3)
+        if len(c) > self._seen:
+            new = c[self._seen:]
+            agree = self.optimal[:, new[:, 0], new[:, 1]] == (new[:, 2] > 0)[None, :]   # (J, M')
+            self._log_w += np.where(agree, np.log1p(-self.noise), np.log(self.noise)).sum(axis=1)
+            self._seen = len(c)
+            self._refresh()
+        return self.table
+
+
+def query_table(mdp: TabularMDP, C, beta, theta, *, epsilon=0.0, l2=DEFAULT_L2, warm=None, temper=TEMPER,
+                prior_scale=PRIOR_SCALE, **options) -> QueryTable:
+    """The :class:`QueryTable` of the estimate ``theta`` of the §5 objective with weights ``C``."""
+    posterior = laplace_posterior(mdp, np.asarray(C, dtype=float), beta, theta, l2=l2, warm=warm,
+                                  temper=temper, prior_scale=prior_scale)
+    return QueryTable(mdp, posterior, epsilon=epsilon, **options)
+
+
+def for_learner(learner, demos, experience, critiques, *, rng=None, **options) -> QueryTable:
+    """The :class:`QueryTable` of an IRLDC learner (:class:`irldc_core.framework.IRLDCLearner`
+    or a subclass) at its current θ, for the data it was fitted to."""
+    try:
+        mdp, beta, theta = learner.mdp, learner.beta, learner.theta
+    except AttributeError:
+        raise ValueError(f"exploration 'active' needs an IRLDC learner (θ, β, ε), not {type(learner).__name__}") from None
+    epsilon = float(getattr(learner, "epsilon", 0.0))
+    use_experience = getattr(learner, "use_experience", True)
+    pairs = np.concatenate([demos, experience]) if use_experience and len(experience) else demos
+    C, _ = dc_weight_table(pairs, critiques, mdp.n_states, mdp.n_actions, epsilon,
+                           getattr(learner, "xi", DEFAULT_XI), enhanced=getattr(learner, "enhance", True))
+    l2 = getattr(learner, "fit_options", {}).get("l2", DEFAULT_L2)
+    return query_table(mdp, C, beta, theta, epsilon=epsilon, l2=l2, warm=getattr(learner, "_sol", None),
+                       rng=rng, **options)

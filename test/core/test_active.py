@@ -1,0 +1,208 @@
+"""Active critiques (irldc_core.active, issue 15): the Laplace posterior against finite
+differences, the query rule on hand-built MDPs, and a seeded study run on the grid."""
+
+import numpy as np
+import pytest
+
+from irldc_core import GridWorld, TabularMDP, active
+from irldc_core.feedback import dc_weight_table
+from irldc_core.likelihood import fit_table
+from irldc_core.planning import hard_q, optimal_action_sets
+
+BETA = 5.0
+
+
+def chain():
+    """S0 → M, where M leads to X or Y (absorbing), or stays; S0 may also fall into W.
+
+    States 0 S0, 1 M, 2 X, 3 Y, 4 W; features one-hot (m, x, y, w), S0 and M both "m".
+    Actions: at S0 0 → M, 1 stay, 2 → W; at M 0 → X, 1 → Y, 2 stay; X, Y, W absorbing.
+    """
+    n, k = 5, 3
+    T = np.zeros((n, k, n))
+    T[0, 0, 1] = T[0, 1, 0] = T[0, 2, 4] = 1.0
+    T[1, 0, 2] = T[1, 1, 3] = T[1, 2, 1] = 1.0
+    for s in (2, 3, 4):
+        T[s, :, s] = 1.0
+    phi = np.eye(4)[[0, 0, 1, 2, 3]]
+    return TabularMDP(T, phi, 0.9, np.array([1.0, 0, 0, 0, 0]))
+
+
+def chain_data():
+    """Demonstrations, mostly S0 → M; at M, X and Y equally often: the data cannot tell x from y.
+    (A few other choices keep the data from being separable, so the maximiser is finite.)"""
+    C = np.zeros((5, 3))
+    C[0] = [20.0, 2.0, 1.0]
+    C[1] = [10.0, 10.0, 1.0]
+    return C
+
+
+def second_differences(f, theta, h):
+    m = len(theta)
+    H = np.empty((m, m))
+    for i in range(m):
+        for j in range(m):
+            ei, ej = np.zeros(m), np.zeros(m)
+            ei[i], ej[j] = h, h
+            H[i, j] = (f(theta + ei + ej) - f(theta + ei - ej) - f(theta - ei + ej) + f(theta - ei - ej)) / (4 * h * h)
+    return H
+
+
+@pytest.fixture(scope="module")
+def grid_problem():
+    """A5-like: 60 demonstrations and 20 critiques on the shipped grid, fitted."""
+    from irldc_core.teachers import SimulatedTeacher, demonstrations, optimal_actions
+    g = GridWorld()
+    opt = optimal_actions(g.mdp, g.true_theta)
+    rng = np.random.default_rng(7)
+    demos = demonstrations(g, opt, 60, 0.6, rng).pairs
+    teacher = SimulatedTeacher(opt, 0.0, rng=8)
+    s, a = rng.integers(g.n_states, size=20), rng.integers(g.n_actions, size=20)
+    crit = np.column_stack([s, a, [teacher.critique(x, y) for x, y in zip(s, a)]])
+    C, _ = dc_weight_table(np.concatenate([demos, crit[:, :2]]), crit, g.n_states, g.n_actions, 0.0)
+    fit = fit_table(g.mdp, C, BETA)
+    return g, C, fit
+
+
+def test_objective_gradient_matches_finite_differences(grid_problem):
+    g, C, fit = grid_problem
+    theta = fit.theta + np.array([0.05, -0.02, 0.03, 0.01, -0.04])
+    grad = active.objective(g.mdp, C, BETA, theta).gradient
+    h = 1e-5
+    fd = [(active.objective(g.mdp, C, BETA, theta + h * e).value - active.objective(g.mdp, C, BETA, theta - h * e).value)
+          / (2 * h) for e in np.eye(5)]
+    np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
+
+
+def test_hessian_and_covariance_match_second_differences_of_the_objective(grid_problem):
+    g, C, fit = grid_problem
+    H = active.negative_hessian(g.mdp, C, BETA, fit.theta, warm=fit.solution)
+    # Independent of the gradient: second differences of J's values alone.
+    fd = -second_differences(lambda t: active.objective(g.mdp, C, BETA, t).value, fit.theta, 1e-3)
+    np.testing.assert_allclose(H, fd, rtol=2e-3, atol=2e-3 * np.abs(fd).max())
+    assert np.allclose(H, H.T)
+    post = active.laplace_posterior(g.mdp, C, BETA, fit.theta, warm=fit.solution, temper=2.0)
+    # At the maximiser every curvature the data give exceeds the floor, except the free
+    # direction of one-hot features (one constant on every weight), which the floor keeps proper.
+    vals = np.linalg.eigvalsh(fd)
+    floored = np.maximum(vals, 1.0 / active.PRIOR_SCALE ** 2)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(post.precision)), floored, rtol=3e-3, atol=1e-6)
+    np.testing.assert_allclose(post.covariance @ post.precision, 2.0 * np.eye(5), atol=1e-8)
+    np.testing.assert_allclose(post.root @ post.root.T, post.covariance, atol=1e-10)
+    ones = np.ones(5) / np.sqrt(5)
+    assert ones @ H @ ones < 0.1 and ones @ post.covariance @ ones == pytest.approx(2.0, rel=1e-6)
+
+
+def test_batched_optimal_sets_equal_hard_planning_per_draw(grid_problem):
+    g, C, fit = grid_problem
+    post = active.laplace_posterior(g.mdp, C, BETA, fit.theta, warm=fit.solution)
+    thetas = post.sample(3, 12)
+    O = active.optimal_sets(g.mdp, thetas, start=hard_q(g.mdp, g.mdp.reward(fit.theta))[1])
+    for theta, o in zip(thetas, O):
+        np.testing.assert_array_equal(o, optimal_action_sets(hard_q(g.mdp, g.mdp.reward(theta))[0]))
+    assert O.shape == (12, g.n_states, g.n_actions) and O.any(axis=2).all()
+
+
+def test_information_gain_is_bald_under_the_teachers_error():
+    p = np.linspace(0, 1, 11)
+    np.testing.assert_allclose(active.information_gain(p, 0.0), active.binary_entropy(p))
+    assert active.information_gain(0.5, 0.0) == pytest.approx(1.0)
+    assert active.information_gain(0.0, 0.1) == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(active.information_gain(p, 0.5 - 1e-12), 0.0, atol=1e-9)
+    # Direct form: H_b of the mixture minus the mean of the draws' H_b.
+    O = np.array([1, 1, 0, 1, 0], dtype=float)
+    q = 0.2 + 0.6 * O
+    assert active.information_gain(O.mean(), 0.2) == pytest.approx(
+        active.binary_entropy(q.mean()) - active.binary_entropy(q).mean())
+
+
+def test_the_rule_picks_the_action_whose_critique_halves_a_hand_built_posterior():
+    """At M three absorbing cells compete; under N(μ, σ²I) x is best in about half the draws,
+    y in a third, z in the rest: only a critique of "go to x" splits the posterior in two."""
+    n, k = 4, 4
+    T = np.zeros((n, k, n))
+    T[0, 0, 1] = T[0, 1, 2] = T[0, 2, 3] = T[0, 3, 0] = 1.0
+    T[1:, :, :] = np.eye(n)[1:, None, :]
+    mdp = TabularMDP(T, np.eye(4), 0.9, np.array([1.0, 0, 0, 0]))
+    mu, sigma = np.array([-5.0, 0.0, -0.08, -0.3]), 0.25
+    z = np.random.default_rng(0).standard_normal((200_000, 3)) * sigma + mu[1:]
+    shares = np.bincount(z.argmax(axis=1), minlength=3) / len(z)       # of x, y, z being best
+    assert shares[0] == pytest.approx(0.5, abs=0.06) and shares[1] > shares[2] + 0.1
+    q = active.QueryTable(mdp, active.gaussian(mu, sigma ** 2 * np.eye(4)), rng=1, samples=400, discount=0.0)
+    np.testing.assert_allclose(q.share[0, :3], shares, atol=0.08)
+    assert q.info[0, 3] < 1e-9                      # staying at M is optimal in no draw
+    assert np.argmax(q.table[0]) == 0
+    assert np.all(q.info[1:] < 1e-9)                # absorbing cells: every action ties, nothing to learn
+
+
+def test_laplace_posterior_on_the_chain_splits_x_from_y_and_steers_there():
+    mdp, C = chain(), chain_data()
+    fit = fit_table(mdp, C, BETA)
+    q = active.query_table(mdp, C, BETA, fit.theta, warm=fit.solution, rng=2, samples=200)
+    # At M the data cannot tell x from y: the draws split on "→ X" and "→ Y", agree on "stay".
+    assert 0.3 < q.share[1, 0] < 0.7 and 0.3 < q.share[1, 1] < 0.7
+    assert q.share[1, 2] < 0.02 and q.info[1, 2] < 0.15
+    assert q.info[1, :2].min() > 0.85
+    assert np.argmax(q.table[1]) in (0, 1)
+    # At S0 every draw agrees (go to M): nothing to learn there, but it leads to M.
+    assert q.share[0, 0] > 0.98 and q.info[0].max() < 0.15
+    assert np.argmax(q.table[0]) == 0
+    still = active.query_table(mdp, C, BETA, fit.theta, warm=fit.solution, rng=2, samples=200, discount=0.0)
+    assert np.allclose(still.table, still.info)
+
+    # A "good" for M → X settles M: the draws that preferred y lose their weight.
+    before = q.info[1].max()
+    table = q.observe([[1, 0, 1]])
+    assert q.share[1, 0] > 0.9 and q.info[1].max() < 0.5 * before
+    assert table is q.table and q.observe([[1, 0, 1]]) is table     # seen critiques are not counted twice
+
+
+def test_query_tables_are_deterministic_for_a_seed(grid_problem):
+    g, C, fit = grid_problem
+    a = active.query_table(g.mdp, C, BETA, fit.theta, warm=fit.solution, rng=11)
+    b = active.query_table(g.mdp, C, BETA, fit.theta, rng=11)
+    c = active.query_table(g.mdp, C, BETA, fit.theta, rng=12)
+    np.testing.assert_allclose(a.table, b.table, rtol=1e-9, atol=1e-12)
+    assert not np.allclose(a.thetas, c.thetas)
+
+
+def test_bad_options_are_refused(grid_problem):
+    g, C, fit = grid_problem
+    with pytest.raises(ValueError, match="epsilon"):
+        active.query_table(g.mdp, C, BETA, fit.theta, epsilon=1.0)
+    with pytest.raises(ValueError, match="discount"):
+        active.query_table(g.mdp, C, BETA, fit.theta, discount=1.0)
+    with pytest.raises(ValueError, match="temper"):
+        active.laplace_posterior(g.mdp, C, BETA, fit.theta, temper=0.0)
+
+
+def test_a_seeded_exploration_study_reaches_0_9_sooner_actively():
+    """The exploration study's probabilistic and active arms (A5, 4 repetitions, 60 critiques)."""
+    from irldc_core.experiments import STUDIES
+    from irldc_core.experiments.grid import run_grid_task
+
+    tasks = STUDIES["exploration"].tasks(4, 0, 60)
+    first = {}
+    for method in ("IRLDC, probabilistic", "IRLDC, active"):
+        rows = [r for t in tasks if t.method == method for r in run_grid_task(t)]
+        budgets = sorted({r.critiques for r in rows})
+        mean = [np.mean([r.normalised for r in rows if r.critiques == b]) for b in budgets]
+        first[method] = next((b for b, m in zip(budgets, mean) if m >= 0.9), np.inf)
+    assert first["IRLDC, active"] < first["IRLDC, probabilistic"], first
+
+
+@pytest.mark.parametrize("batch_mode", ["steps", "critiques"])
+def test_run_teaching_acts_actively_and_deterministically(batch_mode):
+    from irldc_core import IRLDCLearner, Scorer, SimulatedTeacher, run_teaching
+    from irldc_core.teachers import optimal_actions
+    g = GridWorld()
+    opt = optimal_actions(g.mdp, g.true_theta)
+
+    def run():
+        return run_teaching(g, IRLDCLearner(g.mdp), SimulatedTeacher(opt, 0.0, rng=1), None, budget=30, batch=10,
+                            batch_mode=batch_mode, exploration="active", scorer=Scorer(g.mdp, g.true_theta), rng=4)
+    a, b = run(), run()
+    assert a.curve()[0][-1] == 30
+    np.testing.assert_array_equal(a.critiques, b.critiques)
+    # No pair is asked twice in a batch while the draws still disagree about others.
+    assert len({tuple(p) for p in a.experience[:10]}) == 10
