@@ -1,5 +1,6 @@
 """Shared fixtures. Tests import the packages from the colcon install (symlinked to src/)."""
 
+import faulthandler
 import os
 import signal
 import sys
@@ -21,6 +22,30 @@ for pkg in ("irldc_core", "irldc_ros", "epuck_sim"):
 # (or hang). A handler here makes the children start with the default disposition again.
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+BACKSTOP_AFTER = float(os.environ.get("IRLDC_TEST_BACKSTOP", "60"))
+_backstop_stderr = []        # a copy of the real stderr, taken while pytest's capture is suspended
+
+
+def pytest_configure(config):
+    _backstop_stderr.append(os.dup(sys.stderr.fileno()))
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """A backstop to pytest-timeout (pytest.ini): its SIGALRM is handled only when Python
+    runs again, so a test stuck inside C code (a DDS participant teardown) would hang the
+    run. The faulthandler's own thread dumps every thread's stack and exits instead."""
+    marker = item.get_closest_marker("timeout")
+    limit = float(marker.args[0]) if marker and marker.args else float(item.config.getini("timeout") or 0)
+    if limit > 0:
+        faulthandler.dump_traceback_later(limit + BACKSTOP_AFTER, exit=True, file=_backstop_stderr[0])
+    try:
+        yield
+    finally:
+        if limit > 0:
+            faulthandler.cancel_dump_traceback_later()
 
 
 @pytest.fixture
