@@ -8,6 +8,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    package_data={"irldc_ros": ["web/*.html", "web/*.js", "web/*.css"]},     # teach_web's page
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -26,6 +27,7 @@ setup(
             "reward_estimator = irldc_ros.reward_estimator:main",
             "simulated_teacher = irldc_ros.simulated_teacher:main",
             "teleop_key = irldc_ros.teleop_key:main",
+            "teach_web = irldc_ros.teach_web:main",
             "recorder = irldc_ros.recorder:main",
             "player = irldc_ros.player:main",
             "irldc-session = irldc_ros.session:main",

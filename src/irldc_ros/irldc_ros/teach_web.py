@@ -1,0 +1,681 @@
+"""The web teacher: a live teaching page in the browser, a teacher like ``teleop_key``.
+
+``teach_web`` serves one page (``irldc_ros/web/``) on ``http://127.0.0.1:8080/``
+(parameters ``host``, ``port``) and publishes what the person does there on
+the teacher's topics — ``irldc/mode``, ``irldc/teacher_action``,
+``irldc/critique`` — exactly as the keyboard teacher does (its key tables and
+:func:`irldc_ros.teleop_key.describe` are shared, not copied). The page shows,
+live over one websocket:
+
+- the world: on an arena the ``overhead_camera/image_raw`` frame as JPEG (at
+  most ``camera_fps`` a second, the latest frame only, so a slow browser never
+  queues) with the tracked ``epuck/pose`` drawn in it
+  (:func:`epuck_sim.tracking.draw_pose`, calibrated from the frame as the
+  tracker is); on the grid and the highway the world drawn from
+  ``irldc/state`` and ``irldc/decision``;
+- the learned reward per cell (:func:`irldc_ros.reward_map.cell_rewards` of
+  ``irldc/reward``) with the greedy moves of ``irldc/policy`` (its argmax: what
+  the robot does when greedy), redrawn after every MLIRLDC update; on the
+  highway θ per feature and the greedy action where the car is;
+- the current decision in words with Good / Bad (keys ``g`` / ``b``), the
+  domain's actions in demonstrate mode (buttons, arrow keys and the keyboard
+  teacher's keys), the modes, pause and "satisfied";
+- the learning curve from the estimator's ``diagnostics`` (critiques, records,
+  updates, log-likelihood, θ): the normalised score (ALGORITHM.md §8) where the
+  domain knows its true θ, otherwise the log-likelihood.
+
+Threads: tornado's IOLoop runs in its own thread; rclpy spins in the main
+one. ROS callbacks hand JSON (and JPEG bytes) to the loop with
+``IOLoop.add_callback`` (thread-safe); what arrives on the websocket is queued
+and a guard condition wakes the executor, so every publish and every
+diagnostics count happens on the executor's thread.
+
+Safe by default: it binds to 127.0.0.1; the websocket refuses a connection
+whose ``Origin`` is not the page's own (another page open in the same browser
+cannot send critiques), and on a loopback address without a token it also
+refuses a ``Host`` that is not a loopback name (DNS rebinding). Any other
+``host`` requires a token (``token``, or one made at start and printed with
+the URL); the page and the websocket then answer 403 without it. A malformed
+websocket message is rejected with a warning, counted in diagnostics
+(``rejected websocket <reason>``) and answered with an error; the node runs on.
+On exit it publishes mode ``pause`` and a zero ``cmd_vel``, as teleop_key does.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hmac
+import ipaddress
+import json
+import queue
+import secrets
+import sys
+import threading
+import time
+from collections import deque
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Twist
+from rclpy.duration import Duration
+from rclpy.node import Node
+
+from irldc_core import Scorer
+
+from . import messages as m
+from . import topics
+from .bodies import DomainNotSupported, load_world, planning_mdp
+from .diagnostics import Diagnostics, status_values
+from .params import ParameterError, declare
+from .reward_map import cell_rewards
+from .runner import run_node
+from .teleop_key import ACTION_KEYS, CRITIQUE_KEYS, HEADINGS, MODE_KEYS, describe
+
+WEB_DIR = Path(__file__).resolve().parent / "web"
+WS_TOPIC = "websocket"             # the diagnostics key of what arrives from the page
+IMAGE_TOPIC = "overhead_camera/image_raw"
+LOOPBACK_NAMES = ("localhost", "127.0.0.1", "[::1]", "::1")
+# Arrow keys for the domain's actions, beside the keyboard teacher's letters (ACTION_KEYS).
+ARROW_KEYS = {
+    "grid": {"ArrowUp": 0, "ArrowDown": 1, "ArrowLeft": 2, "ArrowRight": 3},
+    "arena": {"ArrowUp": 0, "ArrowDown": 1, "ArrowRight": 2, "ArrowLeft": 3},
+    "highway": {"ArrowLeft": 0, "ArrowRight": 1, "ArrowUp": 2, "ArrowDown": 3},
+}
+CRITIQUE_WORDS = {word: value for value, word in CRITIQUE_KEYS.values()}      # "good" -> +1, "bad" -> -1
+
+
+def is_loopback(host):
+    if host in LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def key_map(kind):
+    """``{key: {"type", value}}``: what each key does on the page (the keyboard teacher's tables + arrows)."""
+    keys = {k: {"type": "action", "action": a} for k, a in ACTION_KEYS[kind].items()}
+    keys.update({k: {"type": "action", "action": a} for k, a in ARROW_KEYS[kind].items()})
+    keys.update({k: {"type": "critique", "value": word} for k, (_, word) in CRITIQUE_KEYS.items()})
+    keys.update({k: {"type": "mode", "mode": mode} for k, mode in MODE_KEYS.items()})
+    return keys
+
+
+# ---------------------------------------------------------------- what the page may send
+class Command(dict):
+    """One validated command from the page: ``{"type": "critique"|"action"|"mode", ...}``."""
+
+
+def parse_command(raw, n_actions, *, max_bytes, known_steps):
+    """A :class:`Command` from one websocket message, or :class:`messages.MessageError`.
+
+    ``known_steps``: the decision steps the page may critique (a critique without
+    ``step`` means the latest decision, as ``teleop_key`` sends it).
+    """
+    if isinstance(raw, bytes):
+        raise m.MessageError("binary", f"{WS_TOPIC}: a binary message ({len(raw)} bytes); the page sends JSON text")
+    if len(raw) > max_bytes:
+        raise m.MessageError("oversized", f"{WS_TOPIC}: {len(raw)} characters, more than {max_bytes}")
+    try:
+        obj = json.loads(raw)
+    except ValueError:
+        shown = raw if len(raw) <= 40 else raw[:40] + "…"
+        raise m.MessageError("not_json", f"{WS_TOPIC}: not JSON: {shown!r}") from None
+    if not isinstance(obj, dict) or not isinstance(obj.get("type"), str):
+        raise m.MessageError("bad_layout", f"{WS_TOPIC}: expected an object with a 'type'")
+    kind = obj["type"]
+    if kind == "critique":
+        word = obj.get("value")
+        if word not in CRITIQUE_WORDS:
+            raise m.MessageError("bad_value", f"{WS_TOPIC}: critique value {word!r}, expected 'good' or 'bad'")
+        step = obj.get("step", m.LATEST)
+        if isinstance(step, bool) or not isinstance(step, int):
+            raise m.MessageError("bad_step", f"{WS_TOPIC}: critique step {step!r} is not an integer")
+        if step != m.LATEST and step not in known_steps:
+            raise m.MessageError("unknown_step", f"{WS_TOPIC}: critique of step {step}, which is not a recent decision")
+        return Command(type="critique", step=step, value=CRITIQUE_WORDS[word])
+    if kind == "action":
+        a = obj.get("action")
+        if isinstance(a, bool) or not isinstance(a, int):
+            raise m.MessageError("bad_value", f"{WS_TOPIC}: action {a!r} is not an integer")
+        if not 0 <= a < n_actions:
+            raise m.MessageError("out_of_range", f"{WS_TOPIC}: action {a} outside 0..{n_actions - 1}")
+        return Command(type="action", action=a)
+    if kind == "mode":
+        mode = obj.get("mode")
+        if mode not in m.MODES:
+            raise m.MessageError("bad_value", f"{WS_TOPIC}: mode {mode!r} is not one of {', '.join(m.MODES)}")
+        return Command(type="mode", mode=mode)
+    shown = kind if len(kind) <= 40 else kind[:40] + "…"
+    raise m.MessageError("unknown_type", f"{WS_TOPIC}: unknown message type {shown!r}")
+
+
+# ---------------------------------------------------------------- the web side (tornado, its own thread)
+class WebServer:
+    """The HTTP server and the websocket clients; every method but the thread-safe ones runs on its loop."""
+
+    def __init__(self, *, host, port, token, inbound, wake, max_message_bytes):
+        import tornado.netutil
+        self.host, self.token, self.inbound, self.wake = host, token, inbound, wake
+        self.max_message_bytes = max_message_bytes
+        self.check_host = is_loopback(host) and not token
+        self.clients = set()
+        self.n_clients = 0
+        self.snapshot = {}             # kind -> JSON text: what a page that connects now is shown first
+        self.snapshot_lock = threading.Lock()
+        self.loop = None
+        self.started = threading.Event()
+        try:
+            self.sockets = tornado.netutil.bind_sockets(port, address=host)
+        except OSError as exc:
+            raise ParameterError(f"cannot serve on {host}:{port}: {exc.strerror or exc}") from None
+        self.port = self.sockets[0].getsockname()[1]
+        self.thread = threading.Thread(target=self._run, name="teach_web-http", daemon=True)
+
+    @property
+    def url(self):
+        shown = f"[{self.host}]" if ":" in self.host else self.host
+        return f"http://{shown}:{self.port}/"
+
+    def start(self):
+        self.thread.start()
+        self.started.wait(10.0)
+
+    def _run(self):
+        asyncio.run(self._serve())
+
+    async def _serve(self):
+        import tornado.httpserver
+        import tornado.ioloop
+        import tornado.web
+        import tornado.websocket
+        server_self = self
+
+        class Page(tornado.web.RequestHandler):
+            def prepare(self):
+                if not server_self.token_ok(self.get_query_argument("token", "")):
+                    self.set_status(403)
+                    self.finish("403: this page needs the token of the URL that teach_web printed\n")
+                elif server_self.check_host and not server_self.host_ok(self.request.host):
+                    self.set_status(403)
+                    self.finish("403: unexpected Host (serve on a loopback address by name or number)\n")
+
+            def set_default_headers(self):
+                self.set_header("Cache-Control", "no-store")
+                self.set_header("X-Frame-Options", "DENY")
+                self.set_header("Content-Security-Policy",
+                                "default-src 'self'; img-src 'self' blob: data:; connect-src 'self' ws: wss:; "
+                                "style-src 'self'; script-src 'self'; frame-ancestors 'none'")
+
+            def get(self, name="index.html"):
+                path = WEB_DIR / name
+                self.set_header("Content-Type", {"html": "text/html", "js": "text/javascript",
+                                                 "css": "text/css"}[path.suffix[1:]] + "; charset=utf-8")
+                self.finish(path.read_bytes())
+
+        class Socket(tornado.websocket.WebSocketHandler):
+            def check_origin(self, origin):
+                ok, reason = server_self.origin_ok(origin, self.request.host)
+                if not ok:
+                    server_self.inbound.put(("refused", reason))
+                    server_self.wake()
+                return ok
+
+            def get(self, *args, **kwargs):
+                if not server_self.token_ok(self.get_query_argument("token", "")):
+                    server_self.inbound.put(("refused", "token"))
+                    server_self.wake()
+                    self.set_status(403)
+                    self.finish("403: token\n")
+                    return None
+                return super().get(*args, **kwargs)
+
+            def open(self):
+                self.set_nodelay(True)
+                self.frame_busy, self.frame_next = False, None
+                server_self.clients.add(self)
+                server_self.n_clients = len(server_self.clients)
+                server_self.inbound.put(("pages",))
+                server_self.wake()
+                with server_self.snapshot_lock:
+                    first = list(server_self.snapshot.values())
+                for text in first:
+                    self.write_message(text).add_done_callback(_retrieve)
+
+            def on_message(self, message):
+                server_self.inbound.put(("message", self, message))
+                server_self.wake()
+
+            def on_close(self):
+                server_self.clients.discard(self)
+                server_self.n_clients = len(server_self.clients)
+                server_self.inbound.put(("pages",))
+                server_self.wake()
+
+        app = tornado.web.Application(
+            [(r"/", Page), (r"/(teach\.js|teach\.css)", Page), (r"/ws", Socket)],
+            websocket_max_message_size=64 * self.max_message_bytes, websocket_ping_interval=10)
+        self.http = tornado.httpserver.HTTPServer(app)
+        self.http.add_sockets(self.sockets)
+        self.loop = tornado.ioloop.IOLoop.current()
+        self.stopping = asyncio.Event()
+        self.started.set()
+        await self.stopping.wait()
+        self.http.stop()
+        for client in list(self.clients):
+            client.close(1001, "teach_web stopped")
+        await asyncio.sleep(0.05)
+
+    # ---- checks (loop thread)
+    def token_ok(self, given):
+        return not self.token or hmac.compare_digest(given.encode(), self.token.encode())
+
+    def host_ok(self, host_header):
+        name = urlsplit(f"//{host_header}").hostname or ""
+        return is_loopback(name) or name in LOOPBACK_NAMES
+
+    def origin_ok(self, origin, host_header):
+        """``(ok, reason)``: the page's own origin only (and, local without a token, a loopback Host)."""
+        if urlsplit(origin).netloc.lower() != host_header.lower():
+            return False, "origin"
+        if self.check_host and not self.host_ok(host_header):
+            return False, "host"
+        return True, ""
+
+    # ---- thread-safe: called from the ROS side
+    def send(self, kind, payload, *, keep=True):
+        """Send one JSON message to every page; ``keep``: also show it to pages that connect later."""
+        text = json.dumps(dict(payload, type=kind), separators=(",", ":"))
+        if keep:
+            with self.snapshot_lock:
+                self.snapshot[kind] = text
+        if self.loop is not None:
+            self.loop.add_callback(self._send_all, text)
+
+    def send_frame(self, jpeg: bytes):
+        if self.loop is not None:
+            self.loop.add_callback(self._frame_all, jpeg)
+
+    def stop(self):
+        if self.loop is not None and self.thread.is_alive():
+            self.loop.add_callback(self.stopping.set)
+            self.thread.join(timeout=3.0)
+
+    # ---- loop thread
+    def _send_all(self, text):
+        for client in list(self.clients):
+            try:
+                client.write_message(text).add_done_callback(_retrieve)
+            except Exception:          # tornado.websocket.WebSocketClosedError: it is going away
+                self.clients.discard(client)
+
+    def _frame_all(self, jpeg):
+        for client in list(self.clients):
+            if client.frame_busy:
+                client.frame_next = jpeg         # the latest frame only: a slow page skips frames
+            else:
+                self._write_frame(client, jpeg)
+
+    def _write_frame(self, client, jpeg):
+        try:
+            future = client.write_message(jpeg, binary=True)
+        except Exception:
+            self.clients.discard(client)
+            return
+        client.frame_busy = True
+
+        def done(f):
+            _retrieve(f)
+            client.frame_busy = False
+            nxt, client.frame_next = client.frame_next, None
+            if nxt is not None and client in self.clients:
+                self._write_frame(client, nxt)
+
+        future.add_done_callback(done)
+
+
+def _retrieve(future):
+    """Mark a write's outcome as seen: a page that closed mid-write is not an error worth a log line."""
+    if not future.cancelled():
+        future.exception()
+
+
+# ---------------------------------------------------------------- the node
+class TeachWeb(Node):
+    prog = "teach_web"
+
+    def __init__(self, **kwargs):
+        super().__init__("teach_web", **kwargs)
+        domain_file = declare(self, "domain_file", "grid_10x10", "domain YAML file, or a shipped domain's name",
+                              read_only=True)
+        host = declare(self, "host", "127.0.0.1", "address to serve the page on; any address but a loopback one "
+                                                  "requires the token", read_only=True)
+        port = declare(self, "port", 8080, "TCP port of the page (0: any free port)", lo=0, hi=65535,
+                       read_only=True)
+        token = declare(self, "token", "", "secret the page's URL must carry (?token=...); empty: none on a "
+                                           "loopback host, a fresh one printed at start otherwise", read_only=True)
+        self.camera_fps = declare(self, "camera_fps", 20.0, "most camera frames a second sent to the page",
+                                  lo=0.5, hi=60.0, read_only=True)
+        self.jpeg_quality = declare(self, "jpeg_quality", 80, "JPEG quality of the camera frames", lo=10, hi=100,
+                                    read_only=True)
+        transition_model = declare(self, "transition_model", "",
+                                   "§7 transition model to score θ on (as the estimator plans); empty: nominal",
+                                   read_only=True)
+        self.max_message_bytes = declare(self, "max_message_bytes", 4096,
+                                         "longest websocket message accepted from the page", lo=64, hi=1 << 20,
+                                         read_only=True)
+        self.world = load_world(domain_file)
+        self.spec = self.world.spec
+        if self.spec.kind not in ACTION_KEYS:
+            raise DomainNotSupported(f"{self.spec.source}: teach_web teaches grid, arena and highway domains, "
+                                     f"not {self.spec.kind!r}")
+        self.n, self.k = self.world.n_states, self.world.n_actions
+        self.hw = self.world if self.spec.kind == "highway" else None
+        self.scorer = None
+        if self.world.true_theta is not None:
+            self.scorer = Scorer(planning_mdp(self.world, transition_model), self.world.true_theta)
+        if not is_loopback(host) and not token:
+            token = secrets.token_urlsafe(16)
+
+        self.diag = Diagnostics(self, hardware_id=self.world.name)
+        for key in ("pages connected", "critiques", "demonstrations", "mode changes", "camera frames sent",
+                    "websocket refused"):
+            self.diag.set(key, 0)
+        self.pub_mode = topics.publisher(self, topics.MODE)
+        self.pub_action = topics.publisher(self, topics.TEACHER_ACTION)
+        self.pub_critique = topics.publisher(self, topics.CRITIQUE)
+        self.pub_cmd_vel = topics.publisher(self, topics.CMD_VEL)
+
+        self.inbound = queue.SimpleQueue()
+        self.guard = self.create_guard_condition(self.on_inbound)
+        self.web = WebServer(host=host, port=port, token=token, inbound=self.inbound, wake=self.guard.trigger,
+                             max_message_bytes=self.max_message_bytes)
+        self.recent_steps = deque(maxlen=64)
+        self.critiqued = set()
+        self.state = None
+        self.pi = None
+        self.theta = None
+        self.curve = []
+        self.estimator_updates = None
+        self.web.send("config", self.config())
+
+        topics.subscription(self, topics.DECISION, self.on_decision)
+        topics.subscription(self, topics.STATE, self.on_state)
+        topics.subscription(self, topics.MODE, self.on_mode)
+        topics.subscription(self, topics.REWARD, self.on_reward)
+        topics.subscription(self, topics.POLICY, self.on_policy)
+        topics.subscription(self, topics.DIAGNOSTICS, self.on_diagnostics)
+        if self.spec.kind == "arena":
+            self.camera = CameraFeed(self)
+        self.web.start()
+        self.diag.set("url", self.web.url)
+        self.diag.set("token required", bool(token))
+        shown = self.web.url + (f"?token={token}" if token else "")
+        self.get_logger().info(f"teaching page on {shown}")
+        print(f"teach_web: open {shown}", flush=True)
+        self.diag.publish()            # where the page is, at once (tools and tests look here)
+
+    def config(self):
+        spec = self.spec
+        out = {"domain": spec.name, "kind": spec.kind, "features": list(self.world.feature_names),
+               "actions": [a.replace("_", " ") for a in spec.actions], "modes": list(m.MODES),
+               "keys": key_map(spec.kind), "camera": spec.kind == "arena",
+               "curve": "normalised score" if self.scorer is not None else "log-likelihood"}
+        if self.hw is not None:
+            out.update(lanes=list(self.hw.lanes), speeds=list(self.hw.speed_names), window=self.hw.window)
+        else:
+            out.update(rows=spec.rows, cols=spec.cols,
+                       cells=[[spec.cell(r, c) for c in range(spec.cols)] for r in range(spec.rows)],
+                       goal=list(spec.goal))
+        return out
+
+    def view(self, state):
+        """Where the robot is, for the page to draw: cell (and heading), or the car on the road."""
+        if self.hw is not None:
+            st = self.hw.state_of(state)
+            return {"lane": st.lane, "speed": st.speed, "gaps": list(st.gaps),
+                    "collision": bool(self.hw.is_collision[int(state)])}
+        cell, heading = divmod(int(state), 4) if self.spec.kind == "arena" else (int(state), None)
+        r, c = divmod(cell, self.spec.cols)
+        out = {"row": r, "col": c}
+        if heading is not None:
+            out.update(heading=heading, facing=HEADINGS[heading])
+        return out
+
+    def words(self, state, action=None):
+        return describe(self.spec, state, action, self.hw)
+
+    # ------------------------------------------------------------ from the graph
+    def on_decision(self, msg):
+        try:
+            d = m.unpack_decision(msg, self.n, self.k)
+        except m.MessageError as exc:
+            self.diag.reject(topics.DECISION.name, exc)
+            return
+        self.recent_steps.append(d.step)
+        self.web.send("decision", {"step": d.step, "state": d.state, "action": d.action,
+                                   "words": self.words(d.state, d.action), "view": self.view(d.state),
+                                   "greedy": self.greedy(d.state)})
+
+    def on_state(self, msg):
+        try:
+            self.state = m.unpack_state(msg, self.n)
+        except m.MessageError as exc:
+            self.diag.reject(topics.STATE.name, exc)
+            return
+        self.web.send("state", {"state": self.state, "words": self.words(self.state), "view": self.view(self.state),
+                                "greedy": self.greedy(self.state)})
+
+    def on_mode(self, msg):
+        try:
+            mode = m.unpack_mode(msg)
+        except m.MessageError as exc:
+            self.diag.reject(topics.MODE.name, exc)
+            return
+        self.diag.set("mode", mode)
+        self.web.send("mode", {"mode": mode})
+
+    def on_reward(self, msg):
+        try:
+            self.theta = m.unpack_reward(msg, self.world.feature_names)
+        except m.MessageError as exc:
+            self.diag.reject(topics.REWARD.name, exc)
+            return
+        self.send_estimate()
+
+    def on_policy(self, msg):
+        try:
+            self.pi = m.unpack_policy(msg, self.n, self.k)
+        except m.MessageError as exc:
+            self.diag.reject(topics.POLICY.name, exc)
+            return
+        self.send_estimate()
+
+    def greedy(self, state):
+        return None if self.pi is None else int(np.argmax(self.pi[int(state)]))
+
+    def send_estimate(self):
+        """θ, the reward per cell and the greedy moves: one message, redrawn by the page."""
+        if self.theta is None:
+            return
+        out = {"theta": [float(v) for v in self.theta]}
+        if self.hw is None:
+            out["cells"] = cell_rewards(self.world, self.theta).tolist()
+            if self.pi is not None:
+                out["moves"] = self.greedy_moves(np.argmax(self.pi, axis=1)).tolist()
+        if self.state is not None:
+            out["greedy"] = self.greedy(self.state)
+        self.diag.count("estimates shown")
+        self.web.send("estimate", out)
+
+    def greedy_moves(self, policy):
+        """``(rows, cols)`` the cell each cell's greedy move leads to (arena: through rotations)."""
+        if self.spec.kind == "arena":
+            from epuck_sim.figures import greedy_moves
+            return greedy_moves(self.world, policy)
+        # the grid world: where each greedy action leads when it does not fail
+        return self.world.next_cell[np.arange(self.n), policy].reshape(self.spec.rows, self.spec.cols)
+
+    def on_diagnostics(self, msg):
+        values = status_values(msg, "reward_estimator")
+        if values is None:
+            return
+        try:
+            counts = {k: int(values[k]) for k in ("records", "critiques", "updates")}
+        except (KeyError, ValueError):
+            return
+        out = dict(counts)
+        if "log-likelihood" in values:
+            out["log_likelihood"] = _float(values["log-likelihood"])
+        if counts["updates"] != self.estimator_updates:
+            self.estimator_updates = counts["updates"]
+            theta = _theta(values.get("theta", ""), len(self.world.feature_names))
+            if counts["updates"] > 0 and theta is not None:
+                y = (float(self.scorer.normalised(theta)) if self.scorer is not None
+                     else out.get("log_likelihood"))
+                if y is not None:
+                    self.curve.append([counts["critiques"], y])
+        out["curve"] = self.curve
+        self.web.send("progress", out)
+
+    # ------------------------------------------------------------ from the page (executor thread)
+    def on_inbound(self):
+        while True:
+            try:
+                item = self.inbound.get_nowait()
+            except queue.Empty:
+                break
+            if item[0] == "pages":
+                continue
+            if item[0] == "refused":
+                self.diag.count("websocket refused")
+                self.diag.count(f"websocket refused {item[1]}")
+                self.get_logger().warning(f"refused a websocket: wrong {item[1]} (not this page)")
+                continue
+            _, client, raw = item
+            try:
+                cmd = parse_command(raw, self.k, max_bytes=self.max_message_bytes, known_steps=self.recent_steps)
+                self.apply(cmd)
+            except m.MessageError as exc:
+                self.diag.reject(WS_TOPIC, exc)
+                self.web.send("error", {"text": str(exc)}, keep=False)
+        self.diag.set("pages connected", self.web.n_clients)
+
+    def apply(self, cmd):
+        if cmd["type"] == "critique":
+            step = cmd["step"]
+            if step == m.LATEST and self.recent_steps:
+                step = self.recent_steps[-1]
+            if step != m.LATEST and step in self.critiqued:
+                raise m.MessageError("duplicate", f"{WS_TOPIC}: step {step} was already critiqued")
+            self.pub_critique.publish(m.pack_critique(m.Critique(step, cmd["value"])))
+            self.critiqued.add(step)
+            self.diag.count("critiques")
+            self.web.send("critiqued", {"step": step, "value": cmd["value"]})
+        elif cmd["type"] == "action":
+            self.pub_action.publish(m.pack_action(cmd["action"]))
+            self.diag.count("demonstrations")
+            self.web.send("demonstrated", {"action": cmd["action"]}, keep=False)
+        else:
+            self.pub_mode.publish(m.pack_mode(cmd["mode"]))
+            self.diag.count("mode changes")
+
+    # ------------------------------------------------------------ exit
+    def shutdown(self):
+        """Pause and stop the robot (as teleop_key does), then close the page's connections."""
+        self.pub_mode.publish(m.pack_mode("pause"))
+        self.pub_cmd_vel.publish(Twist())
+        for pub in (self.pub_mode, self.pub_cmd_vel):
+            pub.wait_for_all_acked(Duration(seconds=1.0))
+        self.web.stop()
+
+    def destroy_node(self):
+        self.web.stop()
+        super().destroy_node()
+
+
+class CameraFeed:
+    """Arena: the overhead camera as JPEG with the tracked pose drawn, at most ``camera_fps`` a second."""
+
+    RECALIBRATE = 30           # frames to wait before trying again when the arena frame is not found
+
+    def __init__(self, node: TeachWeb):
+        from epuck_sim import ros_common as rc
+        from sensor_msgs.msg import CameraInfo, Image
+        self.node = node
+        self.K = None
+        self.calibration = None
+        self.retry_in = 0
+        self.pose = None
+        self.last_sent = 0.0
+        self.period = 1.0 / node.camera_fps
+        node.create_subscription(Image, rc.IMAGE, self.on_image, rc.SENSOR)
+        node.create_subscription(CameraInfo, rc.CAMERA_INFO, self.on_camera_info, rc.SENSOR)
+        topics.subscription(node, topics.POSE, self.on_pose)
+
+    def on_camera_info(self, msg):
+        self.K = np.array(msg.k, dtype=float).reshape(3, 3)
+
+    def on_pose(self, msg):
+        from epuck_sim.ros_common import quaternion_yaw
+        p = msg.pose
+        self.pose = (p.position.x, p.position.y, quaternion_yaw(p.orientation))
+        self.node.web.send("pose", {"x": p.position.x, "y": p.position.y, "yaw": self.pose[2]})
+
+    def on_image(self, msg):
+        import cv2
+        from epuck_sim import tracking
+        from epuck_sim.simulation import MARKER_HEIGHT
+        now = time.monotonic()
+        if self.node.web.n_clients == 0 or now - self.last_sent < self.period:
+            return
+        if msg.encoding != "rgb8" or len(msg.data) != msg.step * msg.height or msg.step < 3 * msg.width:
+            self.node.diag.reject(IMAGE_TOPIC, m.MessageError(
+                "bad_layout", f"{IMAGE_TOPIC}: expected rgb8 of {msg.height} rows of {msg.step} bytes"))
+            return
+        self.last_sent = now
+        rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)
+        rgb = rows[:, :3 * msg.width].reshape(msg.height, msg.width, 3)
+        if self.calibration is None and self.K is not None:
+            if self.retry_in > 0:
+                self.retry_in -= 1
+            else:
+                world = self.node.world
+                try:
+                    self.calibration = tracking.calibrate(rgb, self.K, (world.width, world.height))
+                except tracking.TrackingError as exc:
+                    self.node.get_logger().warning(f"camera frame not calibrated (pose not drawn): {exc}")
+                    self.retry_in = self.RECALIBRATE
+        if self.calibration is not None:
+            rgb = tracking.draw_pose(rgb, self.calibration, self.pose, MARKER_HEIGHT)
+        ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
+                                [cv2.IMWRITE_JPEG_QUALITY, self.node.jpeg_quality])
+        if ok:
+            self.node.web.send_frame(jpeg.tobytes())
+            self.node.diag.count("camera frames sent")
+
+
+def _float(text):
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def _theta(text, m_features):
+    try:
+        theta = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        return None
+    return theta if theta.shape == (m_features,) and np.all(np.isfinite(theta)) else None
+
+
+def main(args=None):
+    return run_node(TeachWeb, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,380 @@
+// The IRLDC teaching page: one websocket to teach_web; everything drawn from what it sends.
+// window.teach holds the page's state (read by the browser tests and the benchmark).
+"use strict";
+
+const teach = window.teach = {
+  config: null, mode: null, state: null, decision: null, estimate: null, progress: null, pose: null,
+  connected: false, frames: 0, frameTimes: [], frameSize: null, mapDraws: 0, errors: [], clicks: [],
+  critiqued: {}, ws: null,
+};
+
+const FEATURE_COLOURS = {
+  ground: "#d7ccc8", puddle: "#64b5f6", grass: "#81c784", obstacle: "#546e7a", goal: "#ffd54f",
+  white: "#fafafa", green: "#66bb6a", blue: "#42a5f5", gray: "#78909c", red: "#ef5350",
+};
+const PALETTE = ["#a1887f", "#4fc3f7", "#aed581", "#90a4ae", "#ffb74d", "#ba68c8", "#4db6ac"];
+const $ = (id) => document.getElementById(id);
+
+function featureColour(name) {
+  if (FEATURE_COLOURS[name]) return FEATURE_COLOURS[name];
+  const i = teach.config.features.indexOf(name);
+  return PALETTE[(i < 0 ? 0 : i) % PALETTE.length];
+}
+
+// ------------------------------------------------------------------ the link
+function connect() {
+  const token = new URLSearchParams(location.search).get("token");
+  const url = (location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws" +
+              (token ? "?token=" + encodeURIComponent(token) : "");
+  const ws = new WebSocket(url);
+  ws.binaryType = "blob";
+  teach.ws = ws;
+  ws.onopen = () => { teach.connected = true; link(true); };
+  ws.onclose = () => { teach.connected = false; link(false); setTimeout(connect, 1000); };
+  ws.onmessage = (event) => {
+    if (typeof event.data === "string") receive(JSON.parse(event.data));
+    else frame(event.data);
+  };
+}
+
+function link(up) {
+  const el = $("link");
+  el.className = "link " + (up ? "up" : "down");
+  el.textContent = up ? "connected" : "not connected (retrying)";
+}
+
+function send(obj) {
+  if (teach.ws && teach.ws.readyState === WebSocket.OPEN) teach.ws.send(JSON.stringify(obj));
+}
+
+function receive(msg) {
+  switch (msg.type) {
+    case "config": setup(msg); break;
+    case "mode": teach.mode = msg.mode; showMode(); break;
+    case "state": teach.state = msg; drawWorld(); drawMap(false); showWhere(); break;
+    case "decision": teach.decision = msg; showDecision(); drawWorld(); break;
+    case "critiqued": teach.critiqued[msg.step] = msg.value; showDecision(); break;
+    case "demonstrated": $("error").textContent = ""; break;
+    case "estimate": teach.estimate = msg; drawMap(true); break;
+    case "progress": teach.progress = msg; drawCurve(); break;
+    case "pose": teach.pose = msg; showWhere(); break;
+    case "error": teach.errors.push(msg.text); $("error").textContent = msg.text; break;
+  }
+}
+
+// ------------------------------------------------------------------ controls
+function setup(config) {
+  teach.config = config;
+  $("domain").textContent = `— ${config.domain} (${config.kind})`;
+  const modes = $("modes");
+  modes.replaceChildren();
+  const modeKey = {};
+  for (const [key, k] of Object.entries(config.keys)) if (k.type === "mode") modeKey[k.mode] = key;
+  for (const mode of config.modes) {
+    const b = document.createElement("button");
+    b.id = "mode-" + mode;
+    b.dataset.mode = mode;
+    b.append(mode + " ");
+    const kbd = document.createElement("kbd");
+    kbd.textContent = modeKey[mode] === " " ? "space" : (modeKey[mode] || "");
+    b.append(kbd);
+    b.onclick = () => send({type: "mode", mode});
+    modes.append(b);
+  }
+  const actions = $("actions");
+  actions.replaceChildren();
+  const keysOf = {};
+  for (const [key, k] of Object.entries(config.keys)) {
+    if (k.type === "action") (keysOf[k.action] = keysOf[k.action] || []).push(ARROWS[key] || key);
+  }
+  config.actions.forEach((name, a) => {
+    const b = document.createElement("button");
+    b.id = "action-" + a;
+    b.className = "action";
+    b.append(name + " ");
+    const kbd = document.createElement("kbd");
+    kbd.textContent = (keysOf[a] || []).join(" ");
+    b.append(kbd);
+    b.onclick = () => send({type: "action", action: a});
+    actions.append(b);
+  });
+  $("hint").textContent = "In demonstrate mode the buttons or keys move the robot; in learn mode say " +
+                          "Good (g) or Bad (b) about each decision.";
+  $("good").onclick = (e) => critique("good", e);
+  $("bad").onclick = (e) => critique("bad", e);
+  if (config.camera) {
+    $("world-title").textContent = "Overhead camera";
+  } else if (config.kind === "highway") {
+    $("world-title").textContent = "The road";
+    $("map-title").textContent = "What it has learned (θ per feature)";
+  } else {
+    $("world-title").textContent = "The world";
+  }
+  $("curve").dataset.label = config.curve;
+  showMode(); drawWorld(); drawMap(false); drawCurve();
+}
+
+const ARROWS = {ArrowUp: "↑", ArrowDown: "↓", ArrowLeft: "←", ArrowRight: "→"};
+
+function critique(word, event) {
+  const d = teach.decision;
+  if (!d || teach.critiqued[d.step] !== undefined) return;
+  teach.clicks.push({step: d.step, value: word, t: performance.timeOrigin + event.timeStamp});
+  send({type: "critique", value: word, step: d.step});
+}
+
+document.addEventListener("keydown", (event) => {
+  if (!teach.config || event.ctrlKey || event.metaKey || event.altKey) return;
+  const k = teach.config.keys[event.key];
+  if (!k) return;
+  event.preventDefault();
+  if (k.type === "critique") critique(k.value, event);
+  else if (k.type === "action") send({type: "action", action: k.action});
+  else if (k.type === "mode") send({type: "mode", mode: k.mode});
+});
+
+function showMode() {
+  for (const b of document.querySelectorAll("#modes button")) b.classList.toggle("on", b.dataset.mode === teach.mode);
+  for (const b of document.querySelectorAll("button.action")) b.disabled = teach.mode !== "demonstrate";
+  showDecision();
+}
+
+function showDecision() {
+  const d = teach.decision;
+  const verdict = $("verdict");
+  if (!d) return;
+  const given = teach.critiqued[d.step];
+  $("decision").textContent = `step ${d.step}: ${d.words}`;
+  const open = given === undefined && teach.mode === "learn";
+  $("good").disabled = !open;
+  $("bad").disabled = !open;
+  verdict.className = given === 1 ? "good" : given === -1 ? "bad" : "";
+  verdict.textContent = given === 1 ? "you said: good" : given === -1 ? "you said: bad" : "";
+}
+
+function showWhere() {
+  const s = teach.state, p = teach.pose, parts = [];
+  if (s) parts.push(`robot at ${s.words}`);
+  if (p) parts.push(`tracked pose (${p.x.toFixed(3)}, ${p.y.toFixed(3)}) m, ` +
+                    `${Math.round(p.yaw * 180 / Math.PI) || 0}°`);
+  $("where").textContent = parts.join(" — ");
+}
+
+// ------------------------------------------------------------------ the world
+function frame(blob) {
+  createImageBitmap(blob).then((bitmap) => {
+    const canvas = $("world");
+    if (canvas.width !== bitmap.width || canvas.height !== bitmap.height) {
+      canvas.width = bitmap.width; canvas.height = bitmap.height;
+    }
+    canvas.getContext("2d").drawImage(bitmap, 0, 0);
+    teach.frameSize = [bitmap.width, bitmap.height];
+    bitmap.close();
+    teach.frames += 1;
+    teach.frameTimes.push(performance.now());
+    if (teach.frameTimes.length > 300) teach.frameTimes.shift();
+  });
+}
+
+function drawWorld() {
+  const c = teach.config;
+  if (!c || c.camera) {
+    if (c && teach.frames === 0) message($("world"), "waiting for the overhead camera…");
+    return;
+  }
+  if (c.kind === "highway") drawRoad(); else drawGrid();
+}
+
+function message(canvas, text) {
+  const g = canvas.getContext("2d");
+  g.fillStyle = "#eceff1"; g.fillRect(0, 0, canvas.width, canvas.height);
+  g.fillStyle = "#555"; g.font = "16px sans-serif"; g.textAlign = "center";
+  g.fillText(text, canvas.width / 2, canvas.height / 2);
+}
+
+function cellGeometry(canvas, c) {
+  const size = Math.min(canvas.width / c.cols, canvas.height / c.rows);
+  // the printed map's order: row rows-1 at the top
+  return {size, x: (col) => col * size, y: (row) => (c.rows - 1 - row) * size};
+}
+
+function drawGrid() {
+  const c = teach.config, canvas = $("world"), g = canvas.getContext("2d");
+  canvas.width = 640; canvas.height = Math.round(640 * c.rows / c.cols);
+  const geo = cellGeometry(canvas, c);
+  for (let r = 0; r < c.rows; r++) for (let col = 0; col < c.cols; col++) {
+    g.fillStyle = featureColour(c.cells[r][col]);
+    g.fillRect(geo.x(col), geo.y(r), geo.size, geo.size);
+    g.strokeStyle = "#0003"; g.strokeRect(geo.x(col), geo.y(r), geo.size, geo.size);
+  }
+  const d = teach.decision, s = teach.state;
+  const at = s ? s.view : d ? d.view : null;
+  if (at) robot(g, geo, at, "#263238");
+  if (d && (!s || s.state === d.state)) arrowFor(g, geo, d.view, d.action, "#d32f2f");
+}
+
+function robot(g, geo, v, colour) {
+  const cx = geo.x(v.col) + geo.size / 2, cy = geo.y(v.row) + geo.size / 2;
+  g.fillStyle = colour; g.beginPath(); g.arc(cx, cy, geo.size * 0.28, 0, 2 * Math.PI); g.fill();
+  if (v.heading !== undefined) {
+    const a = v.heading * Math.PI / 2;
+    g.strokeStyle = "#fff"; g.lineWidth = 3; g.beginPath(); g.moveTo(cx, cy);
+    g.lineTo(cx + Math.cos(a) * geo.size * 0.28, cy - Math.sin(a) * geo.size * 0.28); g.stroke();
+    g.lineWidth = 1;
+  }
+}
+
+function arrowFor(g, geo, v, action, colour) {
+  // grid: up, down, left, right, stay in screen directions; the arena's decision is shown in words
+  const dirs = {0: [0, -1], 1: [0, 1], 2: [-1, 0], 3: [1, 0]};
+  if (teach.config.kind !== "grid" || !(action in dirs)) return;
+  const cx = geo.x(v.col) + geo.size / 2, cy = geo.y(v.row) + geo.size / 2;
+  const [dx, dy] = dirs[action];
+  arrow(g, cx, cy, cx + dx * geo.size * 0.8, cy + dy * geo.size * 0.8, colour, 3);
+}
+
+function arrow(g, x0, y0, x1, y1, colour, width) {
+  const a = Math.atan2(y1 - y0, x1 - x0), h = 4 + 2 * width;
+  g.strokeStyle = g.fillStyle = colour; g.lineWidth = width;
+  g.beginPath(); g.moveTo(x0, y0); g.lineTo(x1, y1); g.stroke();
+  g.beginPath(); g.moveTo(x1, y1);
+  g.lineTo(x1 - h * Math.cos(a - 0.4), y1 - h * Math.sin(a - 0.4));
+  g.lineTo(x1 - h * Math.cos(a + 0.4), y1 - h * Math.sin(a + 0.4)); g.fill();
+  g.lineWidth = 1;
+}
+
+function drawRoad() {
+  const c = teach.config, canvas = $("world"), g = canvas.getContext("2d");
+  canvas.width = 480; canvas.height = 480;
+  const lanes = c.lanes.length, rows = c.window, laneW = 120, left = (canvas.width - lanes * laneW) / 2;
+  const rowH = (canvas.height - 60) / rows;
+  g.fillStyle = "#607d8b"; g.fillRect(0, 0, canvas.width, canvas.height);
+  g.fillStyle = "#37474f"; g.fillRect(left, 0, lanes * laneW, canvas.height);
+  g.fillStyle = "#fff"; g.font = "14px sans-serif"; g.textAlign = "center";
+  c.lanes.forEach((name, i) => g.fillText(name, left + (i + 0.5) * laneW, 18));
+  const step = teach.decision ? teach.decision.step : 0;
+  g.strokeStyle = "#eee"; g.setLineDash([18, 18]); g.lineDashOffset = -(step % 2) * 18; g.lineWidth = 3;
+  for (let i = 1; i < lanes; i++) {
+    g.beginPath(); g.moveTo(left + i * laneW, 30); g.lineTo(left + i * laneW, canvas.height); g.stroke();
+  }
+  g.setLineDash([]); g.lineWidth = 1;
+  const msg = teach.decision && (!teach.state || teach.state.state === teach.decision.state) ? teach.decision : teach.state;
+  if (!msg) return;
+  const v = msg.view, rowY = (gap) => canvas.height - (gap + 0.5) * rowH;
+  const car = (lane, gap, colour) => {
+    g.fillStyle = colour;
+    g.fillRect(left + lane * laneW + 30, rowY(gap) - rowH * 0.32, laneW - 60, rowH * 0.64);
+  };
+  v.gaps.forEach((gap, lane) => { if (gap < rows) car(lane, gap, "#ffca28"); });
+  car(v.lane, 0, v.collision ? "#e53935" : "#26c6da");
+  g.fillStyle = "#fff"; g.textAlign = "left";
+  g.fillText(`${c.speeds[v.speed]} speed` + (v.collision ? " — COLLISION" : ""), 8, canvas.height - 8);
+  if (msg === teach.decision) {
+    const dx = {0: -1, 1: 1}[msg.action] || 0, dy = {2: -1, 3: 1}[msg.action] || 0;
+    const cx = left + (v.lane + 0.5) * laneW, cy = rowY(0);
+    if (dx || dy) arrow(g, cx, cy, cx + dx * laneW * 0.7, cy + dy * rowH * 0.7, "#fff", 3);
+  }
+}
+
+// ------------------------------------------------------------------ the learned reward
+function drawMap(fresh) {
+  const c = teach.config, e = teach.estimate, canvas = $("map");
+  if (!c) return;
+  if (!e) { message(canvas, "no estimate yet"); return; }
+  if (c.kind === "highway") drawTheta(); else drawCells();
+  if (fresh) { teach.mapDraws += 1; teach.mapValues = e.cells || e.theta; }
+}
+
+function valueColour(x) {            // blue (0) -> white (1/2) -> red (1), as irldc/reward_map
+  const t = x < 0.5 ? x / 0.5 : (1 - x) / 0.5;
+  const u = Math.round(255 * t);
+  return x < 0.5 ? `rgb(${u},${u},255)` : `rgb(255,${u},${u})`;
+}
+
+function drawCells() {
+  const c = teach.config, e = teach.estimate, canvas = $("map"), g = canvas.getContext("2d");
+  canvas.width = 480; canvas.height = Math.round(480 * c.rows / c.cols);
+  const geo = cellGeometry(canvas, c);
+  const flat = e.cells.flat(), lo = Math.min(...flat), hi = Math.max(...flat), span = hi > lo ? hi - lo : 1;
+  g.textAlign = "center";
+  for (let r = 0; r < c.rows; r++) for (let col = 0; col < c.cols; col++) {
+    const x = geo.x(col), y = geo.y(r);
+    g.fillStyle = valueColour((e.cells[r][col] - lo) / span);
+    g.fillRect(x, y, geo.size, geo.size);
+    g.strokeStyle = "#0002"; g.strokeRect(x, y, geo.size, geo.size);
+    g.fillStyle = "#222"; g.font = `${Math.max(8, geo.size * 0.2)}px sans-serif`;
+    g.fillText(e.cells[r][col].toFixed(1), x + geo.size / 2, y + geo.size * 0.88);
+    if (e.moves && !c.goal.includes(c.cells[r][col])) {
+      const dest = e.moves[r][col], dr = Math.floor(dest / c.cols), dc = dest % c.cols;
+      const cx = x + geo.size / 2, cy = y + geo.size / 2;
+      if (dr === r && dc === col) {
+        g.fillStyle = "#000"; g.beginPath(); g.arc(cx, cy, 3, 0, 2 * Math.PI); g.fill();
+      } else {
+        arrow(g, cx - (dc - col) * geo.size * 0.18, cy + (dr - r) * geo.size * 0.18,
+              cx + (dc - col) * geo.size * 0.36, cy - (dr - r) * geo.size * 0.36, "#000", 1.5);
+      }
+    }
+  }
+  if (teach.state) {
+    const v = teach.state.view;
+    g.strokeStyle = "#000"; g.lineWidth = 3; g.strokeRect(geo.x(v.col) + 2, geo.y(v.row) + 2, geo.size - 4, geo.size - 4);
+    g.lineWidth = 1;
+  }
+}
+
+function drawTheta() {
+  const c = teach.config, e = teach.estimate, canvas = $("map"), g = canvas.getContext("2d");
+  canvas.width = 480; canvas.height = 300;
+  g.fillStyle = "#fff"; g.fillRect(0, 0, canvas.width, canvas.height);
+  const n = e.theta.length, span = Math.max(1e-9, ...e.theta.map(Math.abs));
+  const mid = canvas.width / 2 + 40, half = canvas.width / 2 - 60, rowH = (canvas.height - 50) / n;
+  g.font = "13px sans-serif";
+  e.theta.forEach((v, i) => {
+    const y = 10 + i * rowH, w = v / span * half;
+    g.fillStyle = v >= 0 ? "#ef5350" : "#42a5f5";
+    g.fillRect(Math.min(mid, mid + w), y + 3, Math.abs(w), rowH - 6);
+    g.fillStyle = "#222"; g.textAlign = "right"; g.fillText(c.features[i], mid - half - 6, y + rowH * 0.65);
+    g.textAlign = v >= 0 ? "left" : "right";
+    g.fillText(v.toFixed(2), mid + w + (v >= 0 ? 4 : -4), y + rowH * 0.65);
+  });
+  g.strokeStyle = "#999"; g.beginPath(); g.moveTo(mid, 5); g.lineTo(mid, canvas.height - 40); g.stroke();
+  const greedy = teach.state && teach.state.greedy !== null ? teach.state.greedy : e.greedy;
+  g.textAlign = "left"; g.fillStyle = "#222";
+  if (greedy !== null && greedy !== undefined) g.fillText(`greedy here: ${c.actions[greedy]}`, 10, canvas.height - 14);
+}
+
+// ------------------------------------------------------------------ the learning curve
+function drawCurve() {
+  const p = teach.progress, canvas = $("curve"), g = canvas.getContext("2d");
+  g.fillStyle = "#fff"; g.fillRect(0, 0, canvas.width, canvas.height);
+  if (!teach.config) return;
+  const label = teach.config.curve;
+  const pts = p ? p.curve : [];
+  const L = 50, R = canvas.width - 12, T = 12, B = canvas.height - 34;
+  const xs = pts.map((q) => q[0]), ys = pts.map((q) => q[1]);
+  const xmax = Math.max(10, ...xs);
+  let ylo = Math.min(...ys), yhi = Math.max(...ys);
+  if (label === "normalised score") { ylo = Math.min(0, ylo); yhi = Math.max(1, yhi); }
+  if (!pts.length) { ylo = 0; yhi = 1; }
+  if (yhi - ylo < 1e-9) { ylo -= 1; yhi += 1; }
+  const X = (x) => L + (R - L) * x / xmax, Y = (y) => B - (B - T) * (y - ylo) / (yhi - ylo);
+  g.strokeStyle = "#999"; g.beginPath(); g.moveTo(L, T); g.lineTo(L, B); g.lineTo(R, B); g.stroke();
+  g.fillStyle = "#444"; g.font = "12px sans-serif"; g.textAlign = "right";
+  g.fillText(yhi.toFixed(2), L - 4, T + 8); g.fillText(ylo.toFixed(2), L - 4, B);
+  g.textAlign = "center"; g.fillText("critiques", (L + R) / 2, canvas.height - 6);
+  g.fillText(String(xmax), R, B + 14); g.fillText("0", L, B + 14);
+  g.save(); g.translate(12, (T + B) / 2); g.rotate(-Math.PI / 2); g.fillText(label, 0, 0); g.restore();
+  if (pts.length) {
+    g.strokeStyle = "#1e88e5"; g.lineWidth = 2; g.beginPath();
+    pts.forEach((q, i) => (i ? g.lineTo(X(q[0]), Y(q[1])) : g.moveTo(X(q[0]), Y(q[1]))));
+    g.stroke(); g.lineWidth = 1;
+    g.fillStyle = "#1e88e5";
+    for (const q of pts) { g.beginPath(); g.arc(X(q[0]), Y(q[1]), 3, 0, 2 * Math.PI); g.fill(); }
+  }
+  if (p) {
+    const last = pts.length ? `; ${label} ${pts[pts.length - 1][1].toFixed(3)}` : "";
+    $("counts").textContent = `records ${p.records} · critiques ${p.critiques} · updates ${p.updates}${last}`;
+  }
+}
+
+connect();

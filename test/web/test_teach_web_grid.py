@@ -1,0 +1,81 @@
+"""teach_web in a real browser over a real graph (grid): what the person clicks reaches the estimator.
+
+learner, reward_estimator and teach_web are the built executables over real DDS on a private
+domain; the page is Debian's chromium. The learner waits for each critique (a long
+``critique_window``), so every decision on the page is one the person answers.
+"""
+
+import numpy as np
+import pytest
+
+from irldc_core import GridWorld
+from irldc_ros import experience_log as xlog
+from irldc_ros import messages as m
+from irldc_ros import topics
+from irldc_ros.reward_map import cell_rewards
+
+from web_helpers import open_page, screenshot, start_teach_web, web_diag
+
+pytestmark = pytest.mark.ros
+
+LEARNER = {"mode": "pause", "critique_window": 60.0, "step_period": 0.05, "seed": 0, "exploration": "greedy"}
+
+
+def estimator_diag(probe):
+    return probe.diag(topics.DIAGNOSTICS.name, "/reward_estimator") or {}
+
+
+def test_clicks_and_keys_on_the_page_are_the_critiques_the_estimator_records(nodes, probe, browser_page, tmp_path):
+    world = GridWorld()
+    page = browser_page
+    logs = tmp_path / "logs"
+    nodes.start("reward_estimator", {"log_dir": str(logs), "resume": False, "batch": 1000})
+    nodes.start("learner", LEARNER)
+    web, url = start_teach_web(nodes, probe)
+    probe.wait_for(lambda: estimator_diag(probe).get("records") == "0", 60, "the estimator's diagnostics")
+    open_page(page, url)
+    page.wait_for_function("teach.state !== null && teach.estimate !== null", timeout=30_000)
+
+    # demonstrate: the mode button, then an arrow key (→ is 'right' on a grid)
+    page.click("#mode-demonstrate")
+    page.wait_for_function("teach.mode === 'demonstrate'", timeout=30_000)
+    start = page.evaluate("teach.state.state")
+    page.keyboard.press("ArrowRight")
+    probe.wait_for(lambda: estimator_diag(probe).get("demonstrations") == "1", 30, "the demonstration recorded")
+    draws = page.evaluate("teach.mapDraws")
+
+    # learn: the estimator refits on the demonstration and the page redraws the map with that θ
+    page.keyboard.press("2")
+    page.wait_for_function("teach.mode === 'learn'", timeout=30_000)
+    page.wait_for_function(f"teach.mapDraws > {draws}", timeout=30_000)
+    page.wait_for_function("teach.decision !== null", timeout=30_000)
+    first = page.evaluate("teach.decision")
+    assert first["words"] in page.inner_text("#decision")
+    page.click("#good")
+    page.wait_for_function(f"teach.critiqued[{first['step']}] === 1", timeout=30_000)
+    page.wait_for_function(f"teach.decision.step > {first['step']}", timeout=30_000)
+    second = page.evaluate("teach.decision")
+    page.keyboard.press("b")
+    page.wait_for_function(f"teach.critiqued[{second['step']}] === -1", timeout=30_000)
+    probe.wait_for(lambda: estimator_diag(probe).get("critiques") == "2", 30, "both critiques at the estimator")
+    screenshot(page, "teach_web_grid.png")
+
+    # exactly those critiques, for those decisions, in the estimator's durable session log
+    loaded = xlog.load(xlog.latest_session(logs))
+    critiqued = [(e.step, e.state, e.action, e.critique) for e in loaded.experience if e.critique != m.NONE]
+    assert critiqued == [(first["step"], first["state"], first["action"], m.GOOD),
+                         (second["step"], second["state"], second["action"], m.BAD)]
+    demo = loaded.experience[0]
+    assert (demo.state, demo.action, demo.source) == (start, 3, m.DEMONSTRATION)
+
+    # an update redraws the reward map with the new θ: the values drawn are R_θ per cell
+    draws = page.evaluate("teach.mapDraws")
+    reply = probe.call_trigger(topics.UPDATE_REWARD)
+    page.wait_for_function(f"teach.mapDraws > {draws}", timeout=30_000)
+    page.wait_for_function(f"teach.progress && teach.progress.updates === {reply['updates']}", timeout=30_000)
+    drawn = np.array(page.evaluate("teach.mapValues"))
+    np.testing.assert_allclose(drawn, cell_rewards(world, reply["theta"]), atol=1e-9)
+    assert page.evaluate("teach.progress.curve.length") >= 2          # a point per update since learn mode
+    assert web_diag(probe).get("critiques") == "2" and web_diag(probe).get("rejected total") == "0"
+    assert page.errors == []
+    assert web.poll() is None
