@@ -5,12 +5,27 @@ One pass over the CSR rows of ``P`` computes, per state, ``Q = R + γ P V``,
 ``dV = Σ w dQ`` with ``w = π (1 + β (Q − V))`` — no temporaries of shape
 ``(n, k, m)``, so a sweep moves little more than the matrix and the arrays it
 must read and write.
+
+numba is an optional accelerator: without it (or with a broken install) the same
+loops run as plain Python — the same numbers, much slower on large maps — and a
+one-line warning says what to install.
 """
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
-from numba import njit
+
+try:
+    from numba import njit
+except ImportError as exc:
+    warnings.warn(f"numba is not available ({exc}): the fused sweeps run as plain Python, much slower on "
+                  "large maps; install it with `pip install numba` (or `apt install python3-numba`)",
+                  RuntimeWarning, stacklevel=2)
+
+    def njit(*_args, **_options):
+        return lambda function: function
 
 
 @njit(cache=True, nogil=True)

@@ -20,7 +20,15 @@ an unfinished one may hold more (those written after the last full flush).
 
 The metadata is version 9 (rosbag2 on Jazzy) with the contract's offered QoS per
 topic, the RIHS01 type hashes of the Jazzy interfaces and a non-empty
-``custom_data`` (yaml-cpp's map conversion rejects an empty ``~``).
+``custom_data`` (yaml-cpp's map conversion rejects an empty ``~``). The storage
+file is what Jazzy's own plugins write: the MCAP's channels carry
+``offered_qos_profiles`` and ``topic_type_hash``, no chunk is without messages
+(schemas and channels written before the first message stand outside chunks:
+a message-less chunk has no message index, and the C++ mcap reader v1.3.0 of
+Jazzy before rosbag2 0.26.8 then refuses time-ordered reads), and the
+``rosbag2`` metadata record (MCAP) or ``metadata`` table (sqlite3) holds the
+final ``metadata.yaml`` itself, ``ros_distro: jazzy`` as in the sqlite3
+``schema`` table.
 """
 
 from __future__ import annotations
@@ -31,6 +39,8 @@ import sqlite3
 import struct
 import tempfile
 import time
+from collections import defaultdict
+from io import BytesIO
 from pathlib import Path
 from typing import Dict, List, NamedTuple, Optional, Tuple
 
@@ -41,6 +51,8 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
+from rosbags.rosbag2.storage_mcap import Channel, McapWriter, PendingChunk, write_channel, write_string
+from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 
 from . import topics
@@ -128,6 +140,38 @@ def message_class(msgtype: str):
 
 
 # ---------------------------------------------------------------------- writing
+class _JazzyMcapStorage(McapWriter):
+    """rosbags' MCAP storage, writing what Jazzy's rosbag2_storage_mcap writes (see the module doc)."""
+
+    def add_connection(self, connection, offered_qos_profiles):
+        metadata = BytesIO()
+        for key, value in (("offered_qos_profiles", offered_qos_profiles), ("topic_type_hash", connection.digest)):
+            write_string(metadata, key)
+            write_string(metadata, value)
+        self.channels.append(Channel(connection.id, connection.msgtype, connection.topic,
+                                     connection.ext.serialization_format, metadata.getvalue()))
+        self.channel_stats[connection.id] = 0
+        write_channel(self.chunk.bio, self.channels[-1], self.schemas)
+
+    def close_chunk(self):
+        if self.chunk.msgs:
+            super().close_chunk()
+            return
+        # Only schema and channel records so far: write them as they are, outside any chunk.
+        self.bio.write(self.chunk.bio.getbuffer())
+        self.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+
+
+class _JazzySqlite3Storage(Sqlite3Writer):
+    SQLITE_SCHEMA = Sqlite3Writer.SQLITE_SCHEMA.replace("VALUES (4, 'rosbags')", f"VALUES (4, '{ROS_DISTRO}')")
+    assert f"'{ROS_DISTRO}'" in SQLITE_SCHEMA, "rosbags changed its sqlite3 schema"
+
+
+class _JazzyWriter(Writer):
+    STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _JazzyMcapStorage,
+                       StoragePlugin.SQLITE3: _JazzySqlite3Storage}
+
+
 class SessionBagWriter:
     """A rosbag2 writer that can :meth:`flush`: what was written survives a crash.
 
@@ -145,7 +189,7 @@ class SessionBagWriter:
         self._custom = {"recorded_by": "irldc_ros recorder", **(custom_data or {})}
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
         try:
-            self._writer = Writer(self.path, version=METADATA_VERSION, storage_plugin=plugin)
+            self._writer = _JazzyWriter(self.path, version=METADATA_VERSION, storage_plugin=plugin)
             self._writer.open()
         except (WriterError, OSError) as exc:
             raise BagError(path, f"cannot create the bag: {exc}") from None
@@ -158,7 +202,7 @@ class SessionBagWriter:
         self._dirty = False
         self._synced = True
         self.closed = False
-        self._write_metadata(self._flushed, (None, None), finished=False)
+        self._write_metadata(self._metadata(self._flushed, (None, None), finished=False))
 
     @property
     def topics(self):
@@ -197,7 +241,8 @@ class SessionBagWriter:
         if self._dirty:
             if self.storage == "mcap":
                 # rosbags keeps the current chunk in memory until it reaches 1 MiB; closing it
-                # early writes it (and its message index) to the file as complete records.
+                # early writes it (and its message index) to the file as complete records
+                # (without messages yet: its schemas and channels, outside chunks).
                 if storage.chunk.bio.tell():
                     storage.close_chunk()
                 storage.bio.flush()
@@ -210,24 +255,28 @@ class SessionBagWriter:
         if sync and not self._synced:
             if self.storage == "mcap":
                 os.fsync(storage.bio.fileno())
-            self._write_metadata(self._flushed, self._flushed_span, finished=False)
+            self._write_metadata(self._metadata(self._flushed, self._flushed_span, finished=False))
             self._synced = True
 
     def close(self):
         if self.closed:
             return
-        self._writer.close()          # summary, footer / final commit, its own metadata.yaml
+        info = self._metadata(self._counts, (self._t_min, self._t_max), finished=True)
+        # The storage's own copy of the metadata (MCAP metadata record, sqlite3 metadata table) is
+        # metadata.yaml's; rosbags' Writer.close would embed its own (ros_distro: rosbags).
+        self._writer.storage.close(METADATA_VERSION, _yaml(info).strip())   # summary, footer / final commit
+        self._writer.storage = None
         self.closed = True
-        self._write_metadata(self._counts, (self._t_min, self._t_max), finished=True)
+        self._write_metadata(info)
 
-    def _write_metadata(self, counts, span, *, finished):
+    def _metadata(self, counts, span, *, finished):
         start, end = span
         duration = 0 if start is None else end - start
         start = start if start is not None else time.time_ns()
         total = sum(counts.values())
         name = f"{self.path.name}.{'mcap' if self.storage == 'mcap' else 'db3'}"
         custom = dict(self._custom, recording="finished" if finished else "in progress")
-        info = {
+        return {
             "version": METADATA_VERSION,
             "storage_identifier": self.storage,
             "duration": {"nanoseconds": duration},
@@ -247,10 +296,11 @@ class SessionBagWriter:
             "custom_data": custom,
             "ros_distro": ROS_DISTRO,
         }
+
+    def _write_metadata(self, info):
         meta = self.path / "metadata.yaml"
         tmp = meta.with_suffix(".yaml.tmp")
-        dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)     # libyaml: 100× faster than pure Python
-        tmp.write_text(yaml.dump({"rosbag2_bagfile_information": info}, Dumper=dumper, sort_keys=False), "utf8")
+        tmp.write_text(_yaml({"rosbag2_bagfile_information": info}), "utf8")
         os.replace(tmp, meta)
 
     def __enter__(self):
@@ -259,6 +309,11 @@ class SessionBagWriter:
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+def _yaml(doc):
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)     # libyaml: 100× faster than pure Python
+    return yaml.dump(doc, Dumper=dumper, sort_keys=False)
 
 
 # ---------------------------------------------------------------------- reading

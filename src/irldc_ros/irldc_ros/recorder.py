@@ -14,7 +14,8 @@ operating system at once after every ``irldc/experience`` or ``irldc/session``
 message (a killed recorder loses none of them), and to the
 disk (fsync) every ``flush_period`` seconds with everything else; a killed
 recorder leaves a bag readable up to its last flush. SIGINT/SIGTERM take what
-DDS still holds, then close the bag properly.
+DDS still holds, then close the bag properly. The files are those Jazzy's
+``ros2 bag record`` writes (see :mod:`irldc_ros.bagio`): any ROS 2 tool reads them.
 """
 
 from __future__ import annotations
@@ -73,7 +74,7 @@ class Recorder(Node):
                                            self._callback(topic, spec.name in FLUSH_AT_ONCE),
                                            _reader_qos(spec.qos), raw=True)
             self.subs.append(sub)
-        self.bag.flush()
+        self.bag.flush()                # the topics on disk before any message (outside chunks: no empty chunk)
         self.last_flush = time.monotonic()
         self.timer = self.create_timer(min(self.flush_period, 1.0), self.on_timer)
         self.get_logger().info(f"recording {len(specs)} topics to {self.bag.path} ({storage})")
