@@ -52,6 +52,11 @@ ROBOT_NODES = ("sim", "tracker")            # epuck_sim, arena domains only
 ARENA_DEFAULTS = {"demo_steps": 20, "demo_optimality": 0.8, "budget": 100, "satisfied_at": 0.98,
                   "episode_length": 10}
 GRID_DEFAULTS = {"point": "A5", "budget": 150, "satisfied_at": None}
+# --teacher: the simulated teacher (headless, as fast as possible) or a person at the web page or the keyboard,
+# who needs the robot at real time and time to answer each decision (the learner moves on once answered).
+TEACHERS = {"simulated": "simulated_teacher", "web": "teach_web", "keyboard": "teleop_key"}
+PACE = {"simulated": {"real_time_factor": 0.0, "critique_window": 0.3, "step_period": 0.02, "timeout": 600.0},
+        "person": {"real_time_factor": 1.0, "critique_window": 5.0, "step_period": 1.0, "timeout": 0.0}}
 
 
 def parser():
@@ -60,6 +65,13 @@ def parser():
         "simulated_teacher; on an arena also sim and tracker, as separate processes on simulated time); "
         "ends with the score table."))
     p.add_argument("--processes", action="store_true", help="run every node as its own process (the built executables)")
+    p.add_argument("--teacher", choices=tuple(TEACHERS), default="simulated",
+                   help="who teaches: the simulated teacher (default), a person at the web page teach_web serves "
+                        "(its URL is printed), or a person at this terminal (teleop_key)")
+    p.add_argument("--web-host", default="127.0.0.1",
+                   help="--teacher web: address of the page; any but a loopback one needs the printed token "
+                        "(default: %(default)s)")
+    p.add_argument("--web-port", type=int, default=8080, help="--teacher web: port of the page (default: %(default)s)")
     p.add_argument("--domain", default="grid_10x10",
                    help="domain YAML file or shipped name: grid_10x10, arena_a, arena_b (default: %(default)s)")
     p.add_argument("--point", default=None,
@@ -80,22 +92,26 @@ def parser():
     p.add_argument("--collect", type=int, default=0,
                    help="arena: first drive the robot for this many actions with collect_transitions and plan on "
                         "the model they give (default: 0, use --transition-model)")
-    p.add_argument("--real-time-factor", type=float, default=0.0,
-                   help="arena: simulated seconds per wall second, 0 = as fast as possible (default: %(default)s)")
+    p.add_argument("--real-time-factor", type=float, default=None,
+                   help="arena: simulated seconds per wall second, 0 = as fast as possible (default: 0 with the "
+                        "simulated teacher, 1 with a person)")
     p.add_argument("--epsilon", type=float, default=0.0, help="the teacher's feedback error ε (default: %(default)s)")
     p.add_argument("--exploration", choices=EXPLORATION, default="probabilistic", help="learner policy (default: %(default)s)")
     p.add_argument("--batch", type=int, default=10, help="learner steps per MLIRLDC update (default: %(default)s)")
-    p.add_argument("--critique-window", type=float, default=0.3,
-                   help="seconds the learner waits for a critique (default: %(default)s)")
-    p.add_argument("--step-period", type=float, default=0.02,
-                   help="minimum seconds between decisions (default: %(default)s)")
+    p.add_argument("--critique-window", type=float, default=None,
+                   help="seconds the learner waits for a critique (default: 0.3 with the simulated teacher, "
+                        "5 with a person)")
+    p.add_argument("--step-period", type=float, default=None,
+                   help="minimum seconds between decisions (default: 0.02 with the simulated teacher, 1 with a person)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
     p.add_argument("--start-delay", type=float, default=0.5,
                    help="seconds (graph clock) the simulated teacher waits after seeing the learner before its "
                         "first demonstration; more gives a recorder started alongside time to match "
                         "(default: %(default)s)")
     p.add_argument("--out", default="out/session", help="folder for run.json, the session log and node logs (default: %(default)s)")
-    p.add_argument("--timeout", type=float, default=600.0, help="give up after this many seconds (default: %(default)s)")
+    p.add_argument("--timeout", type=float, default=None,
+                   help="give up after this many seconds, 0 = never (default: 600 with the simulated teacher, "
+                        "never with a person)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or a free one)")
     p.add_argument("--network", action="store_true", help="discover beyond localhost")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -219,7 +235,26 @@ def node_parameters(args, plan, log_dir):
         params["sim"] = {"domain_file": args.domain, "real_time_factor": float(args.real_time_factor),
                          "seed": args.seed, **clock}
         params["tracker"] = {"domain_file": args.domain, **clock}
+    token = {"token": args.web_token} if args.web_token else {}
+    params["teach_web"] = {"domain_file": args.domain, "host": args.web_host, "port": args.web_port,
+                           **token, **model, **clock}
+    params["teleop_key"] = {"domain_file": args.domain, **clock}
     return params
+
+
+def pace(args):
+    """Fill in the options whose default depends on who teaches (PACE)."""
+    for key, value in PACE["simulated" if args.teacher == "simulated" else "person"].items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    if args.timeout <= 0:
+        args.timeout = float("inf")
+    args.web_token = ""
+    if args.teacher == "web":
+        from .teach_web import is_loopback
+        if not is_loopback(args.web_host):
+            import secrets
+            args.web_token = secrets.token_urlsafe(16)
 
 
 def ros_argv(exe_path, ros_args, params):
@@ -239,10 +274,11 @@ class Children:
         self.procs = {}
         self.finished = set()          # names that were meant to exit (collect_transitions)
 
-    def start(self, name, argv, log_path):
-        log = open(log_path, "w")
-        self.procs[name] = (subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL),
-                            log, log_path)
+    def start(self, name, argv, log_path, *, terminal=False):
+        """``terminal``: the child keeps this terminal (the keyboard teacher); otherwise it logs to ``log_path``."""
+        log = open(os.devnull if terminal else log_path, "w")
+        out = {} if terminal else {"stdout": log, "stderr": subprocess.STDOUT, "stdin": subprocess.DEVNULL}
+        self.procs[name] = (subprocess.Popen(argv, **out), log, log_path)
         return self.procs[name][0]
 
     def dead(self):
@@ -361,6 +397,7 @@ def make_monitor(world, scorer, sim_time=False):
 @command("irldc-session", own_verbose=True)
 def main(argv=None):
     args = parser().parse_args(argv)
+    pace(args)
     from .bodies import ModelFileError, load_world, planning_mdp
     try:
         world = load_world(args.domain)
@@ -403,7 +440,8 @@ def main(argv=None):
     log_dir = out / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
     configs = [config_dir() / f"{name}.yaml" for name in NODES]
-    configs += [config_dir() / "headless.yaml"]
+    if args.teacher == "simulated":
+        configs += [config_dir() / "headless.yaml"]
     for path in configs:
         if not path.is_file():
             print(f"irldc-session: {path}: missing (run ./project setup)", file=sys.stderr)
@@ -442,17 +480,24 @@ def main(argv=None):
         params = node_parameters(args, plan, log_dir.resolve())
         scorer = Scorer(mdp, world.true_theta)
         monitor = make_monitor(world, scorer, sim_time=plan.arena)
+        teacher = TEACHERS[args.teacher]
+        if args.teacher != "simulated":
+            # A person's teacher is its own process (teleop_key keeps this terminal), whatever runs the rest.
+            args.no_progress = True        # the bars count the simulated teacher's plan
+            children.start(teacher, ros_argv(executable(teacher), ros_args, params[teacher]), out / f"{teacher}.log",
+                           terminal=args.teacher == "keyboard")
         if plan.processes:
             executor = SingleThreadedExecutor()
-            for name in NODES:
+            for name in NODES[:2] + ((teacher,) if args.teacher == "simulated" else ()):
                 children.start(name, ros_argv(executable(name), ros_args, params[name]), out / f"{name}.log")
         else:
             from .learner import Learner
             from .reward_estimator import RewardEstimator
             from .simulated_teacher import SimulatedTeacherNode
             executor = MultiThreadedExecutor(num_threads=4)
-            for cls, name in ((RewardEstimator, "reward_estimator"), (Learner, "learner"),
-                              (SimulatedTeacherNode, "simulated_teacher")):
+            local = ((RewardEstimator, "reward_estimator"), (Learner, "learner"),
+                     (SimulatedTeacherNode, "simulated_teacher"))
+            for cls, name in local[:3 if args.teacher == "simulated" else 2]:
                 overrides = [Parameter(k, value=v) for k, v in params[name].items()]
                 try:
                     nodes.append(cls(parameter_overrides=overrides))
@@ -462,13 +507,21 @@ def main(argv=None):
         for node in nodes + [monitor]:
             executor.add_node(node)
 
-        graph = ("sim, tracker, learner, reward_estimator, simulated_teacher as separate processes on sim time"
+        graph = (f"sim, tracker, learner, reward_estimator, {teacher} as separate processes on sim time"
                  if plan.arena else "separate processes" if plan.processes else "one process")
-        print(f"irldc-session: {world.name}, demonstrations {plan.demos}, budget {plan.budget} critiques"
-              + (f" (satisfied at {plan.satisfied_at})" if plan.satisfied_at is not None else "")
+        plan_text = (f"demonstrations {plan.demos}, budget {plan.budget} critiques"
+                     + (f" (satisfied at {plan.satisfied_at})" if plan.satisfied_at is not None else "")
+                     if args.teacher == "simulated" else f"taught by a person ({teacher})")
+        print(f"irldc-session: {world.name}, {plan_text}"
               + f", ε = {args.epsilon}, {args.exploration} exploration, {graph}, "
               f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}" + (f"; {plan.model_note}" if plan.arena else ""),
               flush=True)
+        if args.teacher == "web":
+            wait_for_page(args, children, t0)
+            host = f"[{args.web_host}]" if ":" in args.web_host else args.web_host
+            print(f"irldc-session: teach at http://{host}:{args.web_port}/"
+                  + (f"?token={args.web_token}" if args.web_token else "")
+                  + " — demonstrate, then learn; 'satisfied' on the page ends the session", flush=True)
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
         final = teach(args, plan, monitor, children, out, tqdm, bars, t0)
@@ -537,6 +590,19 @@ def _check_alive(children, args, t0, what):
         raise SessionFailed(f"{name} exited with status {code}; its log is {path}\n{_tail(path)}")
     if time.monotonic() - t0 > args.timeout:
         raise SessionFailed(f"no result after {args.timeout:.0f} s ({what}); node logs in {args.out}")
+
+
+def wait_for_page(args, children, t0):
+    """Return once teach_web accepts connections (so the URL printed next answers)."""
+    import socket
+    host = "127.0.0.1" if args.web_host in ("0.0.0.0", "") else "::1" if args.web_host == "::" else args.web_host
+    while True:
+        try:
+            socket.create_connection((host, args.web_port), timeout=0.5).close()
+            return
+        except OSError:
+            _check_alive(children, args, t0, "starting teach_web")
+            time.sleep(0.1)
 
 
 def collect_phase(args, plan, children, out, tqdm, bars, t0):
