@@ -34,7 +34,6 @@ final ``metadata.yaml`` itself, ``ros_distro: jazzy`` as in the sqlite3
 from __future__ import annotations
 
 import os
-import shutil
 import sqlite3
 import struct
 import tempfile
@@ -55,7 +54,7 @@ from rosbags.rosbag2.storage_mcap import Channel, McapWriter, PendingChunk, writ
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 
-from . import topics
+from . import bagcheck, topics
 
 STORAGES = ("mcap", "sqlite3")
 METADATA_VERSION = 9
@@ -133,10 +132,9 @@ def typestore():
 
 
 def message_class(msgtype: str):
-    """The rclpy message class of ``pkg/msg/Type``."""
-    import importlib
-    pkg, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    """The rclpy message class of ``pkg/msg/Type``: only a type of the installed interface packages, looked up
+    (:func:`irldc_ros.bagcheck.message_class`), never imported by a name from a bag; ValueError otherwise."""
+    return bagcheck.message_class(msgtype)
 
 
 # ---------------------------------------------------------------------- writing
@@ -317,6 +315,7 @@ def _yaml(doc):
 
 
 # ---------------------------------------------------------------------- reading
+bagcheck.install_decompression_limits()     # rosbags' MCAP reader inflates chunks within bounds
 class BagMessage(NamedTuple):
     topic: str
     msgtype: str
@@ -335,25 +334,46 @@ class BagContents(NamedTuple):
 
 
 def open_bag(path) -> BagContents:
-    """All messages of a rosbag2 directory, in time order; :class:`BagError` on any problem."""
+    """All messages of a rosbag2 directory, in time order; :class:`BagError` on any problem.
+
+    Reading is bounded (:mod:`irldc_ros.bagcheck`): regular files only, size limits, capped chunk
+    decompression, a time limit on sqlite3, metadata validated field by field.
+    """
     path = Path(path)
     if not path.is_dir():
         raise BagError(path, "no such bag directory" if not path.exists() else "not a rosbag2 directory")
+    try:
+        with bagcheck.decompression_budget():
+            return _open_bag(path)
+    except bagcheck.Refused as exc:
+        raise BagError(path, str(exc)) from None
+    except (RecursionError, MemoryError) as exc:
+        raise BagError(path, f"unreadable: {'nested too deeply' if isinstance(exc, RecursionError) else 'too large'}"
+                       ) from None
+
+
+def _open_bag(path):
     meta = _read_metadata(path)
     storage = meta["storage_identifier"]
     data_path = path / Path(meta["relative_file_paths"][0]).name
     listed = {t["topic_metadata"]["name"]: t["topic_metadata"]["type"] for t in meta["topics_with_message_count"]}
     qos = {t["topic_metadata"]["name"]: _parse_qos(path, t["topic_metadata"])
            for t in meta["topics_with_message_count"]}
-    expected = int(meta["message_count"])
+    expected = meta["message_count"]
     finished = (meta.get("custom_data") or {}).get("recording") != "in progress"
-    if storage == "sqlite3" and Path(f"{data_path}-journal").exists():
+    size = bagcheck.regular_file(data_path, f"storage file {data_path.name}").st_size
+    journal = Path(f"{data_path}-journal")
+    if storage == "sqlite3" and os.path.lexists(journal):
         # Killed mid-transaction: the committed part is what a rollback of the journal leaves.
-        topics, messages = _read_sqlite_with_journal(path, data_path)
+        topics, messages = _read_sqlite_with_journal(path, data_path, size)
         finished = False
+    elif storage == "sqlite3":
+        topics, messages = _read_sqlite(path, data_path)
     else:
         try:
             topics, messages = _read_with_rosbags(path)
+        except bagcheck.Refused:
+            raise
         except (ReaderError, OSError, ValueError, KeyError, IndexError, struct.error) as exc:
             if not (storage == "mcap" and isinstance(exc, ReaderError) and "end magic" in str(exc)):
                 raise BagError(path, f"unreadable {storage} storage: {exc or type(exc).__name__}") from None
@@ -386,34 +406,13 @@ def _parse_qos(path, topic_metadata):
 
 
 def _read_metadata(path):
+    """``metadata.yaml`` read (a regular file, bounded) and validated by :func:`bagcheck.validate_metadata`."""
     meta_path = path / "metadata.yaml"
-    if not meta_path.exists():
+    if not os.path.lexists(meta_path):
         raise BagError(path, "not a rosbag2 directory (no metadata.yaml)")
-    try:
-        doc = yaml.safe_load(meta_path.read_text("utf8"))
-        meta = doc["rosbag2_bagfile_information"]
-        version = int(meta["version"])
-        storage = meta["storage_identifier"]
-        files = meta["relative_file_paths"]
-        int(meta["message_count"])
-        for topic in meta["topics_with_message_count"]:
-            topic["topic_metadata"]["name"], topic["topic_metadata"]["type"]
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BagError(path, f"cannot read metadata.yaml: {exc}") from None
-    except yaml.YAMLError:
-        raise BagError(path, "metadata.yaml is not valid YAML") from None
-    except (KeyError, TypeError, ValueError) as exc:
-        raise BagError(path, f"metadata.yaml is not rosbag2 metadata (missing or bad {exc})") from None
-    if version > METADATA_VERSION:
-        raise BagError(path, f"metadata version {version} is newer than this reader knows ({METADATA_VERSION})")
-    if storage not in STORAGES:
-        raise BagError(path, f"storage {storage!r} is not supported ({', '.join(STORAGES)})")
-    if len(files) != 1:
-        raise BagError(path, f"expected one storage file, metadata.yaml lists {len(files)}")
-    if not (path / Path(files[0]).name).exists():
-        raise BagError(path, f"storage file {Path(files[0]).name} is missing")
-    if (meta.get("compression_mode") or "").lower() not in ("", "none"):
-        raise BagError(path, "compressed bags are not supported; decompress with `ros2 bag convert`")
+    meta = bagcheck.parse_metadata(bagcheck.read_metadata_bytes(meta_path))
+    bagcheck.regular_file(path / Path(meta["relative_file_paths"][0]).name,
+                          f"storage file {Path(meta['relative_file_paths'][0]).name}")
     return meta
 
 
@@ -475,25 +474,39 @@ def _scan_unfinished_mcap(bag, data_path):
     return {t: m for t, m in channels.values()}, messages
 
 
-def _read_sqlite_with_journal(bag, db_path):
+def _read_sqlite_with_journal(bag, db_path, size):
     """A recording killed mid-transaction: roll back its hot journal on a copy and read that."""
+    journal = Path(f"{db_path}-journal")
     with tempfile.TemporaryDirectory() as tmp:
         copy = Path(tmp) / db_path.name
-        shutil.copy2(db_path, copy)
         try:
-            shutil.copy2(f"{db_path}-journal", f"{copy}-journal")
+            journal_size = bagcheck.regular_file(journal, journal.name).st_size
+        except bagcheck.Refused:
+            if os.path.lexists(journal):
+                raise
+            journal_size = None         # committed meanwhile
+        bagcheck.check_room(tmp, size + (journal_size or 0))
+        bagcheck.bounded_copy(db_path, copy, size)
+        try:
+            if journal_size is None:
+                raise FileNotFoundError(journal)
+            bagcheck.bounded_copy(journal, Path(f"{copy}-journal"), journal_size)
         except FileNotFoundError:
             # A live recorder committed meanwhile (the journal is gone): the database file
             # is consistent again, so read a fresh copy of it without a journal.
-            shutil.copy2(db_path, copy)
-        try:
-            conn = sqlite3.connect(copy)
-            topics = {tid: (name, msgtype) for tid, name, msgtype in conn.execute("SELECT id, name, type FROM topics")}
-            rows = conn.execute("SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp").fetchall()
-            conn.close()
-        except sqlite3.Error as exc:
-            raise BagError(bag, f"unreadable sqlite3 storage: {exc}") from None
-    messages = [BagMessage(*topics[tid], t, bytes(data)) for tid, t, data in rows if tid in topics]
+            size = bagcheck.regular_file(db_path, f"storage file {db_path.name}").st_size
+            bagcheck.check_room(tmp, size)
+            bagcheck.bounded_copy(db_path, copy, size)
+        return _read_sqlite(bag, copy, read_only=False)
+
+
+def _read_sqlite(bag, db_path, read_only=True):
+    """Topics and messages of a sqlite3 storage file, read with bounds (:func:`bagcheck.read_sqlite`)."""
+    try:
+        topics, rows = bagcheck.read_sqlite(db_path, read_only=read_only)
+    except sqlite3.Error as exc:
+        raise BagError(bag, f"unreadable sqlite3 storage: {exc}") from None
+    messages = [BagMessage(*topics[tid], t, data) for tid, t, data in rows if tid in topics]
     return {name: msgtype for name, msgtype in topics.values()}, messages
 
 

@@ -89,8 +89,8 @@ class Player(Node):
                 qos = 10
             try:
                 cls = bagio.message_class(msgtype)
-            except (ImportError, AttributeError, ValueError):
-                raise PlayError(f"{topic}: message type {msgtype} is not installed here") from None
+            except (ImportError, AttributeError, ValueError) as exc:
+                raise PlayError(f"{topic}: {exc}") from None
             name = remaps.get(topic.lstrip("/"), topic.lstrip("/"))
             self.pubs[topic] = self.create_publisher(cls, name, qos)
             self.reliable[topic] = getattr(qos, "reliability", ReliabilityPolicy.RELIABLE) == ReliabilityPolicy.RELIABLE

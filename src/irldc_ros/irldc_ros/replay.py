@@ -89,11 +89,12 @@ def read_session_header(bag, names):
         if msg.topic == topic:
             text = bagio.deserialize(bag.path, msg).data
             try:
-                header = json.loads(text)
-            except json.JSONDecodeError:
+                header = m.validate_session_record(json.loads(text))
+            except (m.MessageError, RecursionError) as exc:         # types and ranges of every field used
+                raise bagio.BagError(bag.path, f"{topic} at t={msg.t_ns} ns: "
+                                     f"{'nested too deeply' if isinstance(exc, RecursionError) else exc}") from None
+            except ValueError:
                 raise bagio.BagError(bag.path, f"{topic} at t={msg.t_ns} ns is not JSON") from None
-            if not isinstance(header, dict):
-                raise bagio.BagError(bag.path, f"{topic}: expected a JSON object, got {type(header).__name__}")
             headers[header.get("id")] = header
     if len(headers) > 1:
         raise bagio.BagError(bag.path, f"holds {len(headers)} sessions ({', '.join(map(str, headers))}); "
