@@ -123,11 +123,17 @@ def _raise_stop(signum, frame):
 
 
 def run(node_class, args=None, *, cleanup=None):
-    """init, construct, spin, destroy, shutdown. A bad configuration is one line on stderr and exit 2.
+    """init, construct, spin, destroy, shutdown. A bad configuration is one line on stderr and exit 2;
+    any other failure one line and exit 1 (:func:`irldc_core.failures.command`; traceback with ``--verbose``).
 
     SIGINT and SIGTERM end the spin between callbacks, with the context still valid (rclpy's own
     handler shuts the context down under a running take, which ends in a traceback).
     """
+    from irldc_core.failures import command
+    return command(node_class.__name__)(_run)(args, node_class, cleanup)
+
+
+def _run(args, node_class, cleanup):
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = node_class()
