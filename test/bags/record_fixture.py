@@ -61,6 +61,7 @@ def main(argv=None):
     from std_srvs.srv import Trigger
 
     from irldc_ros import session, topics
+    from irldc_ros.bodies import load_world
     from irldc_ros.domain_ids import claim_domain_id
 
     domain, lock = claim_domain_id()
@@ -68,9 +69,14 @@ def main(argv=None):
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     out = Path(args.out)
     work = Path(tempfile.mkdtemp(prefix=f"record-{out.name}-"))     # node logs and the estimator's log
-    sargs = session.parser().parse_args(["--point", args.point, "--budget", str(args.budget),
-                                         "--seed", str(args.seed)])
-    params = session.node_parameters(sargs, (work / "logs").resolve())
+    # The parameters irldc-session --processes gives the nodes (its plan for this domain and point).
+    sargs = session.parser().parse_args(["--processes", "--domain", args.domain, "--point", args.point,
+                                         "--budget", str(args.budget), "--seed", str(args.seed)])
+    pace = getattr(session, "pace", None)      # fills in the defaults that depend on who teaches
+    if pace is not None:
+        pace(sargs)
+    plan = session.Plan(sargs, load_world(sargs.domain))
+    params = session.node_parameters(sargs, plan, (work / "logs").resolve())
     params["simulated_teacher"]["epsilon"] = args.teacher_epsilon
     # Time for every publisher to match the recorder before the first (volatile) record goes out.
     params["simulated_teacher"]["start_delay"] = 3.0
