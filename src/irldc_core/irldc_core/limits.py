@@ -7,10 +7,13 @@
 - :data:`MAX_WEIGHT`: the largest ``|θ_i|`` accepted from a file (domain files, session logs).
 - :func:`read_regular_file`: a file's bytes, read only if it is a regular file of at most
   ``limit`` bytes (a FIFO or ``/dev/zero`` is refused at once, not waited on or read forever).
+- :func:`finite_number` and :func:`shown`: the number test and the short repr every
+  validator of an input uses.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import stat
 
@@ -53,3 +56,22 @@ def read_regular_file(path, limit: int) -> bytes:
     if len(data) > limit:                       # grew while being read
         raise TooLarge(f"more than the {limit} bytes accepted")
     return data
+
+
+def finite_number(value) -> bool:
+    """An int or float (not a bool) that is finite — an integer beyond any float is not."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
+def shown(value, limit=40) -> str:
+    """A value for an error message: its repr, at most ``limit`` characters (a 10⁴⁰⁰ is ``1e+400``)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10 ** 30:
+        text = f"{value:.3g}" if abs(value) < 10 ** 308 else f"an integer of {value.bit_length()} bits"
+    else:
+        text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "…"

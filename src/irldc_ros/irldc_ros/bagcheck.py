@@ -42,6 +42,8 @@ from functools import lru_cache
 from pathlib import Path
 from urllib.parse import quote
 
+from irldc_core.limits import shown as _shown
+
 MAX_METADATA_BYTES = 16 << 20
 MAX_STORAGE_BYTES = 4 << 30
 MAX_CHUNK_BYTES = 256 << 20
@@ -114,11 +116,6 @@ def _int(value, lo=0, hi=INT64_MAX):
 
 def _text(value, allow_empty=False):
     return isinstance(value, str) and (allow_empty or value) and len(value) <= MAX_TEXT
-
-
-def _shown(value, limit=40):
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit] + "…"
 
 
 def validate_metadata(doc) -> dict:

@@ -38,7 +38,6 @@ is skipped, counted (:attr:`Loaded.skipped`) and reported (the first
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 import time
@@ -46,7 +45,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import List, Optional
 
-from irldc_core.limits import MAX_WEIGHT, open_regular
+from irldc_core.limits import MAX_WEIGHT, finite_number, open_regular, shown as _short
 
 from .messages import INT32_MAX, MODES, Experience, experience_from_json
 
@@ -189,17 +188,6 @@ def _is_json_object(raw: bytes) -> bool:
         return False
 
 
-def _finite_number(v):
-    return type(v) in (int, float) and _finite(v)
-
-
-def _finite(v):
-    try:
-        return math.isfinite(v)
-    except OverflowError:
-        return False
-
-
 class _Lines:
     """The validation of one log's lines, in file order."""
 
@@ -215,12 +203,12 @@ class _Lines:
             want = "a list" if self.n_features is None else f"a list of {self.n_features} numbers"
             got = f"{len(theta)} values" if isinstance(theta, list) else type(theta).__name__
             raise ValueError(f"theta: expected {want} (the domain's features), got {got}")
-        if not all(_finite_number(v) and abs(v) <= MAX_WEIGHT for v in theta):
+        if not all(finite_number(v) and abs(v) <= MAX_WEIGHT for v in theta):
             raise ValueError(f"theta: expected finite numbers of at most {MAX_WEIGHT:g} in size")
         ll, seconds = obj.get("log_likelihood"), obj.get("seconds")
-        if not _finite_number(ll):
+        if not finite_number(ll):
             raise ValueError(f"log_likelihood {_short(ll)}: expected a finite number")
-        if not _finite_number(seconds) or seconds < 0:
+        if not finite_number(seconds) or seconds < 0:
             raise ValueError(f"seconds {_short(seconds)}: expected a finite number ≥ 0")
         self.out.updates.append(Update(records, [float(v) for v in theta], float(ll), float(seconds)))
 
@@ -232,11 +220,6 @@ class _Lines:
             raise ValueError(f"mode {_short(mode)}: expected one of {', '.join(MODES)}")
         self.out.modes.append((step, mode))
         self.out.events.append(("mode", step, mode))
-
-
-def _short(value, limit=40):
-    text = repr(value) if not isinstance(value, int) or abs(value) < 10 ** 30 else f"{value:.3g}"
-    return text if len(text) <= limit else text[:limit] + "…"
 
 
 def load(path, *, n_states=None, n_actions=None, n_features=None) -> Loaded:

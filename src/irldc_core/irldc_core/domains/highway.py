@@ -37,7 +37,7 @@ from typing import NamedTuple, Tuple
 import numpy as np
 import scipy.sparse as sp
 
-from ..limits import MAX_WEIGHT
+from ..limits import MAX_WEIGHT, shown
 from ..mdp import TabularMDP
 from .base import SampledDomain
 from .spec import DomainError, DomainSpec, _check_size, _weight, load_domain
@@ -82,14 +82,14 @@ def parse_highway(spec: DomainSpec) -> HighwaySpec:
         raise DomainError(src, "speeds", "speeds must be listed from the lowest to the highest, all different")
     window = data.get("window", 3)
     if not isinstance(window, int) or isinstance(window, bool) or window < 2:
-        raise DomainError(src, "window", f"expected an integer ≥ 2, got {str(window)[:40]}")
+        raise DomainError(src, "window", f"expected an integer ≥ 2, got {shown(window)}")
     if max(cells) >= window:
         raise DomainError(src, "window", f"must exceed the highest speed ({max(cells)} cells) so a car is seen "
                                          "before it is hit")
     _check_size(src, "window", N_LANES * len(cells) * (window + 1) ** N_LANES, len(ACTIONS))
     arrival = data.get("arrival", 0.35)
     if isinstance(arrival, bool) or not isinstance(arrival, (int, float)) or not 0.0 <= arrival <= 1.0:
-        raise DomainError(src, "arrival", f"expected a probability, got {str(arrival)[:40]}")
+        raise DomainError(src, "arrival", f"expected a probability, got {shown(arrival)}")
     want = ["collision"] + [f"lane_{x}" for x in lanes] + [f"speed_{x}" for x in speeds]
     if list(spec.features) != want:
         raise DomainError(src, "features", f"a highway's features are {want}")
@@ -101,7 +101,7 @@ def parse_highway(spec: DomainSpec) -> HighwaySpec:
     parsed = {}
     for name, weights in styles.items():
         if not isinstance(name, str):
-            raise DomainError(src, "styles", f"style name {str(name)[:40]} is not a string")
+            raise DomainError(src, "styles", f"style name {shown(name)} is not a string")
         if not isinstance(weights, dict):
             raise DomainError(src, f"styles.{name}", "expected a mapping feature -> weight")
         for key, val in weights.items():
@@ -113,7 +113,7 @@ def parse_highway(spec: DomainSpec) -> HighwaySpec:
         parsed[str(name)] = np.array([float(weights.get(f, 0.0)) for f in want])
     default = data.get("style")
     if default is not None and (not isinstance(default, str) or default not in parsed):
-        raise DomainError(src, "style", f"{str(default)[:40]!r} is not one of the styles {sorted(parsed)}")
+        raise DomainError(src, "style", f"{shown(default)} is not one of the styles {sorted(parsed)}")
     return HighwaySpec(tuple(lanes), tuple(speeds), tuple(cells), window, float(arrival), parsed)
 
 

@@ -14,7 +14,6 @@ allocated). A highway file's own keys are checked here too
 from __future__ import annotations
 
 import hashlib
-import math
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -22,7 +21,7 @@ from typing import Any, Mapping, Optional, Tuple
 
 import yaml
 
-from ..limits import MAX_WEIGHT, TooLarge, check_policy_size, read_regular_file
+from ..limits import MAX_WEIGHT, TooLarge, check_policy_size, finite_number, read_regular_file, shown as _shown
 
 KINDS = ("grid", "arena", "highway")
 MAX_FILE_BYTES = 4 << 20            # a 447 × 447 map (the largest π allows) is ~200 kB
@@ -124,7 +123,8 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
         raise DomainError(source, "kind", f"expected one of {', '.join(KINDS)}, got {_shown(kind)}")
     for key in data:
         if key not in KEYS[kind]:
-            raise DomainError(source, str(key)[:40], f"unknown key (a {kind} file has {', '.join(KEYS[kind])})")
+            name_shown = key if isinstance(key, str) and len(key) <= 40 else _shown(key)
+            raise DomainError(source, name_shown, f"unknown key (a {kind} file has {', '.join(KEYS[kind])})")
     if "description" in data and not isinstance(data["description"], str):
         raise DomainError(source, "description", "expected a string")
     features = need("features", list)
@@ -235,28 +235,16 @@ def _check_size(source, field_name, n_states, n_actions):
 
 def _weight(val):
     """A θ component from a file: a finite number of at most MAX_WEIGHT in size."""
-    return not isinstance(val, bool) and isinstance(val, (int, float)) and _finite(val) and abs(val) <= MAX_WEIGHT
+    return finite_number(val) and abs(val) <= MAX_WEIGHT
 
 
 def _number(data, key, default, source):
     if key not in data:
         return default
     val = data[key]
-    if isinstance(val, bool) or not isinstance(val, (int, float)) or not _finite(val):
+    if not finite_number(val):
         raise DomainError(source, key, f"expected a finite number, got {_shown(val)}")
     return float(val)
-
-
-def _finite(val):
-    try:
-        return math.isfinite(val)
-    except OverflowError:               # an integer beyond any float
-        return False
-
-
-def _shown(val, limit=40):
-    text = repr(val)
-    return text if len(text) <= limit else text[:limit] + "…"
 
 
 def _kind_name(kind):
