@@ -4,6 +4,7 @@ import json
 import os
 import signal
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -82,3 +83,33 @@ def processes(ros_domain):
     yield start
     for p in reversed(started):
         p.stop(timeout=5)
+
+
+@pytest.fixture
+def node(ros_domain):
+    """An rclpy node of the test process on the test's private domain (its own context)."""
+    import rclpy
+    from rclpy.node import Node
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    n = Node("rosbag_test", context=context)
+    yield n
+    n.destroy_node()
+    rclpy.shutdown(context=context)
+
+
+def spin_until(node, predicate, timeout=20.0):
+    """Spin ``node`` until ``predicate()`` holds or ``timeout`` s pass; the last value of ``predicate()``."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout
+    try:
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            executor.spin_once(timeout_sec=0.05)
+        return predicate()
+    finally:
+        executor.remove_node(node)

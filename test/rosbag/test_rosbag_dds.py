@@ -7,37 +7,9 @@ import time
 import numpy as np
 import pytest
 
-from bag_helpers import BAGS
+from bag_helpers import BAGS, spin_until
 
 pytestmark = pytest.mark.ros
-
-
-@pytest.fixture
-def node(ros_domain):
-    import rclpy
-    from rclpy.node import Node
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    n = Node("rosbag_test", context=context)
-    yield n
-    n.destroy_node()
-    rclpy.shutdown(context=context)
-
-
-def spin_until(node, predicate, timeout=20.0):
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    deadline = time.monotonic() + timeout
-    try:
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            executor.spin_once(timeout_sec=0.05)
-        return predicate()
-    finally:
-        executor.remove_node(node)
 
 
 def experience_msgs(n):
