@@ -198,19 +198,49 @@ def save_transition_model(path, world: ArenaWorld, triplets, *, alpha=0.1):
     return T
 
 
+MAX_MODEL_BYTES = 1 << 30        # a model file's arrays, uncompressed (a §7 model of 200 000 states is ~100 MB)
+
+
 def load_transition_model(path, world: ArenaWorld):
-    """The ``(n*k, n)`` CSR model saved by :func:`save_transition_model`; ``ValueError`` naming the file."""
+    """The ``(n*k, n)`` CSR model saved by :func:`save_transition_model`; ``ValueError`` naming the file.
+
+    Read only from a regular file, only if its arrays total at most :data:`MAX_MODEL_BYTES`
+    uncompressed (as the archive declares them, which bounds what is read), and only if it is a
+    transition model: every row a probability distribution over the domain's states.
+    """
+    import os
+    import zipfile
+    from ..limits import open_regular
     try:
-        with np.load(path, allow_pickle=False) as f:
+        fd, _ = open_regular(path)
+        with os.fdopen(fd, "rb") as raw, np.load(raw, allow_pickle=False) as f:
+            declared = sum(info.file_size for info in f.zip.infolist()) if hasattr(f, "zip") else 0
+            if declared > MAX_MODEL_BYTES:
+                raise ValueError(f"its arrays are {declared} bytes, more than the {MAX_MODEL_BYTES} accepted")
             fields = {k: f[k] for k in f.files}
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise ValueError(f"{path}: not a transition model file ({exc})") from None
+    missing = {"format", "domain", "domain_sha256", "data", "indices", "indptr", "shape"} - set(fields)
+    if missing:
+        raise ValueError(f"{path}: not a transition model file (no {', '.join(sorted(missing))})")
     if str(fields.get("format", "")) != MODEL_FORMAT:
         raise ValueError(f"{path}: format is {fields.get('format')!r}, expected {MODEL_FORMAT!r}")
     if str(fields["domain_sha256"]) != world.spec.sha256:
         raise ValueError(f"{path}: estimated on another domain file ({fields['domain']}); "
                          f"{world.spec.source} has changed or is a different arena")
-    shape = tuple(int(v) for v in fields["shape"])
-    if shape != (world.n_states * world.n_actions, world.n_states):
-        raise ValueError(f"{path}: shape {shape} does not fit {world.name}")
-    return sp.csr_matrix((fields["data"], fields["indices"], fields["indptr"]), shape=shape)
+    want = (world.n_states * world.n_actions, world.n_states)
+    if fields["shape"].shape != (2,) or tuple(int(v) for v in fields["shape"]) != want:
+        raise ValueError(f"{path}: shape {fields['shape'].tolist()} does not fit {world.name}")
+    try:
+        T = sp.csr_matrix((fields["data"], fields["indices"], fields["indptr"]), shape=want)
+        T.check_format(full_check=True)
+    except (ValueError, TypeError, IndexError) as exc:
+        raise ValueError(f"{path}: not a sparse transition matrix ({exc})") from None
+    if not np.all(np.isfinite(T.data)) or np.any(T.data < 0):
+        raise ValueError(f"{path}: negative or non-finite probabilities")
+    sums = np.asarray(T.sum(axis=1)).ravel()
+    bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-6)
+    if bad.size:
+        s, a = divmod(int(bad[0]), world.n_actions)
+        raise ValueError(f"{path}: P(·|s={s}, a={a}) sums to {sums[bad[0]]:.6g}, not 1")
+    return T
