@@ -62,6 +62,7 @@ def test_a_1x1_grid_whose_only_cell_is_the_goal_has_no_start(tmp_path):
     ("styles", {"s": {"collision": 1e300}}, "at most"),
     ("actions", "left", "list of action names"),
     ("arrival", float("nan"), "probability"),
+    ("arrival", 1.0, "probability below 1"),          # found by the fuzzer: three empty lanes, no next state
     ("colour", "red", "unknown key"),
 ])
 def test_bad_highway_keys_are_refused_at_load_time(tmp_path, field, value, problem):
@@ -82,6 +83,13 @@ def test_bad_highway_keys_are_refused_at_load_time(tmp_path, field, value, probl
 ])
 def test_bad_grid_keys_name_the_field(tmp_path, field, value, problem):
     refused(write(tmp_path, shipped("grid_10x10", **{field: value})), field, problem)
+
+
+def test_a_key_with_a_newline_is_still_one_line(tmp_path):
+    data = shipped("grid_10x10")
+    data["3\n: x"] = 1                                  # found by the fuzzer
+    err = refused(write(tmp_path, data), match="unknown key")
+    assert "\\n" in str(err)
 
 
 def test_a_huge_grid_is_refused_in_one_line_before_anything_is_allocated(tmp_path):

@@ -88,8 +88,9 @@ def parse_highway(spec: DomainSpec) -> HighwaySpec:
                                          "before it is hit")
     _check_size(src, "window", N_LANES * len(cells) * (window + 1) ** N_LANES, len(ACTIONS))
     arrival = data.get("arrival", 0.35)
-    if isinstance(arrival, bool) or not isinstance(arrival, (int, float)) or not 0.0 <= arrival <= 1.0:
-        raise DomainError(src, "arrival", f"expected a probability, got {shown(arrival)}")
+    if isinstance(arrival, bool) or not isinstance(arrival, (int, float)) or not 0.0 <= arrival < 1.0:
+        # (at 1 the road with three empty lanes has no next state: they are never all filled at once)
+        raise DomainError(src, "arrival", f"expected a probability below 1, got {shown(arrival)}")
     want = ["collision"] + [f"lane_{x}" for x in lanes] + [f"speed_{x}" for x in speeds]
     if list(spec.features) != want:
         raise DomainError(src, "features", f"a highway's features are {want}")
@@ -135,8 +136,8 @@ class HighwayWorld(SampledDomain):
         self.lanes, self.speed_names, self.speed_cells = hw.lanes, hw.speed_names, hw.speed_cells
         self.window = hw.window
         self.arrival = hw.arrival if arrival is None else float(arrival)
-        if not 0.0 <= self.arrival <= 1.0:
-            raise ValueError(f"arrival: must be a probability, got {self.arrival}")
+        if not 0.0 <= self.arrival < 1.0:
+            raise ValueError(f"arrival: must be a probability below 1, got {self.arrival}")
         self.gamma = spec.gamma if gamma is None else float(gamma)
         self.feature_names = spec.features
         self.action_names = ACTIONS

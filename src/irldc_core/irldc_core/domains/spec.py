@@ -47,7 +47,8 @@ class DomainError(ValueError):
     def __init__(self, source, field_name, problem):
         self.source, self.field, self.problem = str(source), field_name, problem
         where = f"{self.source}: {field_name}" if field_name else self.source
-        super().__init__(f"{where}: {problem}")
+        text = f"{where}: {problem}"
+        super().__init__(text if text.isprintable() else _one_line(text))
 
 
 @dataclass(frozen=True)
@@ -123,7 +124,7 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
         raise DomainError(source, "kind", f"expected one of {', '.join(KINDS)}, got {_shown(kind)}")
     for key in data:
         if key not in KEYS[kind]:
-            name_shown = key if isinstance(key, str) and len(key) <= 40 else _shown(key)
+            name_shown = key if isinstance(key, str) and len(key) <= 40 and key.isprintable() else _shown(key)
             raise DomainError(source, name_shown, f"unknown key (a {kind} file has {', '.join(KEYS[kind])})")
     if "description" in data and not isinstance(data["description"], str):
         raise DomainError(source, "description", "expected a string")
@@ -223,6 +224,11 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
 
 
 MAX_CELL_SIZE = 100.0                # metres
+
+
+def _one_line(text):
+    """Control characters (a newline in a key or a file name) escaped: an error is one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def _check_size(source, field_name, n_states, n_actions):
