@@ -14,7 +14,10 @@
 4. Optimisers on the same exact gradient: L-BFGS against plain gradient ascent.
 
 Figures are from one run of this script; the machine is shared, so compare
-the ratios within a run rather than absolute times across runs.
+the ratios within a run rather than absolute times across runs. The agreement
+figures are assertions: the script fails (AssertionError, exit 1) when Newton,
+the §2 sweeps and the dense reference disagree beyond ``AGREE_Q``/``AGREE_DQ``
+(one solve) or ``AGREE_THETA`` (a whole fit).
 """
 
 from __future__ import annotations
@@ -33,6 +36,14 @@ from irldc_core.planning import soft_solve
 from irldc_core.teachers import demonstrations, optimal_actions
 
 BETA = 5.0
+AGREE_Q = 1e-8          # max |ΔQ| / max(1, |Q|): Newton against the §2 sweeps, one solve (measured: 1e-10)
+AGREE_DQ = 1e-5         # max |ΔdQ| / max(1, |dQ|) (measured: 4e-7 on 50×50, 4e-9 on 100×100)
+AGREE_THETA = 1e-4      # max |Δθ|: the sparse-Newton fit against the dense reference fit (measured: 1e-11 on 10×10)
+
+
+def agreement(a, b):
+    """max |a − b| / max(1, max |b|)."""
+    return float(np.abs(a - b).max() / max(1.0, np.abs(b).max()))
 
 
 def world(size):
@@ -176,6 +187,12 @@ def main():
         per, nbytes = bench_sweep(g, g.true_theta)
         print(f"{size}x{size}: {per * 1e3:.3f} ms/sweep, {nbytes / 2**20:.2f} MiB moved, "
               f"{nbytes / per / 1e9:.2f} GB/s = {nbytes / per / bw:.0%} of the bound (target ≥ 30 %)")
+        newton = soft_solve(g.mdp, g.true_theta, BETA, tol=1e-12)
+        sweep = soft_solve(g.mdp, g.true_theta, BETA, tol=1e-12, method="sweep")
+        dq, ddq = agreement(newton.Q, sweep.Q), agreement(newton.dQ, sweep.dQ)
+        print(f"{size}x{size}: Newton (sparse LU) against the sweeps: ΔQ {dq:.1e}, ΔdQ {ddq:.1e}")
+        assert newton.converged and sweep.converged, f"{size}x{size}: a solver did not converge"
+        assert dq <= AGREE_Q and ddq <= AGREE_DQ, f"{size}x{size}: Newton and the sweeps disagree"
 
     print("\n== 3. the same solve by a plain dense implementation ==")
     sizes = (10,) if args.quick else (10, 50)
@@ -185,6 +202,7 @@ def main():
         agree = np.abs(theta_d - res.theta).max()
         print(f"{size}x{size}: dense {t_dense:.3f} s vs sparse-Newton {t:.4f} s → {t_dense / t:.0f}× "
               f"(max |Δθ| = {agree:.1e})")
+        assert agree <= AGREE_THETA, f"{size}x{size}: the dense reference fit reaches another θ ({agree:.1e})"
     print("100x100: a dense T (n, k, n) would take "
           f"{10_000 * 5 * 10_000 * 8 / 2**30:.1f} GiB; not run")
 
