@@ -31,8 +31,11 @@ def test_tracker_error_is_within_the_targets_in_every_cell(arena_sim, calibratio
         assert pose is not None, f"robot not found in cell ({row}, {col})"
         pos.append(math.hypot(pose.x - truth.x, pose.y - truth.y))
         head.append(math.remainder(pose.yaw - truth.yaw, 2 * math.pi))
-    assert 1000 * np.sqrt(np.mean(np.square(pos))) <= 5.0
-    assert math.degrees(np.sqrt(np.mean(np.square(head)))) <= 3.0
+    # Measured (seeds 1, 2, 3, 7): 0.50 mm RMS, 0.77 mm at worst, 0.33° RMS heading; a marker
+    # height 10 % off in the parallax correction gives 1.4–1.6 mm RMS (targets: 5 mm, 3°).
+    assert 1000 * np.sqrt(np.mean(np.square(pos))) <= 1.0
+    assert 1000 * max(pos) <= 1.5
+    assert math.degrees(np.sqrt(np.mean(np.square(head)))) <= 1.0
 
 
 def test_parallax_correction_matters_away_from_the_centre(arena_sim, calibration):
@@ -42,8 +45,18 @@ def test_parallax_correction_matters_away_from_the_centre(arena_sim, calibration
     rgb = arena_sim.render()
     corrected = tracking.estimate_pose(rgb, calibration, MARKER_HEIGHT)
     naive = tracking.estimate_pose(rgb, calibration, 0.0)
-    assert math.hypot(corrected.x - truth.x, corrected.y - truth.y) < 0.003
+    assert math.hypot(corrected.x - truth.x, corrected.y - truth.y) < 0.0015
     assert math.hypot(naive.x - truth.x, naive.y - truth.y) > 0.010
+
+
+@pytest.mark.parametrize("x, y", [(0.03, 0.03), (0.69, 0.03), (0.03, 0.69), (0.69, 0.69)])
+def test_the_parallax_correction_holds_in_every_corner(arena_sim, calibration, x, y):
+    # Farthest from the camera's axis: measured 0.32–0.74 mm; a marker height 10 % off, 1.9–2.8 mm.
+    arena_sim.place(x, y, 0.3)
+    arena_sim.step(0.02)
+    truth = arena_sim.ground_truth()
+    pose = tracking.estimate_pose(arena_sim.render(), calibration, MARKER_HEIGHT)
+    assert 1000 * math.hypot(pose.x - truth.x, pose.y - truth.y) <= 1.5
 
 
 def test_a_covered_camera_gives_no_pose_and_no_calibration(calibration):
