@@ -24,7 +24,7 @@ def test_a_session_taught_from_the_page_ends_when_the_person_is_satisfied(ros_do
     port = free_port()
     out = tmp_path / "session"
     session = subprocess.Popen([exe("irldc-session"), "--teacher", "web", "--domain", "grid_10x10",
-                                "--web-port", str(port), "--critique-window", "2", "--step-period", "0.2",
+                                "--web-port", str(port), "--critique-window", "1", "--step-period", "0.2",
                                 "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         url = None

@@ -216,6 +216,10 @@ class WebServer:
                                                  "css": "text/css"}[path.suffix[1:]] + "; charset=utf-8")
                 self.finish(path.read_bytes())
 
+        class NoIcon(tornado.web.RequestHandler):
+            def get(self):
+                self.set_status(204)
+
         class Socket(tornado.websocket.WebSocketHandler):
             def check_origin(self, origin):
                 ok, reason = server_self.origin_ok(origin, self.request.host)
@@ -256,7 +260,7 @@ class WebServer:
                 server_self.wake()
 
         app = tornado.web.Application(
-            [(r"/", Page), (r"/(teach\.js|teach\.css)", Page), (r"/ws", Socket)],
+            [(r"/", Page), (r"/(teach\.js|teach\.css)", Page), (r"/ws", Socket), (r"/favicon\.ico", NoIcon)],
             websocket_max_message_size=64 * self.max_message_bytes, websocket_ping_interval=10)
         self.http = tornado.httpserver.HTTPServer(app)
         self.http.add_sockets(self.sockets)

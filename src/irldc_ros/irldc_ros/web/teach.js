@@ -107,6 +107,8 @@ function setup(config) {
   } else if (config.kind === "highway") {
     $("world-title").textContent = "The road";
     $("map-title").textContent = "What it has learned (θ per feature)";
+    $("map-hint").textContent = "Learned reward weight θ of each feature of the road (red below zero, green above) " +
+                                "and the move the learned policy prefers where the car is now.";
   } else {
     $("world-title").textContent = "The world";
   }
@@ -285,33 +287,36 @@ function drawMap(fresh) {
   if (fresh) { teach.mapDraws += 1; teach.mapValues = e.cells || e.theta; }
 }
 
-function valueColour(x) {            // blue (0) -> white (1/2) -> red (1), as irldc/reward_map
-  const t = x < 0.5 ? x / 0.5 : (1 - x) / 0.5;
-  const u = Math.round(255 * t);
-  return x < 0.5 ? `rgb(${u},${u},255)` : `rgb(255,${u},${u})`;
+function valueColour(x) {            // x in [-1, 1]: red (-1) -> pale yellow (0) -> green (+1), as reward.png
+  const stops = [[215, 48, 39], [255, 255, 191], [26, 152, 80]];
+  const t = Math.max(-1, Math.min(1, x)), [a, b] = t < 0 ? [stops[1], stops[0]] : [stops[1], stops[2]];
+  const u = Math.abs(t);
+  return `rgb(${a.map((v, i) => Math.round(v + (b[i] - v) * u)).join(",")})`;
 }
 
 function drawCells() {
   const c = teach.config, e = teach.estimate, canvas = $("map"), g = canvas.getContext("2d");
   canvas.width = 480; canvas.height = Math.round(480 * c.rows / c.cols);
   const geo = cellGeometry(canvas, c);
-  const flat = e.cells.flat(), lo = Math.min(...flat), hi = Math.max(...flat), span = hi > lo ? hi - lo : 1;
+  const span = Math.max(1e-9, ...e.cells.flat().map(Math.abs));
   g.textAlign = "center";
+  const font = Math.max(8, Math.round(geo.size * 0.16));
   for (let r = 0; r < c.rows; r++) for (let col = 0; col < c.cols; col++) {
     const x = geo.x(col), y = geo.y(r);
-    g.fillStyle = valueColour((e.cells[r][col] - lo) / span);
+    g.fillStyle = valueColour(e.cells[r][col] / span);
     g.fillRect(x, y, geo.size, geo.size);
     g.strokeStyle = "#0002"; g.strokeRect(x, y, geo.size, geo.size);
-    g.fillStyle = "#222"; g.font = `${Math.max(8, geo.size * 0.2)}px sans-serif`;
-    g.fillText(e.cells[r][col].toFixed(1), x + geo.size / 2, y + geo.size * 0.88);
+    g.fillStyle = "#222"; g.font = `${font}px sans-serif`;
+    g.fillText(c.cells[r][col], x + geo.size / 2, y + font + 1);
+    g.fillText(e.cells[r][col].toFixed(2), x + geo.size / 2, y + geo.size - 3);
     if (e.moves && !c.goal.includes(c.cells[r][col])) {
       const dest = e.moves[r][col], dr = Math.floor(dest / c.cols), dc = dest % c.cols;
       const cx = x + geo.size / 2, cy = y + geo.size / 2;
       if (dr === r && dc === col) {
         g.fillStyle = "#000"; g.beginPath(); g.arc(cx, cy, 3, 0, 2 * Math.PI); g.fill();
       } else {
-        arrow(g, cx - (dc - col) * geo.size * 0.18, cy + (dr - r) * geo.size * 0.18,
-              cx + (dc - col) * geo.size * 0.36, cy - (dr - r) * geo.size * 0.36, "#000", 1.5);
+        arrow(g, cx - (dc - col) * geo.size * 0.22, cy + (dr - r) * geo.size * 0.22,
+              cx + (dc - col) * geo.size * 0.26, cy - (dr - r) * geo.size * 0.26, "#000", 1.5);
       }
     }
   }
@@ -327,15 +332,16 @@ function drawTheta() {
   canvas.width = 480; canvas.height = 300;
   g.fillStyle = "#fff"; g.fillRect(0, 0, canvas.width, canvas.height);
   const n = e.theta.length, span = Math.max(1e-9, ...e.theta.map(Math.abs));
-  const mid = canvas.width / 2 + 40, half = canvas.width / 2 - 60, rowH = (canvas.height - 50) / n;
+  const nameW = 100, valueW = 60, half = (canvas.width - nameW - valueW - 20) / 2, mid = nameW + 10 + half;
+  const rowH = (canvas.height - 50) / n;
   g.font = "13px sans-serif";
   e.theta.forEach((v, i) => {
     const y = 10 + i * rowH, w = v / span * half;
-    g.fillStyle = v >= 0 ? "#ef5350" : "#42a5f5";
+    g.fillStyle = valueColour(v / span);
     g.fillRect(Math.min(mid, mid + w), y + 3, Math.abs(w), rowH - 6);
-    g.fillStyle = "#222"; g.textAlign = "right"; g.fillText(c.features[i], mid - half - 6, y + rowH * 0.65);
-    g.textAlign = v >= 0 ? "left" : "right";
-    g.fillText(v.toFixed(2), mid + w + (v >= 0 ? 4 : -4), y + rowH * 0.65);
+    g.strokeStyle = "#0004"; g.strokeRect(Math.min(mid, mid + w), y + 3, Math.abs(w), rowH - 6);
+    g.fillStyle = "#222"; g.textAlign = "right"; g.fillText(c.features[i], nameW, y + rowH * 0.65);
+    g.fillText(v.toFixed(2), canvas.width - 10, y + rowH * 0.65);
   });
   g.strokeStyle = "#999"; g.beginPath(); g.moveTo(mid, 5); g.lineTo(mid, canvas.height - 40); g.stroke();
   const greedy = teach.state && teach.state.greedy !== null ? teach.state.greedy : e.greedy;
