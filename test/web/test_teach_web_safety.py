@@ -101,7 +101,7 @@ def test_a_non_local_host_needs_the_token_the_printed_url_carries(nodes, probe):
     assert fetch(base) == 403
     assert fetch(base + "?token=wrong") == 403
     assert fetch(base + f"?token={token}") == 200
-    assert fetch(base + f"ws?token=wrong") == 403
+    assert fetch(base + "ws?token=wrong") == 403
     probe.wait_for(lambda: web_diag(probe).get("websocket refused token") == "1", 30, "the refusal counted")
 
 

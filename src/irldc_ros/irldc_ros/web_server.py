@@ -1,0 +1,234 @@
+"""teach_web's web side: tornado's HTTP server and websocket in a thread of their own.
+
+:class:`WebServer` serves the page (``irldc_ros/web/``) and one websocket. Its
+loop runs in its own thread; the ROS side calls the thread-safe :meth:`send`
+and :meth:`send_frame` (``IOLoop.add_callback``), and what arrives from a page
+is put, with the refusals, on the ``inbound`` queue followed by ``wake()``
+(the node's guard condition), so nothing here publishes or counts.
+
+The checks: a page or websocket without the right ``token`` (when there is
+one) gets 403; a websocket whose ``Origin`` is not the page's own is refused
+(tornado's ``check_origin``); bound to a loopback address without a token, a
+``Host`` that is not a loopback name is refused too (DNS rebinding). Camera
+frames go out the latest only: while a page is still receiving one frame the
+next replaces any waiting one, so a slow page skips frames instead of queueing.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hmac
+import ipaddress
+import json
+import threading
+from pathlib import Path
+from urllib.parse import urlsplit
+
+from .params import ParameterError
+
+WEB_DIR = Path(__file__).resolve().parent / "web"
+LOOPBACK_NAMES = ("localhost", "127.0.0.1", "[::1]", "::1")
+
+
+def is_loopback(host):
+    if host in LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+class WebServer:
+    """The HTTP server and the websocket clients; every method but the thread-safe ones runs on its loop."""
+
+    def __init__(self, *, host, port, token, inbound, wake, max_message_bytes):
+        import tornado.netutil
+        self.host, self.token, self.inbound, self.wake = host, token, inbound, wake
+        self.max_message_bytes = max_message_bytes
+        self.check_host = is_loopback(host) and not token
+        self.clients = set()
+        self.n_clients = 0
+        self.snapshot = {}             # kind -> JSON text: what a page that connects now is shown first
+        self.snapshot_lock = threading.Lock()
+        self.loop = None
+        self.started = threading.Event()
+        try:
+            self.sockets = tornado.netutil.bind_sockets(port, address=host)
+        except OSError as exc:
+            raise ParameterError(f"cannot serve on {host}:{port}: {exc.strerror or exc}") from None
+        self.port = self.sockets[0].getsockname()[1]
+        self.thread = threading.Thread(target=self._run, name="teach_web-http", daemon=True)
+
+    @property
+    def url(self):
+        shown = f"[{self.host}]" if ":" in self.host else self.host
+        return f"http://{shown}:{self.port}/"
+
+    def start(self):
+        self.thread.start()
+        self.started.wait(10.0)
+
+    def _run(self):
+        asyncio.run(self._serve())
+
+    async def _serve(self):
+        import tornado.httpserver
+        import tornado.ioloop
+        import tornado.web
+        import tornado.websocket
+        server_self = self
+
+        class Page(tornado.web.RequestHandler):
+            def prepare(self):
+                if not server_self.token_ok(self.get_query_argument("token", "")):
+                    self.set_status(403)
+                    self.finish("403: this page needs the token of the URL that teach_web printed\n")
+                elif server_self.check_host and not server_self.host_ok(self.request.host):
+                    self.set_status(403)
+                    self.finish("403: unexpected Host (serve on a loopback address by name or number)\n")
+
+            def set_default_headers(self):
+                self.set_header("Cache-Control", "no-store")
+                self.set_header("X-Frame-Options", "DENY")
+                self.set_header("Content-Security-Policy",
+                                "default-src 'self'; img-src 'self' blob: data:; connect-src 'self' ws: wss:; "
+                                "style-src 'self'; script-src 'self'; frame-ancestors 'none'")
+
+            def get(self, name="index.html"):
+                path = WEB_DIR / name
+                self.set_header("Content-Type", {"html": "text/html", "js": "text/javascript",
+                                                 "css": "text/css"}[path.suffix[1:]] + "; charset=utf-8")
+                self.finish(path.read_bytes())
+
+        class NoIcon(tornado.web.RequestHandler):
+            def get(self):
+                self.set_status(204)
+
+        class Socket(tornado.websocket.WebSocketHandler):
+            def check_origin(self, origin):
+                ok, reason = server_self.origin_ok(origin, self.request.host)
+                if not ok:
+                    server_self.inbound.put(("refused", reason))
+                    server_self.wake()
+                return ok
+
+            def get(self, *args, **kwargs):
+                if not server_self.token_ok(self.get_query_argument("token", "")):
+                    server_self.inbound.put(("refused", "token"))
+                    server_self.wake()
+                    self.set_status(403)
+                    self.finish("403: token\n")
+                    return None
+                return super().get(*args, **kwargs)
+
+            def open(self):
+                self.set_nodelay(True)
+                self.frame_busy, self.frame_next = False, None
+                server_self.clients.add(self)
+                server_self.n_clients = len(server_self.clients)
+                server_self.inbound.put(("pages",))
+                server_self.wake()
+                with server_self.snapshot_lock:
+                    first = list(server_self.snapshot.values())
+                for text in first:
+                    self.write_message(text).add_done_callback(_retrieve)
+
+            def on_message(self, message):
+                server_self.inbound.put(("message", self, message))
+                server_self.wake()
+
+            def on_close(self):
+                server_self.clients.discard(self)
+                server_self.n_clients = len(server_self.clients)
+                server_self.inbound.put(("pages",))
+                server_self.wake()
+
+        app = tornado.web.Application(
+            [(r"/", Page), (r"/(teach\.js|teach\.css)", Page), (r"/ws", Socket), (r"/favicon\.ico", NoIcon)],
+            websocket_max_message_size=64 * self.max_message_bytes, websocket_ping_interval=10)
+        self.http = tornado.httpserver.HTTPServer(app)
+        self.http.add_sockets(self.sockets)
+        self.loop = tornado.ioloop.IOLoop.current()
+        self.stopping = asyncio.Event()
+        self.started.set()
+        await self.stopping.wait()
+        self.http.stop()
+        for client in list(self.clients):
+            client.close(1001, "teach_web stopped")
+        await asyncio.sleep(0.05)
+
+    # ---- checks (loop thread)
+    def token_ok(self, given):
+        return not self.token or hmac.compare_digest(given.encode(), self.token.encode())
+
+    def host_ok(self, host_header):
+        name = urlsplit(f"//{host_header}").hostname or ""
+        return is_loopback(name) or name in LOOPBACK_NAMES
+
+    def origin_ok(self, origin, host_header):
+        """``(ok, reason)``: the page's own origin only (and, local without a token, a loopback Host)."""
+        if urlsplit(origin).netloc.lower() != host_header.lower():
+            return False, "origin"
+        if self.check_host and not self.host_ok(host_header):
+            return False, "host"
+        return True, ""
+
+    # ---- thread-safe: called from the ROS side
+    def send(self, kind, payload, *, keep=True):
+        """Send one JSON message to every page; ``keep``: also show it to pages that connect later."""
+        text = json.dumps(dict(payload, type=kind), separators=(",", ":"))
+        if keep:
+            with self.snapshot_lock:
+                self.snapshot[kind] = text
+        if self.loop is not None:
+            self.loop.add_callback(self._send_all, text)
+
+    def send_frame(self, jpeg: bytes):
+        if self.loop is not None:
+            self.loop.add_callback(self._frame_all, jpeg)
+
+    def stop(self):
+        if self.loop is not None and self.thread.is_alive():
+            self.loop.add_callback(self.stopping.set)
+            self.thread.join(timeout=3.0)
+
+    # ---- loop thread
+    def _send_all(self, text):
+        for client in list(self.clients):
+            try:
+                client.write_message(text).add_done_callback(_retrieve)
+            except Exception:          # tornado.websocket.WebSocketClosedError: it is going away
+                self.clients.discard(client)
+
+    def _frame_all(self, jpeg):
+        for client in list(self.clients):
+            if client.frame_busy:
+                client.frame_next = jpeg         # the latest frame only: a slow page skips frames
+            else:
+                self._write_frame(client, jpeg)
+
+    def _write_frame(self, client, jpeg):
+        try:
+            future = client.write_message(jpeg, binary=True)
+        except Exception:
+            self.clients.discard(client)
+            return
+        client.frame_busy = True
+
+        def done(f):
+            _retrieve(f)
+            client.frame_busy = False
+            nxt, client.frame_next = client.frame_next, None
+            if nxt is not None and client in self.clients:
+                self._write_frame(client, nxt)
+
+        future.add_done_callback(done)
+
+
+def _retrieve(future):
+    """Mark a write's outcome as seen: a page that closed mid-write is not an error worth a log line."""
+    if not future.cancelled():
+        future.exception()
+
+

@@ -1,0 +1,59 @@
+"""What the teaching page may send teach_web (``parse_command``) and the keys it offers (``key_map``)."""
+
+import json
+
+import pytest
+
+from irldc_ros import messages as m
+from irldc_ros.teach_web import key_map, parse_command
+from irldc_ros.teleop_key import ACTION_KEYS, CRITIQUE_KEYS, MODE_KEYS
+
+
+def parse(obj, steps=(7,)):
+    raw = obj if isinstance(obj, (str, bytes)) else json.dumps(obj)
+    return parse_command(raw, 5, max_bytes=4096, known_steps=steps)
+
+
+def test_a_critique_names_a_decision_the_page_was_shown_or_the_latest():
+    assert parse({"type": "critique", "value": "good", "step": 7}) == {"type": "critique", "step": 7, "value": m.GOOD}
+    assert parse({"type": "critique", "value": "bad"}) == {"type": "critique", "step": m.LATEST, "value": m.BAD}
+
+
+def test_actions_and_modes_within_the_contract_are_accepted():
+    assert parse({"type": "action", "action": 4}) == {"type": "action", "action": 4}
+    assert parse({"type": "mode", "mode": "satisfied"}) == {"type": "mode", "mode": "satisfied"}
+
+
+@pytest.mark.parametrize("raw, reason", [
+    (b"\x00\x9f", "binary"),
+    ("{" + "x" * 5000, "oversized"),
+    ("good", "not_json"),
+    ([1, 2], "bad_layout"),
+    ({"value": "good"}, "bad_layout"),
+    ({"type": "reboot"}, "unknown_type"),
+    ({"type": "critique", "value": 1}, "bad_value"),
+    ({"type": "critique", "value": "good", "step": "7"}, "bad_step"),
+    ({"type": "critique", "value": "good", "step": True}, "bad_step"),
+    ({"type": "critique", "value": "good", "step": 8}, "unknown_step"),
+    ({"type": "action", "action": 5}, "out_of_range"),
+    ({"type": "action", "action": -1}, "out_of_range"),
+    ({"type": "action", "action": 1.0}, "bad_value"),
+    ({"type": "mode", "mode": "LEARN"}, "bad_value"),
+])
+def test_anything_else_is_a_message_error_with_its_reason(raw, reason):
+    with pytest.raises(m.MessageError) as refused:
+        parse(raw)
+    assert refused.value.reason == reason
+
+
+@pytest.mark.parametrize("kind", sorted(ACTION_KEYS))
+def test_the_page_has_the_keyboard_teachers_keys_and_arrows_for_every_action(kind):
+    keys = key_map(kind)
+    for key, action in ACTION_KEYS[kind].items():
+        assert keys[key] == {"type": "action", "action": action}
+    for key, (_, word) in CRITIQUE_KEYS.items():
+        assert keys[key] == {"type": "critique", "value": word}
+    for key, mode in MODE_KEYS.items():
+        assert keys[key] == {"type": "mode", "mode": mode}
+    arrows = {keys[k]["action"] for k in ("ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight")}
+    assert arrows == {0, 1, 2, 3}
