@@ -146,6 +146,8 @@ def main(argv=None):
     ap.add_argument("--only", nargs="+", default=None, metavar="NAME", help="run only these mutants")
     ap.add_argument("--list", action="store_true", help="list the mutants and exit")
     ap.add_argument("--timeout", type=float, default=600.0, help="seconds per mutant's test run")
+    ap.add_argument("--source", metavar="REV", default=None,
+                    help="mutate irldc_core as committed at git revision REV (default: the working tree)")
     args = ap.parse_args(argv)
     mutants = MUTANTS
     if args.list:
@@ -159,9 +161,17 @@ def main(argv=None):
         mutants = [m for m in mutants if m.name in args.only]
     results = []
     with tempfile.TemporaryDirectory(prefix="irldc-mutants-") as tmp:
+        source = PACKAGE
+        if args.source:
+            archive = subprocess.run(["git", "archive", args.source, str(PACKAGE.relative_to(ROOT))], cwd=ROOT,
+                                     capture_output=True)
+            if archive.returncode:
+                raise SystemExit(f"mutation_score: git archive {args.source}: {archive.stderr.decode().strip()}")
+            subprocess.run(["tar", "-x", "-C", tmp], input=archive.stdout, check=True)
+            source = Path(tmp) / PACKAGE.relative_to(ROOT)
         for m in mutants:
             copy_root = Path(tmp) / m.name
-            shutil.copytree(PACKAGE, copy_root / "irldc_core", ignore=shutil.ignore_patterns("__pycache__"))
+            shutil.copytree(source, copy_root / "irldc_core", ignore=shutil.ignore_patterns("__pycache__"))
             check_import(copy_root)
             apply(m, copy_root / "irldc_core")
             t0 = time.monotonic()

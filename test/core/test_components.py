@@ -7,6 +7,7 @@ from irldc_core import GridWorld, Scorer, SimulatedTeacher, TabularMDP, run_teac
 from irldc_core.baselines import FilteringLearner, PolicyCombinationLearner, advise_policy, mlirl_extra_optimal
 from irldc_core.teachers import demonstrations, optimal_actions
 from irldc_core.transitions import estimate_transitions
+from style_checks import best_one_feature_score
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +80,10 @@ def test_extra_optimal_demonstrations_help(world):
     rng = np.random.default_rng(4)
     d = demonstrations(g, opt, 100, 0.6, rng)
     extra = demonstrations(g, opt, 400, 1.0, rng)
-    assert scorer.normalised(mlirl_extra_optimal(g.mdp, d.pairs, extra.pairs)) > 0.95
+    # Clearly above every one-feature reward ("+goal" scores 0.921). Not the full order: these
+    # optimal paths never near an obstacle, so obstacle and puddle tie (θ −0.289, −0.293, the maximum).
+    score = scorer.normalised(mlirl_extra_optimal(g.mdp, d.pairs, extra.pairs))
+    assert score > 0.95 and score > best_one_feature_score(scorer, g.mdp.n_features) + 0.03
 
 
 @pytest.mark.parametrize("cls", [PolicyCombinationLearner, FilteringLearner])

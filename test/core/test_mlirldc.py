@@ -6,6 +6,7 @@ import pytest
 from irldc_core import GridWorld, IRLDCLearner, Scorer, SimulatedTeacher, mlirl, mlirldc, run_teaching
 from irldc_core.feedback import dc_weight_table
 from irldc_core.teachers import demonstrations, optimal_actions
+from style_checks import assert_style_learned, best_one_feature_score
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +34,9 @@ def test_mlirl_from_abundant_optimal_demonstrations_recovers_the_style(world):
     g, scorer, opt = world
     d = demonstrations(g, opt, 1000, 1.0, np.random.default_rng(0))
     assert d.optimality == 1.0
-    assert scorer.normalised(mlirl(g.mdp, d.pairs, 5.0)) >= 0.95
+    theta = mlirl(g.mdp, d.pairs, 5.0)
+    assert scorer.normalised(theta) >= 0.95
+    assert_style_learned(theta, g.feature_names)
 
 
 def test_mlirldc_from_critiques_alone_improves_on_random(world):
@@ -44,7 +47,8 @@ def test_mlirldc_from_critiques_alone_improves_on_random(world):
     actions = rng.integers(g.n_actions, size=150)
     crit = np.array([(s, a, teacher.critique(s, a)) for s, a in zip(states, actions)])
     theta = mlirldc(g.mdp, crit[:, :2], crit, 5.0, 0.0)
-    assert scorer.normalised(theta) > 0.5
+    assert scorer.normalised(theta) > best_one_feature_score(scorer, g.mdp.n_features) + 0.03   # "+goal": 0.921
+    assert_style_learned(theta, g.feature_names)
 
 
 def test_habitual_demonstrations_at_A5_fall_short_of_the_teacher(world):
@@ -63,6 +67,7 @@ def test_algorithm1_at_A5_reaches_0_9_within_300_critiques(world):
     crit, score = run.curve()
     assert crit[-1] <= 300
     assert score[-1] >= 0.9
+    assert_style_learned(run.records[-1].theta, g.feature_names)
     assert len(run.critiques) == crit[-1] and len(run.experience) == crit[-1]
 
 
@@ -83,6 +88,7 @@ def test_satisfied_teacher_stops_the_loop(world):
     run = run_teaching(g, IRLDCLearner(g.mdp), SimulatedTeacher(opt, 0.0, rng=1), d.pairs, budget=300,
                        scorer=scorer, satisfied_at=0.9, rng=1)
     assert run.satisfied and run.curve()[0][-1] < 300
+    assert_style_learned(run.records[-1].theta, g.feature_names)
 
 
 def test_bad_loop_options_are_rejected(world):

@@ -16,12 +16,14 @@ import pytest
 
 from domain_processes import processes_on_domain
 from rosgraph import executable
+from style_checks import assert_style_learned
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 NODES = ("sim", "tracker", "learner", "reward_estimator", "simulated_teacher")
 
 
+@pytest.mark.timeout(480)      # its session is bounded at 450 s (loaded machine: > 180 s seen)
 def test_the_simulated_teacher_teaches_its_arena_a_style_to_a_normalised_score_of_090(ros_domain, tmp_path):
     out = tmp_path / "session"
     result = subprocess.run([executable("irldc_ros", "irldc-session"), "--domain", "arena_a", "--out", str(out),
@@ -33,6 +35,7 @@ def test_the_simulated_teacher_teaches_its_arena_a_style_to_a_normalised_score_o
     assert run["transition_model"].endswith("arena_a_transitions.npz")      # planned on the §7 model
     final = run["final"]
     assert final["normalised_score"] >= 0.9
+    assert_style_learned(final["theta"], ["white", "green", "blue", "gray", "red"])   # "+red only" scores 1.00
     assert final["critiques"] >= 1                                          # it learned from critiques too
     assert final["records"] - final["critiques"] >= run["demo_steps"]      # the demonstrations were recorded
     assert "teacher" in result.stdout and "random" in result.stdout and "final normalised score" in result.stdout

@@ -167,6 +167,7 @@ def test_a_bad_domain_file_is_one_clear_line_and_exit_2(ros_domain, tmp_path):
     assert str(bad) in run.stderr and "Traceback" not in run.stderr + run.stdout
 
 
+@pytest.mark.timeout(240)      # the collector is given 180 s
 def test_collect_transitions_logs_triplets_and_saves_the_section_7_model(graph, tmp_path):
     from irldc_core.domains.arena import load_transition_model
     from epuck_sim.collect_node import read_log

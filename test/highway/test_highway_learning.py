@@ -12,6 +12,7 @@ from irldc_core.experiments import STUDIES
 from irldc_core.experiments import highway as study
 from irldc_core.framework import IRLDCLearner, run_teaching
 from irldc_core.teachers import SimulatedTeacher
+from style_checks import assert_style_learned
 
 LEARNED = 0.9
 
@@ -23,18 +24,32 @@ def final_scores(rows, budget):
 
 @pytest.mark.parametrize("style", study.STYLES)
 @pytest.mark.parametrize("repetition", [0, 2])
-def test_style_is_learned_from_sparse_misperceived_demos_and_negative_critiques(style, repetition):
+def test_style_is_learned_from_sparse_misperceived_demos_and_negative_critiques(style, repetition, monkeypatch):
     # 20 optimal steps perceived with 30 % error, then 30 "bad" critiques (repetitions of the
     # study's seed 0, so these are rows of docs/RESULTS.md's Table 3).
+    runs = []
+
+    def keep_run(*args, **kwargs):            # the study's own teaching loop, its run kept for its θ
+        runs.append(run_teaching(*args, **kwargs))
+        return runs[-1]
+
+    monkeypatch.setattr(study, "run_teaching", keep_run)
     task = study.HighwayTask(style, "D20", repetition=repetition, seed=0, budgets=(0, 30))
     vs_proxy, vs_designed = final_scores(study.run_highway_task(task), 30)
     assert vs_proxy >= LEARNED and vs_designed >= LEARNED
+    run, = runs
+    assert run.records[-1].critiques == 30
+    # "Avoid (or seek) collisions" alone scores 0.98–0.995: the lanes and speeds must be learned too.
+    assert_style_learned(run.records[-1].theta, study.style_context("highway", style).world.feature_names, style)
 
 
 @pytest.mark.parametrize("style", study.STYLES)
 def test_proxy_reward_from_optimal_demos_scores_as_the_designed_style(style):
-    rows = study.run_highway_task(study.HighwayTask(style, "optimal", repetition=0, seed=0, budgets=(0,)))
+    task = study.HighwayTask(style, "optimal", repetition=0, seed=0, budgets=(0,))
+    rows = study.run_highway_task(task)
     assert rows[0].method == study.REFERENCE and rows[0].normalised >= 0.98
+    ctx = study.style_context("highway", style)
+    assert_style_learned(study.proxy_theta(ctx, task), ctx.world.feature_names, style, what="the proxy θ")
 
 
 def test_the_simulated_highway_teacher_only_says_bad_and_only_to_non_optimal_decisions():

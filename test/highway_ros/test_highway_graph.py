@@ -26,6 +26,7 @@ def test_the_person_sees_the_road_of_the_learners_decision_and_teaches_it(probe,
     decisions = probe.listen_topic(topics.DECISION)
     experience = probe.listen_topic(topics.EXPERIENCE)
     states = probe.listen_topic(topics.STATE)
+    diag = probe.listen_topic(topics.DIAGNOSTICS)
     policy = probe.publisher(topics.POLICY)
     nodes.start("learner", LEARNER)
     term = Terminal()
@@ -37,12 +38,12 @@ def test_the_person_sees_the_road_of_the_learners_decision_and_teaches_it(probe,
         probe.wait_for(lambda: probe.node.count_publishers(topics.MODE.name) >= 1, 30, "teleop publishers")
         probe.wait_for(lambda: probe.node.count_subscribers(topics.TEACHER_ACTION.name) >= 1, 30,
                        "the learner's subscription")
-        time.sleep(2.0)     # let the teleop's publishers match the learner's subscriptions
 
         # a demonstration: "i" is speed up, executed by the highway body from the learner's state
         start = probe.messages(states)[-1].data
         term.press("1")
-        time.sleep(0.5)
+        probe.wait_for(lambda: (probe.diag(diag, "/learner") or {}).get("mode") == "demonstrate", 30,
+                       "the learner in demonstrate mode (the teleop's mode reached it)")
         for _ in range(5):              # as a person would: press again if the car did not move
             term.press("i")
             deadline = time.monotonic() + 5.0

@@ -5,7 +5,6 @@ in place; keys become the highway's actions, critiques and modes.
 """
 
 import subprocess
-import time
 
 import pytest
 
@@ -49,8 +48,7 @@ def test_each_decision_is_shown_as_the_road_and_keys_become_highway_messages(pro
     term.wait_for_text("critique the robot's last decision")          # the key table of the highway
     assert "speed up" in term.plain and "slow down" in term.plain
     probe.wait_matched(decisions)
-    probe.wait_for(lambda: probe.node.count_publishers(topics.CRITIQUE.name) >= 1, 30, "teleop publishers")
-    time.sleep(1.0)         # let the teleop's publishers match the probe's subscriptions
+    probe.wait_heard_from("/teleop_key")    # the teleop's publishers match the probe's subscriptions
 
     term.press("1")
     probe.wait_for(lambda: [x.data for x in probe.messages(mode)] == ["demonstrate"], 30, "mode demonstrate")
@@ -94,7 +92,7 @@ def test_a_decision_outside_the_road_is_refused_and_counted(probe, teleop):
     diag = probe.listen_topic(topics.DIAGNOSTICS)
     term.wait_for_text("quit")
     probe.wait_matched(decisions)
-    time.sleep(1.0)
+    probe.wait_heard_from("/teleop_key")    # its diagnostics reach the probe's listener (made before)
     decisions.publish(m.pack_decision(m.Decision(3, world.n_states, 0)))     # no such state
     probe.wait_for(lambda: (probe.diag(diag, "/teleop_key") or {}).get("rejected total") == "1", 30,
                    "the rejection in the teleop's diagnostics")

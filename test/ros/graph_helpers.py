@@ -125,6 +125,23 @@ class Probe:
     def wait_matched(self, pub, count=1, timeout=30.0):
         self.wait_for(lambda: pub.get_subscription_count() >= count, timeout, f"a subscriber on {pub.topic_name}")
 
+    def wait_heard_from(self, node_suffix, timeout=30.0):
+        """Wait until ``node_suffix``'s diagnostics (every node publishes them each second) reach a
+        subscription made now. The node's participant announces and learns endpoints in order, so it
+        has then matched every subscription this probe made before: its messages on them arrive.
+        The condition to wait on before a remote node publishes to the probe, instead of a sleep."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from irldc_ros import topics
+        from irldc_ros.diagnostics import status_values
+        heard = []
+        sub = self.node.create_subscription(
+            DiagnosticArray, topics.DIAGNOSTICS.name,
+            lambda msg: heard.append(status_values(msg, node_suffix) is not None), topics.DIAGNOSTICS.qos)
+        try:
+            self.wait_for(lambda: any(heard), timeout, f"diagnostics of {node_suffix}")
+        finally:
+            self.node.destroy_subscription(sub)
+
     def diag(self, name, node_suffix):
         """Latest diagnostics values of the node whose name ends with ``node_suffix``."""
         from irldc_ros.diagnostics import status_values

@@ -7,6 +7,9 @@ import pytest
 
 from domain_processes import processes_on_domain
 from graph_helpers import exe
+from style_checks import assert_style_learned
+
+GRID_FEATURES = ["ground", "puddle", "grass", "obstacle", "goal"]
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -19,9 +22,18 @@ def run_session(tmp_path, *args):
     return out, result, json.loads((out / "run.json").read_text())
 
 
+def recorded_experience(log_dir):
+    """Experience records in the session log so far (the estimator fsyncs each as it comes)."""
+    from irldc_ros.experience_log import latest_session
+    path = latest_session(log_dir)
+    return 0 if path is None else path.read_bytes().count(b'"kind": "experience"')
+
+
+@pytest.mark.timeout(430)      # run_session bounds the session at 400 s
 def test_separate_processes_teach_the_grid_style_to_a_normalised_score_of_090(ros_domain, tmp_path):
     out, result, run = run_session(tmp_path, "--processes", "--budget", "120")
     assert run["final"]["normalised_score"] >= 0.9
+    assert_style_learned(run["final"]["theta"], GRID_FEATURES)
     assert run["final"]["critiques"] == 120             # every critique the teacher gave was recorded
     assert "teacher" in result.stdout and "random" in result.stdout and "final normalised score" in result.stdout
     for node in ("learner", "reward_estimator", "simulated_teacher"):
@@ -29,9 +41,11 @@ def test_separate_processes_teach_the_grid_style_to_a_normalised_score_of_090(ro
     assert processes_on_domain(ros_domain) == []         # and none is left behind
 
 
+@pytest.mark.timeout(430)      # run_session bounds the session at 400 s
 def test_one_process_session_with_a_score_threshold_ends_when_the_teacher_is_satisfied(ros_domain, tmp_path):
     _, result, run = run_session(tmp_path, "--budget", "300", "--satisfied-at", "0.95", "--point", "B2")
     assert run["final"]["normalised_score"] >= 0.9
+    assert_style_learned(run["final"]["theta"], GRID_FEATURES)
     assert run["final"]["critiques"] < 300
 
 
@@ -49,7 +63,9 @@ def test_ctrl_c_stops_the_session_and_every_node_process(ros_domain, tmp_path):
         while len(processes_on_domain(ros_domain)) < 4 and time.monotonic() < deadline:   # session + 3 nodes
             time.sleep(0.2)
         assert len(processes_on_domain(ros_domain)) == 4, processes_on_domain(ros_domain)
-        time.sleep(2.0)
+        while not recorded_experience(out / "logs") and time.monotonic() < deadline:   # mid-session
+            time.sleep(0.2)
+        assert recorded_experience(out / "logs"), "the session never recorded an experience"
         proc.send_signal(signal.SIGINT)
         output, _ = proc.communicate(timeout=60)
     finally:

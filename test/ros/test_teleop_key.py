@@ -3,7 +3,6 @@
 import os
 import subprocess
 import termios
-import time
 
 import pytest
 from std_msgs.msg import Int32MultiArray
@@ -30,8 +29,7 @@ def test_keys_become_messages_and_the_terminal_is_restored(probe, tmp_path):
         term.wait_for_text("critique the robot's last decision")      # the key table
         assert "i" in term.output and "demonstrate" in term.output
         probe.wait_matched(decisions)
-        probe.wait_for(lambda: probe.node.count_publishers(topics.CRITIQUE.name) >= 1, 30, "teleop publishers")
-        time.sleep(1.0)      # let the teleop's publishers match the probe's subscriptions
+        probe.wait_heard_from("/teleop_key")     # the teleop's publishers match the probe's subscriptions
 
         term.press("1")
         probe.wait_for(lambda: [x.data for x in probe.messages(mode)] == ["demonstrate"], 30, "mode demonstrate")
@@ -42,8 +40,7 @@ def test_keys_become_messages_and_the_terminal_is_restored(probe, tmp_path):
         term.press("2")
         probe.wait_for(lambda: probe.messages(mode)[-1].data == "learn", 30, "mode learn")
         decisions.publish(m.pack_decision(m.Decision(7, 23, 3)))   # state 23 = row 2, col 3
-        term.wait_for_text("step 7: cell (2, 3) on ")
-        assert "cell (2, 3) on grass: right" in term.output or ": right" in term.output
+        term.wait_for_text("step 7: cell (2, 3) on ground: right")    # row 2 of the map: ".xx.g.xx.p"
         term.press("g")
         term.press("b")
         probe.wait_for(lambda: len(probe.messages(critique)) == 2, 30, "two critiques")
@@ -86,8 +83,7 @@ def test_sigterm_also_restores_the_terminal_and_pauses(probe):
     try:
         term.wait_for_text("quit")
         assert termios.tcgetattr(term.slave) != before        # raw (cbreak) while it runs
-        probe.wait_for(lambda: probe.node.count_publishers(topics.MODE.name) >= 1, 30, "teleop publishers")
-        time.sleep(1.0)
+        probe.wait_heard_from("/teleop_key")     # its mode publisher matches the probe: the pause arrives
         proc.terminate()
         assert proc.wait(timeout=30) == 0
     finally:

@@ -113,3 +113,22 @@ def spin_until(node, predicate, timeout=20.0):
         return predicate()
     finally:
         executor.remove_node(node)
+
+
+def wait_recorded(node, total, timeout=30.0):
+    """Spin ``node`` until the recorder's diagnostics count ``total`` messages in its bag (it
+    sets the count at each flush, every ``flush_period``); False if they never do."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from irldc_ros.diagnostics import status_values
+    counts = []
+
+    def on_diag(msg):
+        values = status_values(msg, "recorder")
+        if values and "messages" in values:
+            counts.append(int(values["messages"]))
+
+    sub = node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    try:
+        return spin_until(node, lambda: bool(counts) and counts[-1] >= total, timeout)
+    finally:
+        node.destroy_subscription(sub)

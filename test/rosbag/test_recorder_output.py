@@ -15,7 +15,7 @@ import time
 import pytest
 import yaml
 
-from bag_helpers import spin_until
+from bag_helpers import spin_until, wait_recorded
 
 pytestmark = pytest.mark.ros
 
@@ -63,16 +63,12 @@ def messages_for(name):
 
 def record(node, processes, tmp_path, storage):
     """Publish every session topic once matched, stop the recorder; (bag dir, live info, sent, t0, t1)."""
-    from diagnostic_msgs.msg import DiagnosticArray
     from irldc_ros import topics
-    from irldc_ros.diagnostics import status_values
     bag_path = tmp_path / "bag"
     rec = processes("recorder", "-o", bag_path, "-s", storage, "--flush-period", "0.1",
                     log=tmp_path / "recorder.log")
     session = [t for t in topics.ALL if t is not topics.DIAGNOSTICS]
     pubs = {t.name: topics.publisher(node, t) for t in session}
-    diags = []
-    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
     assert spin_until(node, lambda: all(p.get_subscription_count() > 0 for p in pubs.values()), 30), \
         "the recorder never subscribed: " + (tmp_path / "recorder.log").read_text()
     t0 = time.time_ns()
@@ -81,16 +77,7 @@ def record(node, processes, tmp_path, storage):
         sent[t.name] = messages_for(t.name)
         for msg in sent[t.name]:
             pubs[t.name].publish(msg)
-    want = sum(SENT.values())
-
-    def recorded():
-        for msg in reversed(diags):
-            values = status_values(msg, "recorder")
-            if values and "messages" in values:
-                return int(values["messages"]) >= want
-        return False
-
-    assert spin_until(node, recorded, 30), "the recorder's diagnostics never counted every message sent"
+    assert wait_recorded(node, sum(SENT.values())), "the recorder's diagnostics never counted every message sent"
     live = {t.name: node.get_publishers_info_by_topic("/" + t.name)[0] for t in session}
     assert rec.stop() == 0, (tmp_path / "recorder.log").read_text()
     return bag_path, live, sent, t0, time.time_ns()

@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from bag_helpers import BAGS, spin_until
+from bag_helpers import BAGS, spin_until, wait_recorded
 
 pytestmark = pytest.mark.ros
 
@@ -26,7 +26,6 @@ def publish_session(node, n_records):
     pubs = {t.name: topics.publisher(node, t) for t in (topics.SESSION, topics.MODE, topics.EXPERIENCE, topics.REWARD)}
     assert spin_until(node, lambda: all(p.get_subscription_count() > 0 for p in pubs.values())), \
         "the recorder never subscribed"
-    spin_until(node, lambda: False, timeout=0.5)      # the recorder's side of the match, too
     pubs[topics.SESSION.name].publish(String(data=json.dumps({"id": "test", "domain": "grid_10x10"})))
     pubs[topics.MODE.name].publish(m.pack_mode("demonstrate"))
     for msg in experience_msgs(n_records):
@@ -42,7 +41,7 @@ def test_recorder_writes_the_session_topics_with_their_jazzy_type_hashes(node, p
     rec = processes("recorder", "-o", bag_path, "-s", storage, log=tmp_path / "recorder.log")
     pubs = publish_session(node, 20)
     live_hash = str(node.get_publishers_info_by_topic("/irldc/experience")[0].topic_type_hash)
-    time.sleep(1.0)
+    assert wait_recorded(node, 20 + 3), "the recorder never counted the 23 messages sent"
     assert rec.stop() == 0
     bag = open_bag(bag_path)
     counts = {t: sum(msg.topic == t for msg in bag.messages) for t in bag.topics}

@@ -1,0 +1,81 @@
+"""What was learned, not only how well it scores: the one check of a learned θ's style.
+
+A normalised score ≥ 0.9 does not tell the teacher's style from "drive to the goal": on
+the grid θ = "+goal only" scores 0.92, on both arenas "+red only" 1.00, on the highway a
+reward that only avoids collisions 0.98–0.995 (issue 17). So every learning test also
+checks the order of the learned weights that the teacher's style implies (the domain
+files' comments and true θ, ALGORITHM.md §11–§12):
+
+- grid: obstacle < puddle < ground < grass < goal;
+- arena (A and B): gray lowest, red highest, green > white > blue;
+- highway style 1: collision < 0 (avoided), middle lane > left lane > right lane,
+  high speed > low speed; style 2: collision > 0 (sought), middle lane above both others,
+  high speed > low speed.
+
+Only orders are checked: a constant added to every weight of a one-hot group (every cell
+has one colour, the car one lane and one speed) changes no policy, so a weight's sign means
+nothing there — the highway's collision indicator is the exception, and its sign is checked.
+
+``best_one_feature_score`` is the other yardstick: the best normalised score of a reward
+that knows one feature (±1 on it, 0 elsewhere), computed on the domain at hand.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# (lower, higher) pairs by feature name; ("collision", 0) compares with zero.
+STYLES = {
+    "grid": [("obstacle", "puddle"), ("puddle", "ground"), ("ground", "grass"), ("grass", "goal")],
+    "arena": [("gray", "blue"), ("gray", "white"), ("gray", "green"), ("blue", "white"), ("white", "green"),
+              ("green", "red"), ("white", "red"), ("blue", "red")],
+    "style1": [("collision", 0), ("lane_left", "lane_middle"), ("lane_right", "lane_left"),
+               ("speed_low", "speed_high")],
+    "style2": [(0, "collision"), ("lane_left", "lane_middle"), ("lane_right", "lane_middle"),
+               ("speed_low", "speed_high")],
+}
+
+
+def style_of(feature_names, style=None):
+    """The style key for a domain's features (``style``: the highway's ``style1``/``style2``)."""
+    names = set(feature_names)
+    if style is not None:
+        return style
+    if {"obstacle", "puddle", "ground", "grass", "goal"} == names:
+        return "grid"
+    if {"gray", "blue", "white", "green", "red"} == names:
+        return "arena"
+    raise ValueError(f"no style known for features {sorted(names)}; pass style= (highway: style1, style2)")
+
+
+def style_violations(theta, feature_names, style=None):
+    """The orders of ``STYLES`` that ``theta`` breaks, as readable strings (empty: the style is learned)."""
+    theta = np.asarray(theta, dtype=float)
+    names = list(feature_names)
+    if theta.shape != (len(names),):
+        raise ValueError(f"theta: {theta.shape} for {len(names)} features")
+    value = {n: theta[i] for i, n in enumerate(names)}
+    value[0] = 0.0
+    broken = []
+    for lo, hi in STYLES[style_of(names, style)]:
+        if not value[lo] < value[hi]:
+            broken.append(f"{lo} ({value[lo]:+.3f}) < {hi} ({value[hi]:+.3f})")
+    return broken
+
+
+def assert_style_learned(theta, feature_names, style=None, what="the learned θ"):
+    """Fail, naming every broken order and the whole θ, unless ``theta`` has the teacher's style."""
+    broken = style_violations(theta, feature_names, style)
+    shown = ", ".join(f"{n} {t:+.3f}" for n, t in zip(feature_names, np.asarray(theta, dtype=float)))
+    assert not broken, f"{what} [{shown}] does not have the teacher's style: " + "; ".join(broken)
+
+
+def one_feature_rewards(n_features):
+    """Every reward that knows one feature: ±e_i."""
+    eye = np.eye(n_features)
+    return [sign * eye[i] for i in range(n_features) for sign in (1.0, -1.0)]
+
+
+def best_one_feature_score(scorer, n_features):
+    """The best normalised score (evaluation.Scorer) of a one-feature reward on the scorer's domain."""
+    return max(scorer.normalised(theta) for theta in one_feature_rewards(n_features))
