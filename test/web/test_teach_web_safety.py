@@ -5,6 +5,7 @@ token, over plain HTTP on 127.0.0.1).
 """
 
 import http.server
+from collections import Counter
 import threading
 import urllib.error
 import urllib.request
@@ -54,24 +55,27 @@ def test_garbage_over_the_websocket_is_rejected_counted_and_the_node_runs_on(nod
     critique = probe.listen_topic(topics.CRITIQUE)
     page = browser_page
     open_page(page, url)
-    garbage = {
-        "not_json": "'not json",
-        "bad_layout": "[1, 2, 3]",
-        "unknown_type": '{"type": "reboot"}',
-        "bad_value": '{"type": "critique", "value": "great"}',
-        "out_of_range": '{"type": "action", "action": 99}',
-        "unknown_step": '{"type": "critique", "value": "good", "step": 12345}',
-        "oversized": '{"type": "mode", "mode": "learn", "pad": "' + "x" * 5000 + '"}',
-    }
-    for text in garbage.values():
+    garbage = [
+        ("not_json", "'not json"),
+        ("not_json", "[" * 3000),                                    # nested past the JSON parser's depth
+        ("bad_layout", "[1, 2, 3]"),
+        ("unknown_type", '{"type": "reboot"}'),
+        ("bad_value", '{"type": "critique", "value": "great"}'),
+        ("bad_value", '{"type": "critique", "value": ["good"]}'),
+        ("out_of_range", '{"type": "action", "action": 99}'),
+        ("unknown_step", '{"type": "critique", "value": "good", "step": 12345}'),
+        ("oversized", '{"type": "mode", "mode": "learn", "pad": "' + "x" * 5000 + '"}'),
+    ]
+    for _, text in garbage:
         page.evaluate("text => teach.ws.send(text)", text)
     page.evaluate("() => teach.ws.send(new Uint8Array([0, 159, 146, 150]))")         # binary
-    probe.wait_for(lambda: web_diag(probe).get("rejected total") == str(len(garbage) + 1), 30,
+    expected = Counter(reason for reason, _ in garbage) + Counter(["binary"])
+    probe.wait_for(lambda: web_diag(probe).get("rejected total") == str(sum(expected.values())), 30,
                    "every bad message counted")
     values = web_diag(probe)
-    for reason in list(garbage) + ["binary"]:
-        assert values.get(f"rejected websocket {reason}") == "1", reason
-    page.wait_for_function(f"teach.errors.length === {len(garbage) + 1}", timeout=30_000)
+    for reason, count in expected.items():
+        assert values.get(f"rejected websocket {reason}") == str(count), reason
+    page.wait_for_function(f"teach.errors.length === {sum(expected.values())}", timeout=30_000)
 
     # still alive, same connection: a good message is published
     assert web.poll() is None and page.evaluate("teach.connected")

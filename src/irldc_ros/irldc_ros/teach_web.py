@@ -104,7 +104,7 @@ def parse_command(raw, n_actions, *, max_bytes, known_steps):
         raise m.MessageError("oversized", f"{WS_TOPIC}: {len(raw)} characters, more than {max_bytes}")
     try:
         obj = json.loads(raw)
-    except ValueError:
+    except (ValueError, RecursionError):       # RecursionError: "[[[[…" nested past the parser's depth
         shown = raw if len(raw) <= 40 else raw[:40] + "…"
         raise m.MessageError("not_json", f"{WS_TOPIC}: not JSON: {shown!r}") from None
     if not isinstance(obj, dict) or not isinstance(obj.get("type"), str):
@@ -112,7 +112,7 @@ def parse_command(raw, n_actions, *, max_bytes, known_steps):
     kind = obj["type"]
     if kind == "critique":
         word = obj.get("value")
-        if word not in CRITIQUE_WORDS:
+        if not isinstance(word, str) or word not in CRITIQUE_WORDS:
             raise m.MessageError("bad_value", f"{WS_TOPIC}: critique value {word!r}, expected 'good' or 'bad'")
         step = obj.get("step", m.LATEST)
         if isinstance(step, bool) or not isinstance(step, int):
@@ -129,7 +129,7 @@ def parse_command(raw, n_actions, *, max_bytes, known_steps):
         return Command(type="action", action=a)
     if kind == "mode":
         mode = obj.get("mode")
-        if mode not in m.MODES:
+        if not isinstance(mode, str) or mode not in m.MODES:
             raise m.MessageError("bad_value", f"{WS_TOPIC}: mode {mode!r} is not one of {', '.join(m.MODES)}")
         return Command(type="mode", mode=mode)
     shown = kind if len(kind) <= 40 else kind[:40] + "…"
