@@ -14,7 +14,7 @@ import subprocess
 import cv2
 import pytest
 
-from domain_processes import processes_on_domain
+from domain_processes import assert_node_log, processes_on_domain
 from rosgraph import executable
 from style_checks import assert_style_learned
 
@@ -35,14 +35,14 @@ def test_the_simulated_teacher_teaches_its_arena_a_style_to_a_normalised_score_o
     assert run["transition_model"].endswith("arena_a_transitions.npz")      # planned on the §7 model
     final = run["final"]
     assert final["normalised_score"] >= 0.9
-    assert_style_learned(final["theta"], ["white", "green", "blue", "gray", "red"])   # "+red only" scores 1.00
     assert final["critiques"] >= 1                                          # it learned from critiques too
     assert final["records"] - final["critiques"] >= run["demo_steps"]      # the demonstrations were recorded
     assert "teacher" in result.stdout and "random" in result.stdout and "final normalised score" in result.stdout
     for node in NODES:
-        assert (out / f"{node}.log").read_text(), f"{node} did not run as its own process"
+        assert_node_log(out / f"{node}.log", node, NODES)                   # each ran as its own process
     reward = cv2.imread(run["figures"]["reward"])
     camera = cv2.imread(run["figures"]["camera"])
     assert reward is not None and reward.shape[0] > 200
     assert camera is not None and camera.shape[:2] == (480, 640)
     assert processes_on_domain(ros_domain) == []                            # nothing left behind
+    assert_style_learned(final["theta"], ["white", "green", "blue", "gray", "red"])   # "+red only" scores 1.00

@@ -15,6 +15,7 @@ from irldc_core import GridWorld, Scorer
 from irldc_core.experiments import STUDIES
 from irldc_core.experiments.paper import MLIRL_EXTRA, PAPER_STUDIES, FILTERING, IRLDC
 from irldc_core.experiments.runner import CSV_FIELDS, open_executor, read_csv, run_studies, write_outputs
+from figure_checks import assert_figure
 
 NAMES = [s.name for s in PAPER_STUDIES if s.in_all]
 REPS, BUDGET = 2, 20
@@ -48,7 +49,7 @@ def test_a_study_writes_a_tidy_csv_a_summary_and_png_and_pdf_figures(outputs, na
     summary = json.loads((outputs / f"{name}.json").read_text())
     assert summary["study"] == name and summary["reps"] == REPS
     for ext in ("png", "pdf"):
-        assert (outputs / f"{name}.{ext}").stat().st_size > 5000
+        assert_figure(outputs / f"{name}.{ext}")
 
 
 @pytest.mark.parametrize("name", [n for n in NAMES if n != "stage1"])

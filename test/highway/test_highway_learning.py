@@ -12,6 +12,7 @@ from irldc_core.experiments import STUDIES
 from irldc_core.experiments import highway as study
 from irldc_core.framework import IRLDCLearner, run_teaching
 from irldc_core.teachers import SimulatedTeacher
+from figure_checks import assert_figure
 from style_checks import assert_style_learned
 
 LEARNED = 0.9
@@ -93,4 +94,8 @@ def test_study_outputs_table3_rows_and_figures_from_its_rows(tmp_path):
     assert len(lines) == 2 + len(table) and "| style2 | D20: 20 steps at 100 % | bad only | 25 |" in lines[4]
     paths = study.plot(rows, summary, tmp_path)
     assert {p.name for p in paths} == {"highway_style2.png", "highway_style2.pdf", "highway_table3.md"}
-    assert all(p.stat().st_size > 0 for p in paths)
+    for p in paths:
+        if p.suffix == ".md":
+            assert p.read_text().splitlines() == lines          # the table, as markdown_table gives it
+        else:
+            assert_figure(p)

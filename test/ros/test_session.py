@@ -5,7 +5,7 @@ import subprocess
 
 import pytest
 
-from domain_processes import processes_on_domain
+from domain_processes import assert_node_log, processes_on_domain
 from graph_helpers import exe
 from style_checks import assert_style_learned
 
@@ -33,12 +33,13 @@ def recorded_experience(log_dir):
 def test_separate_processes_teach_the_grid_style_to_a_normalised_score_of_090(ros_domain, tmp_path):
     out, result, run = run_session(tmp_path, "--processes", "--budget", "120")
     assert run["final"]["normalised_score"] >= 0.9
-    assert_style_learned(run["final"]["theta"], GRID_FEATURES)
     assert run["final"]["critiques"] == 120             # every critique the teacher gave was recorded
     assert "teacher" in result.stdout and "random" in result.stdout and "final normalised score" in result.stdout
-    for node in ("learner", "reward_estimator", "simulated_teacher"):
-        assert (out / f"{node}.log").read_text()        # each ran as its own process
+    nodes = ("learner", "reward_estimator", "simulated_teacher")
+    for node in nodes:
+        assert_node_log(out / f"{node}.log", node, nodes)   # each ran as its own process
     assert processes_on_domain(ros_domain) == []         # and none is left behind
+    assert_style_learned(run["final"]["theta"], GRID_FEATURES)
 
 
 @pytest.mark.timeout(430)      # run_session bounds the session at 400 s
