@@ -90,7 +90,7 @@ def test_unknown_extra_topics_are_ignored(replayed):
                    "std_msgs/msg/Int32MultiArray"),
     ("no_experience", "no experience: /irldc/experience holds no messages"),
     ("state_out_of_range", "experience record 25"),
-    ("unknown_source", "source 7, expected 0 (demonstration) or 1 (own)"),
+    ("unknown_source", "source 7, expected 0 (demonstration), 1 (own) or 2 (mode change)"),
     ("does_not_exist", "no such bag directory"),
 ])
 def test_a_bad_recording_is_one_line_naming_the_bag_and_the_problem(bag, problem):

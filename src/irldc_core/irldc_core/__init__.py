@@ -6,8 +6,10 @@ Learning Approach" (Journal of Robotics 2020), restated with its formulas in
 ALGORITHM.md. A pure-Python library: it never imports rclpy.
 """
 
+from .domains.arena import ArenaWorld
 from .domains.gridworld import GridWorld
 from .domains.spec import DomainError, DomainSpec, load_domain
+from .estimator import Estimator
 from .evaluation import Scorer, expected_value_score, normalised_score
 from .feedback import enhance, mlirldc, teacher_model
 from .framework import IRLDCLearner, run_teaching
@@ -20,9 +22,8 @@ __all__ = [
     "TabularMDP", "soft_q", "soft_solve", "SoftSolution", "ConvergenceWarning", "log_likelihood", "mlirl",
     "teacher_model", "enhance", "mlirldc", "expected_value_score", "normalised_score", "Scorer",
     "GridWorld", "DomainSpec", "DomainError", "load_domain", "SimulatedTeacher", "demonstrations",
-    "optimal_actions", "IRLDCLearner", "run_teaching",
+    "optimal_actions", "IRLDCLearner", "run_teaching", "ArenaWorld", "Estimator",
 ]
 __version__ = "0.1.0"
 # ``irldc_core.baselines`` is the module of §9 baselines; the teacher/random score
 # baselines of §8 are ``irldc_core.evaluation.baselines`` (one name, one meaning).
-from .domains.arena import ArenaWorld  # noqa: E402  (appended: the e-puck arena, ALGORITHM.md §12)

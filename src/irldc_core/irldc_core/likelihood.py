@@ -8,7 +8,25 @@ so the gradient is one contraction ``β Σ_{s,a} (C − c_s π) dQ`` with
 ``c_s = Σ_a C[s, a]``: the cost does not grow with the number of pairs.
 
 The optimiser is L-BFGS (scipy) on the exact gradient by default; plain
-gradient ascent, the paper's choice, is ``method="gradient"``. A weak
+gradient ascent, the paper's choice, is ``method="gradient"``.
+
+**Restarted fits (project rule).** ``L`` of MLIRL is concave in the policy but
+not in θ, and ``L_DC`` of §5 changes shape with every critique (enhancement
+moves pairs, ``π_T`` reweights them); a fit warm-started from the previous θ
+can settle in a poor local maximum and stay in it update after update (a
+robot that ignores its teacher: measured at A5, 1 run in 12 kept a
+normalised score of 0.20 for 300 critiques; in arena A 4 of 10 library runs
+never learned). Every fit therefore also starts from ``restarts`` random
+points ``θ0 ~ N(0, σ² I)`` (``σ = RESTART_SCALE``) and keeps the start whose
+optimum has the highest objective. The random starts are drawn from a
+generator keyed by ``seed`` and the weight table ``C`` itself, so a fit is a
+pure function of its data, its warm start and its seed: a replay of a session
+reproduces the live θ bit for bit. One restart (the default) took 10 of 10
+arena-A runs to teacher level and removed the stuck A5 runs (docs/RESULTS.md,
+"Restarted fits"); a second restart bought nothing measurable. θ = 0 is no
+useful extra start: on these domains it is a symmetric point that leads into
+the same basin as the warm start. ``restarts=0`` is the plain warm-started
+fit, kept as an ablation. A weak
 Gaussian prior ``(l2 / 2) · Σ_i w_i · ‖θ‖²`` **(project rule)** keeps the
 maximiser finite when the data are separable (otherwise ``‖θ‖ → ∞``, as only
 ``β θ`` matters); it scales with the total weight so that multiplying every
@@ -18,7 +36,8 @@ weight by a constant — a uniform ``π_T`` in MLIRLDC — leaves ``θ̂`` uncha
 from __future__ import annotations
 
 import time
-from typing import NamedTuple
+import zlib
+from typing import Callable, NamedTuple
 
 import numpy as np
 import scipy.optimize as so
@@ -28,6 +47,11 @@ from .planning import SoftSolution, soft_solve
 
 DEFAULT_BETA = 5.0
 DEFAULT_L2 = 1e-3
+DEFAULT_RESTARTS = 1
+# σ of the random starts: the size of the fitted θ on the shipped domains (|θ̂| ≈ 0.1–1.5; β θ is what
+# the policy sees); far larger starts drive the soft Bellman solve into slow, saturated regimes.
+RESTART_SCALE = 0.3
+TIE = 1e-9          # relative objective difference below which two optima are the same one
 
 
 class FitResult(NamedTuple):
@@ -39,6 +63,8 @@ class FitResult(NamedTuple):
     converged: bool
     seconds: float
     solution: SoftSolution     # soft planning at θ̂ (Q, dQ, π, ...)
+    starts: int = 1            # starting points tried (the warm start and the restarts)
+    best_start: int = 0        # which won: 0 the warm start (or θ = 0), i ≥ 1 the i-th random start
 
 
 def validate_pairs(pairs, n_states, n_actions, name="pairs"):
@@ -94,19 +120,63 @@ def log_likelihood(mdp: TabularMDP, theta, pairs, weights, beta, **options):
     return table_log_likelihood(sol, C, beta)
 
 
-def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, method="lbfgs", l2=DEFAULT_L2,
-              max_iter=200, tol=1e-7, lr=0.01, bound=100.0, solver_tol=1e-10, warm=None) -> FitResult:
-    """Maximise ``Σ C log π_θ − (l2/2) ΣC ‖θ‖²`` over θ, warm-starting every solve.
+def restart_starts(C, n_features, restarts, seed):
+    """``(restarts, m)`` random starting points ``N(0, σ² I)``, keyed by ``seed`` and the data ``C``."""
+    key = zlib.crc32(np.ascontiguousarray(C, dtype=float).tobytes())
+    rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, key])
+    return RESTART_SCALE * rng.normal(size=(int(restarts), n_features))
 
-    ``method``: ``"lbfgs"`` (L-BFGS-B within ``±bound``) or ``"gradient"`` (plain ascent, rate ``lr``).
-    ``warm``: a :class:`SoftSolution` near ``theta0`` (e.g. the previous fit's ``solution``)
-    to start the first planning solve from.
+
+def best_of_starts(fit: Callable[[np.ndarray, bool], FitResult], theta0, starts) -> FitResult:
+    """The highest-objective fit over ``theta0`` (warm) and each row of ``starts``.
+
+    ``fit(theta, warm)`` fits from ``theta``; ``warm`` says whether it is the warm start
+    (whose previous planning solution may be reused). Ties keep the warm start, so a run
+    never leaves a basin for an equally good one. The result counts every start's solves
+    and time.
     """
-    beta = float(beta)
+    best = fit(theta0, True)
+    evals, seconds, winner = best.n_evals, best.seconds, 0
+    for i, start in enumerate(starts, start=1):
+        other = fit(start, False)
+        evals += other.n_evals
+        seconds += other.seconds
+        if other.objective > best.objective + TIE * max(1.0, abs(best.objective)):
+            best, winner = other, i
+    return best._replace(n_evals=evals, seconds=seconds, starts=1 + len(starts), best_start=winner)
+
+
+def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTARTS, seed=0, warm=None,
+              **options) -> FitResult:
+    """Maximise ``Σ C log π_θ − (l2/2) ΣC ‖θ‖²`` over θ from ``theta0`` and ``restarts`` random
+    starts (see the module docstring), keeping the best objective.
+
+    ``theta0`` (default θ = 0) is the warm start; ``warm`` a :class:`SoftSolution` near it
+    (e.g. the previous fit's ``solution``) to start its first planning solve from.
+    ``options`` go to the single-start optimiser :func:`fit_from` (``method``, ``l2``,
+    ``max_iter``, ``tol``, ``lr``, ``bound``, ``solver_tol``).
+    """
     m = mdp.n_features
     theta0 = np.zeros(m) if theta0 is None else np.asarray(theta0, dtype=float).copy()
     if theta0.shape != (m,) or not np.all(np.isfinite(theta0)):
         raise ValueError(f"theta0: expected {m} finite weights, got {theta0!r}")
+    if int(restarts) < 0:
+        raise ValueError(f"restarts: must be ≥ 0, got {restarts}")
+    starts = restart_starts(C, m, restarts, seed) if float(C.sum()) > 0 else np.zeros((0, m))
+    return best_of_starts(lambda theta, is_warm: fit_from(mdp, C, beta, theta, warm=warm if is_warm else None,
+                                                          **options), theta0, starts)
+
+
+def fit_from(mdp: TabularMDP, C, beta, theta0, *, method="lbfgs", l2=DEFAULT_L2,
+             max_iter=200, tol=1e-7, lr=0.01, bound=100.0, solver_tol=1e-10, warm=None) -> FitResult:
+    """One local maximisation of ``Σ C log π_θ − (l2/2) ΣC ‖θ‖²`` from ``theta0``, warm-starting
+    every planning solve from the last.
+
+    ``method``: ``"lbfgs"`` (L-BFGS-B within ``±bound``) or ``"gradient"`` (plain ascent, rate ``lr``).
+    """
+    beta = float(beta)
+    m = mdp.n_features
+    theta0 = np.asarray(theta0, dtype=float).copy()
     total = float(C.sum())
     lam = l2 * total
     t0 = time.perf_counter()
@@ -154,7 +224,7 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, method="lbfgs", l2=DEFAU
 def mlirl(mdp: TabularMDP, pairs, beta, theta0=None, *, weights=None, full_output=False, **options):
     """MLIRL (§3): θ maximising the likelihood of demonstration ``pairs (N, 2)``.
 
-    Options go to :func:`fit_table` (``method``, ``l2``, ``max_iter``, ``tol``, ``lr``).
+    Options go to :func:`fit_table` (``restarts``, ``seed``, ``method``, ``l2``, ``max_iter``, ``tol``, ``lr``).
     ``full_output=True`` returns the :class:`FitResult` instead of θ.
     """
     C = weight_table(pairs, weights, mdp.n_states, mdp.n_actions)

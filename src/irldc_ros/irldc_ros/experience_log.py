@@ -13,8 +13,8 @@ nothing that was acknowledged:
 
 ``update`` lines keep the θ each MLIRLDC update reached, so a restarted
 estimator warm-starts from exactly the θ it had; ``mode`` lines keep the mode
-changes in order among the records (``step``: the learner's step then, −1
-before its first).
+changes in order among the records (``step``: the step the learner gave the change,
+in the same strictly increasing numbering).
 
 **Append-only, never rewritten.** :func:`load` only reads. A last line without
 its newline (the crash came mid-write) is used if it is a complete record and

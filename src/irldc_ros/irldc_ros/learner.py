@@ -13,6 +13,15 @@ Modes (``irldc/mode``):
   ``irldc/experience`` with the critique received (or 0, ``source 1``);
 - ``pause``, ``satisfied``: stand still.
 
+Every mode change is also told, in order, on ``irldc/experience`` (``source 2``,
+``[step, -1, mode, -1, 0, 2]``; README "Additions to the contract"), once the
+running action's record is out: the estimator sees "the demonstrations are
+all in" where it happens in the stream, with no timer. Steps continue the
+estimator's session (``next_step`` of ``irldc/session``), so a learner started
+again never sends steps an old session already holds. A record that DDS
+refuses to take (a full history under back-pressure) is kept and sent again,
+in order, on the next tick; nothing is dropped.
+
 After each step it publishes ``irldc/state`` (the state the next action starts
 from); an episode restarts at a goal or after ``episode_length`` steps. The
 body is pluggable (:mod:`irldc_ros.bodies`): ``domain_mode: grid`` steps the
@@ -26,6 +35,7 @@ demonstrations; it resumes, and publishes ``irldc/state``, when poses return.
 
 from __future__ import annotations
 
+import json
 import sys
 from typing import Optional
 
@@ -75,7 +85,8 @@ class Learner(Node):
         self.episode_length = declare(self, "episode_length", 50, "steps before an episode restarts",
                                       lo=1, hi=100000, read_only=True)
         seed = declare(self, "seed", -1, "random seed; -1 for a fresh one", lo=-1, hi=2**31 - 1, read_only=True)
-        self.first_step = declare(self, "first_step", 0, "step id of the first decision (strictly increasing)",
+        self.first_step = declare(self, "first_step", 0, "step id of the first record at least (steps strictly "
+                                  "increase; the estimator's session may ask for a later one: irldc/session next_step)",
                                   lo=0, hi=2**31 - 1, read_only=True)
         tick = declare(self, "tick", 0.01, "seconds between polls of the body and the critique window",
                        lo=0.001, hi=1.0, read_only=True)
@@ -100,6 +111,9 @@ class Learner(Node):
         self.t = 0
         self.warned_no_policy = False
         self.published_state = None
+        self.mode_change = None          # a mode change still to be told on irldc/experience
+        self.diag_warned_publish = False
+        self.outbox = []                 # experience records DDS refused, in order
 
         self.diag = Diagnostics(self, hardware_id=self.world.name)
         self.pub_state = topics.publisher(self, topics.STATE)
@@ -110,6 +124,7 @@ class Learner(Node):
         topics.subscription(self, topics.TEACHER_ACTION, self.on_teacher_action)
         topics.subscription(self, topics.POLICY, self.on_policy)
         topics.subscription(self, topics.CRITIQUE, self.on_critique)
+        topics.subscription(self, topics.SESSION, self.on_session)
         self.timer = self.create_timer(tick, self.on_tick)
 
         for key in ("decisions", "demonstrations", "critiques good", "critiques bad", "experience published"):
@@ -131,6 +146,7 @@ class Learner(Node):
             return
         self.get_logger().info(f"mode {self.mode} -> {mode}")
         self.mode = mode
+        self.mode_change = mode
         self.diag.set("mode", mode)
         if mode == "learn":
             self.awaiting_policy_since = self.now()
@@ -160,6 +176,19 @@ class Learner(Node):
                                             "the robot is not localised"))
             return
         self.start(action, m.DEMONSTRATION)
+
+    def on_session(self, msg):
+        """The estimator's session: continue at its ``next_step`` (README, "Additions to the contract")."""
+        try:
+            header = m.validate_session_record(json.loads(msg.data))
+        except (ValueError, RecursionError) as exc:
+            self.diag.reject(topics.SESSION.name, m.MessageError("bad_value", f"{topics.SESSION.name}: {exc}"))
+            return
+        step = header.get("next_step")
+        if isinstance(step, int) and not isinstance(step, bool) and self.next_step < step <= m.INT32_MAX:
+            self.get_logger().info(f"continuing session {header.get('id')} at step {step}")
+            self.next_step = step
+        self.diag.set("session", header.get("id"))
 
     def on_policy(self, msg):
         try:
@@ -197,6 +226,7 @@ class Learner(Node):
 
     # ------------------------------------------------------------ the step machine
     def on_tick(self):
+        self.flush()
         p = self.pending
         if p is not None:
             if p.next_state is None:
@@ -207,6 +237,7 @@ class Learner(Node):
                 return
             self.finish(p)
             return
+        self.tell_mode_change()
         s = self.body.state()
         if s is not None and s != self.published_state:
             self.publish_state()       # localised at last, or again after a loss
@@ -240,14 +271,50 @@ class Learner(Node):
         a = choose_action(self.rng, self.get_parameter("exploration").value, row, row)
         self.start(a, m.OWN)
 
+    def tell_mode_change(self):
+        """The pending mode change as a record of the experience stream, after every record before it."""
+        if self.mode_change is None:
+            return
+        change = m.ModeChange(self.next_step, self.mode_change)
+        self.next_step += 1
+        self.mode_change = None
+        self.send(m.pack_mode_change(change))
+        self.diag.count("mode changes published")
+
+    def send(self, msg):
+        self.outbox.append(msg)
+        self.flush()
+
+    def flush(self):
+        """Publish the kept experience records in order; what DDS refuses waits for the next tick."""
+        while self.outbox:
+            try:
+                self.pub_experience.publish(self.outbox[0])
+            except RuntimeError as exc:          # rclpy's RCLError: "cannot publish data" under back-pressure
+                self.diag.count("publish retries")
+                if self.diag_warned_publish is False:
+                    self.get_logger().warning(f"{topics.EXPERIENCE.name}: publish failed ({exc}); "
+                                              "keeping the record and retrying")
+                    self.diag_warned_publish = True
+                return
+            self.outbox.pop(0)
+
+    def try_publish(self, publisher, msg):
+        """A decision or state: DDS refusing it (back-pressure) is counted, not fatal; the next one follows."""
+        try:
+            publisher.publish(msg)
+        except RuntimeError:                     # rclpy's RCLError
+            self.diag.count(f"publish failures {publisher.topic_name}")
+
     def start(self, action, source):
+        self.tell_mode_change()
         s = self.body.state()
         step = self.next_step
         self.next_step += 1
         self.pending = Pending(step, s, int(action), source, self.now())
         self.last_start = self.pending.started
         if source == m.OWN:
-            self.pub_decision.publish(m.pack_decision(m.Decision(step, s, int(action))))
+            self.try_publish(self.pub_decision, m.pack_decision(m.Decision(step, s, int(action))))
             self.diag.count("decisions")
         else:
             self.diag.count("demonstrations")
@@ -257,7 +324,7 @@ class Learner(Node):
     def finish(self, p):
         self.pending = None
         e = m.Experience(p.step, p.state, p.action, p.next_state, p.critique, p.source)
-        self.pub_experience.publish(m.pack_experience(e))
+        self.send(m.pack_experience(e))
         self.diag.count("experience published")
         self.t += 1
         if self.body.is_terminal(p.next_state) or self.t >= self.episode_length:
@@ -272,7 +339,7 @@ class Learner(Node):
         for key, value in getattr(self.body, "counters", {}).items():
             self.diag.set(key, value)
         if s is not None:
-            self.pub_state.publish(m.pack_state(s))
+            self.try_publish(self.pub_state, m.pack_state(s))
             self.published_state = s
             self.diag.set("state", s)
 

@@ -9,6 +9,7 @@ Layouts (every multi-array carries ``layout.dim[0].label`` naming its fields):
     irldc/decision    Int32MultiArray    [step, state, action]
     irldc/critique    Int32MultiArray    [step, value]          step -1 = the latest decision
     irldc/experience  Int32MultiArray    [step, state, action, next_state, critique, source]
+                                         a mode change, ordered with the records: [step, -1, mode, -1, 0, 2]
     irldc/reward      Float64MultiArray  θ, label = the feature names
     irldc/policy      Float64MultiArray  π_θ (n × k) row-major, dims "state" (n) and "action" (k)
     irldc/mode        String             demonstrate | learn | pause | satisfied
@@ -32,15 +33,17 @@ import numpy as np
 from std_msgs.msg import (Float64MultiArray, Int32, Int32MultiArray, MultiArrayDimension, String,
                           UInt8)
 
+from irldc_core.estimator import BATCH_MODES, BAD, DEMONSTRATION, GOOD, MODE_CHANGE, MODES, NO_CRITIQUE, OWN
+from irldc_core.estimator import PARAMETERS as ESTIMATOR_PARAMETERS
+from irldc_core.estimator import Experience, ModeChange
 from irldc_core.limits import MAX_ELEMENTS      # larger arrays are refused before they are read
+from irldc_core.limits import shown as _shown
 
-MODES = ("demonstrate", "learn", "pause", "satisfied")
 DECISION_FIELDS = ("step", "state", "action")
 CRITIQUE_FIELDS = ("step", "value")
 EXPERIENCE_FIELDS = ("step", "state", "action", "next_state", "critique", "source")
 LATEST = -1                 # critique step meaning "the latest decision"
-GOOD, BAD, NONE = 1, -1, 0
-DEMONSTRATION, OWN = 0, 1   # experience source
+NONE = NO_CRITIQUE          # (the older name of "no critique received")
 INT32_MAX = 2 ** 31 - 1     # steps and states travel as int32: nothing beyond it is a valid record
 
 
@@ -61,15 +64,6 @@ class Decision(NamedTuple):
 class Critique(NamedTuple):
     step: int       # LATEST (-1) or a decision's step
     value: int      # GOOD (+1) or BAD (-1)
-
-
-class Experience(NamedTuple):
-    step: int
-    state: int
-    action: int
-    next_state: int
-    critique: int   # +1, -1, or 0 (none received)
-    source: int     # 0 demonstration, 1 the learner's own action
 
 
 # ---------------------------------------------------------------- packing
@@ -95,6 +89,12 @@ def pack_critique(c: Critique) -> Int32MultiArray:
 
 def pack_experience(e: Experience) -> Int32MultiArray:
     return _int_array(e, EXPERIENCE_FIELDS)
+
+
+def pack_mode_change(c: ModeChange) -> Int32MultiArray:
+    """A mode change as an ``irldc/experience`` record (source 2, README "Additions to the contract"):
+    ``[step, -1, mode index in MODES, -1, 0, 2]``, ordered with the records around it."""
+    return _int_array((c.step, -1, MODES.index(c.mode), -1, NO_CRITIQUE, MODE_CHANGE), EXPERIENCE_FIELDS)
 
 
 def pack_reward(theta, feature_names: Sequence[str]) -> Float64MultiArray:
@@ -161,17 +161,25 @@ def unpack_critique(msg, topic="irldc/critique") -> Critique:
     return Critique(step, value)
 
 
-def unpack_experience(msg, n_states, n_actions, topic="irldc/experience") -> Experience:
+def unpack_experience(msg, n_states, n_actions, topic="irldc/experience", *, mode_changes=False):
+    """An :class:`Experience` (source 0 or 1); with ``mode_changes`` a :class:`ModeChange` (source 2,
+    ``[step, -1, mode index, -1, 0, 2]``) is accepted too and returned as such."""
     step, state, action, next_state, critique, source = _fields(msg, EXPERIENCE_FIELDS, topic)
     if step < 0:
         raise MessageError("bad_step", f"{topic}: step {step} is negative")
+    if source == MODE_CHANGE and mode_changes:
+        if (state, next_state, critique) != (-1, -1, NO_CRITIQUE) or not 0 <= action < len(MODES):
+            raise MessageError("bad_value", f"{topic}: a mode change (source 2) is [step, -1, mode 0..{len(MODES) - 1}, "
+                                            f"-1, 0, 2], got [{step}, {state}, {action}, {next_state}, {critique}, 2]")
+        return ModeChange(step, MODES[action])
     _in_range(topic, "state", state, n_states)
     _in_range(topic, "action", action, n_actions)
     _in_range(topic, "next_state", next_state, n_states)
-    if critique not in (GOOD, BAD, NONE):
+    if critique not in (GOOD, BAD, NO_CRITIQUE):
         raise MessageError("bad_value", f"{topic}: critique {critique}, expected +1, -1 or 0")
     if source not in (DEMONSTRATION, OWN):
-        raise MessageError("bad_value", f"{topic}: source {source}, expected 0 (demonstration) or 1 (own)")
+        expected = "0 (demonstration), 1 (own) or 2 (mode change)" if mode_changes else "0 (demonstration) or 1 (own)"
+        raise MessageError("bad_value", f"{topic}: source {source}, expected {expected}")
     return Experience(step, state, action, next_state, critique, source)
 
 
@@ -209,21 +217,15 @@ def experience_from_json(obj, n_states=None, n_actions=None) -> Experience:
     return e
 
 
-def _shown(value, limit=40):
-    text = repr(value) if not isinstance(value, int) or abs(value) < 10 ** 30 else f"{value:.3g}"
-    return text if len(text) <= limit else text[:limit] + "…"
-
-
 # ---------------------------------------------------------------- the session record
 SESSION_TOPIC = "irldc/session"
 HEX64 = frozenset("0123456789abcdef")
 # The estimator's parameters a session record carries, with the ranges its node declares:
 # name -> (kind, lowest, highest); replay uses every one of them.
-SESSION_PARAMETERS = {
-    "beta": (float, 1e-3, 1e3), "epsilon": (float, 0.0, 0.99), "xi": (float, 1e-9, 1.0),
-    "batch": (int, 1, 100_000), "max_iter": (int, 1, 100_000), "settle": (float, 0.0, 60.0),
-}
-BATCH_MODES = ("steps", "critiques")
+# The estimator's numeric parameters with their ranges (irldc_core.estimator.PARAMETERS), and `settle`
+# of the estimators before the ordered mode changes (their bags still replay: irldc_ros.replay).
+SESSION_PARAMETERS = dict({p.name: (type(p.default), p.lo, p.hi) for p in ESTIMATOR_PARAMETERS if p.lo is not None},
+                          settle=(float, 0.0, 60.0))
 MAX_TEXT = 4096                     # a path or name in a session record
 
 
@@ -249,6 +251,9 @@ def validate_session_record(header) -> dict:
         value = header.get(key)
         if value is not None and not (isinstance(value, str) and len(value) == 64 and set(value) <= HEX64):
             raise bad(key, f"expected 64 hexadecimal digits, got {_shown(value)}")
+    step = header.get("next_step")
+    if step is not None and not (type(step) is int and 0 <= step <= INT32_MAX):
+        raise bad("next_step", f"expected an integer in 0..{INT32_MAX}, got {_shown(step)}")
     params = header.get("parameters")
     if params is None:
         return out

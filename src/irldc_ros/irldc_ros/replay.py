@@ -8,13 +8,17 @@ runs MLIRLDC (ALGORITHM.md §5) on the estimator's inputs: demonstrations
 (``source 0``) and the learner's critiqued steps (``source 1``, critique ±1)
 as ``D_T ∪ D_L``, those critiques as ``F``.
 
-``--schedule estimator`` (default) repeats the live ``reward_estimator``'s
-updates in bag order — one after every ``batch`` learner steps (or critiques),
-one when ``irldc/mode`` has turned ``learn`` or ``satisfied`` and the
-experience stream has been quiet for the estimator's ``settle`` seconds (bag
-time) with new experience, each warm-started from the θ before — and ends with
-one on the full buffer, as ``irldc/update_reward`` does. ``--schedule final``
-fits once, from θ = 0.
+``--schedule estimator`` (default) drives the live ``reward_estimator``'s own
+:class:`irldc_core.estimator.Estimator` on the bag's records in bag order —
+an update after every ``batch`` learner steps (or critiques), one at each of
+the learner's mode changes to ``learn`` or ``satisfied`` in the experience
+stream, each warm-started and restarted as live (``restarts``, ``seed`` of the
+session record) — and ends with one on the full buffer, as
+``irldc/update_reward`` does: the θ of the live session, bit for bit.
+``--schedule final`` fits once, from θ = 0. A bag from an estimator before the
+ordered mode changes (no ``source 2`` records) gets them where that estimator
+acted: at the first record at least its ``settle`` seconds (bag time) after
+an ``irldc/mode`` of ``learn``/``satisfied``, or at the end.
 
 On an arena it plans, as the estimator did, on the §7 transition model the
 session record names (checked by its SHA-256; a model recorded on another
@@ -38,7 +42,8 @@ from typing import List, NamedTuple
 
 import numpy as np
 
-from irldc_core import DomainError, Scorer, load_domain, mlirldc
+from irldc_core import DomainError, Scorer, load_domain
+from irldc_core.estimator import UPDATE_MODES, Estimator, ModeChange, parameters
 from irldc_core.domains.spec import builtin_domain_path
 
 from . import bagio
@@ -47,10 +52,9 @@ from . import topics
 from .bodies import DomainNotSupported, ModelFileError, file_sha256, load_world, planning_mdp
 
 SCHEDULES = ("estimator", "final")
-# The estimator's parameters that shape θ; a session record without `settle` came from an estimator
-# that updated at once on a mode change.
-PARAMETER_DEFAULTS = {"beta": 5.0, "epsilon": 0.0, "xi": 1e-3, "batch_mode": "steps", "batch": 10, "max_iter": 200,
-                      "settle": 0.0}
+# What a session record of an older estimator leaves out meant this: no `restarts` was the plain
+# warm-started fit; no `settle` an update at once on a mode change (legacy mode-topic bags only).
+LEGACY_DEFAULTS = {"restarts": 0, "settle": 0.0}
 
 
 class Session(NamedTuple):
@@ -162,7 +166,9 @@ def resolve_model(bag_path, header, world, override=None):
 
 
 def read_events(bag, names, world, *, skip_invalid=False):
-    """The experience records (validated as the estimator validates them) and mode changes, in bag order."""
+    """The experience stream — records and the learner's mode changes (:class:`irldc_core.estimator.ModeChange`),
+    validated as the estimator validates them — and the teacher's ``irldc/mode`` messages, in bag order:
+    ``(kind, t_ns, value)`` with kind ``"experience"``, ``"mode_change"`` or ``"mode"``."""
     topic = names.get(topics.EXPERIENCE.name)
     if topic is None:
         raise bagio.BagError(bag.path, f"no {topics.EXPERIENCE.name} topic: not a teaching-session recording")
@@ -184,7 +190,7 @@ def read_events(bag, names, world, *, skip_invalid=False):
         index += 1
         try:
             e = m.unpack_experience(bagio.deserialize(bag.path, msg, store), world.n_states, world.n_actions,
-                                    topic=topic)
+                                    topic=topic, mode_changes=True)
             if e.step <= last_step:
                 raise m.MessageError("unknown_step", f"{topic}: step {e.step} is not after the last recorded "
                                                      f"step {last_step} (steps strictly increase within a session)")
@@ -195,7 +201,7 @@ def read_events(bag, names, world, *, skip_invalid=False):
             rejected.append(problem)
             continue
         last_step = e.step
-        events.append(("experience", msg.t_ns, e))
+        events.append(("mode_change" if isinstance(e, ModeChange) else "experience", msg.t_ns, e))
     if index == 0:
         raise bagio.BagError(bag.path, f"no experience: {topic} holds no messages")
     return events, rejected
@@ -208,68 +214,57 @@ def _check_type(bag, topic, relative):
         raise bagio.BagError(bag.path, f"{topic} has type {got}; the contract says {want}")
 
 
-def estimator_data(experience):
-    """``(pairs (N, 2), critiques (M, 3))``: D_T ∪ D_L and F, as the reward estimator builds them (§6)."""
-    rows = [(e.state, e.action) for e in experience if e.source == m.DEMONSTRATION or e.critique != m.NONE]
-    crit = [(e.state, e.action, e.critique) for e in experience if e.source == m.OWN and e.critique != m.NONE]
-    return np.array(rows, dtype=np.int64).reshape(-1, 2), np.array(crit, dtype=np.int64).reshape(-1, 3)
+def legacy_stream(events, settle):
+    """The ordered stream of a bag from an estimator before the ordered mode changes: a
+    :class:`ModeChange` where that estimator's settle timer fired — at the first record at least
+    ``settle`` s (bag time) after a ``learn``/``satisfied`` on ``irldc/mode`` — or at the end."""
+    settle_ns = int(round(float(settle) * 1e9))
+    out, pending, last_arrival = [], None, None
+    for kind, t_ns, value in events:
+        if kind == "experience":
+            if pending is not None and last_arrival is not None and t_ns - last_arrival >= settle_ns:
+                out.append(ModeChange(None, pending))
+                pending = None
+            out.append(value)
+            last_arrival = t_ns
+        elif kind == "mode" and value in UPDATE_MODES:
+            pending = value
+    if pending is not None:
+        out.append(ModeChange(None, pending))
+    return out
+
+
+def stream(events, settle):
+    """The Estimator's input: the bag's own ordered stream, or the legacy one (:func:`legacy_stream`)."""
+    if any(kind == "mode_change" for kind, _, _ in events):
+        return [value for kind, _, value in events if kind != "mode"]
+    return legacy_stream(events, settle)
 
 
 def estimate(world, events, params, schedule="estimator", progress=None, mdp=None) -> Estimate:
     """θ by MLIRLDC on the session's records, following ``schedule`` (see the module docstring),
     planning on ``mdp`` (default: the domain's nominal ``world.mdp``)."""
     mdp = world.mdp if mdp is None else mdp
-    theta = np.zeros(mdp.n_features)
-    experience, updated_at, updates = [], 0, 0
-    fit = None
     t0 = time.perf_counter()
-
-    def update():
-        nonlocal theta, updated_at, updates, fit
-        pairs, critiques = estimator_data(experience)
-        fit = mlirldc(mdp, pairs, critiques, params["beta"], params["epsilon"], theta, xi=params["xi"],
-                      full_output=True, max_iter=params["max_iter"])
-        theta = np.asarray(fit.theta, dtype=float)
-        updated_at = len(experience)
-        updates += 1
-
-    def due():
-        since = experience[updated_at:]
-        if params["batch_mode"] == "steps":
-            n = sum(e.source == m.OWN for e in since)
-        else:
-            n = sum(e.source == m.OWN and e.critique != m.NONE for e in since)
-        return n >= params["batch"]
-
-    # A mode change asks for an update that runs once the experience stream has been quiet for
-    # `settle` s (the estimator's settle timer), judged here on the bag's timestamps.
-    settle_ns = int(float(params["settle"]) * 1e9)
-    pending, last_arrival = False, None
-    for kind, t_ns, value in events:
-        if kind == "experience":
+    est = Estimator(mdp, params)
+    for item in stream(events, params.get("settle", 0.0)):
+        if isinstance(item, ModeChange):
             if schedule == "estimator":
-                if pending and last_arrival is not None and t_ns - last_arrival >= settle_ns:
-                    pending = False
-                    if len(experience) > updated_at:
-                        update()
-            experience.append(value)
-            last_arrival = t_ns
-            if schedule == "estimator" and due():
-                update()
-        elif value in ("learn", "satisfied"):
-            pending = True
+                est.mode(item)
+        else:
+            est.add(item, fit=schedule == "estimator")
         if progress is not None:
             progress(1)
-    if schedule == "estimator" and pending and len(experience) > updated_at:
-        update()
-    update()                    # what irldc/update_reward does at the end of a session
-    pairs, critiques = estimator_data(experience)
-    return Estimate(theta, float(fit.log_likelihood), updates, len(pairs), len(critiques), time.perf_counter() - t0)
+    est.update("end of the recording")      # what irldc/update_reward does at the end of a session
+    pairs, critiques = est.data_sizes()
+    return Estimate(est.theta, float(est.last_fit.log_likelihood), est.updates, pairs, critiques,
+                    time.perf_counter() - t0)
 
 
 def session_parameters(header, args):
     recorded = header.get("parameters") if isinstance(header.get("parameters"), dict) else {}
-    params = {k: recorded.get(k, v) for k, v in PARAMETER_DEFAULTS.items()}
+    params = parameters({**LEGACY_DEFAULTS, **recorded})
+    params["settle"] = recorded.get("settle", LEGACY_DEFAULTS["settle"])
     for key in ("beta", "epsilon"):
         if getattr(args, key) is not None:
             params[key] = getattr(args, key)

@@ -321,8 +321,8 @@ def make_monitor(world, scorer, sim_time=False):
             self.critiques = 0
             self.demonstrations = 0
             self.records = 0
-            self.last_experience = time.monotonic()
             self.mode = None
+            self.learner_mode = None
             self.curve = []            # (critiques, normalised score)
             self.frames, self.poses = {}, {}
             self.K = None
@@ -334,13 +334,15 @@ def make_monitor(world, scorer, sim_time=False):
 
         def on_experience(self, msg):
             try:
-                e = m.unpack_experience(msg, world.n_states, world.n_actions)
+                e = m.unpack_experience(msg, world.n_states, world.n_actions, mode_changes=True)
             except m.MessageError:
+                return
+            if isinstance(e, m.ModeChange):
+                self.learner_mode = e.mode        # in order: every record of the learner is before it
                 return
             self.records += 1
             self.demonstrations += int(e.source == m.DEMONSTRATION)
             self.critiques += int(e.source == m.OWN and e.critique != m.NONE)
-            self.last_experience = time.monotonic()
 
         def on_reward(self, msg):
             try:
@@ -644,7 +646,6 @@ def teach(args, plan, monitor, children, out, tqdm, bars, t0):
     shown = shown_demos = 0
     shown_score = None
     future = None
-    quiet = max(0.5, 2 * args.critique_window)
     while True:
         time.sleep(0.05)
         if monitor.demonstrations > shown_demos:
@@ -671,8 +672,9 @@ def teach(args, plan, monitor, children, out, tqdm, bars, t0):
                     bar.update(max(0, min(reply["critiques"], plan.budget) - shown))
                     bar.close()
                 return reply
-        if (future is None and monitor.mode == "satisfied"
-                and time.monotonic() - monitor.last_experience >= quiet and monitor.update_client.service_is_ready()):
+        # The learner's "satisfied" comes after its last record on the experience stream; the reply
+        # counts what the estimator holds, and the request is repeated until that is everything.
+        if (future is None and monitor.learner_mode == "satisfied" and monitor.update_client.service_is_ready()):
             future = monitor.update_client.call_async(Trigger.Request())
 
 

@@ -40,7 +40,6 @@ from .params import ParameterError, declare
 from .runner import run_node
 
 DEMO_MODELS = ("habitual", "random")
-MODE_SETTLE = 0.3       # seconds between the mode and the first demonstration
 RESEND_AFTER = 3.0      # seconds without a new state before a demonstration is sent again
 
 
@@ -106,7 +105,6 @@ class SimulatedTeacherNode(Node):
         self.score = float("nan")
         self.learner_seen_at = None
         self.mode_set_at = self.sent_at = 0.0
-        self.demonstrated_at = None
 
         self.diag = Diagnostics(self, hardware_id=self.world.name)
         self.pub_mode = topics.publisher(self, topics.MODE)
@@ -115,6 +113,9 @@ class SimulatedTeacherNode(Node):
         topics.subscription(self, topics.STATE, self.on_state)
         topics.subscription(self, topics.DECISION, self.on_decision)
         topics.subscription(self, topics.REWARD, self.on_reward)
+        # the learner's mode changes come in order on its experience stream: the first demonstration
+        # goes out once the learner says it is in demonstrate mode (no timer)
+        topics.subscription(self, topics.EXPERIENCE, self.on_experience)
         self.timer = self.create_timer(0.1, self.on_timer)
         self.state = None
         self.refresh()
@@ -140,15 +141,11 @@ class SimulatedTeacherNode(Node):
     # ------------------------------------------------------------ stage machine
     def on_timer(self):
         now = self.get_clock().now().nanoseconds * 1e-9
-        if self.stage == "demonstrate" and self.demonstrated_at is not None:
-            # Let the last demonstrations reach the estimator before it fits on "learn".
-            if now - self.demonstrated_at >= MODE_SETTLE:
-                self.set_mode("learn")
-            return
         if self.stage == "demonstrate":
-            # The first action goes out a moment after the mode (two topics: no ordering between them);
-            # an action the learner refused (it had not seen the mode yet) is sent again.
-            if self.demos_sent == 0 and now - self.mode_set_at >= MODE_SETTLE:
+            # The first action goes out when the learner tells its mode change (on_experience); a learner
+            # that was in demonstrate mode already tells none, so after RESEND_AFTER it goes out anyway.
+            # An action the learner did not take (lost, or it was busy) is sent again.
+            if self.demos_sent == 0 and self.state is not None and now - self.mode_set_at >= RESEND_AFTER:
                 self.send_demonstration()
             elif self.awaiting_state and now - self.sent_at >= RESEND_AFTER:
                 self.get_logger().warning("no new state from the learner: sending the demonstration again")
@@ -190,7 +187,19 @@ class SimulatedTeacherNode(Node):
             if self.demos_sent < self.demo_steps:
                 self.send_demonstration()
             else:
-                self.demonstrated_at = self.get_clock().now().nanoseconds * 1e-9
+                # the learner published the last record before this state, and tells "learn" after it:
+                # the estimator fits on every demonstration (ordered stream)
+                self.set_mode("learn")
+
+    def on_experience(self, msg):
+        try:
+            e = m.unpack_experience(msg, self.n, self.k, mode_changes=True)
+        except m.MessageError as exc:
+            self.diag.reject(topics.EXPERIENCE.name, exc)
+            return
+        if (isinstance(e, m.ModeChange) and e.mode == "demonstrate" and self.stage == "demonstrate"
+                and self.demos_sent == 0 and self.state is not None):
+            self.send_demonstration()
 
     def on_decision(self, msg):
         try:

@@ -38,6 +38,7 @@ re-run reuses every finished session (its ``run.json`` and log) and scores it ag
 from __future__ import annotations
 
 import fcntl
+import math
 import json
 import os
 import subprocess
@@ -53,7 +54,8 @@ from ..domains.arena import ArenaWorld, load_transition_model
 from ..evaluation import Scorer
 from ..feedback import DEFAULT_XI, dc_weight_table
 from ..framework import IRLDCLearner, run_teaching
-from ..likelihood import DEFAULT_BETA, DEFAULT_L2, mlirl, table_log_likelihood, weight_table
+from ..likelihood import (DEFAULT_BETA, DEFAULT_L2, DEFAULT_RESTARTS, FitResult, best_of_starts, mlirl,
+                          restart_starts, table_log_likelihood, weight_table)
 from ..mdp import TabularMDP
 from ..planning import soft_solve
 from ..teachers import SimulatedTeacher, demonstrations, optimal_actions
@@ -103,23 +105,31 @@ def cross_arena_objective(parts, theta, beta, warm=None):
     return L, g, sols
 
 
-def cross_arena_fit(parts, beta=BETA, theta0=None, *, l2=DEFAULT_L2, max_iter=200, tol=1e-7, bound=100.0):
-    """θ maximising :func:`cross_arena_objective` ``− (l2/2) ΣC ‖θ‖²`` (L-BFGS-B, as ``fit_table``)."""
+def cross_arena_fit(parts, beta=BETA, theta0=None, *, restarts=DEFAULT_RESTARTS, seed=0, l2=DEFAULT_L2,
+                    max_iter=200, tol=1e-7, bound=100.0):
+    """θ maximising :func:`cross_arena_objective` ``− (l2/2) ΣC ‖θ‖²`` (L-BFGS-B from ``theta0`` and
+    ``restarts`` random starts, keeping the best objective, as :func:`irldc_core.likelihood.fit_table`)."""
     m = parts[0][0].n_features
     theta0 = np.zeros(m) if theta0 is None else np.asarray(theta0, dtype=float)
     total = float(sum(C.sum() for _, C in parts))
     if total == 0.0:
         return theta0.copy()
     lam, scale = l2 * total, 1.0 / total
-    cache = {"sols": None}
 
-    def neg(theta):
-        L, g, cache["sols"] = cross_arena_objective(parts, theta, beta, cache["sols"])
-        return -(L - 0.5 * lam * theta @ theta) * scale, -(g - lam * theta) * scale
+    def fit(start, _warm):
+        cache = {"sols": None}
 
-    res = so.minimize(neg, theta0, jac=True, method="L-BFGS-B", bounds=[(-bound, bound)] * m,
-                      options={"maxiter": max_iter, "ftol": tol * 1e-2, "gtol": tol})
-    return res.x
+        def neg(theta):
+            L, g, cache["sols"] = cross_arena_objective(parts, theta, beta, cache["sols"])
+            return -(L - 0.5 * lam * theta @ theta) * scale, -(g - lam * theta) * scale
+
+        res = so.minimize(neg, start, jac=True, method="L-BFGS-B", bounds=[(-bound, bound)] * m,
+                          options={"maxiter": max_iter, "ftol": tol * 1e-2, "gtol": tol})
+        return FitResult(res.x, math.nan, float(-res.fun / scale), int(res.nfev), int(res.nit), bool(res.success),
+                         0.0, None)
+
+    data = np.concatenate([np.ravel(C) for _, C in parts])
+    return best_of_starts(fit, theta0, restart_starts(data, m, restarts, seed)).theta
 
 
 def cross_arena_parts(mdp_demo, demos, mdp_teach, experience, critiques, epsilon=0.0, xi=DEFAULT_XI):
@@ -150,14 +160,14 @@ class CrossArenaLearner(IRLDCLearner):
     def start(self, demos):
         if len(demos):
             raise ValueError("CrossArenaLearner: the demonstrations come from the other arena (pass none here)")
-        self.theta = (mlirl(self.demo_mdp, self.foreign_demos, self.beta) if len(self.foreign_demos)
+        self.theta = (mlirl(self.demo_mdp, self.foreign_demos, self.beta, **self.fit_options) if len(self.foreign_demos)
                       else np.zeros(self.mdp.n_features))
         self._plan()
 
     def update(self, demos, experience, critiques):
         parts = cross_arena_parts(self.demo_mdp, self.foreign_demos, self.mdp, experience, critiques,
                                   self.epsilon, self.xi)
-        self.theta = cross_arena_fit(parts, self.beta, self.theta)
+        self.theta = cross_arena_fit(parts, self.beta, self.theta, **self.fit_options)
         self._plan()
 
 

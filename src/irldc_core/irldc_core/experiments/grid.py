@@ -22,14 +22,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..baselines import PolicyCombinationLearner
+from ..baselines import FilteringLearner, PolicyCombinationLearner, mlirl_extra_optimal
 from ..domains.gridworld import GridWorld
 from ..evaluation import Scorer
-from ..framework import run_teaching
-from ..likelihood import mlirl
+from ..framework import IRLDCLearner, run_teaching
+from ..likelihood import DEFAULT_RESTARTS, mlirl
 from ..teachers import SimulatedTeacher, demonstrations, optimal_actions
 from .curves import at_budgets
-from .learners import RestartingFilteringLearner, RestartingIRLDCLearner, extra_optimal_fit
 
 DEMO_STREAM = 0x44454D4F    # "DEMO": the spawn-key tag of demonstration streams
 
@@ -99,14 +98,15 @@ def run_grid_task(task: GridTask):
     demos = demonstrations(ctx.world, ctx.optimal, task.steps, task.optimality,
                            np.random.default_rng(demo_seed(task)), model=task.error_model).pairs
     teacher_seq, loop_seq, fit_seq = interaction_seed(task).spawn(3)
+    fit = _fit_options(opts, fit_seq)
     if task.kind == "stage1":
-        norm = np.array([ctx.scorer.normalised(mlirl(ctx.world.mdp, demos, opts.get("beta", 5.0)))
+        norm = np.array([ctx.scorer.normalised(mlirl(ctx.world.mdp, demos, opts.get("beta", 5.0), **fit))
                          if len(demos) else ctx.scorer.normalised(np.zeros(ctx.world.mdp.n_features))])
         return _rows(task, ctx, [0], norm, extra=False)
     if task.kind == "mlirl_extra":
-        return _rows(task, ctx, task.budgets, _extra_optimal_curve(task, ctx, demos, loop_seq, fit_seq, opts),
+        return _rows(task, ctx, task.budgets, _extra_optimal_curve(task, ctx, demos, loop_seq, fit, opts),
                      extra=True)
-    learner = _learner(task.kind, ctx.world.mdp, opts, np.random.default_rng(fit_seq))
+    learner = _learner(task.kind, ctx.world.mdp, opts, fit)
     epsilon = float(opts.get("epsilon", 0.0))
     teacher = SimulatedTeacher(ctx.optimal, epsilon, rng=np.random.default_rng(teacher_seq))
     run = run_teaching(ctx.world, learner, teacher, demos, budget=max(task.budgets),
@@ -117,32 +117,34 @@ def run_grid_task(task: GridTask):
     return _rows(task, ctx, task.budgets, at_budgets(crit, norm, task.budgets), extra=False)
 
 
-def _learner(kind, mdp, opts, fit_rng):
+def _fit_options(opts, fit_seq):
+    """The fit's restarts (the core's default unless an arm says, e.g. 0 for the plain warm-started
+    fit) and its seed, from the repetition's fit stream."""
+    return {"restarts": int(opts.get("restarts", DEFAULT_RESTARTS)), "seed": int(fit_seq.generate_state(1)[0])}
+
+
+def _learner(kind, mdp, opts, fit):
     beta = float(opts.get("beta", 5.0))
-    restarts = int(opts.get("restarts", 0))
     if kind == "irldc":
         # The learner's assumed feedback error ε (§4) defaults to the teacher's true one.
         assumed = float(opts.get("assumed_epsilon", opts.get("epsilon", 0.0)))
-        return RestartingIRLDCLearner(mdp, beta=beta, epsilon=assumed, enhance=bool(opts.get("enhance", True)),
-                                      use_experience=bool(opts.get("use_experience", True)),
-                                      restarts=restarts, rng=fit_rng)
+        return IRLDCLearner(mdp, beta=beta, epsilon=assumed, enhance=bool(opts.get("enhance", True)),
+                            use_experience=bool(opts.get("use_experience", True)), **fit)
     if kind == "policy_combination":
         return PolicyCombinationLearner(mdp, beta=beta, consistency=float(opts.get("consistency", 0.95)))
     if kind == "filtering":
-        return RestartingFilteringLearner(mdp, beta=beta, restarts=restarts, rng=fit_rng)
+        return FilteringLearner(mdp, beta=beta, **fit)
     raise ValueError(f"method kind: unknown {kind!r}")
 
 
-def _extra_optimal_curve(task, ctx, demos, seq, fit_seq, opts):
+def _extra_optimal_curve(task, ctx, demos, seq, fit, opts):
     """MLIRL on ``D_T`` plus the first ``b`` pairs of one optimal demonstration stream, per budget b."""
     extra = demonstrations(ctx.world, ctx.optimal, max(task.budgets), 1.0, np.random.default_rng(seq),
                            model=task.error_model).pairs
     beta = float(opts.get("beta", 5.0))
-    restarts = int(opts.get("restarts", 0))
-    fit_rng = np.random.default_rng(fit_seq)
     theta, out = None, []
     for b in task.budgets:
-        theta = extra_optimal_fit(ctx.world.mdp, demos, extra[:b], beta, theta, restarts, fit_rng)
+        theta = mlirl_extra_optimal(ctx.world.mdp, demos, extra[:b], beta, theta, **fit)
         out.append(ctx.scorer.normalised(theta))
     return np.array(out)
 

@@ -28,7 +28,7 @@ NO_EXPERIENCE = "IRLDC without learner experience"
 POLICY_COMBINATION = "policy combination"
 FILTERING = "demonstration filtering"
 MLIRL_EXTRA = "MLIRL + extra optimal demos"
-RESTARTED = "IRLDC, restarted fits"
+PLAIN_FIT = "IRLDC, plain warm-started fit"
 ACTIVE = "IRLDC, active critiques"
 
 
@@ -53,8 +53,8 @@ def irldc(method=IRLDC, **options):
 
 COMPARISON_ARMS = (
     irldc(),
-    # the same learner with one random restart per update (experiments/learners.py; RESULTS.md, "levers")
-    irldc(RESTARTED, restarts=1),
+    # the ablation of the core's restarted fits: every update only from the last θ (RESULTS.md, "levers")
+    irldc(PLAIN_FIT, restarts=0),
     irldc(NO_ENHANCE, enhance=False),
     irldc(NO_EXPERIENCE, use_experience=False),
     arm(POLICY_COMBINATION, "policy_combination", batch=10, consistency=0.95),
@@ -281,7 +281,7 @@ PAPER_STUDIES = (
     GridStudy("levers-a5", "IRLDC levers at A5 (not in the paper)", "-",
               (irldc(), irldc("IRLDC, batch 5", batch=5), irldc("IRLDC, β = 2", beta=2.0),
                irldc("IRLDC, assumed ε = 0.1", assumed_epsilon=0.1),
-               irldc(RESTARTED, restarts=1)), ("A5",), 200,
+               irldc(PLAIN_FIT, restarts=0)), ("A5",), 200,
               findings=exploration_findings, in_all=False),
 )
 

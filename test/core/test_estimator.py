@@ -1,0 +1,214 @@
+"""The Estimator (irldc_core.estimator): its schedule on hand-written streams, its restart from a log,
+and the restarted fit that does not stick (ALGORITHM.md §5, §6)."""
+
+import numpy as np
+import pytest
+
+from irldc_core import GridWorld, mlirldc
+from irldc_core.estimator import (BAD, DEMONSTRATION, GOOD, NO_CRITIQUE, OWN, Estimator, Experience, ModeChange,
+                                  StepOrderError, UpdateSchedule)
+from irldc_core.likelihood import fit_table, restart_starts
+
+
+@pytest.fixture(scope="module")
+def world():
+    return GridWorld()
+
+
+def demo(step, s=0, a=3):
+    return Experience(step, s, a, s + 1, NO_CRITIQUE, DEMONSTRATION)
+
+
+def own(step, critique=GOOD, s=5, a=1):
+    return Experience(step, s, a, s, critique, OWN)
+
+
+def reasons(updates):
+    return [u.reason for u in updates if u is not None]
+
+
+def test_a_batch_of_learner_steps_updates_once_demonstrations_do_not_count(world):
+    est = Estimator(world.mdp, {"batch": 3})
+    out = [est.add(demo(i)) for i in range(5)]                     # demonstrations: no batch
+    out += [est.add(own(5 + i)) for i in range(3)]                  # the third learner step completes it
+    assert reasons(out) == ["batch of 3 steps"]
+    assert est.updates == 1 and est.updated_at == 8
+
+
+def test_in_critiques_mode_only_critiqued_steps_count(world):
+    est = Estimator(world.mdp, {"batch": 2, "batch_mode": "critiques"})
+    out = [est.add(own(0, NO_CRITIQUE)), est.add(own(1, NO_CRITIQUE)), est.add(own(2, BAD)), est.add(own(3, GOOD))]
+    assert [u is not None for u in out] == [False, False, False, True]
+
+
+def test_the_learn_mode_change_fits_on_every_demonstration_before_it(world):
+    est = Estimator(world.mdp, {"batch": 10})
+    for i in range(4):
+        assert est.add(demo(i, s=i)) is None
+    update = est.mode(ModeChange(4, "learn"))
+    assert update.reason == "mode learn" and update.records == 4
+    pairs, critiques = est.data()
+    assert len(pairs) == 4 and len(critiques) == 0
+    assert est.mode(ModeChange(5, "pause")) is None                # pause and demonstrate ask for nothing
+
+
+def test_a_mode_change_or_request_with_nothing_new_fits_nothing(world):
+    est = Estimator(world.mdp, {"batch": 2})
+    est.add(demo(0))
+    assert est.mode(ModeChange(1, "learn")) is not None
+    assert est.mode(ModeChange(2, "satisfied")) is None            # the same data: θ is their fit already
+    assert est.update("service request") is None
+    # a batch of steps without critiques adds nothing to D_L (§6): no fit
+    assert est.add(own(3, NO_CRITIQUE)) is None and est.add(own(4, NO_CRITIQUE)) is None
+    assert est.updates == 1
+
+
+def test_an_explicit_request_fits_what_is_new(world):
+    est = Estimator(world.mdp, {"batch": 100})
+    est.add(demo(0))
+    est.add(own(1, BAD))
+    update = est.update("service request")
+    assert update is not None and update.records == 2 and est.updates == 1
+
+
+def test_steps_strictly_increase_and_a_mode_change_takes_a_step(world):
+    est = Estimator(world.mdp)
+    est.add(demo(3))
+    est.mode(ModeChange(4, "learn"))
+    for step in (4, 2):
+        with pytest.raises(StepOrderError, match="not after the last recorded step 4"):
+            est.add(own(step))
+    assert est.next_step == 5
+
+
+def test_counts_follow_the_records(world):
+    est = Estimator(world.mdp, {"batch": 100})
+    for e in (demo(0), own(1, GOOD), own(2, BAD), own(3, NO_CRITIQUE)):
+        est.add(e)
+    assert est.counts == {"records": 4, "demonstrations": 1, "learner steps": 3, "critiques": 2,
+                          "critiques good": 1, "critiques bad": 1}
+
+
+def stream():
+    events = [demo(i, s=i % 90) for i in range(6)] + [ModeChange(6, "learn")]
+    events += [own(7 + i, GOOD if i % 3 else BAD, s=(11 * i) % 90, a=i % 5) for i in range(9)]
+    return events
+
+
+def live(world, events, params):
+    est = Estimator(world.mdp, params)
+    log_updates = []
+    for ev in events:
+        u = est.mode(ev) if isinstance(ev, ModeChange) else est.add(ev)
+        if u is not None:
+            log_updates.append((u.records, est.theta.tolist()))
+    return est, log_updates
+
+
+def test_a_restart_from_the_log_continues_exactly_where_the_live_estimator_was(world):
+    params = {"batch": 4}
+    events = stream()
+    full, updates = live(world, events, params)
+    # the estimator died after the last update line: rebuilt from the log, it owes nothing
+    again = Estimator(world.mdp, params)
+    again.restore(events, updates)
+    assert again.catch_up() is None
+    np.testing.assert_array_equal(again.theta, full.theta)
+    assert (again.updates, again.next_step, again.counts) == (full.updates, full.next_step, full.counts)
+
+
+def test_a_restart_owes_the_update_a_crash_skipped(world):
+    params = {"batch": 4}
+    events = stream()
+    full, updates = live(world, events, params)
+    # the crash came between the last record and its update line
+    again = Estimator(world.mdp, params)
+    again.restore(events, updates[:-1])
+    owed = again.catch_up()
+    assert owed is not None and owed.reason == "catch-up after restart"
+    assert owed.records == full.counts["records"] and again.updates == len(updates)
+
+
+def test_a_restart_skips_events_out_of_order_and_says_so(world):
+    est = Estimator(world.mdp)
+    problems = est.restore([demo(0), demo(5), demo(3), demo(6)])
+    assert len(problems) == 1 and "step 3" in problems[0]
+    assert est.counts["records"] == 3
+
+
+def test_the_same_stream_gives_the_same_theta_bit_for_bit(world):
+    a, _ = live(world, stream(), {"batch": 3, "seed": 7})
+    b, _ = live(world, stream(), {"batch": 3, "seed": 7})
+    np.testing.assert_array_equal(a.theta, b.theta)
+
+
+def test_the_schedule_counts_only_learner_steps():
+    s = UpdateSchedule("steps", 2)
+    assert not s.add(own=False, critiqued=False) and not s.add(own=True, critiqued=False)
+    assert s.add(own=True, critiqued=True)
+    with pytest.raises(ValueError, match="batch_mode"):
+        UpdateSchedule("episodes", 2)
+
+
+# ---------------------------------------------------------------- the restarted fit (likelihood.fit_table)
+def test_random_starts_are_a_function_of_the_seed_and_the_data():
+    C = np.arange(10.0).reshape(5, 2)
+    np.testing.assert_array_equal(restart_starts(C, 3, 2, 0), restart_starts(C.copy(), 3, 2, 0))
+    assert not np.array_equal(restart_starts(C, 3, 2, 0), restart_starts(C, 3, 2, 1))
+    assert not np.array_equal(restart_starts(C, 3, 2, 0), restart_starts(C + 1, 3, 2, 0))
+
+
+def test_the_fit_keeps_the_best_start_and_never_a_worse_one(world):
+    rng = np.random.default_rng(0)
+    C = np.zeros((world.mdp.n_states, world.mdp.n_actions))
+    C[rng.integers(100, size=40), rng.integers(5, size=40)] += 1.0
+    plain = fit_table(world.mdp, C, 5.0, np.full(5, 0.5), restarts=0)
+    best = fit_table(world.mdp, C, 5.0, np.full(5, 0.5), restarts=3)
+    assert best.starts == 4 and plain.starts == 1
+    assert best.objective >= plain.objective - 1e-9
+
+
+def test_a_grid_fit_that_sticks_warm_started_is_freed_by_the_default(world):
+    """A5 data where the plain warm-started fit of the shipped learner stays at a poor optimum (found with
+    `irldc-experiment compare-a5 --seed 515151`, repetition 6: 0.205 after 150 critiques)."""
+    from irldc_core.experiments.grid import GridTask, demo_seed, grid_context, interaction_seed
+    from irldc_core.framework import IRLDCLearner, run_teaching
+    from irldc_core.teachers import SimulatedTeacher, demonstrations
+    ctx = grid_context("grid_10x10")
+    task = GridTask("compare-a5", "IRLDC", "irldc", "A5", 100, 0.6, 6, 515151, (0,), ())
+    demos = demonstrations(ctx.world, ctx.optimal, 100, 0.6, np.random.default_rng(demo_seed(task))).pairs
+    scores = {}
+    for restarts in (0, 1):
+        teacher_seq, loop_seq, _ = interaction_seed(task).spawn(3)
+        run = run_teaching(ctx.world, IRLDCLearner(ctx.world.mdp, restarts=restarts),
+                           SimulatedTeacher(ctx.optimal, 0.0, rng=np.random.default_rng(teacher_seq)), demos,
+                           budget=150, batch=10, scorer=ctx.scorer, rng=np.random.default_rng(loop_seq))
+        scores[restarts] = run.records[-1].score
+    assert scores[0] < 0.5 < 0.98 <= scores[1], scores
+
+
+def test_mlirldc_defaults_to_the_restarted_fit(world):
+    rng = np.random.default_rng(2)
+    demos = np.column_stack([rng.integers(100, size=30), rng.integers(5, size=30)])
+    crit = np.column_stack([demos[:10], rng.choice([-1, 1], size=10)])
+    fit = mlirldc(world.mdp, demos, crit, 5.0, 0.0, full_output=True)
+    assert fit.starts == 2
+
+
+def test_the_arena_a_run_that_stuck_at_0_07_reaches_teacher_level():
+    """``teach_in_a`` seed 2 of test/epuck_study (20 demonstration steps at 60 %, critiques on A's §7 model):
+    the plain warm-started fit ended at θ ≈ 0, a normalised 0.067, after 150 critiques."""
+    from irldc_core.experiments.epuck import (BATCH, BETA, DEMO_OPTIMALITY, DEMO_STEPS, SATISFIED_AT, ModelEnv,
+                                              mdp_context)
+    from irldc_core.framework import IRLDCLearner, run_teaching
+    from irldc_core.teachers import SimulatedTeacher, demonstrations
+    A, _ = mdp_context()
+    scores = {}
+    for restarts in (0, 1):
+        rng = np.random.default_rng(2)
+        env = ModelEnv(A.world, A.mdp)
+        demos = demonstrations(env, A.optimal, DEMO_STEPS, DEMO_OPTIMALITY, rng).pairs
+        run = run_teaching(env, IRLDCLearner(A.mdp, beta=BETA, restarts=restarts), SimulatedTeacher(A.optimal, rng=rng),
+                           demos, budget=150, batch=BATCH, satisfied_at=SATISFIED_AT, scorer=A.scorer, rng=rng)
+        scores[restarts] = (run.records[-1].score, run.satisfied)
+    assert scores[0][0] < 0.5 and scores[1][1] and scores[1][0] >= SATISFIED_AT, scores
