@@ -93,7 +93,7 @@ def fetch(url):
         return exc.code
 
 
-def test_a_non_local_host_needs_the_token_the_printed_url_carries(nodes, probe):
+def test_a_non_local_host_needs_the_token_the_printed_url_carries(nodes, probe, browser_page):
     web, url = start_teach_web(nodes, probe, {"host": "0.0.0.0"})
     port = urlsplit(url).port
     assert web_diag(probe).get("token required") == "True"
@@ -107,6 +107,8 @@ def test_a_non_local_host_needs_the_token_the_printed_url_carries(nodes, probe):
     assert fetch(base + f"?token={token}") == 200
     assert fetch(base + "ws?token=wrong") == 403
     probe.wait_for(lambda: web_diag(probe).get("websocket refused token") == "1", 30, "the refusal counted")
+    open_page(browser_page, base + f"?token={token}")             # the printed URL works in a browser
+    assert browser_page.errors == []
 
 
 def test_on_loopback_a_foreign_host_name_is_refused(nodes, probe):

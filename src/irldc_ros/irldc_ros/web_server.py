@@ -81,7 +81,8 @@ class WebServer:
 
         class Page(tornado.web.RequestHandler):
             def prepare(self):
-                if not server_self.token_ok(self.get_query_argument("token", "")):
+                # The page needs the token; its script and style (self.path_args) hold no secret.
+                if not self.path_args and not server_self.token_ok(self.get_query_argument("token", "")):
                     self.set_status(403)
                     self.finish("403: this page needs the token of the URL that teach_web printed\n")
                 elif server_self.check_host and not server_self.host_ok(self.request.host):
