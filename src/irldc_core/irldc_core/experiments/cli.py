@@ -38,7 +38,8 @@ def parser():
     for name in names:
         s = STUDIES.get(name)
         help_text = f"{s.figure}: {s.title}" if s else "every study above, on one pool"
-        q = sub.add_parser(name, help=help_text, description=help_text)
+        # argparse %-formats help strings: a title's "60 % optimal" must reach it as "60 %% optimal"
+        q = sub.add_parser(name, help=help_text.replace("%", "%%"), description=help_text)
         q.add_argument("--reps", type=int, default=100, help="repetitions per method and point (default: %(default)s, as in the paper)")
         q.add_argument("--seed", type=int, default=0, help="base seed; results depend only on it (default: %(default)s)")
         q.add_argument("--jobs", type=int, default=1, help="local worker processes (default: %(default)s; ignored with --scheduler)")
