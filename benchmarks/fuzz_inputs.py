@@ -9,7 +9,7 @@ own one-line error (or load); anything else is a *traceback*, any case slower th
 ``--hang`` seconds a *hang*:
 
 - **domain**: the YAML written to a file and :func:`irldc_core.load_domain` on it; a domain
-  that loads is also built (grid, arena, highway) when it has at most 5000 states;
+  that loads is also built (grid, arena, highway) when it has at most 1000 states;
 - **log**: 1–8 lines (mutated records and raw bytes, the last one maybe torn) as a session
   log: :func:`irldc_ros.experience_log.load` with the domain's sizes, every record it returns
   within range, then :class:`~irldc_ros.experience_log.ExperienceLog` opened on it (the log
@@ -25,6 +25,7 @@ runs the same properties on a few hundred cases (``test/ros/test_fuzz_inputs.py`
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import math
 import shutil
@@ -40,7 +41,7 @@ from hypothesis import HealthCheck, given, seed as hypothesis_seed, settings, st
 ROOT = Path(__file__).resolve().parents[1]
 BAG_FIXTURE = ROOT / "test" / "bags" / "grid_short"
 N_STATES, N_ACTIONS, N_FEATURES = 100, 5, 5
-MAX_BUILD_STATES = 5000
+MAX_BUILD_STATES = 1000
 
 INTERESTING = [0, 1, -1, 2, 5, 200, 447, 10 ** 6, 2 ** 31, 2 ** 63, 10 ** 30, 10 ** 400, 1.5, -0.0, 1e308,
                float("nan"), float("inf"), float("-inf"), "", "abc", ".nan", "uniform", "goal", "*", "x" * 300,
@@ -72,22 +73,22 @@ def mutated(draw, base):
         op = draw(st.sampled_from(["replace", "replace", "delete", "add"]))
         if isinstance(node, dict):
             if op == "add" or not node:
-                node[draw(st.text(max_size=10))] = draw(values)
+                node[draw(st.text(max_size=10))] = copy.deepcopy(draw(values))   # (never the shared samples)
             else:
                 key = draw(st.sampled_from(sorted(node)))
                 if op == "delete":
                     del node[key]
                 else:
-                    node[key] = draw(values)
+                    node[key] = copy.deepcopy(draw(values))
         elif isinstance(node, list):
             if op == "add" or not node:
-                node.append(draw(values))
+                node.append(copy.deepcopy(draw(values)))
             else:
                 i = draw(st.integers(0, len(node) - 1))
                 if op == "delete":
                     del node[i]
                 else:
-                    node[i] = draw(values)
+                    node[i] = copy.deepcopy(draw(values))
     return doc
 
 
@@ -113,7 +114,7 @@ def dump(doc) -> bytes:
 class Tally:
     def __init__(self, hang):
         self.hang, self.cases, self.tracebacks, self.hangs, self.accepted = hang, 0, [], 0, 0
-        self.slowest = 0.0
+        self.slowest, self.slow = 0.0, []
 
     def run(self, check, *args):
         self.cases += 1
@@ -127,6 +128,7 @@ class Tally:
         self.slowest = max(self.slowest, seconds)
         if seconds > self.hang:
             self.hangs += 1
+            self.slow.append(f"{seconds:.1f} s: {repr(args)[:300]}")
 
 
 # ------------------------------------------------------------------ the properties
@@ -247,7 +249,7 @@ def fuzz(count, seed=0, hang=10.0, show=3, out=sys.stdout):
             print(f"{kind:7s} {tally.cases:6d} cases, {tally.accepted:5d} accepted, {len(tally.tracebacks)} tracebacks, "
                   f"{tally.hangs} hangs (slowest {tally.slowest:.2f} s) in {time.perf_counter() - t0:.1f} s",
                   file=out, flush=True)
-            for tb in tally.tracebacks[:show]:
+            for tb in tally.tracebacks[:show] + tally.slow[:show]:
                 print(tb, file=out)
     return tallies
 

@@ -92,13 +92,15 @@ def load_domain(path_or_name) -> DomainSpec:
     except ValueError as exc:
         raise DomainError(path, None, f"cannot read: {exc}") from None
     try:
-        data = yaml.safe_load(text)
+        # libyaml: linear in the nesting and capped at 1000 levels (the pure-Python scanner is quadratic in it)
+        data = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     except RecursionError:
         raise DomainError(path, None, "not valid YAML: nested too deeply") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise DomainError(path, None, f"not valid YAML{where}") from None
+        deep = ": nested too deeply" if "nesting depth" in str(getattr(exc, "problem", "")) else ""
+        raise DomainError(path, None, f"not valid YAML{deep}{where}") from None
     except (ValueError, TypeError, OverflowError) as exc:     # a value YAML's constructors refuse
         raise DomainError(path, None, f"not valid YAML: {exc}") from None
     return parse_domain(data, source=str(path), sha256=hashlib.sha256(text).hexdigest())
