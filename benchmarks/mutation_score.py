@@ -169,6 +169,14 @@ def main(argv=None):
                 raise SystemExit(f"mutation_score: git archive {args.source}: {archive.stderr.decode().strip()}")
             subprocess.run(["tar", "-x", "-C", tmp], input=archive.stdout, check=True)
             source = Path(tmp) / PACKAGE.relative_to(ROOT)
+        baseline = Path(tmp) / "unmutated"
+        shutil.copytree(source, baseline / "irldc_core", ignore=shutil.ignore_patterns("__pycache__"))
+        check_import(baseline)
+        verdict, detail = run_tests(baseline, args.tests, args.timeout)
+        if verdict != "survived":
+            raise SystemExit(f"mutation_score: the tests do not pass on the unmutated package ({verdict}: "
+                             f"{detail[:300]}); a score needs a green baseline")
+        print(f"{'(unmutated)':30} {'passes':10} {detail[:110]}", flush=True)
         for m in mutants:
             copy_root = Path(tmp) / m.name
             shutil.copytree(source, copy_root / "irldc_core", ignore=shutil.ignore_patterns("__pycache__"))
