@@ -101,7 +101,8 @@ def arena_frames(browser, args, tmp, shots):
     port = free_port()
     out = tmp / "arena"
     session = subprocess.Popen(["irldc-session", "--teacher", "web", "--domain", "arena_a", "--web-port", str(port),
-                                "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                                "--batch", "5", "--out", str(out)],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
     try:
         for line in session.stdout:
@@ -134,8 +135,10 @@ def arena_frames(browser, args, tmp, shots):
             wait(page, "teach.progress !== null && teach.progress.updates > 0", 60)
             page.screenshot(path=str(Path(shots) / "teach_web_arena.png"), full_page=True)
         page.click("#mode-satisfied")
-        rest = session.communicate(timeout=180)[0]
-        lines.append(rest)
+        try:
+            lines.append(session.communicate(timeout=120)[0])
+        except subprocess.TimeoutExpired:
+            print("   (the session had not ended 120 s after 'satisfied': stopped with Ctrl-C)")
         page.context.close()
     finally:
         if session.poll() is None:

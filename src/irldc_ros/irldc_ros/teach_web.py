@@ -365,7 +365,8 @@ class TeachWeb(Node):
             if step != m.LATEST and step in self.critiqued:
                 raise m.MessageError("duplicate", f"{WS_TOPIC}: step {step} was already critiqued")
             self.pub_critique.publish(m.pack_critique(m.Critique(step, cmd["value"])))
-            self.critiqued.add(step)
+            if step != m.LATEST:
+                self.critiqued.add(step)
             self.diag.count("critiques")
             self.web.send("critiqued", {"step": step, "value": cmd["value"]})
         elif cmd["type"] == "action":
