@@ -134,20 +134,25 @@ class Update(NamedTuple):
 
 
 class _Rows:
-    """A growing integer array (amortised doubling): appends O(1), the whole array a view."""
+    """A growing integer table: appends are list appends; :meth:`view` converts only the rows
+    added since the last view (amortised O(1) a row, whatever the number of views)."""
 
     def __init__(self, width):
-        self._a = np.zeros((64, width), dtype=np.int64)
-        self.n = 0
+        self._a = np.zeros((0, width), dtype=np.int64)
+        self._new = []
+
+    @property
+    def n(self):
+        return len(self._a) + len(self._new)
 
     def append(self, row):
-        if self.n == len(self._a):
-            self._a = np.concatenate([self._a, np.zeros_like(self._a)])
-        self._a[self.n] = row
-        self.n += 1
+        self._new.append(row)
 
     def view(self):
-        return self._a[: self.n]
+        if self._new:
+            self._a = np.concatenate([self._a, np.asarray(self._new, dtype=np.int64).reshape(-1, self._a.shape[1])])
+            self._new = []
+        return self._a
 
 
 # ---------------------------------------------------------------- the estimator
