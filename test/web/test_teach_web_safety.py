@@ -37,7 +37,7 @@ def other_site():
     server.server_close()
 
 
-def test_a_websocket_from_another_origin_is_refused(nodes, probe, browser_page, other_site):
+def test_a_websocket_from_another_origin_or_host_is_refused(nodes, probe, browser_page, other_site):
     _, url = start_teach_web(nodes, probe)
     ws_url = url.replace("http://", "ws://") + "ws"
     page = browser_page
@@ -47,6 +47,14 @@ def test_a_websocket_from_another_origin_is_refused(nodes, probe, browser_page, 
     open_page(page, url)                                    # the page's own origin is let in
     assert page.evaluate(OPEN_SOCKET, ws_url) == "open"
     assert web_diag(probe).get("websocket refused") == "1"
+
+    # DNS rebinding: a name that resolves to 127.0.0.1 is still not this page's origin
+    port = urlsplit(url).port
+    request = urllib.request.Request(url, headers={"Host": f"attacker.example:{port}"})
+    with pytest.raises(urllib.error.HTTPError) as refused:
+        urllib.request.urlopen(request, timeout=10)
+    assert refused.value.code == 403
+    assert fetch(url) == 200
 
 
 def test_garbage_over_the_websocket_is_rejected_counted_and_the_node_runs_on(nodes, probe, browser_page):
@@ -109,13 +117,3 @@ def test_a_non_local_host_needs_the_token_the_printed_url_carries(nodes, probe, 
     probe.wait_for(lambda: web_diag(probe).get("websocket refused token") == "1", 30, "the refusal counted")
     open_page(browser_page, base + f"?token={token}")             # the printed URL works in a browser
     assert browser_page.errors == []
-
-
-def test_on_loopback_a_foreign_host_name_is_refused(nodes, probe):
-    """DNS rebinding: a name that resolves to 127.0.0.1 is still not this page's origin."""
-    _, url = start_teach_web(nodes, probe)
-    request = urllib.request.Request(url, headers={"Host": f"attacker.example:{urlsplit(url).port}"})
-    with pytest.raises(urllib.error.HTTPError) as refused:
-        urllib.request.urlopen(request, timeout=10)
-    assert refused.value.code == 403
-    assert fetch(url) == 200
