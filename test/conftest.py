@@ -32,13 +32,25 @@ def pytest_configure(config):
     _backstop_stderr.append(os.dup(sys.stderr.fileno()))
 
 
+def _timeout_of(item):
+    """The test's pytest-timeout limit as that plugin takes it: its marker, else --timeout, else
+    pytest.ini; 0 (no backstop) when the plugin is not loaded."""
+    marker = item.get_closest_marker("timeout")
+    if marker and marker.args:
+        return float(marker.args[0])
+    try:
+        option = item.config.getoption("timeout")
+        return float(option if option is not None else item.config.getini("timeout") or 0)
+    except (ValueError, TypeError):
+        return 0.0
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
     """A backstop to pytest-timeout (pytest.ini): its SIGALRM is handled only when Python
     runs again, so a test stuck inside C code (a DDS participant teardown) would hang the
     run. The faulthandler's own thread dumps every thread's stack and exits instead."""
-    marker = item.get_closest_marker("timeout")
-    limit = float(marker.args[0]) if marker and marker.args else float(item.config.getini("timeout") or 0)
+    limit = _timeout_of(item)
     if limit > 0:
         faulthandler.dump_traceback_later(limit + BACKSTOP_AFTER, exit=True, file=_backstop_stderr[0])
     try:
