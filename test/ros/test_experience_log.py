@@ -133,19 +133,22 @@ def test_every_bad_line_is_skipped_counted_and_never_fatal(tmp_path):
     assert len(xlog.load(log.path).experience) == 2 + 3      # state 500, next_state 100, action 5 pass
 
 
-def test_a_million_lines_reload_in_seconds(tmp_path):
+def test_reloading_is_linear_and_cheaper_than_parsing_every_line(tmp_path):
     path = tmp_path / "session-big.jsonl"
     line = json.dumps(dict(kind="experience", **E1._asdict())).encode() + b"\n"
     n = 100_000
-    with open(path, "wb") as f:
-        f.write(json.dumps({"kind": "session"}).encode() + b"\n")
-        for i in range(n):
-            f.write(line.replace(b'"step": 0', b'"step": %d' % i))
+    lines = [line.replace(b'"step": 0', b'"step": %d' % i) for i in range(n)]
+    path.write_bytes(json.dumps({"kind": "session"}).encode() + b"\n" + b"".join(lines))
+    t0 = time.perf_counter()
+    for raw in lines:                                           # the reference: one json.loads per line
+        json.loads(raw)
+    reference = time.perf_counter() - t0
     t0 = time.perf_counter()
     loaded = xlog.load(path, **SIZES)
     seconds = time.perf_counter() - t0
     assert len(loaded.experience) == n and loaded.skipped == 0
-    assert seconds < 3.0, f"{n} lines in {seconds:.2f} s"       # about 0.4 s here: 10⁶ lines in ~4 s
+    # about 1.3× here (10⁶ lines: 7.4 s on 2 cores under a load average of 7); relative, so load-proof
+    assert seconds < 3 * reference, f"{n} lines in {seconds:.2f} s, json.loads alone {reference:.2f} s"
 
 
 def test_a_fifo_is_not_read(tmp_path):
@@ -161,3 +164,13 @@ def test_each_session_gets_its_own_file_and_the_latest_is_found(tmp_path):
     second = xlog.ExperienceLog.create(tmp_path, {})
     assert first.path != second.path
     assert xlog.latest_session(tmp_path) == second.path
+
+
+def test_lines_written_otherwise_read_the_same_as_the_logs_own(tmp_path):
+    path = tmp_path / "session-o.jsonl"
+    own = json.dumps(dict(kind="experience", **E2._asdict())).encode()
+    other = json.dumps(dict(reversed(list(dict(kind="experience", **E2._asdict()).items()))), indent=None,
+                       separators=(",", ":")).encode()
+    path.write_bytes(own + b"\n" + other + b"\r\n" + own.replace(b'"step": 1', b'"step": 01') + b"\n")
+    loaded = xlog.load(path, **SIZES)
+    assert loaded.experience == [E2, E2] and loaded.skipped == 1          # 01 is not JSON

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import time
 from dataclasses import dataclass, field
@@ -53,6 +54,12 @@ PREFIX, SUFFIX = "session-", ".jsonl"
 TORN = ".torn-"
 MAX_LINE_BYTES = 1 << 20        # a θ of 1000 features is ~25 kB
 MAX_WARNINGS = 20
+# An experience line exactly as ExperienceLog writes it: read without the JSON parser (3× faster; the
+# pattern matches only that JSON, with integers as JSON writes them). Any other line is parsed as JSON.
+_INT = rb"(-?(?:0|[1-9][0-9]{0,18}))"
+_EXPERIENCE_LINE = re.compile(rb'\{"kind": "experience", "step": ' + _INT + rb', "state": ' + _INT + rb', "action": '
+                              + _INT + rb', "next_state": ' + _INT + rb', "critique": ' + _INT + rb', "source": '
+                              + _INT + rb"\}\r?")
 
 
 @dataclass
@@ -241,8 +248,20 @@ def load(path, *, n_states=None, n_actions=None, n_features=None) -> Loaded:
     experience, events = out.experience, out.events
     bad = {}                                    # line number -> problem (the first MAX_WARNINGS kept)
     loads = json.loads
-    last_bad = 0
+    fast = _EXPERIENCE_LINE.fullmatch
+    ns = INT32_MAX + 1 if n_states is None else n_states
+    na = INT32_MAX + 1 if n_actions is None else n_actions
+    last_bad, last = 0, len(pieces)
     for number, raw in enumerate(pieces, start=1):
+        match = fast(raw)
+        if match is not None and (number != last or not torn_tail):
+            step, state, action, next_state, critique, source = map(int, match.groups())
+            if (0 <= step <= INT32_MAX and 0 <= state < ns and 0 <= action < na and 0 <= next_state < ns
+                    and -1 <= critique <= 1 and 0 <= source <= 1):
+                e = Experience(step, state, action, next_state, critique, source)
+                experience.append(e)
+                events.append(("experience", e))
+                continue                        # (else the full check below says what is wrong)
         try:
             if len(raw) > MAX_LINE_BYTES:
                 raise ValueError(f"{len(raw)} bytes, longer than any record ({MAX_LINE_BYTES})")
