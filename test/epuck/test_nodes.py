@@ -79,7 +79,8 @@ def test_sim_and_tracker_publish_every_topic_and_the_tracked_pose_matches_ground
         d = math.hypot(pose.pose.position.x - truth.pose.position.x, pose.pose.position.y - truth.pose.position.y)
         dyaw = math.remainder(quaternion_yaw(pose.pose.orientation) - quaternion_yaw(truth.pose.orientation),
                               2 * math.pi)
-        assert d < 0.005 and abs(dyaw) < math.radians(3)
+        # test_tracking measures 0.5 mm RMS, 0.8 mm and 0.9° at worst on rendered frames
+        assert d < 0.0015 and abs(dyaw) < math.radians(1.5), (d, math.degrees(dyaw))
     world = ArenaWorld("arena_a")
     p = matched[-1][0].pose
     assert world.pose_to_state(p.position.x, p.position.y, quaternion_yaw(p.orientation)) == world.state(2, 3, 1)
