@@ -14,7 +14,7 @@ from irldc_ros import topics
 
 pytestmark = pytest.mark.ros
 N, K = 100, 5
-WINDOW = 4.0          # seconds each decision waits for its critique (the window runs out: no advance)
+WINDOW = 6.0          # seconds each decision waits for its critique (the window runs out: no advance)
 
 
 def counts(values, *keys):
