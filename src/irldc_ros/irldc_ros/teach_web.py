@@ -404,8 +404,9 @@ class CameraFeed:
         self.calibration = None
         self.retry_in = 0
         self.pose = None
-        self.last_sent = 0.0
-        self.period = 1.0 / node.camera_fps
+        # A token bucket of two frames: frames that arrive unevenly (a loaded sim) still go out at
+        # min(source rate, camera_fps); a plain "period since the last one" would drop every late one.
+        self.credit, self.last_image = 0.0, time.monotonic()
         node.create_subscription(Image, rc.IMAGE, self.on_image, rc.SENSOR)
         node.create_subscription(CameraInfo, rc.CAMERA_INFO, self.on_camera_info, rc.SENSOR)
         topics.subscription(node, topics.POSE, self.on_pose)
@@ -424,13 +425,15 @@ class CameraFeed:
         from epuck_sim import tracking
         from epuck_sim.simulation import MARKER_HEIGHT
         now = time.monotonic()
-        if self.node.web.n_clients == 0 or now - self.last_sent < self.period:
+        self.credit = min(2.0, self.credit + (now - self.last_image) * self.node.camera_fps)
+        self.last_image = now
+        if self.node.web.n_clients == 0 or self.credit < 1.0:
             return
         if msg.encoding != "rgb8" or len(msg.data) != msg.step * msg.height or msg.step < 3 * msg.width:
             self.node.diag.reject(IMAGE_TOPIC, m.MessageError(
                 "bad_layout", f"{IMAGE_TOPIC}: expected rgb8 of {msg.height} rows of {msg.step} bytes"))
             return
-        self.last_sent = now
+        self.credit -= 1.0
         rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)
         rgb = rows[:, :3 * msg.width].reshape(msg.height, msg.width, 3)
         if self.calibration is None and self.K is not None:
