@@ -192,16 +192,7 @@ def grid_latency(browser, args, tmp):
         graph.start("learner", ros_argv("learner", {"mode": "pause", "critique_window": 30.0, "step_period": 0.3,
                                                     "seed": 0}))
         graph.start("teach_web", ros_argv("teach_web", {"port": port}))
-        page = new_page(browser)
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                page.goto(f"http://127.0.0.1:{port}/")
-                break
-            except Exception:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.2)
+        page = open_when_up(browser, port)
         wait(page, "teach.connected && teach.state !== null && teach.estimate !== null")
         time.sleep(1.0)                  # let the probe's subscriptions match the publishers
         page.keyboard.press("2")
@@ -245,16 +236,7 @@ def highway_screenshot(browser, tmp, shots):
         graph.start("learner", ros_argv("learner", {"domain_file": "highway", "domain_mode": "highway", "seed": 3,
                                                     "critique_window": 30.0, "step_period": 0.2}))
         graph.start("teach_web", ros_argv("teach_web", {"domain_file": "highway", "port": port}))
-        page = new_page(browser)
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                page.goto(f"http://127.0.0.1:{port}/")
-                break
-            except Exception:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.2)
+        page = open_when_up(browser, port)
         wait(page, "teach.connected && teach.state !== null && teach.estimate !== null")
         page.keyboard.press("1")
         wait(page, "teach.mode === 'demonstrate'")
@@ -276,6 +258,20 @@ def highway_screenshot(browser, tmp, shots):
     finally:
         graph.stop()
     print(f"3. highway page kept in {Path(shots) / 'teach_web_highway.png'}")
+
+
+def open_when_up(browser, port, timeout=60):
+    """A page on teach_web's URL, once the node (just started) serves it."""
+    page = new_page(browser)
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            page.goto(f"http://127.0.0.1:{port}/")
+            return page
+        except Exception:                # playwright's Error: connection refused, not up yet
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
 
 
 def new_page(browser):
