@@ -2,6 +2,7 @@
 
     ros2 launch irldc_ros teach.launch.py                         # learner + estimator; teach with teleop_key
     ros2 launch irldc_ros teach.launch.py teacher:=simulated      # headless, the scripted teacher
+    ros2 launch irldc_ros teach.launch.py teacher:=web            # teach_web: the page on http://127.0.0.1:8080/
     ros2 launch irldc_ros teach.launch.py namespace:=robot1 domain_file:=/path/arena.yaml use_sim_time:=true
 
 The keyboard teacher needs its own terminal:
@@ -24,6 +25,7 @@ def generate_launch_description():
     config = os.path.join(get_package_share_directory("irldc_ros"), "config")
     common = {"domain_file": LaunchConfiguration("domain_file"), "use_sim_time": LaunchConfiguration("use_sim_time")}
     simulated = PythonExpression(["'", LaunchConfiguration("teacher"), "' == 'simulated'"])
+    web = PythonExpression(["'", LaunchConfiguration("teacher"), "' == 'web'"])
 
     def node(executable, files, **kwargs):
         return Node(package="irldc_ros", executable=executable, name=executable, output="screen",
@@ -35,12 +37,13 @@ def generate_launch_description():
                               description="domain YAML file (or a shipped domain's name)"),
         DeclareLaunchArgument("use_sim_time", default_value="false", description="follow /clock"),
         DeclareLaunchArgument("teacher", default_value="keyboard",
-                              description="keyboard (run teleop_key yourself) or simulated"),
+                              description="keyboard (run teleop_key yourself), web (teach_web's page) or simulated"),
         GroupAction([
             PushRosNamespace(LaunchConfiguration("namespace")),
             node("reward_estimator", ["reward_estimator.yaml"]),
             node("learner", ["learner.yaml"], condition=UnlessCondition(simulated)),
             node("learner", ["learner.yaml", "headless.yaml"], condition=IfCondition(simulated)),
             node("simulated_teacher", ["simulated_teacher.yaml"], condition=IfCondition(simulated)),
+            node("teach_web", [], condition=IfCondition(web)),
         ]),
     ])
