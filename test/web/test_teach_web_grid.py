@@ -79,3 +79,28 @@ def test_clicks_and_keys_on_the_page_are_the_critiques_the_estimator_records(nod
     assert web_diag(probe).get("critiques") == "2" and web_diag(probe).get("rejected total") == "0"
     assert page.errors == []
     assert web.poll() is None
+
+
+def test_without_a_true_reward_the_curve_is_the_estimators_log_likelihood(nodes, probe, browser_page, tmp_path):
+    from irldc_core.domains.spec import builtin_domain_path
+    text = builtin_domain_path("grid_10x10").read_text()
+    domain = tmp_path / "no_truth.yaml"
+    domain.write_text("\n".join(line for line in text.splitlines() if not line.startswith("true_theta")) + "\n")
+    nodes.start("reward_estimator", {"domain_file": str(domain), "log_dir": str(tmp_path / "logs"), "resume": False})
+    nodes.start("learner", dict(LEARNER, domain_file=str(domain)))
+    _, url = start_teach_web(nodes, probe, {"domain_file": str(domain)})
+    page = browser_page
+    open_page(page, url)
+    assert page.evaluate("teach.config.curve") == "log-likelihood"
+    page.wait_for_function("teach.state !== null", timeout=30_000)
+    page.keyboard.press("1")
+    page.wait_for_function("teach.mode === 'demonstrate'", timeout=30_000)
+    page.keyboard.press("ArrowUp")
+    probe.wait_for(lambda: estimator_diag(probe).get("demonstrations") == "1", 30, "the demonstration recorded")
+    page.keyboard.press("2")
+    page.wait_for_function("teach.progress && teach.progress.curve.length >= 1", timeout=30_000)
+    first = page.evaluate("teach.progress.curve[0]")
+    values = probe.wait_for(lambda: estimator_diag(probe) if estimator_diag(probe).get("updates") == "1" else None,
+                            30, "the estimator's update")
+    assert first == [0, pytest.approx(float(values["log-likelihood"]), rel=1e-5)]
+    assert "log-likelihood" in page.inner_text("#counts")
