@@ -104,16 +104,35 @@ def test_batched_optimal_sets_equal_hard_planning_per_draw(grid_problem):
 
 
 def test_information_gain_is_bald_under_the_teachers_error():
-    p = np.linspace(0, 1, 11)
-    np.testing.assert_allclose(active.information_gain(p, 0.0), active.binary_entropy(p))
-    assert active.information_gain(0.5, 0.0) == pytest.approx(1.0)
-    assert active.information_gain(0.0, 0.1) == pytest.approx(0.0, abs=1e-12)
-    np.testing.assert_allclose(active.information_gain(p, 0.5 - 1e-12), 0.0, atol=1e-9)
-    # Direct form: H_b of the mixture minus the mean of the draws' H_b.
-    O = np.array([1, 1, 0, 1, 0], dtype=float)
-    q = 0.2 + 0.6 * O
-    assert active.information_gain(O.mean(), 0.2) == pytest.approx(
-        active.binary_entropy(q.mean()) - active.binary_entropy(q).mean())
+    q = np.random.default_rng(0).dirichlet(0.7 * np.ones(5), size=8)      # P(a optimal at s), one optimum
+    for eps in (0.0, 0.1, 0.3):
+        bald = active.binary_entropy(eps + (1 - 2 * eps) * q) - active.binary_entropy(eps)
+        np.testing.assert_allclose(active.information_gain(q, eps, 1.0), bald, atol=1e-12)
+    assert active.information_gain([[0.5, 0.5, 0.0]], 0.0, 1.0)[0, 0] == pytest.approx(1.0)
+    np.testing.assert_allclose(active.information_gain(q, 0.5 - 1e-12, 1.0), 0.0, atol=1e-9)
+    # Every answer known in advance: a settled state (one sure optimum, or every action optimal: the goal).
+    np.testing.assert_array_equal(active.information_gain([[1.0, 0, 0], [1.0, 1.0, 1.0]], 0.1, 0.5), 0.0)
+
+
+def test_weighted_information_gain_by_bayes_rule_by_hand():
+    """I_w = g (H_s − H(q⁺)) + w (1 − g) (H_s − H(q⁻)), each posterior computed by Bayes' rule."""
+    q = np.random.default_rng(1).dirichlet(0.7 * np.ones(5), size=6)
+
+    def H(x):
+        x = x[x > 0]
+        return -(x * np.log2(x)).sum()
+
+    for eps, w in ((0.0, 0.5), (0.2, 0.5), (0.1, 0.25)):
+        expect = np.zeros_like(q)
+        for s in range(len(q)):
+            for a in range(5):
+                like = np.where(np.arange(5) == a, 1 - eps, eps)          # P(good | the optimum is b)
+                g = like @ q[s]
+                gain = g * (H(q[s]) - H(like * q[s] / g))
+                if 1 - g > 0:
+                    gain += w * (1 - g) * (H(q[s]) - H((1 - like) * q[s] / (1 - g)))
+                expect[s, a] = max(gain, 0.0)
+        np.testing.assert_allclose(active.information_gain(q, eps, w), expect, atol=1e-12)
 
 
 def test_the_rule_picks_the_action_whose_critique_halves_a_hand_built_posterior():
@@ -138,11 +157,13 @@ def test_the_rule_picks_the_action_whose_critique_halves_a_hand_built_posterior(
 def test_laplace_posterior_on_the_chain_splits_x_from_y_and_steers_there():
     mdp, C = chain(), chain_data()
     fit = fit_table(mdp, C, BETA)
-    q = active.query_table(mdp, C, BETA, fit.theta, warm=fit.solution, rng=2, samples=200)
+    q = active.query_table(mdp, C, BETA, fit.theta, warm=fit.solution, rng=2, samples=200, bad_weight=1.0)
     # At M the data cannot tell x from y: the draws split on "→ X" and "→ Y", agree on "stay".
     assert 0.3 < q.share[1, 0] < 0.7 and 0.3 < q.share[1, 1] < 0.7
     assert q.share[1, 2] < 0.02 and q.info[1, 2] < 0.15
     assert q.info[1, :2].min() > 0.85
+    default = active.query_table(mdp, C, BETA, fit.theta, warm=fit.solution, rng=2, samples=200)
+    assert default.info[1, :2].min() > 0.7 and default.info[1, 2] < 0.15    # a "bad" counts half (w = ½)
     assert np.argmax(q.table[1]) in (0, 1)
     # At S0 every draw agrees (go to M): nothing to learn there, but it leads to M.
     assert q.share[0, 0] > 0.98 and q.info[0].max() < 0.15
@@ -177,18 +198,20 @@ def test_bad_options_are_refused(grid_problem):
 
 
 def test_a_seeded_exploration_study_reaches_0_9_sooner_actively():
-    """The exploration study's probabilistic and active arms (A5, 4 repetitions, 60 critiques)."""
+    """The exploration study's probabilistic and active arms (A5, seed 1, 6 repetitions, 50
+    critiques): the critiques each run needs to a normalised score of 0.9 (a run that never
+    gets there counts 60), on average. Measured: probabilistic 30, active 21.7."""
     from irldc_core.experiments import STUDIES
     from irldc_core.experiments.grid import run_grid_task
 
-    tasks = STUDIES["exploration"].tasks(4, 0, 60)
-    first = {}
+    reps, budget = 6, 50
+    tasks = STUDIES["exploration"].tasks(reps, 1, budget)
+    needed = {}
     for method in ("IRLDC, probabilistic", "IRLDC, active"):
         rows = [r for t in tasks if t.method == method for r in run_grid_task(t)]
-        budgets = sorted({r.critiques for r in rows})
-        mean = [np.mean([r.normalised for r in rows if r.critiques == b]) for b in budgets]
-        first[method] = next((b for b, m in zip(budgets, mean) if m >= 0.9), np.inf)
-    assert first["IRLDC, active"] < first["IRLDC, probabilistic"], first
+        runs = [sorted((r.critiques, r.normalised) for r in rows if r.repetition == k) for k in range(reps)]
+        needed[method] = np.mean([next((b for b, v in run if v >= 0.9), budget + 10) for run in runs])
+    assert needed["IRLDC, active"] < needed["IRLDC, probabilistic"], needed
 
 
 @pytest.mark.parametrize("batch_mode", ["steps", "critiques"])

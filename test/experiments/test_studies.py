@@ -111,8 +111,11 @@ def test_extra_optimal_pairs_are_counted_as_pairs_not_critiques(outputs):
 
 def test_feedback_error_arms_differ_only_in_the_teacher_error(outputs):
     methods = json.loads((outputs / "feedback-error.json").read_text())["methods"]
-    assert sorted(m.pop("epsilon") for m in methods.values()) == [0.0, 0.1, 0.3, 0.5]
-    rest = list(methods.values())
+    # the active arms (issue 15) differ from the probabilistic ones of the same ε only in the exploration
+    active = {m.pop("epsilon"): m for m in methods.values() if m.pop("exploration", None) == "active"}
+    plain = {m.pop("epsilon"): m for m in methods.values() if "epsilon" in m}
+    assert sorted(plain) == [0.0, 0.1, 0.3, 0.5] and sorted(active) == [0.1, 0.3]
+    rest = list(plain.values()) + list(active.values())
     assert all(m == rest[0] for m in rest)
 
 

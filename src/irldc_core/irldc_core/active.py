@@ -36,39 +36,60 @@ are refreshed after every critique of the batch.
    (§8; ties kept, as the simulated teacher keeps them), by policy iteration
    batched over the draws.
 
-3. **Expected information gain** (:func:`information_gain`). The teacher of §4
-   says "good" to an optimal action and flips its answer with probability ε,
-   so under draw ``j`` the answer at ``(s, a)`` is "good" with probability
-   ``q_j = ε + (1 − 2ε) O_j[s, a]``. The information the answer carries about
-   which draw is right (BALD: Houlsby et al. 2011) is
+3. **Expected information gain** (:func:`information_gain`). Let
+   ``p[s, a] = Σ_j w_j O_j[s, a]`` be the posterior share of draws in which
+   ``a`` is optimal at ``s`` (weights ``w_j``, uniform until critiques arrive),
+   and ``q_s = p[s, ·] / Σ_b p[s, b]`` the posterior over which action is
+   optimal there (exact when the draws' optima are unique; a state where every
+   share is 0 or 1 — the goal, where every action is optimal — has nothing to
+   learn and scores 0). Its entropy is ``H_s = −Σ_b q_b log₂ q_b``. The teacher
+   of §4 says "good" to the optimal action and flips its answer with
+   probability ε, so a critique of ``a`` is "good" with probability
+   ``g = ε + (1 − 2ε) q_a`` and leaves, by Bayes,
 
-       I(s, a) = H_b(Σ_j w_j q_j) − Σ_j w_j H_b(q_j) = H_b(ε + (1 − 2ε) p) − H_b(ε),
+       after "good":  q⁺_a = (1 − ε) q_a / g,        q⁺_b = ε q_b / g          (b ≠ a)
+       after "bad":   q⁻_a = ε q_a / (1 − g),         q⁻_b = (1 − ε) q_b / (1 − g)
 
-   with ``H_b`` the binary entropy in bits and ``p = Σ_j w_j O_j[s, a]`` the
-   posterior share of draws in which ``a`` is optimal at ``s``. It is largest
-   where the draws disagree (``p = ½``), 0 where they agree, and shrinks with ε
-   (at ε = ½ no answer tells anything). With ε = 0 it is ``H_b(p)``, the
-   disagreement of the posterior's greedy policies.
+   The score is the expected fall of the entropy, a "bad" counted with weight ``w``:
+
+       I_w(s, a) = g (H_s − H(q⁺)) + w (1 − g) (H_s − H(q⁻)).
+
+   With ``w = 1`` it is the mutual information of the answer and the optimal
+   action (BALD: Houlsby et al. 2011), which reduces to
+   ``H_b(ε + (1 − 2ε) q_a) − H_b(ε)`` (the answer depends on the optimal action
+   only through "is it a?"): largest where the draws disagree, 0 where they
+   agree, 0 at ε = ½; with ε = 0 it is ``H_b(q_a)``, the disagreement of the
+   posterior's greedy policies. ``w < 1`` says what MLIRLDC makes of the
+   answers: a "good" becomes a pair of full weight ``π_T ≈ 1`` (§5), a "bad"
+   spreads its pair over the ``k − 1`` other actions at ``π_T ≈ 1/(k − 1)``
+   each, so it moves θ less than its bits suggest. Measured on the A5 grid
+   study (48 repetitions, 60 critiques, tuning seeds, not the studies' seed):
+   ``w = ½`` reached a mean of 0.98 at 40 critiques with no run below 0.93 at
+   60; ``w = 1`` had a mean of 0.96 at 40 and a run stuck at 0.12; ``w = ¼``
+   kept runs at 0.20.
 
    The critiques of the running batch arrive before the next MLIRLDC update,
    so they reweight the draws at once (a particle update of the same model):
-   ``w_j ∝ Π_{(s,a,f)} P(f | θ_j)``, ``P(good | θ_j) = q_j`` with ε floored at
-   ``min_epsilon`` (the draws are an approximation, and one contradicted answer
-   must not wipe out a draw). A pair just answered then scores little and the
-   learner moves on.
+   ``w_j ∝ Π_{(s,a,f)} P(f | θ_j)``, ``P(good | θ_j) = ε + (1 − 2ε) O_j[s, a]``
+   with ε floored at ``min_epsilon`` (the draws are an approximation, and one
+   contradicted answer must not wipe out a draw). A pair just answered then
+   scores little and the learner moves on.
 
 4. **Steering within the task** (:func:`steer`). The learner cannot jump to
    the states where the posterior disagrees; it acts from where it stands, and
    every step costs a critique. The query value of an action is the
    information it buys now plus what it leads to,
 
-       U(s, a) = I(s, a) + γ_q Σ_s' T[s, a, s'] max_b U(s', b),
+       U(s, a) = I(s, a) + γ_q Σ_s' T[s, a, s'] V(s'),   V(s) = max_b U(s, b),
 
    a hard Bellman equation with reward ``I`` and discount ``γ_q`` (value
-   iteration, a contraction). ``γ_q = 0`` takes the most informative action
-   here and now; ``γ_q`` near the batch's ``1 − 1/N`` values the information
-   reachable before the next update. The learner takes ``argmax_a U(s, a)``
-   (ties at random, :func:`irldc_core.framework.choose_action`).
+   iteration, a contraction), in which an absorbing state (the goal) ends the
+   episode and the next one starts from ``μ0`` (§6): there ``V(s) = Σ μ0 V``.
+   ``γ_q = 0`` takes the most informative action here and now; ``γ_q`` near
+   the batch's ``1 − 1/N`` values the information reachable before the next
+   update. The learner takes ``argmax_a U(s, a)``; ties (nothing to learn here
+   or within reach) go by the Boltzmann policy
+   (:func:`irldc_core.framework.choose_action`).
 
 :class:`QueryTable` holds steps 1–2 for one estimate and returns the ``(n, k)``
 table ``U`` for the critiques received since (a lookup when none arrived).
@@ -90,6 +111,7 @@ SAMPLES = 32
 TEMPER = 1.0
 PRIOR_SCALE = 1.0
 MIN_EPSILON = 0.05
+BAD_WEIGHT = 0.5
 QUERY_DISCOUNT = 0.8
 FD_STEP = 1e-4
 BATCHED_MAX_STATES = 200      # policy iteration batched over the draws (dense n × n) up to this size
@@ -216,21 +238,73 @@ def binary_entropy(p):
     return np.nan_to_num(h, nan=0.0)
 
 
-def information_gain(share, epsilon):
-    """``I = H_b(ε + (1 − 2ε) p) − H_b(ε)`` for the optimal-share table ``p`` (step 3)."""
-    return binary_entropy(epsilon + (1.0 - 2.0 * epsilon) * np.asarray(share)) - binary_entropy(epsilon)
+def information_gain(share, epsilon, bad_weight=1.0):
+    """``I_w (n, k)`` from the optimal-share table ``p (n, k)`` (step 3 of the module docstring).
+
+    ``bad_weight = 1`` is the mutual information ``H_b(ε + (1 − 2ε) q_a) − H_b(ε)``.
+    """
+    p = np.clip(np.asarray(share, dtype=float), 0.0, 1.0)
+    if p.ndim == 1:
+        p = p[None, :]
+    eps = float(epsilon)
+    total = p.sum(axis=1, keepdims=True)
+    q = np.divide(p, total, out=np.zeros_like(p), where=total > 0)
+    Hs = _entropy(q).sum(axis=1, keepdims=True)
+    g = eps + (1.0 - 2.0 * eps) * q
+    with np.errstate(divide="ignore", invalid="ignore"):
+        after_good = _entropy_after(q, Hs, (1.0 - eps) / g, eps / g)
+        after_bad = _entropy_after(q, Hs, eps / (1.0 - g), (1.0 - eps) / (1.0 - g))
+    gain_good = np.where(g > 1e-15, g * (Hs - after_good), 0.0)
+    gain_bad = np.where(1.0 - g > 1e-15, (1.0 - g) * (Hs - after_bad), 0.0)
+    out = np.maximum(gain_good + float(bad_weight) * gain_bad, 0.0)
+    settled = np.all((p <= 1e-12) | (p >= 1.0 - 1e-12), axis=1)      # every answer known in advance
+    out[settled] = 0.0
+    return out
 
 
-def steer(mdp: TabularMDP, info, discount=QUERY_DISCOUNT, *, tol=1e-6, max_iter=1000, warm=None):
-    """``U = I + γ_q P max U`` by value iteration (step 4); returns ``(U (n, k), V (n,))``."""
+def _entropy(x):
+    """Elementwise ``−x log₂ x``, 0 at x = 0."""
+    x = np.asarray(x, dtype=float)
+    safe = np.where(x > 0, x, 1.0)
+    return np.where(x > 0, -x * np.log2(safe), 0.0)
+
+
+def _entropy_after(q, Hs, c_a, c):
+    """``H(q')`` for ``q'_a = c_a q_a`` and ``q'_b = c q_b`` (b ≠ a), for every (s, a) at once.
+
+    With ``R = −Σ_{b≠a} q_b log q_b = H_s + q_a log q_a`` and ``x = c_a q_a``:
+    ``H(q') = −x log x + c R − c (1 − q_a) log c``.
+    """
+    x = np.nan_to_num(c_a * q, nan=0.0, posinf=0.0)
+    c = np.nan_to_num(c, nan=0.0, posinf=0.0)
+    rest = np.clip(Hs - _entropy(q), 0.0, None)
+    return _entropy(x) + c * rest + _entropy(c) * (1.0 - q)
+
+
+def absorbing_states(mdp: TabularMDP):
+    """Boolean ``(n,)``: states that every action keeps with probability 1 (the goal of a grid)."""
+    n, k = mdp.n_states, mdp.n_actions
+    stay = np.asarray(mdp.P[np.arange(n * k), np.repeat(np.arange(n), k)]).reshape(n, k)
+    return np.all(stay >= 1.0 - 1e-12, axis=1)
+
+
+def steer(mdp: TabularMDP, info, discount=QUERY_DISCOUNT, *, restart=None, tol=1e-6, max_iter=1000, warm=None):
+    """``U = I + γ_q P max U`` by value iteration (step 4); returns ``(U (n, k), V (n,))``.
+
+    ``restart`` (n,) boolean: states where an episode ends (§6) and the next starts from
+    ``μ0``; their value is the start distribution's, ``V(s) = Σ μ0(s') V(s')``.
+    """
     n, k = info.shape
     if discount == 0:
         return info.copy(), info.max(axis=1)
     V = np.zeros(n) if warm is None else warm
     scale = max(1.0, float(np.abs(info).max()))
+    restart = None if restart is None or not np.any(restart) else np.asarray(restart, dtype=bool)
     for _ in range(max_iter):
         U = info + discount * (mdp.P @ V).reshape(n, k)
         V_new = U.max(axis=1)
+        if restart is not None:
+            V_new[restart] = mdp.start @ V_new
         done = np.abs(V_new - V).max() <= tol * scale * (1.0 - discount)
         V = V_new
         if done:
@@ -247,13 +321,15 @@ class QueryTable:
     """
 
     def __init__(self, mdp: TabularMDP, posterior: Posterior, *, epsilon=0.0, rng=None, samples=SAMPLES,
-                 min_epsilon=MIN_EPSILON, discount=QUERY_DISCOUNT):
+                 min_epsilon=MIN_EPSILON, discount=QUERY_DISCOUNT, bad_weight=BAD_WEIGHT, restart=True):
         if not 0.0 <= epsilon < 1.0:
             raise ValueError(f"epsilon: must be in [0, 1), got {epsilon}")
         if samples < 1:
             raise ValueError(f"samples: must be ≥ 1, got {samples}")
         if not 0.0 <= discount < 1.0:
             raise ValueError(f"discount: must be in [0, 1), got {discount}")
+        if not 0.0 <= bad_weight <= 1.0:
+            raise ValueError(f"bad_weight: must be in [0, 1], got {bad_weight}")
         self.mdp = mdp
         self.posterior = posterior
         self.epsilon = float(epsilon)
@@ -262,6 +338,8 @@ class QueryTable:
         self.thetas = posterior.sample(rng, int(samples))
         start = hard_q(mdp, mdp.reward(posterior.mean))[1]
         self.optimal = optimal_sets(mdp, self.thetas, start=start)          # (J, n, k)
+        self.bad_weight = float(bad_weight)
+        self.restart = absorbing_states(mdp) if restart else None
         self._log_w = np.zeros(len(self.thetas))
         self._seen = 0
         self._V = None
@@ -271,8 +349,8 @@ class QueryTable:
         w = np.exp(self._log_w - self._log_w.max())
         self.weights = w / w.sum()
         self.share = np.einsum("j,jsa->sa", self.weights, self.optimal)
-        self.info = information_gain(self.share, self.epsilon)
-        self.table, self._V = steer(self.mdp, self.info, self.discount, warm=self._V)
+        self.info = information_gain(self.share, self.epsilon, self.bad_weight)
+        self.table, self._V = steer(self.mdp, self.info, self.discount, restart=self.restart, warm=self._V)
 
     def observe(self, critiques):
         """Reweight the draws by the critiques ``(M, 3)`` received since the estimate (those
@@ -295,18 +373,35 @@ def query_table(mdp: TabularMDP, C, beta, theta, *, epsilon=0.0, l2=DEFAULT_L2, 
     return QueryTable(mdp, posterior, epsilon=epsilon, **options)
 
 
-def for_learner(learner, demos, experience, critiques, *, rng=None, **options) -> QueryTable:
+def for_data(mdp: TabularMDP, pairs, critiques, beta, theta, *, epsilon=0.0, xi=DEFAULT_XI, enhance=True,
+             l2=DEFAULT_L2, warm=None, **options) -> QueryTable:
+    """The :class:`QueryTable` of an MLIRLDC estimate ``theta`` of ``D_T ∪ D_L`` (``pairs``) and
+    ``F`` (``critiques``): the §5 weight table rebuilt as the fit built it."""
+    C, _ = dc_weight_table(pairs, critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance)
+    return query_table(mdp, C, beta, theta, epsilon=epsilon, l2=l2, warm=warm, **options)
+
+
+def for_learner(learner, demos, experience, critiques, **options) -> QueryTable:
     """The :class:`QueryTable` of an IRLDC learner (:class:`irldc_core.framework.IRLDCLearner`
     or a subclass) at its current θ, for the data it was fitted to."""
     try:
         mdp, beta, theta = learner.mdp, learner.beta, learner.theta
     except AttributeError:
         raise ValueError(f"exploration 'active' needs an IRLDC learner (θ, β, ε), not {type(learner).__name__}") from None
-    epsilon = float(getattr(learner, "epsilon", 0.0))
     use_experience = getattr(learner, "use_experience", True)
     pairs = np.concatenate([demos, experience]) if use_experience and len(experience) else demos
-    C, _ = dc_weight_table(pairs, critiques, mdp.n_states, mdp.n_actions, epsilon,
-                           getattr(learner, "xi", DEFAULT_XI), enhanced=getattr(learner, "enhance", True))
-    l2 = getattr(learner, "fit_options", {}).get("l2", DEFAULT_L2)
-    return query_table(mdp, C, beta, theta, epsilon=epsilon, l2=l2, warm=getattr(learner, "_sol", None),
-                       rng=rng, **options)
+    return for_data(mdp, pairs, critiques, beta, theta, epsilon=float(getattr(learner, "epsilon", 0.0)),
+                    xi=getattr(learner, "xi", DEFAULT_XI), enhance=getattr(learner, "enhance", True),
+                    l2=getattr(learner, "fit_options", {}).get("l2", DEFAULT_L2), warm=getattr(learner, "_sol", None),
+                    **options)
+
+
+def for_estimator(estimator, **options) -> QueryTable:
+    """The :class:`QueryTable` of an :class:`irldc_core.estimator.Estimator` at its last fit; the
+    draws are seeded by its ``seed`` and update count, so a replay draws the same."""
+    p = estimator.params
+    pairs, critiques = estimator.data()
+    fit = estimator.last_fit
+    options.setdefault("rng", np.random.default_rng([int(p["seed"]), int(estimator.updates)]))
+    return for_data(estimator.mdp, pairs, critiques, p["beta"], estimator.theta, epsilon=p["epsilon"], xi=p["xi"],
+                    warm=None if fit is None else fit.solution, **options)

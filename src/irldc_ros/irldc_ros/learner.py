@@ -6,7 +6,9 @@ Modes (``irldc/mode``):
   published on ``irldc/experience`` as a demonstration (``source 0``, critique 0);
 - ``learn``: choose an action from the latest ``irldc/policy`` by the
   ``exploration`` policy (probabilistic, greedy, random;
-  :func:`irldc_core.framework.choose_action`), publish ``irldc/decision``
+  :func:`irldc_core.framework.choose_action`) — or, ``active``, by the latest
+  ``irldc/query`` table of the estimator (:mod:`irldc_core.active`: where a
+  critique teaches the most; while it has none, by the policy) — publish ``irldc/decision``
   ``[step, state, action]``, execute it, wait up to ``critique_window``
   seconds (node clock, so ``use_sim_time`` works) for an ``irldc/critique``
   ``[step, ±1]`` (``step -1`` = the latest decision), then publish
@@ -110,6 +112,10 @@ class Learner(Node):
         self.last_start = None
         self.t = 0
         self.warned_no_policy = False
+        self.query = None                # the latest irldc/query table (active exploration)
+        self.query_sub = None            # subscribed once exploration is active
+        self.query_due_since = None      # a new fit's policy came; its query table follows
+        self.warned_query = False
         self.published_state = None
         self.mode_change = None          # a mode change still to be told on irldc/experience
         self.diag_warned_publish = False
@@ -125,6 +131,8 @@ class Learner(Node):
         topics.subscription(self, topics.POLICY, self.on_policy)
         topics.subscription(self, topics.CRITIQUE, self.on_critique)
         topics.subscription(self, topics.SESSION, self.on_session)
+        if self.get_parameter("exploration").value == "active":     # the estimator publishes it for subscribers
+            self.query_sub = topics.subscription(self, topics.QUERY, self.on_query)
         self.timer = self.create_timer(tick, self.on_tick)
 
         for key in ("decisions", "demonstrations", "critiques good", "critiques bad", "experience published"):
@@ -198,6 +206,17 @@ class Learner(Node):
             return
         self.awaiting_policy_since = None
         self.diag.count("policies received")
+        if self.query_sub is not None:
+            self.query_due_since = self.now()
+
+    def on_query(self, msg):
+        try:
+            self.query = m.unpack_query(msg, self.n, self.k)
+        except m.MessageError as exc:
+            self.diag.reject(topics.QUERY.name, exc)
+            return
+        self.query_due_since = None
+        self.diag.count("query tables received")
 
     def on_critique(self, msg):
         try:
@@ -267,9 +286,33 @@ class Learner(Node):
         if s is None:
             return
         row = self.pi[s]
+        exploration = self.get_parameter("exploration").value
         # Greedy needs only the argmax of Q, which is the argmax of the Boltzmann π_θ (§2).
-        a = choose_action(self.rng, self.get_parameter("exploration").value, row, row)
+        q_row = row
+        if exploration == "active":
+            exploration, q_row = self.query_choice(s, now)
+            if exploration is None:
+                return
+        a = choose_action(self.rng, exploration, row, q_row)
         self.start(a, m.OWN)
+
+    def query_choice(self, s, now):
+        """``(exploration, row)`` for active exploration: the query table's row of ``s``; ``None`` while
+        the table of the latest fit is on its way (at most ``policy_timeout``); the policy while there
+        is no table (an estimator without irldc/query, or before its first fit)."""
+        if self.query_sub is None:           # exploration became active at run time
+            self.query_sub = topics.subscription(self, topics.QUERY, self.on_query)
+        if self.query_due_since is not None:
+            if now - self.query_due_since < self.get_parameter("policy_timeout").value:
+                return None, None
+            self.query_due_since = None
+        if self.query is None:
+            if not self.warned_query:
+                self.get_logger().warning(f"active exploration but no {topics.QUERY.name} from the estimator: "
+                                          "acting by the policy (probabilistic) until one comes")
+                self.warned_query = True
+            return "probabilistic", self.pi[s]
+        return "active", self.query[s]
 
     def tell_mode_change(self):
         """The pending mode change as a record of the experience stream, after every record before it."""

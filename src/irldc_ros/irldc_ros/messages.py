@@ -12,6 +12,7 @@ Layouts (every multi-array carries ``layout.dim[0].label`` naming its fields):
                                          a mode change, ordered with the records: [step, -1, mode, -1, 0, 2]
     irldc/reward      Float64MultiArray  θ, label = the feature names
     irldc/policy      Float64MultiArray  π_θ (n × k) row-major, dims "state" (n) and "action" (k)
+    irldc/query       Float64MultiArray  the query table U (n × k) of active critiques, as irldc/policy
     irldc/mode        String             demonstrate | learn | pause | satisfied
     irldc/teacher_action  UInt8          action index
     irldc/state       Int32              the learner's current state
@@ -108,6 +109,11 @@ def pack_policy(pi) -> Float64MultiArray:
     n, k = pi.shape
     msg = Float64MultiArray(data=pi.ravel().tolist())
     return _layout(msg, [("state", n, n * k), ("action", k, k)])
+
+
+def pack_query(table) -> Float64MultiArray:
+    """The query table ``U (n, k)`` of :class:`irldc_core.active.QueryTable`, laid out as irldc/policy."""
+    return pack_policy(table)
 
 
 def pack_mode(mode: str) -> String:
@@ -293,20 +299,31 @@ def _floats(msg, expected, topic):
     return arr
 
 
-def unpack_policy(msg, n_states, n_actions, topic="irldc/policy", atol=1e-6):
-    """``π (n, k)``: finite, non-negative, rows summing to 1."""
+def _state_action_table(msg, n_states, n_actions, topic, what):
+    """A finite, non-negative ``(n, k)`` table in the irldc/policy layout."""
     arr = _floats(msg, n_states * n_actions, topic)
     dims = msg.layout.dim
     if dims and (len(dims) != 2 or (dims[0].label, dims[0].size, dims[1].label, dims[1].size)
                  != ("state", n_states, "action", n_actions)):
         raise MessageError("bad_layout", f"{topic}: layout is not state ({n_states}) × action ({n_actions})")
-    pi = arr.reshape(n_states, n_actions)
-    if np.any(pi < 0):
-        raise MessageError("out_of_range", f"{topic}: negative probability")
+    table = arr.reshape(n_states, n_actions)
+    if np.any(table < 0):
+        raise MessageError("out_of_range", f"{topic}: negative {what}")
+    return table
+
+
+def unpack_policy(msg, n_states, n_actions, topic="irldc/policy", atol=1e-6):
+    """``π (n, k)``: finite, non-negative, rows summing to 1."""
+    pi = _state_action_table(msg, n_states, n_actions, topic, "probability")
     bad = np.flatnonzero(np.abs(pi.sum(axis=1) - 1.0) > atol)
     if bad.size:
         raise MessageError("out_of_range", f"{topic}: row of state {bad[0]} sums to {pi[bad[0]].sum():.6g}, not 1")
     return pi
+
+
+def unpack_query(msg, n_states, n_actions, topic="irldc/query"):
+    """``U (n, k)``: the query table of active critiques, finite and non-negative (bits)."""
+    return _state_action_table(msg, n_states, n_actions, topic, "value")
 
 
 def unpack_reward(msg, feature_names: Sequence[str], topic="irldc/reward"):

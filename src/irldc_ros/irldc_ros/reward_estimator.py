@@ -16,7 +16,10 @@ ordered and carries the learner's mode changes (``source 2``), so MLIRLDC runs
   message is JSON with records, critiques, θ and the log-likelihood),
 
 and publishes ``irldc/reward`` (θ), ``irldc/policy`` (the Boltzmann π_θ of the
-fit, §2), ``irldc/reward_map`` and diagnostics. The fit restarts from random
+fit, §2), ``irldc/reward_map`` and diagnostics. While a learner explores
+actively (a subscriber to ``irldc/query``), it also publishes the query table
+of :mod:`irldc_core.active` after every update and again after every critique
+until the next (the critiques reweight the posterior's draws). The fit restarts from random
 starts besides the warm one (``restarts``, ``seed``: a replay gives the same θ).
 
 Sessions: on start the latest session log in ``log_dir`` is reloaded
@@ -43,7 +46,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from irldc_core import soft_solve
+from irldc_core import active, soft_solve
 from irldc_core.estimator import PARAMETERS, Estimator, ModeChange, StepOrderError
 
 from . import experience_log as xlog
@@ -91,6 +94,8 @@ class RewardEstimator(Node):
         self.pub_policy = topics.publisher(self, topics.POLICY)
         self.pub_map = topics.publisher(self, topics.REWARD_MAP)
         self.pub_session = topics.publisher(self, topics.SESSION)
+        self.pub_query = topics.publisher(self, topics.QUERY)
+        self.queries = None
         topics.subscription(self, topics.EXPERIENCE, self.on_experience)
         topics.subscription(self, topics.MODE, self.on_mode)
         self.create_service(Trigger, topics.UPDATE_REWARD, self.on_update_service)
@@ -163,7 +168,8 @@ class RewardEstimator(Node):
             self.log.append_experience(e)                 # durable before it is counted
             update = self.est.add(e)
         self.publish_counts()
-        self.publish_update(update)
+        if not self.publish_update(update) and getattr(e, "source", None) == m.OWN and e.critique != m.NONE:
+            self.publish_query(rebuild=False)
 
     def on_mode(self, msg):
         # The teacher's mode, for diagnostics: updates follow the learner's mode changes, which come
@@ -198,6 +204,7 @@ class RewardEstimator(Node):
         fit = update.fit
         self.log.append_update(xlog.Update(update.records, self.est.theta.tolist(), fit.log_likelihood, fit.seconds))
         self.publish_estimate(fit.solution.pi)
+        self.publish_query(rebuild=True)
         self.diag.set("last update", update.reason)
         self.diag.set("solve seconds", float(fit.seconds))
         self.diag.set("log-likelihood", float(fit.log_likelihood))
@@ -209,6 +216,20 @@ class RewardEstimator(Node):
         self.get_logger().info(f"update ({update.reason}): {pairs} pairs, {critiques} critiques, "
                                f"L = {fit.log_likelihood:.3f}, {fit.seconds:.3f} s")
         return True
+
+    def publish_query(self, rebuild):
+        """``irldc/query``: the active-critique table of the last fit (rebuilt at each update), its
+        draws reweighted by the critiques since; only while someone subscribes to it."""
+        if self.pub_query.get_subscription_count() == 0 or self.est.last_fit is None:
+            self.queries = None
+            return
+        if rebuild or self.queries is None:
+            t0 = time.perf_counter()
+            self.queries = active.for_estimator(self.est)
+            self.diag.set("query table seconds", round(time.perf_counter() - t0, 4))
+        since_fit = self.est.data()[1][self.est.fitted_data[1]:]
+        self.pub_query.publish(m.pack_query(self.queries.observe(since_fit)))
+        self.diag.count("query tables published")
 
     def publish_estimate(self, pi):
         self.pub_policy.publish(m.pack_policy(pi))

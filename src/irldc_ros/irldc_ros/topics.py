@@ -4,8 +4,8 @@ Every node and tool takes its names and QoS from here, so that a late joiner
 (the recorder, RViz, a restarted node) matches what is published:
 
 - ``irldc/mode``, ``irldc/state``, ``irldc/reward``, ``irldc/policy``,
-  ``irldc/reward_map``, ``irldc/session``: reliable, transient local, depth 1
-  (a late joiner gets the latest value);
+  ``irldc/reward_map``, ``irldc/session``, ``irldc/query``: reliable, transient
+  local, depth 1 (a late joiner gets the latest value);
 - ``irldc/critique``, ``irldc/experience``: reliable, keep all (nothing a
   teacher said or a robot did is dropped by the middleware);
 - ``irldc/decision``, ``irldc/teacher_action``, ``cmd_vel``: reliable, depth 10;
@@ -50,6 +50,10 @@ CRITIQUE = Topic("irldc/critique", Int32MultiArray, KEEP_ALL)
 EXPERIENCE = Topic("irldc/experience", Int32MultiArray, KEEP_ALL)
 REWARD = Topic("irldc/reward", Float64MultiArray, LATCHED)
 POLICY = Topic("irldc/policy", Float64MultiArray, LATCHED)
+# Addition to the contract (README): the active-critique query table (irldc_core.active), n × k like
+# irldc/policy, published by the estimator while a subscriber wants it. Not in ALL (not recorded):
+# it is derived from the recorded experience.
+QUERY = Topic("irldc/query", Float64MultiArray, LATCHED)
 REWARD_MAP = Topic("irldc/reward_map", MarkerArray, LATCHED)
 SESSION = Topic("irldc/session", String, LATCHED)
 CMD_VEL = Topic("cmd_vel", Twist, RELIABLE_10)

@@ -1,0 +1,124 @@
+"""Active critiques through the node graph (issue 15), over real DDS between real processes.
+
+1. The learner with ``exploration: active`` acts by the latest ``irldc/query`` table: at every
+   state the action the table ranks first (here one the uniform policy would pick one time in
+   five), and the next table as soon as it comes; a malformed table is rejected and counted.
+2. The whole loop: the simulated teacher demonstrates and critiques, the reward estimator
+   publishes the query table of :mod:`irldc_core.active` after its fits and again after every
+   critique, and the learner's decisions follow it.
+"""
+
+import numpy as np
+import pytest
+from std_msgs.msg import Float64MultiArray
+
+from irldc_ros import messages as m
+from irldc_ros import topics
+
+pytestmark = pytest.mark.ros
+N, K = 100, 5
+
+
+def table(best):
+    """A query table whose top action at state s is ``best(s)``."""
+    U = np.full((N, K), 0.1)
+    U[np.arange(N), [best(s) for s in range(N)]] = 1.0
+    return U
+
+
+def test_the_learner_acts_by_the_latest_query_table(nodes, probe):
+    learner = nodes.start("learner", {"mode": "learn", "exploration": "active", "critique_window": 0.0,
+                                      "step_period": 0.0, "seed": 5, "policy_timeout": 10.0}, namespace="/al")
+    diag = probe.listen_topic(topics.DIAGNOSTICS, "/al")
+    decisions = probe.listen_topic(topics.DECISION, "/al")
+    policy = probe.publisher(topics.POLICY, "/al")
+    query = probe.publisher(topics.QUERY, "/al")
+    probe.wait_matched(policy)
+    probe.wait_matched(query)
+    probe.wait_for(lambda: probe.diag(diag, "/al/learner"), 30, "learner diagnostics")
+
+    def decided_after(i, count):
+        msgs = probe.wait_for(lambda: len(probe.messages(decisions)) >= i + count and probe.messages(decisions),
+                              60, f"{count} decisions after the {i}th")
+        return [m.unpack_decision(msg, N, K) for msg in msgs[i:i + count]]
+
+    # A new fit's policy first: the learner waits for its query table (policy_timeout), then follows it.
+    policy.publish(m.pack_policy(np.full((N, K), 1.0 / K)))
+    query.publish(m.pack_query(table(lambda s: (s + 2) % K)))
+    first = decided_after(0, 20)
+    assert all(d.action == (d.state + 2) % K for d in first), first
+
+    # A malformed table (a negative value) is rejected and counted; the last good one stays in force.
+    bad = Float64MultiArray(data=[-1.0] * (N * K))
+    query.publish(bad)
+    probe.wait_for(lambda: int((probe.diag(diag, "/al/learner") or {}).get("rejected irldc/query out_of_range", 0)) == 1,
+                   30, "the rejection counted")
+    # The next table (the estimator's refresh after a critique) takes over.
+    query.publish(m.pack_query(table(lambda s: (3 * s + 1) % K)))
+    probe.wait_for(lambda: int((probe.diag(diag, "/al/learner") or {}).get("query tables received", 0)) == 2,
+                   30, "the second table received")
+    start = len(probe.messages(decisions))
+    later = decided_after(start + 2, 20)           # skip the decisions in flight when it arrived
+    assert all(d.action == (3 * d.state + 1) % K for d in later), later
+    assert learner.poll() is None
+
+
+def test_the_estimator_serves_query_tables_and_the_learner_follows_them(nodes, probe, tmp_path):
+    ns = "/aq"
+    diag = probe.listen_topic(topics.DIAGNOSTICS, ns)
+    stream = []             # ("query" | "decision", message) in the order the probe received them
+    for kind, topic in (("query", topics.QUERY), ("decision", topics.DECISION)):
+        probe._subs.append(probe.node.create_subscription(
+            topic.type, f"{ns}/{topic.name}", lambda msg, kind=kind: stream.append((kind, msg)), topic.qos))
+    nodes.start("reward_estimator", {"log_dir": tmp_path / "logs", "resume": False, "batch": 5, "seed": 2},
+                namespace=ns)
+    nodes.start("learner", {"exploration": "active", "critique_window": 2.0, "step_period": 0.0, "seed": 4},
+                namespace=ns)
+    nodes.start("simulated_teacher", {"demo_steps": 30, "demo_optimality": 0.6, "critique_budget": 15,
+                                      "satisfied_score": 2.0, "seed": 6, "start_delay": 3.0}, namespace=ns)
+
+    def values(node):
+        return probe.diag(diag, f"{ns}/{node}") or {}
+
+    def critiques():
+        v = values("learner")
+        return int(v.get("critiques good", 0)) + int(v.get("critiques bad", 0))
+
+    probe.wait_for(lambda: critiques() >= 15, 180, "15 critiques")
+    est = probe.wait_for(lambda: int(values("reward_estimator").get("critiques", 0)) >= 15 and values("reward_estimator"),
+                         30, "the estimator counting them")
+    published, updates = int(est.get("query tables published", 0)), int(est["updates"])
+    # A table after every fit, and a reweighted one after every critique between fits (every
+    # critique after the first fit publishes one: at least the 10 after the first batch of 5).
+    assert updates >= 3 and published >= 10, est
+    assert int(values("learner").get("query tables received", 0)) >= updates
+
+    # Each decision follows one of the last two tables the probe had seen before it (the learner may
+    # act just before or after the refresh a critique triggers); ties allow any of the tied actions.
+    tables, followed, decided = [], 0, 0
+    for kind, msg in list(stream):
+        if kind == "query":
+            t = m.unpack_query(msg, N, K)
+            assert np.all(np.isfinite(t)) and np.all(t >= 0)
+            tables.append(t)
+            continue
+        d = m.unpack_decision(msg, N, K)
+        if not tables:
+            continue
+        decided += 1
+        followed += any(d.action in np.flatnonzero(t[d.state] >= t[d.state].max() - 1e-12) for t in tables[-2:])
+    assert decided >= 12 and followed >= 0.9 * decided, (followed, decided)
+
+
+def test_query_tables_travel_in_the_policy_layout_and_bad_ones_are_refused():
+    U = np.abs(np.random.default_rng(0).normal(size=(N, K)))
+    msg = m.pack_query(U)
+    assert [(d.label, d.size) for d in msg.layout.dim] == [("state", N), ("action", K)]
+    np.testing.assert_array_equal(m.unpack_query(msg, N, K), U)
+    for bad, reason in ((Float64MultiArray(data=[0.0] * (N * K - 1)), "wrong_length"),
+                        (Float64MultiArray(data=[float("nan")] * (N * K)), "not_finite"),
+                        (Float64MultiArray(data=[-0.5] * (N * K)), "out_of_range"),
+                        (m.pack_query(np.zeros((K, N))), "bad_layout")):
+        with pytest.raises(m.MessageError) as info:
+            m.unpack_query(bad, N, K)
+        assert info.value.reason == reason
