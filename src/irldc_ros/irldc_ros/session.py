@@ -251,7 +251,7 @@ def pace(args):
         args.timeout = float("inf")
     args.web_token = ""
     if args.teacher == "web":
-        from .teach_web import is_loopback
+        from .web_server import is_loopback
         if not is_loopback(args.web_host):
             import secrets
             args.web_token = secrets.token_urlsafe(16)
@@ -520,8 +520,8 @@ def main(argv=None):
               flush=True)
         if args.teacher == "web":
             wait_for_page(args, children, t0)
-            host = f"[{args.web_host}]" if ":" in args.web_host else args.web_host
-            print(f"irldc-session: teach at http://{host}:{args.web_port}/"
+            from .web_server import page_url
+            print(f"irldc-session: teach at {page_url(args.web_host, args.web_port)}"
                   + (f"?token={args.web_token}" if args.web_token else "")
                   + " — demonstrate, then learn; 'satisfied' on the page ends the session", flush=True)
         spinner = threading.Thread(target=executor.spin, daemon=True)

@@ -30,6 +30,14 @@ WEB_DIR = Path(__file__).resolve().parent / "web"
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "[::1]", "::1")
 
 
+def page_url(host, port):
+    """The page's URL for ``host``; on every address (0.0.0.0, ::) by this machine's name."""
+    if host in ("", "0.0.0.0", "::"):
+        import socket
+        host = socket.gethostname()
+    return f"http://{f'[{host}]' if ':' in host else host}:{port}/"
+
+
 def is_loopback(host):
     if host in LOOPBACK_NAMES:
         return True
@@ -62,8 +70,7 @@ class WebServer:
 
     @property
     def url(self):
-        shown = f"[{self.host}]" if ":" in self.host else self.host
-        return f"http://{shown}:{self.port}/"
+        return page_url(self.host, self.port)
 
     def start(self):
         self.thread.start()
