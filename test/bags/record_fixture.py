@@ -72,9 +72,7 @@ def main(argv=None):
     # The parameters irldc-session --processes gives the nodes (its plan for this domain and point).
     sargs = session.parser().parse_args(["--processes", "--domain", args.domain, "--point", args.point,
                                          "--budget", str(args.budget), "--seed", str(args.seed)])
-    pace = getattr(session, "pace", None)      # fills in the defaults that depend on who teaches
-    if pace is not None:
-        pace(sargs)
+    session.pace(sargs)                  # the defaults that depend on who teaches (here: the simulated teacher)
     plan = session.Plan(sargs, load_world(sargs.domain))
     params = session.node_parameters(sargs, plan, (work / "logs").resolve())
     params["simulated_teacher"]["epsilon"] = args.teacher_epsilon
@@ -89,16 +87,22 @@ def main(argv=None):
         log = open(work / f"{name}.log", "w")
         procs.append((name, subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT), log))
 
-    start("recorder", [str(session.executable("recorder")), "-o", str(out), "-s", args.storage,
-                       "--exclude", "irldc/policy", "irldc/reward_map"])
-    time.sleep(1.0)                 # the recorder is on the graph before the first message
-    for name in session.NODES:
+    def start_node(name):
         start(name, [str(session.executable(name))] + ros_args
               + [a for k, v in params[name].items() for a in ("-p", f"{k}:={session._ros_value(v)}")])
 
     rclpy.init()
     node = Node("fixture_monitor")
     state = {"mode": None, "last": time.monotonic(), "records": 0}
+
+    def wait_for(what, condition, timeout=60.0):
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                raise SystemExit(f"record_fixture: no {what} after {timeout:.0f} s; logs in {work}")
+            rclpy.spin_once(node, timeout_sec=0.1)
+
+    experience = "/" + topics.EXPERIENCE.name
 
     def on_mode(msg):
         state["mode"] = msg.data
@@ -113,6 +117,16 @@ def main(argv=None):
     status = 1
     final = None
     try:
+        # The volatile records go out once: every reader (this monitor, the recorder, the estimator)
+        # is on the graph before the teacher starts (a busy machine starts a process in seconds).
+        start("recorder", [str(session.executable("recorder")), "-o", str(out), "-s", args.storage,
+                           "--exclude", "irldc/policy", "irldc/reward_map"])
+        wait_for("recorder on irldc/experience", lambda: node.count_subscribers(experience) >= 2)
+        for name in session.NODES[:2]:                       # learner, reward_estimator
+            start_node(name)
+        wait_for("estimator and learner on irldc/experience",
+                 lambda: node.count_subscribers(experience) >= 3 and node.count_publishers(experience) >= 1)
+        start_node(session.NODES[2])                         # simulated_teacher
         t0 = time.monotonic()
         while time.monotonic() - t0 < args.timeout:
             rclpy.spin_once(node, timeout_sec=0.1)
@@ -145,15 +159,24 @@ def main(argv=None):
         rclpy.try_shutdown()
         lock.close()
     if final is not None:
-        from irldc_ros.bagio import open_bag
-        recorded = sum(msg.topic == "/irldc/experience" for msg in open_bag(out).messages)
-        print(f"record_fixture: {out}: {recorded} experience records recorded, the estimator holds {final['records']}")
+        recorded, modes = recorded_records(out)
+        print(f"record_fixture: {out}: {recorded} experience records (and {modes} mode changes) recorded, the "
+              f"estimator holds {final['records']}")
         if recorded != final["records"]:
             print("record_fixture: the recorder missed records", file=sys.stderr)
             status = 1
     if status == 0:
         shutil.rmtree(work)
     return status
+
+
+def recorded_records(out):
+    """(experience records, mode changes) on ``/irldc/experience`` in the bag at ``out`` (source 2: a mode change)."""
+    from irldc_core.estimator import MODE_CHANGE
+    from irldc_ros.bagio import deserialize, open_bag
+    bag = open_bag(out)
+    sources = [int(deserialize(bag.path, m).data[5]) for m in bag.messages if m.topic == "/irldc/experience"]
+    return sum(s != MODE_CHANGE for s in sources), sum(s == MODE_CHANGE for s in sources)
 
 
 def stop(proc, timeout):
@@ -169,7 +192,6 @@ def stop(proc, timeout):
 
 def record_arena(args):
     from irldc_ros import session
-    from irldc_ros.bagio import open_bag
     from irldc_ros.domain_ids import claim_domain_id
 
     domain, lock = claim_domain_id()
@@ -197,9 +219,10 @@ def record_arena(args):
         lock.close()
     if status == 0:
         run = json.loads((work / "session" / "run.json").read_text())
-        recorded = sum(msg.topic == "/irldc/experience" for msg in open_bag(out).messages)
-        print(f"record_fixture: {out}: {recorded} experience records recorded, the session's estimator holds "
-              f"{run['final']['records']}; live normalised score {run['final']['normalised_score']:.3f}")
+        recorded, modes = recorded_records(out)
+        print(f"record_fixture: {out}: {recorded} experience records (and {modes} mode changes) recorded, the "
+              f"session's estimator holds {run['final']['records']}; live normalised score "
+              f"{run['final']['normalised_score']:.3f}")
         if recorded != run["final"]["records"]:
             print("record_fixture: the recorder missed records", file=sys.stderr)
             status = 1

@@ -108,7 +108,7 @@ def test_out_of_range_state_names_the_state_and_the_range():
 
 def test_skip_invalid_drops_the_bad_record_as_the_live_estimator_does(replayed):
     result = replayed(BAGS / "state_out_of_range", "--skip-invalid")
-    assert result["records"] == 39 and len(result["rejected"]) == 1
+    assert result["records"] == 38 and len(result["rejected"]) == 1      # grid_short: 39 records and a mode change
 
 
 def test_a_directory_without_metadata_is_not_a_bag(tmp_path):

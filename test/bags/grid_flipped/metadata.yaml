@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 38131682984
+    nanoseconds: 11407908912
   starting_time:
-    nanoseconds_since_epoch: 1797178870591252427
-  message_count: 809
+    nanoseconds_since_epoch: 1797323416781501600
+  message_count: 803
   topics_with_message_count:
   - topic_metadata:
       name: /irldc/mode
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_84a7346323525d1b4dfca899df3820f245e54009dac5a6b69217d14fdefd1701
-    message_count: 220
+    message_count: 223
   - topic_metadata:
       name: /irldc/reward
       type: std_msgs/msg/Float64MultiArray
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
-    message_count: 22
+    message_count: 14
   - topic_metadata:
       name: /irldc/session
       type: std_msgs/msg/String
@@ -204,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a
-    message_count: 2
+    message_count: 1
   - topic_metadata:
       name: /odom
       type: nav_msgs/msg/Odometry
@@ -256,10 +256,10 @@ rosbag2_bagfile_information:
   files:
   - path: grid_flipped.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797178870591252427
+      nanoseconds_since_epoch: 1797323416781501600
     duration:
-      nanoseconds: 38131682984
-    message_count: 809
+      nanoseconds: 11407908912
+    message_count: 803
   custom_data:
     recorded_by: irldc_ros recorder
     recording: finished

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 25342301323
+    nanoseconds: 26562048394
   starting_time:
-    nanoseconds_since_epoch: 1797178828009100316
-  message_count: 804
+    nanoseconds_since_epoch: 1797323375167694972
+  message_count: 805
   topics_with_message_count:
   - topic_metadata:
       name: /irldc/mode
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_84a7346323525d1b4dfca899df3820f245e54009dac5a6b69217d14fdefd1701
-    message_count: 220
+    message_count: 223
   - topic_metadata:
       name: /irldc/reward
       type: std_msgs/msg/Float64MultiArray
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
-    message_count: 17
+    message_count: 15
   - topic_metadata:
       name: /irldc/session
       type: std_msgs/msg/String
@@ -256,10 +256,10 @@ rosbag2_bagfile_information:
   files:
   - path: grid_good.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797178828009100316
+      nanoseconds_since_epoch: 1797323375167694972
     duration:
-      nanoseconds: 25342301323
-    message_count: 804
+      nanoseconds: 26562048394
+    message_count: 805
   custom_data:
     recorded_by: irldc_ros recorder
     recording: finished

@@ -2,9 +2,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 5959659259
+    nanoseconds: 11238358357
   starting_time:
-    nanoseconds_since_epoch: 1797178828009100316
+    nanoseconds_since_epoch: 1797323375167694972
   message_count: 124
   topics_with_message_count:
   - topic_metadata:
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-    message_count: 1
+    message_count: 2
   - topic_metadata:
       name: /irldc/teacher_action
       type: std_msgs/msg/UInt8
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_b6578ded3c58c626cfe8d1a6fb6e04f706f97e9f03d2727c9ff4e74b1cef0deb
-    message_count: 41
+    message_count: 40
   - topic_metadata:
       name: /irldc/experience
       type: std_msgs/msg/Float64MultiArray
@@ -146,9 +146,9 @@ rosbag2_bagfile_information:
   files:
   - path: wrong_type.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797178828009100316
+      nanoseconds_since_epoch: 1797323375167694972
     duration:
-      nanoseconds: 5959659259
+      nanoseconds: 11238358357
     message_count: 124
   custom_data:
     recorded_by: irldc_ros recorder
