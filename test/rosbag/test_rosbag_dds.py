@@ -94,11 +94,15 @@ def test_player_replays_every_record_in_order_under_a_remapped_name(node, proces
 
 def test_player_keeps_the_recorded_timing_scaled_by_rate_from_the_start_offset(node, processes, tmp_path):
     from irldc_ros import topics
-    from irldc_ros.bagio import open_bag
+    from irldc_ros.bagio import deserialize, open_bag
     bag = open_bag(BAGS / "grid_short")
     t0 = bag.messages[0].t_ns
     exp = [msg.t_ns for msg in bag.messages if msg.topic == "/irldc/experience"]
-    offset = (exp[0] - t0) / 1e9 - 0.05                 # just before the first record
+    mode_times = [msg.t_ns for msg in bag.messages if msg.topic == "/irldc/mode"]
+    set_before = max(t for t in mode_times if t < exp[0])
+    offset = ((set_before + exp[0]) / 2 - t0) / 1e9     # after the mode was set, before the first record
+    later_modes = [deserialize(bag.path, msg).data for msg in bag.messages
+                   if msg.topic == "/irldc/mode" and msg.t_ns > set_before]
     rate = 0.25
     arrivals, modes = [], []
     topics.subscription(node, topics.EXPERIENCE, lambda msg: arrivals.append(time.monotonic()))
@@ -108,7 +112,7 @@ def test_player_keeps_the_recorded_timing_scaled_by_rate_from_the_start_offset(n
     assert spin_until(node, lambda: len(arrivals) == len(exp), timeout=30), (tmp_path / "player.log").read_text()
     span, recorded = arrivals[-1] - arrivals[0], (exp[-1] - exp[0]) / 1e9
     assert 0.8 * recorded / rate <= span <= 1.5 * recorded / rate + 0.5
-    assert modes == []              # the mode was set before the offset
+    assert modes == later_modes     # the mode set before the offset is not played, those after it are
 
 
 # (bag, playback rate): the arena session ran on sim time, faster than the wall clock, so its
