@@ -7,37 +7,32 @@ import pytest
 
 from irldc_core.failures import command, strip_verbose
 
-PROGRAM = """
-import sys
-from irldc_core.failures import command
 
 @command("demo")
-def main(argv=None):
+def demo(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     assert "--verbose" not in argv, argv          # the flag never reaches a parser that does not take it
     kind = argv[0]
     if kind == "type":
         return {}["x"] + 1
     if kind == "recursion":
-        def f(n): return f(n + 1)
+        def f(n):
+            return f(n + 1)
         return f(0)
     if kind == "os":
         open("/no/such/file")
     if kind == "value":
-        raise ValueError("a bad value\\nover two lines")
+        raise ValueError("a bad value\nover two lines")
     if kind == "interrupt":
         raise KeyboardInterrupt
     if kind == "usage":
         sys.exit(2)
     return 0
 
-sys.exit(main())
-"""
 
-
-def run(*args, env=None):
-    return subprocess.run([sys.executable, "-c", PROGRAM, *args], capture_output=True, text=True, timeout=60,
-                          env=env)
+@pytest.fixture(autouse=True)
+def quiet(monkeypatch):
+    monkeypatch.setenv("IRLDC_VERBOSE", "")         # --verbose sets it: restored after each test
 
 
 @pytest.mark.parametrize("kind, line", [
@@ -45,23 +40,26 @@ def run(*args, env=None):
     ("recursion", "demo: input nested too deeply"),
     ("os", "demo: /no/such/file: No such file or directory"),
     ("value", "demo: a bad value over two lines"),
+    ("interrupt", "demo: interrupted"),
 ])
-def test_a_failure_is_one_line_and_exit_1(kind, line):
-    proc = run(kind)
-    assert proc.returncode == 1 and proc.stderr.splitlines() == [line]
+def test_a_failure_is_one_line_and_a_non_zero_exit(capsys, kind, line):
+    assert demo([kind]) == (130 if kind == "interrupt" else 1)
+    assert capsys.readouterr().err.splitlines() == [line]
 
 
-def test_verbose_adds_the_traceback_from_the_flag_or_the_environment():
-    import os
-    proc = run("type", "--verbose")
-    assert proc.returncode == 1 and "Traceback" in proc.stderr and proc.stderr.splitlines()[-1] == "demo: KeyError: 'x'"
-    proc = run("type", env=dict(os.environ, IRLDC_VERBOSE="1"))
-    assert "Traceback" in proc.stderr
+def test_verbose_adds_the_traceback_from_the_flag_or_the_environment(capsys, monkeypatch):
+    assert demo(["type", "--verbose"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err and err.splitlines()[-1] == "demo: KeyError: 'x'"
+    monkeypatch.setenv("IRLDC_VERBOSE", "1")
+    demo(["type"])
+    assert "Traceback" in capsys.readouterr().err
 
 
-def test_interrupt_and_usage_errors_keep_their_status():
-    assert run("interrupt").returncode == 130 and run("interrupt").stderr.strip() == "demo: interrupted"
-    assert run("usage").returncode == 2 and run("ok").returncode == 0
+def test_usage_errors_and_success_keep_their_status():
+    with pytest.raises(SystemExit) as info:
+        demo(["usage"])
+    assert info.value.code == 2 and demo(["ok"]) == 0
 
 
 def test_verbose_is_stripped_outside_ros_args_only():
@@ -69,8 +67,7 @@ def test_verbose_is_stripped_outside_ros_args_only():
         ["a", "--ros-args", "--verbose", "--"]
 
 
-def test_a_program_with_its_own_verbose_sees_it(monkeypatch):
-    monkeypatch.setenv("IRLDC_VERBOSE", "")         # the flag sets it: restored after the test
+def test_a_program_with_its_own_verbose_sees_it():
     seen = []
 
     @command("own", own_verbose=True)
@@ -79,3 +76,13 @@ def test_a_program_with_its_own_verbose_sees_it(monkeypatch):
         return 0
 
     assert main(["--verbose"]) == 0 and seen == [["--verbose"]]
+
+
+def test_a_real_program_exits_with_the_status_and_one_line():
+    """One real process: what a shell sees (sys.argv, the exit status)."""
+    program = ("import sys\nfrom irldc_core.failures import command\n"
+               "@command('demo')\ndef main(argv=None):\n    assert '--verbose' not in sys.argv\n"
+               "    raise TypeError('no')\nsys.exit(main())\n")
+    proc = subprocess.run([sys.executable, "-c", program, "--verbose"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 1 and proc.stderr.splitlines()[-1] == "demo: TypeError: no"
+    assert "Traceback" in proc.stderr

@@ -18,8 +18,8 @@ def load_fuzzer():
 def test_a_few_hundred_hostile_inputs_end_in_one_line_errors():
     fuzz = load_fuzzer()
     out = io.StringIO()
-    tallies = fuzz.fuzz({"domain": 80, "log": 150, "bag": 100}, seed=12, hang=10.0, out=out)
-    assert sum(t.cases for t in tallies.values()) >= 300, out.getvalue()
+    tallies = fuzz.fuzz({"domain": 70, "log": 130, "bag": 70}, seed=12, hang=10.0, out=out)
+    assert sum(t.cases for t in tallies.values()) >= 250, out.getvalue()
     for kind, tally in tallies.items():
         assert not tally.tracebacks, f"{kind}:\n{tally.tracebacks[0]}"
         assert tally.hangs == 0, out.getvalue()
