@@ -7,7 +7,7 @@ import pytest
 from irldc_core import GridWorld, mlirldc
 from irldc_core.estimator import (BAD, DEMONSTRATION, GOOD, NO_CRITIQUE, OWN, Estimator, Experience, ModeChange,
                                   StepOrderError, UpdateSchedule)
-from irldc_core.likelihood import fit_table, restart_starts
+from irldc_core.likelihood import DEFAULT_RESTARTS, fit_table, restart_starts
 
 
 @pytest.fixture(scope="module")
@@ -192,7 +192,7 @@ def test_mlirldc_defaults_to_the_restarted_fit(world):
     demos = np.column_stack([rng.integers(100, size=30), rng.integers(5, size=30)])
     crit = np.column_stack([demos[:10], rng.choice([-1, 1], size=10)])
     fit = mlirldc(world.mdp, demos, crit, 5.0, 0.0, full_output=True)
-    assert fit.starts == 2
+    assert fit.starts == 1 + DEFAULT_RESTARTS
 
 
 def test_the_arena_a_run_that_stuck_at_0_07_reaches_teacher_level():

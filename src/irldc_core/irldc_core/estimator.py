@@ -37,7 +37,7 @@ from typing import Iterable, List, NamedTuple, Optional, Tuple
 import numpy as np
 
 from .feedback import DEFAULT_XI, mlirldc
-from .likelihood import DEFAULT_BETA, DEFAULT_RESTARTS, FitResult
+from .likelihood import DEFAULT_BETA, DEFAULT_RESTARTS, SCREEN_ITER, FitResult
 
 # ---------------------------------------------------------------- the records (ARCHITECTURE.md, "Topics")
 GOOD, BAD, NO_CRITIQUE = 1, -1, 0
@@ -90,6 +90,9 @@ PARAMETERS = (
     Parameter("restarts", DEFAULT_RESTARTS,
               "random starts of every fit besides the warm start; the best objective is kept "
               "(irldc_core.likelihood; 0: the plain warm-started fit)", 0, 100),
+    Parameter("screen_iter", SCREEN_ITER,
+              "optimiser iterations of each restart before the best one may be fitted to the end "
+              "(0: every restart to the end)", 0, 1000),
     Parameter("seed", 0, "seed of the fits' random starts (a replay with the same seed gives the same θ)",
               0, 2**31 - 1),
 )
@@ -257,7 +260,7 @@ class Estimator:
         pairs, critiques = self.data()
         fit = mlirldc(self.mdp, pairs, critiques, p["beta"], p["epsilon"], self.theta, xi=p["xi"],
                       full_output=True, max_iter=p["max_iter"], restarts=p["restarts"], seed=p["seed"],
-                      warm=self._warm)
+                      screen_iter=p["screen_iter"], warm=self._warm)
         self.theta = np.asarray(fit.theta, dtype=float)
         self._warm = fit.solution
         self.last_fit = fit

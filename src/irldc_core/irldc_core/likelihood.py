@@ -47,11 +47,12 @@ from .planning import SoftSolution, soft_solve
 
 DEFAULT_BETA = 5.0
 DEFAULT_L2 = 1e-3
-DEFAULT_RESTARTS = 1
+DEFAULT_RESTARTS = 4
 # σ of the random starts: the size of the fitted θ on the shipped domains (|θ̂| ≈ 0.1–1.5; β θ is what
 # the policy sees); far larger starts drive the soft Bellman solve into slow, saturated regimes.
 RESTART_SCALE = 0.3
 TIE = 1e-9          # relative objective difference below which two optima are the same one
+SCREEN_ITER = 5     # iterations of each restart before the best one may be fitted to the end
 
 
 class FitResult(NamedTuple):
@@ -147,14 +148,17 @@ def best_of_starts(fit: Callable[[np.ndarray, bool], FitResult], theta0, starts)
 
 
 def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTARTS, seed=0, warm=None,
-              **options) -> FitResult:
+              screen_iter=SCREEN_ITER, **options) -> FitResult:
     """Maximise ``Σ C log π_θ − (l2/2) ΣC ‖θ‖²`` over θ from ``theta0`` and ``restarts`` random
     starts (see the module docstring), keeping the best objective.
 
-    ``theta0`` (default θ = 0) is the warm start; ``warm`` a :class:`SoftSolution` near it
-    (e.g. the previous fit's ``solution``) to start its first planning solve from.
-    ``options`` go to the single-start optimiser :func:`fit_from` (``method``, ``l2``,
-    ``max_iter``, ``tol``, ``lr``, ``bound``, ``solver_tol``).
+    ``theta0`` (default θ = 0) is the warm start, fitted to the end; ``warm`` a
+    :class:`SoftSolution` near it (e.g. the previous fit's ``solution``) to start its first
+    planning solve from. Each restart runs ``screen_iter`` optimiser iterations; the best of
+    them is fitted to the end only when it is already above the warm start's optimum (the
+    optimiser only climbs, so it can then only end higher). ``screen_iter=0`` fits every
+    restart to the end. ``options`` go to the single-start optimiser :func:`fit_from`
+    (``method``, ``l2``, ``max_iter``, ``tol``, ``lr``, ``bound``, ``solver_tol``).
     """
     m = mdp.n_features
     theta0 = np.zeros(m) if theta0 is None else np.asarray(theta0, dtype=float).copy()
@@ -163,8 +167,22 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTART
     if int(restarts) < 0:
         raise ValueError(f"restarts: must be ≥ 0, got {restarts}")
     starts = restart_starts(C, m, restarts, seed) if float(C.sum()) > 0 else np.zeros((0, m))
-    return best_of_starts(lambda theta, is_warm: fit_from(mdp, C, beta, theta, warm=warm if is_warm else None,
-                                                          **options), theta0, starts)
+
+    def fit(theta, is_warm):
+        return fit_from(mdp, C, beta, theta, warm=warm if is_warm else None, **options)
+
+    if not screen_iter or len(starts) == 0:
+        return best_of_starts(fit, theta0, starts)
+    best = fit(theta0, True)
+    short = [fit_from(mdp, C, beta, start, **dict(options, max_iter=int(screen_iter))) for start in starts]
+    screened = sum(f.n_evals for f in short)
+    top = max(range(len(short)), key=lambda i: short[i].objective)
+    if short[top].objective > best.objective + TIE * max(1.0, abs(best.objective)):
+        polished = fit(short[top].theta, False)
+        screened += polished.n_evals
+        if polished.objective > best.objective:
+            best = polished._replace(best_start=top + 1)
+    return best._replace(n_evals=best.n_evals + screened, starts=1 + len(starts))
 
 
 def fit_from(mdp: TabularMDP, C, beta, theta0, *, method="lbfgs", l2=DEFAULT_L2,

@@ -86,8 +86,8 @@ CAMERA_TOPICS: Tuple[TopicSpec, ...] = (
 CONTRACT: Dict[str, TopicSpec] = {t.name: t for t in SESSION_TOPICS + CAMERA_TOPICS}
 
 
-class BagError(Exception):
-    """A bag that cannot be written or read as a session; ``str()`` is ``"<bag>: <problem>"``."""
+class BagError(ValueError):
+    """A bag that cannot be written or read as a session (bad input: a ValueError); ``str()`` is ``"<bag>: <problem>"``."""
 
     def __init__(self, path, problem):
         self.path, self.problem = str(path), problem

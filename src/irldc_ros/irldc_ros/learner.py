@@ -160,7 +160,10 @@ class Learner(Node):
             self.awaiting_policy_since = self.now()
         if mode in ("pause", "satisfied"):
             self.body.stop()
-            self.pub_cmd_vel.publish(Twist())
+            self.try_publish(self.pub_cmd_vel, Twist())
+            if self.pending is not None:
+                self.interrupted(self.pending)
+        self.on_tick()                   # tell the change now if nothing is running
 
     def on_teacher_action(self, msg):
         try:
@@ -363,6 +366,15 @@ class Learner(Node):
             self.diag.count("demonstrations")
         self.body.execute(action)
         self.on_tick()
+
+    def interrupted(self, p):
+        """The running action stopped by pause/satisfied: its record goes out (its critique is not lost),
+        ending where the robot stands (its start state while it is not localised)."""
+        if p.next_state is None:
+            here = self.body.state()
+            p.next_state = p.state if here is None else here
+        self.diag.count("actions interrupted")
+        self.finish(p)
 
     def finish(self, p):
         self.pending = None

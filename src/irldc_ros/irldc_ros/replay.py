@@ -43,6 +43,7 @@ from typing import List, NamedTuple
 import numpy as np
 
 from irldc_core import DomainError, Scorer, load_domain
+from irldc_core.failures import command
 from irldc_core.estimator import UPDATE_MODES, Estimator, ModeChange, parameters
 from irldc_core.domains.spec import builtin_domain_path
 
@@ -53,8 +54,9 @@ from .bodies import DomainNotSupported, ModelFileError, file_sha256, load_world,
 
 SCHEDULES = ("estimator", "final")
 # What a session record of an older estimator leaves out meant this: no `restarts` was the plain
-# warm-started fit; no `settle` an update at once on a mode change (legacy mode-topic bags only).
-LEGACY_DEFAULTS = {"restarts": 0, "settle": 0.0}
+# warm-started fit, no `screen_iter` every restart fitted to the end; no `settle` an update at once
+# on a mode change (legacy mode-topic bags only).
+LEGACY_DEFAULTS = {"restarts": 0, "screen_iter": 0, "settle": 0.0}
 
 
 class Session(NamedTuple):
@@ -354,21 +356,11 @@ def report(result):
     return "\n".join(lines)
 
 
+@command("irldc-replay")
 def main(argv=None):
+    """A bad bag, a failed write or Ctrl-C is one line and a non-zero exit (irldc_core.failures)."""
     args = parser().parse_args(argv)
-    try:
-        result = run(args)
-    except bagio.BagError as exc:
-        print(f"irldc-replay: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("irldc-replay: interrupted", file=sys.stderr)
-        return 130
-    try:
-        return _write(args, result)
-    except BrokenPipeError:                     # `irldc-replay BAG | head`: stop quietly
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
+    return _write(args, run(args))
 
 
 def _write(args, result):
