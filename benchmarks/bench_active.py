@@ -28,6 +28,7 @@ from irldc_core import GridWorld, SimulatedTeacher, active
 from irldc_core.feedback import dc_weight_table
 from irldc_core.framework import choose_action
 from irldc_core.likelihood import fit_table
+from irldc_core.planning import hard_q
 from irldc_core.teachers import demonstrations, optimal_actions
 
 BETA = 5.0
@@ -56,6 +57,7 @@ def bench_tables(g, opt, repeats):
     for n_crit in (0, 30, 100):
         C, fit, teacher = teaching_state(g, opt, n_crit)
         build, hess, sets = [], [], []
+        start = hard_q(g.mdp, g.mdp.reward(fit.theta))[1]
         for r in range(repeats):
             t0 = time.perf_counter()
             q = active.query_table(g.mdp, C, BETA, fit.theta, warm=fit.solution, rng=r)
@@ -64,7 +66,7 @@ def bench_tables(g, opt, repeats):
             active.negative_hessian(g.mdp, C, BETA, fit.theta, warm=fit.solution)
             hess.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            active.optimal_sets(g.mdp, q.thetas)
+            active.optimal_sets(g.mdp, q.thetas, start=start)
             sets.append(time.perf_counter() - t0)
         rng = np.random.default_rng(1)
         pi = fit.solution.pi
@@ -109,7 +111,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     g = GridWorld()
     opt = optimal_actions(g.mdp, g.true_theta)
-    active.query_table(g.mdp, *teaching_state(g, opt, 0)[:1], BETA, np.zeros(g.mdp.n_features))   # warm-up
+    active.query_table(g.mdp, teaching_state(g, opt, 0)[0], BETA, np.zeros(g.mdp.n_features))   # warm-up
     bench_tables(g, opt, args.repeats)
     if args.study_reps:
         bench_study(args.study_reps)

@@ -229,3 +229,13 @@ def test_run_teaching_acts_actively_and_deterministically(batch_mode):
     np.testing.assert_array_equal(a.critiques, b.critiques)
     # No pair is asked twice in a batch while the draws still disagree about others.
     assert len({tuple(p) for p in a.experience[:10]}) == 10
+
+
+def test_large_maps_take_value_iteration_to_the_same_optimal_sets():
+    from irldc_core.domains.highway import HighwayWorld
+    mdp = HighwayWorld().mdp
+    assert mdp.n_states > active.BATCHED_MAX_STATES
+    thetas = np.random.default_rng(0).normal(size=(6, mdp.n_features))
+    O = active.optimal_sets(mdp, thetas)
+    for theta, o in zip(thetas, O):
+        np.testing.assert_array_equal(o, optimal_action_sets(hard_q(mdp, mdp.reward(theta))[0]))

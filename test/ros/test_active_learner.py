@@ -122,3 +122,47 @@ def test_query_tables_travel_in_the_policy_layout_and_bad_ones_are_refused():
         with pytest.raises(m.MessageError) as info:
             m.unpack_query(bad, N, K)
         assert info.value.reason == reason
+
+
+def test_active_exploration_on_the_highway(nodes, probe, tmp_path):
+    """Learner (``domain_mode: highway``) and estimator on the highway; the probe is the teacher
+    (learn mode, then a critique for every decision: "bad" for a lane change, else "good")."""
+    from irldc_core.domains.highway import HighwayWorld
+    n, k = HighwayWorld().n_states, 5
+    ns = "/ah"
+    diag = probe.listen_topic(topics.DIAGNOSTICS, ns)
+    stream = []
+    for kind, topic in (("query", topics.QUERY), ("decision", topics.DECISION)):
+        probe._subs.append(probe.node.create_subscription(
+            topic.type, f"{ns}/{topic.name}", lambda msg, kind=kind: stream.append((kind, msg)), topic.qos))
+    mode = probe.publisher(topics.MODE, ns)
+    critique = probe.publisher(topics.CRITIQUE, ns)
+    nodes.start("reward_estimator", {"domain_file": "highway", "log_dir": tmp_path / "logs", "resume": False,
+                                     "batch": 3, "seed": 1}, namespace=ns)
+    nodes.start("learner", {"domain_file": "highway", "domain_mode": "highway", "exploration": "active",
+                            "critique_window": 10.0, "step_period": 0.0, "seed": 2}, namespace=ns)
+    probe.wait_matched(mode, 2)
+    probe.wait_matched(critique)
+    probe.wait_for(lambda: probe.diag(diag, f"{ns}/reward_estimator") and probe.diag(diag, f"{ns}/learner"), 30,
+                   "both nodes' diagnostics")
+    mode.publish(m.pack_mode("learn"))
+    answered = 0
+    while answered < 9:
+        decisions = probe.wait_for(lambda: [msg for kind, msg in list(stream) if kind == "decision"][answered:], 60,
+                                   f"decision {answered}")
+        d = m.unpack_decision(decisions[0], n, k)
+        critique.publish(m.pack_critique(m.Critique(d.step, m.BAD if d.action in (0, 1) else m.GOOD)))
+        answered += 1
+    est = probe.wait_for(lambda: int((probe.diag(diag, f"{ns}/reward_estimator") or {}).get("critiques", 0)) >= 9
+                         and probe.diag(diag, f"{ns}/reward_estimator"), 60, "the estimator counting 9 critiques")
+    # A table at every fit and after every critique between fits: one per critique after the first batch.
+    assert int(est["updates"]) >= 3 and int(est.get("query tables published", 0)) >= 9 - 3, est
+    tables, followed, decided = [], 0, 0
+    for kind, msg in list(stream):
+        if kind == "query":
+            tables.append(m.unpack_query(msg, n, k))
+        elif tables:
+            d = m.unpack_decision(msg, n, k)
+            decided += 1
+            followed += any(d.action in np.flatnonzero(t[d.state] >= t[d.state].max() - 1e-12) for t in tables[-2:])
+    assert decided >= 9 - 3 - 1 and followed >= 0.9 * decided, (followed, decided)

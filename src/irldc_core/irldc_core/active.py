@@ -202,7 +202,7 @@ def optimal_sets(mdp: TabularMDP, thetas, *, start=None, rtol=1e-8, max_iter=100
     n, k = mdp.n_states, mdp.n_actions
     R = np.einsum("sam,jm->jsa", mdp.features, thetas)
     if n > BATCHED_MAX_STATES:
-        return np.stack([optimal_action_sets(hard_q(mdp, r)[0]) for r in R])
+        return _optimal_sets_by_value_iteration(mdp, R)
     J = len(thetas)
     Pd = _dense_P(mdp)
     I_n = np.eye(n)
@@ -228,6 +228,27 @@ def optimal_sets(mdp: TabularMDP, thetas, *, start=None, rtol=1e-8, max_iter=100
     best = Q.max(axis=2, keepdims=True)
     scale = np.maximum(1.0, np.abs(Q).max(axis=(1, 2)))[:, None, None]
     return Q >= best - rtol * scale
+
+
+def _optimal_sets_by_value_iteration(mdp, R, rtol=1e-6, max_iter=100_000):
+    """The optimal sets for large maps: value iteration for every draw at once, one sparse product
+    ``P (nk × n) @ V (n × J)`` a sweep, until the Bellman residual bounds the error of Q* by
+    ``γ/(1 − γ) · residual ≤ 1e-3 · rtol · scale``; actions within ``rtol · scale`` of the best are
+    kept as ties (a far looser tolerance than the error, so rounding does not split a true tie)."""
+    J, n, k = R.shape
+    Rt = R.transpose(1, 2, 0).reshape(n * k, J)
+    scale = max(1.0, float(np.abs(R).max()) / (1.0 - mdp.gamma))
+    bound = 1e-3 * rtol * scale * (1.0 - mdp.gamma) / max(mdp.gamma, 1e-12)
+    V = np.zeros((n, J))
+    for _ in range(max_iter):
+        Q = Rt + mdp.gamma * (mdp.P @ V)
+        V_new = Q.reshape(n, k, J).max(axis=1)
+        done = np.abs(V_new - V).max() <= bound
+        V = V_new
+        if done:
+            break
+    Q = (Rt + mdp.gamma * (mdp.P @ V)).reshape(n, k, J).transpose(2, 0, 1)
+    return Q >= Q.max(axis=2, keepdims=True) - rtol * scale
 
 
 def binary_entropy(p):
