@@ -31,6 +31,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--critiques", type=int, default=50)
     p.add_argument("--step-period", type=float, default=0.8)
+    p.add_argument("--restarts", type=int, default=None,
+                   help="the estimator's restarted fits (default: its own; 0: the plain warm-started fit)")
     args = p.parse_args(argv)
 
     from irldc_ros import experience_log as xlog
@@ -42,7 +44,8 @@ def main(argv=None):
     tmp = Path(tempfile.mkdtemp(prefix="irldc-bench-"))
     params = {
         "learner": {"critique_window": 5.0, "step_period": args.step_period, "seed": 0},
-        "reward_estimator": {"batch_mode": "critiques", "batch": 1, "log_dir": str(tmp / "logs"), "resume": "false"},
+        "reward_estimator": {"batch_mode": "critiques", "batch": 1, "log_dir": str(tmp / "logs"), "resume": "false",
+                             **({} if args.restarts is None else {"restarts": args.restarts})},
         "simulated_teacher": {"point": "A5", "critique_budget": args.critiques, "satisfied_score": 2.0, "seed": 1,
                               "start_delay": 0.5},
     }

@@ -115,34 +115,32 @@ def test_player_keeps_the_recorded_timing_scaled_by_rate_from_the_start_offset(n
     assert modes == later_modes     # the mode set before the offset is not played, those after it are
 
 
-# (bag, playback rate): the arena session ran on sim time, faster than the wall clock, so its
-# gaps are long enough to play at 4× and still keep every gap on the same side of `settle`.
+# (bag, playback rate): the arena session ran on sim time, faster than the wall clock; the order of the
+# experience stream (records and the learner's mode changes) is all that decides the updates, so any rate works.
 LIVE_REPLAYS = [("grid_good", 1.0), ("arena_a", 4.0)]
 
 
 @pytest.mark.parametrize("name, rate", LIVE_REPLAYS)
 def test_offline_estimate_equals_the_live_estimator_fed_the_same_bag(node, processes, tmp_path, replayed, name, rate):
-    """Equal means: the same records, pairs, critiques and number of updates, and θ within 1e-3 (max-abs,
-    |θ| ≈ 2) — the optimiser's resolution: on grid_good, fitting from θ = 0 instead of warm-started
-    moves θ by 1.0e-4, and a mode message that overtakes a record over DDS moves a warm start.
-    The arena estimator plans on the §7 transition model the session record names, as offline."""
+    """Equal means: the same records, pairs, critiques and number of updates, and the same θ bit for bit —
+    the live node and irldc-replay drive one Estimator (irldc_core.estimator) on the same ordered stream,
+    with the fit's parameters (restarts, seed, ...) the session record names. The arena estimator plans
+    on the §7 transition model the session record names, as offline."""
     from std_srvs.srv import Trigger
+    from irldc_core.estimator import PARAMETERS
     from irldc_ros import topics
     from irldc_ros.diagnostics import status_values
     offline = replayed(BAGS / name)
     p = offline["parameters"]
     model = ["-p", f"transition_model:={offline['transition_model']}"] if offline["transition_model"] else []
-    processes("reward_estimator", "--ros-args", "-p", f"domain_file:={offline['domain_file']}",
-              "-p", f"beta:={p['beta']}", "-p", f"settle:={p['settle']}",
-              "-p", f"epsilon:={p['epsilon']}", "-p", f"batch:={p['batch']}", "-p", f"batch_mode:={p['batch_mode']}",
+    fit = [a for spec in PARAMETERS for a in ("-p", f"{spec.name}:={p[spec.name]}")]
+    processes("reward_estimator", "--ros-args", "-p", f"domain_file:={offline['domain_file']}", *fit,
               "-p", f"log_dir:={tmp_path / 'logs'}", "-p", "resume:=false", *model, log=tmp_path / "estimator.log")
     from irldc_ros.bagio import open_bag
     bag = open_bag(BAGS / name)
     first_mode = next(msg.t_ns for msg in bag.messages if msg.topic == "/irldc/mode")
     # the idle start is not played (a recorder on sim time stamps what came before the first /clock 0)
     offset = max(0.0, (first_mode - bag.messages[0].t_ns) / 1e9 - 0.1)
-    # Original timing: the estimator's mode-triggered updates wait for a quiet experience stream
-    # (its `settle` time), so the gaps between records decide them, offline and online alike.
     player = processes("player", BAGS / name, "--topics", "irldc/experience", "irldc/mode", "--rate", rate,
                        "--start-offset", offset, "--wait-for", "irldc/experience", log=tmp_path / "player.log")
     assert player.proc.wait(timeout=90) == 0, (tmp_path / "player.log").read_text()
@@ -159,4 +157,4 @@ def test_offline_estimate_equals_the_live_estimator_fed_the_same_bag(node, proce
         (offline["records"], offline["pairs"], offline["critiques"], offline["updates"])
     gap = np.max(np.abs(np.subtract(online["theta"], offline["theta"])))
     print(f"{name}: offline vs live estimator: max |Δθ| = {gap:.3g}")
-    assert gap <= 1e-3
+    assert online["theta"] == offline["theta"]
