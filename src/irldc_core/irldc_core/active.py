@@ -97,16 +97,19 @@ table ``U`` for the critiques received since (a lookup when none arrived).
 
 from __future__ import annotations
 
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import numpy as np
 
 from .feedback import DEFAULT_XI, dc_weight_table
 from .likelihood import DEFAULT_L2, table_log_likelihood
 from .mdp import TabularMDP
-from .planning import _dense_P, hard_q, optimal_action_sets, soft_solve
+from .planning import _dense_P, hard_q, soft_solve
 
-# Defaults of the query rule (measured on the grid study: RESULTS.md, "active critiques").
+# Defaults of the query rule, chosen on small A5 grid runs (12–48 repetitions of 60 critiques, tuning
+# seeds): γ_q 0.8 against 0, 0.5, 0.95; temper 1 against ¼ and 4; 32 draws against 64; min_epsilon
+# 0.05 against 0.2; bad_weight ½ against ¼ and 1 (step 3). Differences other than bad_weight's were
+# within the noise of those runs.
 SAMPLES = 32
 TEMPER = 1.0
 PRIOR_SCALE = 1.0
@@ -192,8 +195,9 @@ def optimal_sets(mdp: TabularMDP, thetas, *, start=None, rtol=1e-8, max_iter=100
     """Boolean ``(J, n, k)``: the optimal actions (ties kept) of hard planning under each θ_j.
 
     Policy iteration (§8) batched over the draws: one dense ``n × n`` solve per draw and
-    iteration (``BATCHED_MAX_STATES`` and below), else :func:`irldc_core.planning.hard_q`
-    per draw. ``start`` (n,) is a policy to start from (the greedy policy of the posterior
+    iteration (``BATCHED_MAX_STATES`` and below); larger maps take value iteration batched
+    over the draws (:func:`_optimal_sets_by_value_iteration`: the dense solves would cost
+    more than the sweeps there). ``start`` (n,) is a policy to start from (the greedy policy of the posterior
     mean: draws near it need one or two iterations; the immediate reward's argmax needs
     about as many as the map is wide). Ties as :func:`irldc_core.planning.optimal_action_sets`
     keeps them.
