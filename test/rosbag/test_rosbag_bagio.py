@@ -75,7 +75,7 @@ def test_the_contract_qos_is_what_the_bag_offers():
 
 def test_a_truncated_finished_bag_is_reported_as_truncated():
     from irldc_ros.bagio import BagError, open_bag
-    with pytest.raises(BagError, match=r"truncated: metadata.yaml lists 124 messages, the mcap file holds \d+"):
+    with pytest.raises(BagError, match=r"truncated: metadata.yaml lists 122 messages, the mcap file holds \d+"):
         open_bag(BAGS / "truncated")
 
 

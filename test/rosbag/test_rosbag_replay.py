@@ -38,7 +38,7 @@ def test_an_arena_session_re_estimates_on_its_transition_model_to_at_least_0_9(r
     result = replayed(BAGS / "arena_a")
     assert result["domain"] == "arena_a" and result["features"] == ["white", "green", "blue", "gray", "red"]
     assert result["transition_model"].endswith("arena_a_transitions.npz")
-    assert result["records"] == 40 and result["critiques"] == 20
+    assert result["records"] == 41 and result["critiques"] == 21
     assert result["normalised_score"] >= 0.9
     assert_style_learned(result["theta"], result["features"])
     nominal = replayed(BAGS / "arena_a", "--transition-model", "nominal")
@@ -85,7 +85,7 @@ def test_unknown_extra_topics_are_ignored(replayed):
 
 
 @pytest.mark.parametrize("bag, problem", [
-    ("truncated", "truncated: metadata.yaml lists 124 messages, the mcap file holds"),
+    ("truncated", "truncated: metadata.yaml lists 122 messages, the mcap file holds"),
     ("wrong_type", "/irldc/experience has type std_msgs/msg/Float64MultiArray; the contract says "
                    "std_msgs/msg/Int32MultiArray"),
     ("no_experience", "no experience: /irldc/experience holds no messages"),

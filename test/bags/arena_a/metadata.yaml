@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 78500000000
+    nanoseconds: 88300000000
   starting_time:
-    nanoseconds_since_epoch: 0
-  message_count: 1762
+    nanoseconds_since_epoch: 11466666666
+  message_count: 1847
   topics_with_message_count:
   - topic_metadata:
       name: /irldc/mode
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_6138bd83d8c3569cb80a667db03cfc1629f529fee79d944c39c34e352e72f010
-    message_count: 21
+    message_count: 20
   - topic_metadata:
       name: /irldc/state
       type: std_msgs/msg/Int32
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_b6578ded3c58c626cfe8d1a6fb6e04f706f97e9f03d2727c9ff4e74b1cef0deb
-    message_count: 41
+    message_count: 43
   - topic_metadata:
       name: /irldc/decision
       type: std_msgs/msg/Int32MultiArray
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_84a7346323525d1b4dfca899df3820f245e54009dac5a6b69217d14fdefd1701
-    message_count: 40
+    message_count: 44
   - topic_metadata:
       name: /irldc/reward
       type: std_msgs/msg/Float64MultiArray
@@ -204,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-    message_count: 1609
+    message_count: 1689
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -212,10 +212,10 @@ rosbag2_bagfile_information:
   files:
   - path: arena_a.mcap
     starting_time:
-      nanoseconds_since_epoch: 0
+      nanoseconds_since_epoch: 11466666666
     duration:
-      nanoseconds: 78500000000
-    message_count: 1762
+      nanoseconds: 88300000000
+    message_count: 1847
   custom_data:
     recorded_by: irldc_ros recorder
     recording: finished

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 11407908912
+    nanoseconds: 18130467484
   starting_time:
-    nanoseconds_since_epoch: 1797323416781501600
-  message_count: 803
+    nanoseconds_since_epoch: 1797325183012227803
+  message_count: 804
   topics_with_message_count:
   - topic_metadata:
       name: /irldc/mode
@@ -204,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a
-    message_count: 1
+    message_count: 2
   - topic_metadata:
       name: /odom
       type: nav_msgs/msg/Odometry
@@ -256,10 +256,10 @@ rosbag2_bagfile_information:
   files:
   - path: grid_flipped.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797323416781501600
+      nanoseconds_since_epoch: 1797325183012227803
     duration:
-      nanoseconds: 11407908912
-    message_count: 803
+      nanoseconds: 18130467484
+    message_count: 804
   custom_data:
     recorded_by: irldc_ros recorder
     recording: finished

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 26562048394
+    nanoseconds: 13468099636
   starting_time:
-    nanoseconds_since_epoch: 1797323375167694972
-  message_count: 805
+    nanoseconds_since_epoch: 1797325160559719207
+  message_count: 804
   topics_with_message_count:
   - topic_metadata:
       name: /irldc/mode
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
-    message_count: 15
+    message_count: 14
   - topic_metadata:
       name: /irldc/session
       type: std_msgs/msg/String
@@ -256,10 +256,10 @@ rosbag2_bagfile_information:
   files:
   - path: grid_good.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797323375167694972
+      nanoseconds_since_epoch: 1797325160559719207
     duration:
-      nanoseconds: 26562048394
-    message_count: 805
+      nanoseconds: 13468099636
+    message_count: 804
   custom_data:
     recorded_by: irldc_ros recorder
     recording: finished

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 11238358357
+    nanoseconds: 5608650073
   starting_time:
-    nanoseconds_since_epoch: 1797323375167694972
-  message_count: 124
+    nanoseconds_since_epoch: 1797325160559719207
+  message_count: 122
   topics_with_message_count:
   - topic_metadata:
       name: /irldc/mode
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-    message_count: 2
+    message_count: 1
   - topic_metadata:
       name: /irldc/teacher_action
       type: std_msgs/msg/UInt8
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_6138bd83d8c3569cb80a667db03cfc1629f529fee79d944c39c34e352e72f010
-    message_count: 40
+    message_count: 39
   - topic_metadata:
       name: /irldc/state
       type: std_msgs/msg/Int32
@@ -146,10 +146,10 @@ rosbag2_bagfile_information:
   files:
   - path: truncated.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797323375167694972
+      nanoseconds_since_epoch: 1797325160559719207
     duration:
-      nanoseconds: 11238358357
-    message_count: 124
+      nanoseconds: 5608650073
+    message_count: 122
   custom_data:
     recorded_by: irldc_ros recorder
     derived_by: test/bags/make_fixtures.py
