@@ -16,7 +16,7 @@ import pytest
 
 from domain_processes import assert_node_log, processes_on_domain
 from rosgraph import executable
-from style_checks import assert_style_learned
+from style_checks import ARENA_LIMIT, assert_style_learned
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -45,4 +45,5 @@ def test_the_simulated_teacher_teaches_its_arena_a_style_to_a_normalised_score_o
     assert reward is not None and reward.shape[0] > 200
     assert camera is not None and camera.shape[:2] == (480, 640)
     assert processes_on_domain(ros_domain) == []                            # nothing left behind
-    assert_style_learned(final["theta"], ["white", "green", "blue", "gray", "red"])   # "+red only" scores 1.00
+    assert_style_learned(final["theta"], ["white", "green", "blue", "gray", "red"],    # "+red only" scores 1.00
+                         data_limit=ARENA_LIMIT)

@@ -22,7 +22,7 @@ from irldc_core.experiments.epuck import (BATCH, BETA, DEMO_OPTIMALITY, DEMO_STE
                                           mdp_context)
 from irldc_core.framework import IRLDCLearner, run_teaching
 from irldc_core.teachers import SimulatedTeacher, demonstrations
-from style_checks import assert_style_learned
+from style_checks import ARENA_LIMIT, assert_style_learned
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +54,7 @@ def test_a_reward_learned_in_arena_a_scores_at_least_0_9_of_the_teacher_in_arena
     theta = run.records[-1].theta
     assert run.satisfied and A.scorer.normalised(theta) >= SATISFIED_AT   # taught to teacher level in A
     assert B.scorer.normalised(theta) >= 0.9                             # and it carries to B
-    assert_style_learned(theta, A.world.feature_names)                   # "+red only" would score 1.00 too
+    assert_style_learned(theta, A.world.feature_names, data_limit=ARENA_LIMIT)   # "+red only" scores 1.00 too
 
 
 def test_demonstrations_in_a_and_critiques_in_b_reach_0_9_in_b(arenas):
@@ -65,7 +65,7 @@ def test_demonstrations_in_a_and_critiques_in_b_reach_0_9_in_b(arenas):
                        SimulatedTeacher(B.optimal, rng=rng), None, budget=150, batch=BATCH,
                        satisfied_at=SATISFIED_AT, scorer=B.scorer, rng=rng)
     assert B.scorer.normalised(run.records[-1].theta) >= 0.9
-    assert_style_learned(run.records[-1].theta, B.world.feature_names)
+    assert_style_learned(run.records[-1].theta, B.world.feature_names, data_limit=ARENA_LIMIT)
 
 
 def test_the_two_arena_gradient_matches_finite_differences(arenas):

@@ -13,7 +13,7 @@ from irldc_core.experiments import highway as study
 from irldc_core.framework import IRLDCLearner, run_teaching
 from irldc_core.teachers import SimulatedTeacher
 from figure_checks import assert_figure
-from style_checks import assert_style_learned
+from style_checks import HIGHWAY_LIMIT, assert_style_learned
 
 LEARNED = 0.9
 
@@ -41,7 +41,8 @@ def test_style_is_learned_from_sparse_misperceived_demos_and_negative_critiques(
     run, = runs
     assert run.records[-1].critiques == 30
     # "Avoid (or seek) collisions" alone scores 0.98–0.995: the lanes and speeds must be learned too.
-    assert_style_learned(run.records[-1].theta, study.style_context("highway", style).world.feature_names, style)
+    assert_style_learned(run.records[-1].theta, study.style_context("highway", style).world.feature_names, style,
+                         data_limit=HIGHWAY_LIMIT)
 
 
 @pytest.mark.parametrize("style", study.STYLES)

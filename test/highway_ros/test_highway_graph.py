@@ -44,15 +44,20 @@ def test_the_person_sees_the_road_of_the_learners_decision_and_teaches_it(probe,
         term.press("1")
         probe.wait_for(lambda: (probe.diag(diag, "/learner") or {}).get("mode") == "demonstrate", 30,
                        "the learner in demonstrate mode (the teleop's mode reached it)")
+        def records():                  # the experience records (the stream also carries mode changes)
+            got = (m.unpack_experience(x, world.n_states, world.n_actions, mode_changes=True)
+                   for x in probe.messages(experience))
+            return [e for e in got if isinstance(e, m.Experience)]
+
         for _ in range(5):              # as a person would: press again if the car did not move
             term.press("i")
             deadline = time.monotonic() + 5.0
-            while not probe.messages(experience) and time.monotonic() < deadline:
+            while not records() and time.monotonic() < deadline:
                 time.sleep(0.05)
-            if probe.messages(experience):
+            if records():
                 break
-        probe.wait_for(lambda: probe.messages(experience), 30, "the demonstration's experience")
-        demo = m.unpack_experience(probe.messages(experience)[0], world.n_states, world.n_actions)
+        probe.wait_for(records, 30, "the demonstration's experience")
+        demo = records()[0]
         assert (demo.state, demo.action, demo.source) == (start, 2, 0)
         assert world.mdp.P[demo.state * world.n_actions + 2, demo.next_state] > 0    # a step of the road's model
 
@@ -64,10 +69,8 @@ def test_the_person_sees_the_road_of_the_learners_decision_and_teaches_it(probe,
         term.wait_for_text(f"step {d.step}: {world.describe(d.state, d.action)}")
         assert "\n".join(render_road(world, d.state, d.action, step=d.step)) in term.plain
         term.press("b")
-        probe.wait_for(lambda: any(m.unpack_experience(x, world.n_states, world.n_actions).step == d.step
-                                   for x in probe.messages(experience)), 60, "the critiqued decision's experience")
-        got = [m.unpack_experience(x, world.n_states, world.n_actions) for x in probe.messages(experience)]
-        e = next(x for x in got if x.step == d.step)
+        probe.wait_for(lambda: any(e.step == d.step for e in records()), 60, "the critiqued decision's experience")
+        e = next(x for x in records() if x.step == d.step)
         assert (e.state, e.action, e.critique, e.source) == (d.state, d.action, m.BAD, 1)
         term.press("q")
         assert teleop.wait(timeout=30) == 0

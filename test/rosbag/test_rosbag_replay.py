@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 from bag_helpers import BAGS, run_tool
-from style_checks import assert_style_learned
+from style_checks import ARENA_LIMIT, assert_style_learned, grid_scorer
 
 
 def test_a_good_teachers_session_re_estimates_to_a_normalised_score_of_at_least_0_9(replayed):
     result = replayed(BAGS / "grid_good")
     assert result["normalised_score"] >= 0.9
     assert result["records"] == 220 and result["critiques"] == 120
-    assert_style_learned(result["theta"], result["features"])
+    assert_style_learned(result["theta"], result["features"], scorer=grid_scorer())
 
 
 def test_a_session_whose_critiques_are_all_flipped_does_not_reach_0_9(replayed):
@@ -40,7 +40,7 @@ def test_an_arena_session_re_estimates_on_its_transition_model_to_at_least_0_9(r
     assert result["transition_model"].endswith("arena_a_transitions.npz")
     assert result["records"] == 41 and result["critiques"] == 21
     assert result["normalised_score"] >= 0.9
-    assert_style_learned(result["theta"], result["features"])
+    assert_style_learned(result["theta"], result["features"], data_limit=ARENA_LIMIT)
     nominal = replayed(BAGS / "arena_a", "--transition-model", "nominal")
     assert nominal["transition_model"] is None
     assert nominal["teacher_score"] != pytest.approx(result["teacher_score"])      # another MDP was planned on

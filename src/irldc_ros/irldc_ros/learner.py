@@ -255,7 +255,9 @@ class Learner(Node):
                 p.next_state = self.body.poll()
                 if p.next_state is None:
                     return
-            if p.source == m.OWN and p.critique == m.NONE and not self.window_over(p):
+            # the window stays open until it ends, or — advance_on_critique — until the critique came
+            if p.source == m.OWN and not self.window_over(p) and (
+                    p.critique == m.NONE or not self.get_parameter("advance_on_critique").value):
                 return
             self.finish(p)
             return
