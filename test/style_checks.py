@@ -31,11 +31,10 @@ rest of the test has already passed), so the suite reports what was not learned 
 hiding it, and the style counts the day the teaching gives the data to learn it.
 """
 
-import pytest
-
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 # (lower, higher) pairs by feature name; ("collision", 0) compares with zero.
 STYLES = {
