@@ -110,6 +110,8 @@ def best_one_feature_score(scorer, n_features):
 
 ARENA_LIMIT = ("the arena teacher's demonstrations and critiques rarely trade two colours against each other "
                "(on both layouts '+red only' is optimal), so the data need not rank them")
+GRID_LIMIT = ("a session that stops at the teacher's first satisfaction leaves obstacle against puddle (never "
+              "stepped on, either) to data that only says 'low enough'")
 HIGHWAY_LIMIT = ("negative critiques of sparse, 30 % misperceived demonstrations constrain the collision weight; "
                  "the lane and speed weights often stay near 0")
 

@@ -117,7 +117,7 @@ def test_a_bad_domain_file_is_named_without_a_traceback(tmp_path):
     proc = subprocess.run([_find_program(), "--domain", str(bad)], stdin=subprocess.DEVNULL,
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
-    assert str(bad) in proc.stderr and "window" in proc.stderr and "Traceback" not in proc.stderr
+    assert str(bad) in proc.stderr and "features: missing" in proc.stderr and "Traceback" not in proc.stderr
 
 
 def test_an_unwritable_session_file_is_named_and_exits_1(terminal, tmp_path):

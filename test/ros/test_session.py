@@ -7,7 +7,7 @@ import pytest
 
 from domain_processes import assert_node_log, processes_on_domain
 from graph_helpers import exe
-from style_checks import assert_style_learned, grid_scorer
+from style_checks import GRID_LIMIT, assert_style_learned, grid_scorer
 
 GRID_FEATURES = ["ground", "puddle", "grass", "obstacle", "goal"]
 
@@ -39,14 +39,14 @@ def test_separate_processes_teach_the_grid_style_to_a_normalised_score_of_090(ro
     for node in nodes:
         assert_node_log(out / f"{node}.log", node, nodes)   # each ran as its own process
     assert processes_on_domain(ros_domain) == []         # and none is left behind
-    assert_style_learned(run["final"]["theta"], GRID_FEATURES, scorer=grid_scorer())
+    assert_style_learned(run["final"]["theta"], GRID_FEATURES, scorer=grid_scorer(), data_limit=GRID_LIMIT)
 
 
 @pytest.mark.timeout(430)      # run_session bounds the session at 400 s
 def test_one_process_session_with_a_score_threshold_ends_when_the_teacher_is_satisfied(ros_domain, tmp_path):
     _, result, run = run_session(tmp_path, "--budget", "300", "--satisfied-at", "0.95", "--point", "B2")
     assert run["final"]["normalised_score"] >= 0.9
-    assert_style_learned(run["final"]["theta"], GRID_FEATURES, scorer=grid_scorer())
+    assert_style_learned(run["final"]["theta"], GRID_FEATURES, scorer=grid_scorer(), data_limit=GRID_LIMIT)
     assert run["final"]["critiques"] < 300
 
 

@@ -161,7 +161,7 @@ class Learner(Node):
         if mode in ("pause", "satisfied"):
             self.body.stop()
             self.try_publish(self.pub_cmd_vel, Twist())
-            if self.pending is not None:
+            if self.pending is not None and self.pending.next_state is None:
                 self.interrupted(self.pending)
         self.on_tick()                   # tell the change now if nothing is running
 
@@ -370,13 +370,12 @@ class Learner(Node):
         self.on_tick()
 
     def interrupted(self, p):
-        """The running action stopped by pause/satisfied: its record goes out (its critique is not lost),
-        ending where the robot stands (its start state while it is not localised)."""
-        if p.next_state is None:
-            here = self.body.state()
-            p.next_state = p.state if here is None else here
+        """The running action stopped by pause/satisfied: it ends where the robot stands (its start state
+        while it is not localised); a decision still gets its critique window, so its record — and the
+        critique in flight — goes out before the mode change."""
+        here = self.body.state()
+        p.next_state = p.state if here is None else here
         self.diag.count("actions interrupted")
-        self.finish(p)
 
     def finish(self, p):
         self.pending = None
