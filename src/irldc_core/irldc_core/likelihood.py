@@ -175,14 +175,15 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTART
         return best_of_starts(fit, theta0, starts)
     best = fit(theta0, True)
     short = [fit_from(mdp, C, beta, start, **dict(options, max_iter=int(screen_iter))) for start in starts]
-    screened = sum(f.n_evals for f in short)
+    spent = [best] + short
     top = max(range(len(short)), key=lambda i: short[i].objective)
     if short[top].objective > best.objective + TIE * max(1.0, abs(best.objective)):
         polished = fit(short[top].theta, False)
-        screened += polished.n_evals
+        spent.append(polished)
         if polished.objective > best.objective:
             best = polished._replace(best_start=top + 1)
-    return best._replace(n_evals=best.n_evals + screened, starts=1 + len(starts))
+    return best._replace(n_evals=sum(f.n_evals for f in spent), seconds=sum(f.seconds for f in spent),
+                         starts=1 + len(starts))
 
 
 def fit_from(mdp: TabularMDP, C, beta, theta0, *, method="lbfgs", l2=DEFAULT_L2,
