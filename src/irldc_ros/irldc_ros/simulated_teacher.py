@@ -99,6 +99,7 @@ class SimulatedTeacherNode(Node):
 
         self.stage = "waiting"
         self.demos_sent = 0
+        self.demos_recorded = 0     # the learner's demonstration records: what counts as demonstrated
         self.demos_optimal = 0
         self.awaiting_state = False
         self.critiques = 0
@@ -184,7 +185,9 @@ class SimulatedTeacherNode(Node):
             return
         if self.stage == "demonstrate" and self.awaiting_state:
             self.awaiting_state = False
-            if self.demos_sent < self.demo_steps:
+            # A state can come from before the action was taken (the learner says its state when it
+            # changes mode), so the learner's own records count the demonstrations, not the states.
+            if self.demos_recorded < self.demo_steps:
                 self.send_demonstration()
             else:
                 # the learner published the last record before this state, and tells "learn" after it:
@@ -200,6 +203,8 @@ class SimulatedTeacherNode(Node):
         if (isinstance(e, m.ModeChange) and e.mode == "demonstrate" and self.stage == "demonstrate"
                 and self.demos_sent == 0 and self.state is not None):
             self.send_demonstration()
+        elif isinstance(e, m.Experience) and e.source == m.DEMONSTRATION and self.stage == "demonstrate":
+            self.demos_recorded += 1
 
     def on_decision(self, msg):
         try:
