@@ -7,11 +7,10 @@ teacher critiquing; the learned θ is then scored in arena B (its nominal model)
 where the learner never went. The same study through the node graph is
 ``irldc-experiment epuck`` (docs/RESULTS.md).
 
-The seeds are ones where teaching in A reaches teacher level: on some seeds
-(2, 6, 7 of 0–7) MLIRLDC's fit settles in a poor local optimum of the
-non-concave §5 objective in A itself (seed 2: L = −105.9 at θ ≈ 0 after 150
-critiques, where the same data from 0.1·θ* gives L = −55.0 and 0.996) — a
-learning failure in A, reported in docs/RESULTS.md, not a transfer failure.
+With the plain warm-started fit, seeds 2, 6 and 7 (of 0–7) never learned A: the fit
+settled in a poor local optimum of the non-concave §5 objective (seed 2: L = −105.9 at
+θ ≈ 0 after 150 critiques, where the same data from 0.1·θ* gives L = −55.0 and 0.996).
+The restarted fits of irldc_core free them; seed 2 is tested in test/core/test_estimator.py.
 """
 
 import numpy as np
