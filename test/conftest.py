@@ -86,3 +86,24 @@ def ros_domain(monkeypatch):
         if left:
             warnings.warn(f"killed {len(left)} process(es) left running on ROS_DOMAIN_ID={domain}")
         handle.close()
+
+
+# The node-graph fixtures of test/ros/graph_helpers.py, for every folder that starts nodes over DDS
+# (test/ros, test/highway_ros, test/web); imported when a test asks for them.
+sys.path.insert(0, str(Path(__file__).resolve().parent / "ros"))
+
+
+@pytest.fixture
+def nodes(ros_domain, tmp_path):
+    from graph_helpers import Nodes
+    n = Nodes(tmp_path)
+    yield n
+    n.stop_all()
+
+
+@pytest.fixture
+def probe(ros_domain):
+    from graph_helpers import Probe
+    p = Probe()
+    yield p
+    p.close()

@@ -1,4 +1,4 @@
-"""Fixtures for the browser tests: Debian's chromium driven by Playwright, and the node-graph helpers.
+"""Fixtures for the browser tests: Debian's chromium driven by Playwright, (``probe`` and ``nodes`` come from test/conftest.py).
 
 The browser is the system's (``/usr/bin/chromium``, package ``chromium``; ``./project setup``
 installs it when run as root, as in CI); without it these tests skip with one line naming the
@@ -8,14 +8,8 @@ forbids (``script-src 'self'``), so the test contexts bypass CSP; the page itsel
 """
 
 import os
-import sys
-from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "ros"))
-
-from graph_helpers import Nodes, Probe  # noqa: E402
 
 CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -42,17 +36,3 @@ def browser_page(chromium):
     page.on("pageerror", lambda exc: page.errors.append(str(exc)))
     yield page
     context.close()
-
-
-@pytest.fixture
-def probe(ros_domain):
-    p = Probe()
-    yield p
-    p.close()
-
-
-@pytest.fixture
-def nodes(ros_domain, tmp_path):
-    n = Nodes(tmp_path)
-    yield n
-    n.stop_all()

@@ -76,7 +76,9 @@ def test_clicks_and_keys_on_the_page_are_the_critiques_the_estimator_records(nod
     drawn = np.array(page.evaluate("teach.mapValues"))
     np.testing.assert_allclose(drawn, cell_rewards(world, reply["theta"]), atol=1e-9)
     assert page.evaluate("teach.progress.curve.length") >= 2          # a point per update since learn mode
-    assert web_diag(probe).get("critiques") == "2" and web_diag(probe).get("rejected total") == "0"
+    # the page node's diagnostics come once a period: wait for the one that counts both critiques
+    probe.wait_for(lambda: web_diag(probe).get("critiques") == "2", 30, "the page node's diagnostics")
+    assert web_diag(probe).get("rejected total") == "0"
     assert page.errors == []
     assert web.poll() is None
 
