@@ -2,8 +2,10 @@
 
 Every command-line program of the workspace (``irldc-teach``, ``irldc-experiment``,
 ``irldc-highway``, ``irldc-replay``, ``irldc-session``, ``player``, ``recorder``, the
-nodes through ``irldc_ros.runner`` and ``epuck_sim.ros_common``, ``collect_transitions``)
-runs its ``main`` through :func:`command`. The program still reports the problems it
+nodes through ``irldc_ros_base.node_main``, ``collect_transitions``) runs its ``main``
+through :func:`command`. A configuration the program cannot run with is a
+:class:`ConfigError` (a domain or model file, a parameter): one line naming it and exit
+status :data:`CONFIG_ERROR_STATUS` (2). The program still reports the problems it
 expects in its own words; whatever escapes it becomes one line on stderr,
 
     prog: <what went wrong>
@@ -22,7 +24,16 @@ import traceback
 
 VERBOSE_FLAG = "--verbose"
 FAILED, INTERRUPTED = 1, 130
+CONFIG_ERROR_STATUS = 2
 MAX_PROBLEM_CHARS = 400
+
+
+class ConfigError(ValueError):
+    """A configuration the program cannot run with; the message names the file, field or parameter.
+
+    The base of ``DomainError``, ``ParameterError``, ``ModelFileError`` and ``DomainNotSupported``:
+    a program that catches it says the message in one line and exits with :data:`CONFIG_ERROR_STATUS`.
+    """
 
 
 def verbose_requested(argv=None) -> bool:

@@ -44,16 +44,17 @@ import numpy as np
 
 from irldc_core import GridWorld, TabularMDP, load_domain
 from irldc_core.domains.arena import ArenaWorld, load_transition_model
+from irldc_core.failures import ConfigError
 
 DOMAIN_MODES = ("grid", "epuck", "highway")
 BODY_KIND = {"grid": "grid", "epuck": "arena", "highway": "highway"}   # domain_mode -> the domain kind it drives
 
 
-class DomainNotSupported(ValueError):
+class DomainNotSupported(ConfigError):
     pass
 
 
-class ModelFileError(ValueError):
+class ModelFileError(ConfigError):
     """A transition-model file that cannot be used (names the file and the problem)."""
 
 

@@ -21,6 +21,7 @@ from typing import Any, Mapping, Optional, Tuple
 
 import yaml
 
+from ..failures import ConfigError
 from ..limits import MAX_WEIGHT, TooLarge, check_policy_size, finite_number, read_regular_file, shown as _shown
 
 KINDS = ("grid", "arena", "highway")
@@ -41,7 +42,7 @@ DEFAULT_ACTIONS = {
 }
 
 
-class DomainError(ValueError):
+class DomainError(ConfigError):
     """A domain file is unreadable or breaks the contract; the message names file and field."""
 
     def __init__(self, source, field_name, problem):
