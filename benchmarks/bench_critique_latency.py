@@ -53,7 +53,7 @@ def main(argv=None):
     import rclpy
     from rclpy.node import Node
 
-    from irldc_ros import topics
+    from irldc_ros_base import topics
 
     rclpy.init()
     node = Node("latency_probe")

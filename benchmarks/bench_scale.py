@@ -31,7 +31,8 @@ def write_bag(path, records, critiqued, seed=0):
 
     from irldc_core import GridWorld
     from irldc_core.estimator import DEFAULTS
-    from irldc_ros import bagio, topics
+    from irldc_ros import bagio
+    from irldc_ros_base import topics
     from irldc_ros import messages as m
     world = GridWorld()
     rng = np.random.default_rng(seed)

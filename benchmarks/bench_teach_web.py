@@ -159,7 +159,7 @@ def grid_latency(browser, args, tmp):
     from irldc_core import GridWorld
     from irldc_core.evaluation import greedy_policy
     from irldc_ros import messages as m
-    from irldc_ros import topics
+    from irldc_ros_base import topics
     world = GridWorld()
     policy = greedy_policy(world.mdp, world.true_theta)
     port = free_port()

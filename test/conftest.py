@@ -12,7 +12,7 @@ import pytest
 from domain_processes import processes_on_domain
 
 ROOT = Path(__file__).resolve().parents[1]
-for pkg in ("irldc_core", "irldc_ros", "epuck_sim"):
+for pkg in ("irldc_core", "irldc_ros_base", "irldc_ros", "epuck_sim"):
     path = ROOT / "src" / pkg
     if path.is_dir() and str(path) not in sys.path:
         sys.path.append(str(path))

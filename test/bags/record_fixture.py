@@ -60,7 +60,8 @@ def main(argv=None):
     from rclpy.node import Node
     from std_srvs.srv import Trigger
 
-    from irldc_ros import session, topics
+    from irldc_ros import session
+    from irldc_ros_base import topics
     from irldc_ros.bodies import load_world
     from irldc_ros.domain_ids import claim_domain_id
 

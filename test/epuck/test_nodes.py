@@ -16,7 +16,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from irldc_core import ArenaWorld
 from irldc_core.domains.arena import FORWARD
 from epuck_sim.arena_body import ArenaBody
-from epuck_sim.ros_common import quaternion_yaw
+from irldc_ros_base.conversions import quaternion_yaw
 from rosgraph import Processes, executable, set_parameter, spin_until
 
 pytestmark = pytest.mark.ros

@@ -13,7 +13,7 @@ from rclpy.qos import qos_profile_sensor_data as SENSOR
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
 
-from epuck_sim.ros_common import NS_PER_S, stamp
+from irldc_ros_base.conversions import NS_PER_S, stamp
 from rosgraph import Processes, spin_until
 
 SPAN_NS = 10 * NS_PER_S        # the issue's ≥ 10 s of every stream

@@ -8,7 +8,7 @@ from irldc_core.domains.highway import HighwayWorld
 from irldc_core.planning import soft_solve
 from irldc_core.teachers import demonstrations, optimal_actions
 from irldc_ros import messages as m
-from irldc_ros import topics
+from irldc_ros_base import topics
 from style_checks import assert_style_learned
 
 BETA = 5.0

@@ -13,7 +13,7 @@ from pty_terminal import Terminal
 from irldc_core.domains.highway import HighwayWorld
 from irldc_core.domains.highway_view import render_road
 from irldc_ros import messages as m
-from irldc_ros import topics
+from irldc_ros_base import topics
 from irldc_ros.teleop_key import CLEAR
 
 pytestmark = pytest.mark.ros

@@ -131,8 +131,8 @@ class Probe:
         has then matched every subscription this probe made before: its messages on them arrive.
         The condition to wait on before a remote node publishes to the probe, instead of a sleep."""
         from diagnostic_msgs.msg import DiagnosticArray
-        from irldc_ros import topics
-        from irldc_ros.diagnostics import status_values
+        from irldc_ros_base import topics
+        from irldc_ros_base.diagnostics import status_values
         heard = []
         sub = self.node.create_subscription(
             DiagnosticArray, topics.DIAGNOSTICS.name,
@@ -144,7 +144,7 @@ class Probe:
 
     def diag(self, name, node_suffix):
         """Latest diagnostics values of the node whose name ends with ``node_suffix``."""
-        from irldc_ros.diagnostics import status_values
+        from irldc_ros_base.diagnostics import status_values
         for msg in reversed(self.messages(name)):
             values = status_values(msg, node_suffix)
             if values is not None:

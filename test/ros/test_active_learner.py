@@ -13,7 +13,7 @@ import pytest
 from std_msgs.msg import Float64MultiArray
 
 from irldc_ros import messages as m
-from irldc_ros import topics
+from irldc_ros_base import topics
 
 pytestmark = pytest.mark.ros
 N, K = 100, 5

@@ -7,7 +7,7 @@ import pytest
 from std_msgs.msg import Float64MultiArray, Int32, Int32MultiArray, String, UInt8
 
 from irldc_ros import messages as m
-from irldc_ros import topics
+from irldc_ros_base import topics
 
 pytestmark = pytest.mark.ros
 N, K = 100, 5

@@ -12,7 +12,7 @@ import time
 import pytest
 
 from irldc_ros import messages as m
-from irldc_ros import topics
+from irldc_ros_base import topics
 
 pytestmark = pytest.mark.ros
 N, K = 100, 5

@@ -10,7 +10,7 @@ import pytest
 from irldc_core import GridWorld, optimal_actions
 from irldc_ros import experience_log as xlog
 from irldc_ros import messages as m
-from irldc_ros import topics
+from irldc_ros_base import topics
 
 pytestmark = pytest.mark.ros
 

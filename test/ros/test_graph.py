@@ -9,7 +9,7 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
 from graph_helpers import exe, ros_args
 from irldc_ros import messages as m
-from irldc_ros import topics
+from irldc_ros_base import topics
 
 pytestmark = pytest.mark.ros
 NS = "/robot1"

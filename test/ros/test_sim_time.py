@@ -6,9 +6,9 @@ import pytest
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 
-from epuck_sim.ros_common import stamp
 from irldc_ros import messages as m
-from irldc_ros import topics
+from irldc_ros_base import topics
+from irldc_ros_base.conversions import stamp
 
 pytestmark = pytest.mark.ros
 

@@ -10,7 +10,7 @@ from std_msgs.msg import Int32MultiArray
 from graph_helpers import exe, ros_args
 from pty_terminal import Terminal
 from irldc_ros import messages as m
-from irldc_ros import topics
+from irldc_ros_base import topics
 
 pytestmark = pytest.mark.ros
 

@@ -119,7 +119,7 @@ def wait_recorded(node, total, timeout=30.0):
     """Spin ``node`` until the recorder's diagnostics count ``total`` messages in its bag (it
     sets the count at each flush, every ``flush_period``); False if they never do."""
     from diagnostic_msgs.msg import DiagnosticArray
-    from irldc_ros.diagnostics import status_values
+    from irldc_ros_base.diagnostics import status_values
     counts = []
 
     def on_diag(msg):

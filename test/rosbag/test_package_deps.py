@@ -14,7 +14,7 @@ import pytest
 from catkin_pkg.package import parse_package
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ("irldc_core", "irldc_ros", "epuck_sim")
+PACKAGES = ("irldc_core", "irldc_ros_base", "irldc_ros", "epuck_sim")
 
 # Python modules that are not ROS packages → their rosdep keys (checked in the rosdistro database:
 # rosdep/python.yaml). A module not listed here is taken to be a ROS package of that name.

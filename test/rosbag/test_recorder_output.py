@@ -1,4 +1,4 @@
-"""What the recorder writes, read back without irldc_ros.bagio (ARCHITECTURE.md "Topics", irldc_ros.topics).
+"""What the recorder writes, read back without irldc_ros.bagio (ARCHITECTURE.md "Topics", irldc_ros_base.topics).
 
 A bag recorded during the test from live publishers, checked against the contract and
 against what the live graph reports: every session topic with its QoS (history, depth,
@@ -63,7 +63,7 @@ def messages_for(name):
 
 def record(node, processes, tmp_path, storage):
     """Publish every session topic once matched, stop the recorder; (bag dir, live info, sent, t0, t1)."""
-    from irldc_ros import topics
+    from irldc_ros_base import topics
     bag_path = tmp_path / "bag"
     rec = processes("recorder", "-o", bag_path, "-s", storage, "--flush-period", "0.1",
                     log=tmp_path / "recorder.log")
@@ -86,7 +86,7 @@ def record(node, processes, tmp_path, storage):
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_a_recorded_bag_has_the_contract_qos_the_live_type_hashes_and_jazzy_metadata(node, processes, tmp_path,
                                                                                      storage):
-    from irldc_ros import topics
+    from irldc_ros_base import topics
     bag_path, live, sent, t0, t1 = record(node, processes, tmp_path, storage)
     info = yaml.safe_load((bag_path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["version"] == 9 and info["storage_identifier"] == storage and info["ros_distro"] == "jazzy"

@@ -22,7 +22,7 @@ def experience_msgs(n):
 def publish_session(node, n_records):
     from std_msgs.msg import String
     from irldc_ros import messages as m
-    from irldc_ros import topics
+    from irldc_ros_base import topics
     pubs = {t.name: topics.publisher(node, t) for t in (topics.SESSION, topics.MODE, topics.EXPERIENCE, topics.REWARD)}
     assert spin_until(node, lambda: all(p.get_subscription_count() > 0 for p in pubs.values())), \
         "the recorder never subscribed"
@@ -77,7 +77,7 @@ def test_a_killed_recorder_leaves_a_bag_readable_up_to_its_last_flush(node, proc
 
 
 def test_player_replays_every_record_in_order_under_a_remapped_name(node, processes, tmp_path):
-    from irldc_ros import topics
+    from irldc_ros_base import topics
     from irldc_ros.bagio import deserialize, open_bag
     got = []
     node.create_subscription(topics.EXPERIENCE.type, "replayed/experience", lambda msg: got.append(list(msg.data)),
@@ -93,7 +93,7 @@ def test_player_replays_every_record_in_order_under_a_remapped_name(node, proces
 
 
 def test_player_keeps_the_recorded_timing_scaled_by_rate_from_the_start_offset(node, processes, tmp_path):
-    from irldc_ros import topics
+    from irldc_ros_base import topics
     from irldc_ros.bagio import deserialize, open_bag
     bag = open_bag(BAGS / "grid_short")
     t0 = bag.messages[0].t_ns
@@ -128,8 +128,8 @@ def test_offline_estimate_equals_the_live_estimator_fed_the_same_bag(node, proce
     on the §7 transition model the session record names, as offline."""
     from std_srvs.srv import Trigger
     from irldc_core.estimator import PARAMETERS
-    from irldc_ros import topics
-    from irldc_ros.diagnostics import status_values
+    from irldc_ros_base import topics
+    from irldc_ros_base.diagnostics import status_values
     offline = replayed(BAGS / name)
     p = offline["parameters"]
     model = ["-p", f"transition_model:={offline['transition_model']}"] if offline["transition_model"] else []

@@ -11,8 +11,8 @@ import pytest
 from irldc_core import GridWorld
 from irldc_ros import experience_log as xlog
 from irldc_ros import messages as m
-from irldc_ros import topics
 from irldc_ros.reward_map import cell_rewards
+from irldc_ros_base import topics
 
 from web_helpers import open_page, screenshot, start_teach_web, web_diag
 

@@ -13,7 +13,7 @@ from urllib.parse import urlsplit
 
 import pytest
 
-from irldc_ros import topics
+from irldc_ros_base import topics
 
 from web_helpers import open_page, start_teach_web, web_diag
 

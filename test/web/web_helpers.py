@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from irldc_ros import topics
+from irldc_ros_base import topics
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "out" / "test-artifacts"     # screenshots kept from the run
 

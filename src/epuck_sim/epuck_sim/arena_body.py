@@ -37,13 +37,13 @@ import json
 import math
 from typing import Optional
 
-from geometry_msgs.msg import PoseStamped, Twist
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import Twist
 from std_srvs.srv import Trigger
 
 from irldc_core.domains.arena import ArenaWorld
+from irldc_ros_base import topics
+from irldc_ros_base.conversions import quaternion_yaw
 
-from . import ros_common as rc
 from .primitives import LocalisationWatchdog, MotionPrimitive, PoseFuser, PrimitiveParams
 
 
@@ -70,9 +70,9 @@ class ArenaBody:
         self.respawn_since = None        # time reset() asked for a respawn; None when not respawning
         self.respawn_future = None
         self.respawned_at = None         # poses stamped after this show the robot where it was put
-        self.pub_cmd = node.create_publisher(Twist, rc.CMD_VEL, rc.RELIABLE_10)
-        node.create_subscription(PoseStamped, rc.POSE, self.on_pose, rc.SENSOR)
-        node.create_subscription(Odometry, rc.ODOM, self.on_odom, rc.SENSOR)
+        self.pub_cmd = topics.publisher(node, topics.CMD_VEL)
+        topics.subscription(node, topics.POSE, self.on_pose)
+        topics.subscription(node, topics.ODOM, self.on_odom)
         self.timer = node.create_timer(1.0 / control_rate, self.on_control)
         # Re-armed by every pose: fires exactly lost_timeout after the last one, not on the next
         # control tick, so the robot stops within lost_timeout (plus one clock tick) of losing sight.
@@ -85,9 +85,9 @@ class ArenaBody:
     def on_pose(self, msg):
         p, q = msg.pose.position, msg.pose.orientation
         values = (p.x, p.y, q.x, q.y, q.z, q.w)
-        if msg.header.frame_id != rc.ARENA_FRAME or not all(math.isfinite(v) for v in values):
+        if msg.header.frame_id != topics.ARENA_FRAME or not all(math.isfinite(v) for v in values):
             self.counters["poses rejected"] += 1
-            self.node.get_logger().warning(f"rejected {rc.POSE}: frame {msg.header.frame_id!r}, "
+            self.node.get_logger().warning(f"rejected {topics.POSE.name}: frame {msg.header.frame_id!r}, "
                                            f"values {values} (frame 'arena', finite values expected)")
             return
         t_fix = _seconds(msg.header.stamp)
@@ -95,7 +95,7 @@ class ArenaBody:
             if self.respawned_at is None or t_fix <= self.respawned_at:
                 return                    # taken before the robot was put down: not where it is now
             self.respawn_since = self.respawned_at = None
-        self.fuser.add_fix(t_fix, (p.x, p.y, rc.quaternion_yaw(q)))
+        self.fuser.add_fix(t_fix, (p.x, p.y, quaternion_yaw(q)))
         self.watchdog.feed(self.now())
         self.lost_timer.reset()
         self.lost_latched = False
@@ -104,7 +104,7 @@ class ArenaBody:
     def on_odom(self, msg):
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
         if all(math.isfinite(v) for v in (p.x, p.y, q.z, q.w)):
-            self.fuser.add_odometry(_seconds(msg.header.stamp), (p.x, p.y, rc.quaternion_yaw(q)))
+            self.fuser.add_odometry(_seconds(msg.header.stamp), (p.x, p.y, quaternion_yaw(q)))
 
     # ---- the body interface (irldc_ros.bodies)
     def localised(self):
@@ -195,7 +195,7 @@ class ArenaBody:
             self.was_lost = lost
             if lost:
                 self.counters["localisation lost"] += 1
-                self.node.get_logger().warning(f"localisation lost (no {rc.POSE} for "
+                self.node.get_logger().warning(f"localisation lost (no {topics.POSE.name} for "
                                                f"{self.watchdog.timeout:g} s): robot stopped, waiting")
             else:
                 self.node.get_logger().info("localisation back")

@@ -20,20 +20,23 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from irldc_core.domains.arena import ArenaWorld, save_transition_model
-from irldc_core.failures import command
+from irldc_core.failures import ConfigError
 from irldc_core.transitions import count_triplets
+from irldc_ros_base.node_main import run_node
+from irldc_ros_base.params import declare
 
-from . import ros_common as rc
 from .arena_body import ArenaBody
 
 
+class TripletLogError(ConfigError):
+    """A triplet log that cannot be resumed (names the file and the line)."""
+
+
 def read_log(path, world):
-    """Triplets ``(N, 3)`` from a CSV log; ``ValueError`` naming the file and line."""
+    """Triplets ``(N, 3)`` from a CSV log; :class:`TripletLogError` naming the file and line."""
     rows = []
     for number, line in enumerate(Path(path).read_text().splitlines(), start=1):
         if not line.strip() or line.startswith("#"):
@@ -41,27 +44,29 @@ def read_log(path, world):
         try:
             s, a, s2 = (int(v) for v in line.split(","))
         except ValueError:
-            raise ValueError(f"{path}: line {number}: expected 'state,action,next_state', got {line!r}") from None
+            raise TripletLogError(f"{path}: line {number}: expected 'state,action,next_state', got {line!r}") from None
         if not (0 <= s < world.n_states and 0 <= a < world.n_actions and 0 <= s2 < world.n_states):
-            raise ValueError(f"{path}: line {number}: ({s}, {a}, {s2}) is outside {world.name}")
+            raise TripletLogError(f"{path}: line {number}: ({s}, {a}, {s2}) is outside {world.name}")
         rows.append((s, a, s2))
     return np.array(rows, dtype=np.int64).reshape(-1, 3)
 
 
 class Collector(Node):
+    prog = "collect_transitions"
+
     def __init__(self, **kwargs):
         super().__init__("collect_transitions", **kwargs)
-        domain = rc.declare(self, "domain_file", "arena_a", "arena domain YAML or shipped name", read_only=True)
-        self.target = rc.declare(self, "actions", 200, "triplets to collect (this run plus a resumed log)",
+        domain = declare(self, "domain_file", "arena_a", "arena domain YAML or shipped name", read_only=True)
+        self.target = declare(self, "actions", 200, "triplets to collect (this run plus a resumed log)",
                                  lo=1, hi=10**7, read_only=True)
-        self.log_path = Path(rc.declare(self, "log", "out/arena_transitions/triplets.csv",
+        self.log_path = Path(declare(self, "log", "out/arena_transitions/triplets.csv",
                                         "CSV log of state,action,next_state (appended, flushed)", read_only=True))
-        self.model_path = Path(rc.declare(self, "model", "out/arena_transitions/model.npz",
+        self.model_path = Path(declare(self, "model", "out/arena_transitions/model.npz",
                                           "where the §7 model is written at the end", read_only=True))
-        self.alpha = rc.declare(self, "alpha", 0.1, "Dirichlet weight of the nominal prior (§7)", lo=1e-6, hi=100.0,
+        self.alpha = declare(self, "alpha", 0.1, "Dirichlet weight of the nominal prior (§7)", lo=1e-6, hi=100.0,
                                 read_only=True)
-        resume = rc.declare(self, "resume", False, "continue the log instead of starting a new one", read_only=True)
-        seed = rc.declare(self, "seed", 0, "random seed (ties between least-tried actions)", lo=0, hi=2**31 - 1,
+        resume = declare(self, "resume", False, "continue the log instead of starting a new one", read_only=True)
+        seed = declare(self, "seed", 0, "random seed (ties between least-tried actions)", lo=0, hi=2**31 - 1,
                           read_only=True)
         self.world = ArenaWorld(domain)
         self.rng = np.random.default_rng(seed)
@@ -75,13 +80,13 @@ class Collector(Node):
             self.log.flush()
         self.body = ArenaBody(self, self.world)
         self.current = None               # (state, action) being executed
-        self.done = len(self.triplets) >= self.target
+        self.finished = len(self.triplets) >= self.target
         self.create_timer(0.05, self.on_tick)
         self.get_logger().info(f"collecting {self.target} triplets in {self.world.name} "
                                f"({len(self.triplets)} already logged) into {self.log_path}")
 
     def on_tick(self):
-        if self.done:
+        if self.finished:
             return
         if self.current is not None:
             next_state = self.body.poll()
@@ -95,7 +100,7 @@ class Collector(Node):
             self.counts[s, a] += 1
             if len(self.triplets) % 10 == 0:
                 self.get_logger().info(f"{len(self.triplets)}/{self.target} triplets")
-            self.done = len(self.triplets) >= self.target
+            self.finished = len(self.triplets) >= self.target
             return
         s = self.body.state()
         if s is None:
@@ -105,7 +110,12 @@ class Collector(Node):
         self.current = (s, a)
         self.body.execute(a)
 
-    def save(self):
+    def shutdown(self):
+        """Stop the wheels (the context is still valid)."""
+        self.body.stop()
+
+    def close(self):
+        """Write the model from what was logged (at the end, also after Ctrl-C)."""
         self.log.close()
         self.model_path.parent.mkdir(parents=True, exist_ok=True)
         save_transition_model(self.model_path, self.world, self.triplets, alpha=self.alpha)
@@ -114,27 +124,8 @@ class Collector(Node):
                                f"{self.counts.size} (state, action) pairs tried")
 
 
-@command("collect_transitions")
 def main(args=None):
-    rclpy.init(args=args)
-    try:
-        node = Collector()
-    except (ValueError, OSError) as exc:
-        print(f"collect_transitions: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        while rclpy.ok() and not node.done:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if rclpy.ok():
-            node.body.stop()
-        node.save()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(Collector, args)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ Time: the node owns simulated time and publishes it on ``clock``; every other
 node runs with ``use_sim_time``. Each tick of a steady wall timer advances the
 simulation by ``tick`` seconds; ``real_time_factor`` paces the ticks
 (``0`` = as fast as the machine allows). Stamps are made from the simulation's
-integer nanoseconds (:func:`epuck_sim.ros_common.stamp`), so every stream runs forward.
+integer nanoseconds (:func:`irldc_ros_base.conversions.stamp`), so every stream runs forward.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -37,18 +37,20 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_srvs.srv import Trigger
 
 from irldc_core.domains.arena import ArenaWorld
+from irldc_ros_base import topics
+from irldc_ros_base.conversions import stamp, yaw_quaternion
+from irldc_ros_base.diagnostics import Diagnostics
+from irldc_ros_base.node_main import run_node
+from irldc_ros_base.params import declare
 
-from . import ros_common as rc
 from .simulation import ArenaSim, CameraModel
 
 
-RESPAWN = "sim/respawn"          # std_srvs/Trigger
-
-
 class SimNode(Node):
+    prog = "sim"
+
     def __init__(self, **kwargs):
         super().__init__("sim", **kwargs)
-        declare = rc.declare
         domain = declare(self, "domain_file", "arena_a", "arena domain YAML, or the name of one shipped with "
                          "irldc_core (arena_a, arena_b)", read_only=True)
         start = declare(self, "start", [-1, -1, -1], "[row, col, heading] to start in; -1s: sampled from "
@@ -85,17 +87,17 @@ class SimNode(Node):
         self.world = world
         self.start_rng = np.random.default_rng(seed + 1)
 
-        self.pub_odom = self.create_publisher(Odometry, rc.ODOM, rc.SENSOR)
-        self.pub_image = self.create_publisher(Image, rc.IMAGE, rc.SENSOR)
-        self.pub_info = self.create_publisher(CameraInfo, rc.CAMERA_INFO, rc.SENSOR)
-        self.pub_truth = self.create_publisher(PoseStamped, rc.GROUND_TRUTH, rc.SENSOR)
-        self.pub_clock = self.create_publisher(ClockMsg, rc.CLOCK, 10)
-        self.create_subscription(Twist, rc.CMD_VEL, self.on_cmd_vel, rc.RELIABLE_10)
+        self.pub_odom = topics.publisher(self, topics.ODOM)
+        self.pub_image = topics.publisher(self, topics.IMAGE)
+        self.pub_info = topics.publisher(self, topics.CAMERA_INFO)
+        self.pub_truth = topics.publisher(self, topics.GROUND_TRUTH)
+        self.pub_clock = topics.publisher(self, topics.CLOCK)
+        topics.subscription(self, topics.CMD_VEL, self.on_cmd_vel)
         self.add_on_set_parameters_callback(self.on_set_parameters)
-        self.create_service(Trigger, RESPAWN, self.on_respawn)
+        self.create_service(Trigger, topics.RESPAWN, self.on_respawn)
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.diag = rc.Diagnostics(self, hardware_id=f"epuck_sim/{world.name}", clock=steady)
+        self.diag = Diagnostics(self, hardware_id=f"epuck_sim/{world.name}", clock=steady)
         self.timer = self.create_timer(self._period(rtf), self.on_tick, clock=steady)
         self.next_frame = 0.0
         self.last_cmd = None
@@ -103,7 +105,6 @@ class SimNode(Node):
         self.wall_start, self.sim_start = time.monotonic(), self.sim.time
         for key in ("frames", "cmd_vel received"):
             self.diag.set(key, 0)
-        self.diag.status(rc.DiagnosticStatus.OK, "running")
         gt = self.sim.ground_truth()
         self.get_logger().info(
             f"e-puck in {world.name} ({world.rows}x{world.cols} cells of {world.cell_size:.3f} m) at "
@@ -143,7 +144,8 @@ class SimNode(Node):
     def on_cmd_vel(self, msg):
         v, w = msg.linear.x, msg.angular.z
         if not (math.isfinite(v) and math.isfinite(w)):
-            self.diag.reject(rc.CMD_VEL, f"non-finite twist ({v}, {w})")
+            self.diag.reject(topics.CMD_VEL.name, f"{topics.CMD_VEL.name}: non-finite twist ({v}, {w})",
+                             "not_finite")
             return
         self.sim.command(v, w)
         self.last_cmd = self.sim.time
@@ -155,7 +157,7 @@ class SimNode(Node):
             sim.command(0.0, 0.0)
             self.last_cmd = None
         sim.step(self.tick)
-        now = rc.stamp(sim.time_ns)
+        now = stamp(sim.time_ns)
         self.pub_clock.publish(ClockMsg(clock=now))
         self.publish_odometry(now)
         self.publish_truth(now)
@@ -169,18 +171,18 @@ class SimNode(Node):
     def publish_odometry(self, now):
         o = self.sim.odometry()
         msg = Odometry()
-        msg.header.stamp, msg.header.frame_id, msg.child_frame_id = now, rc.ODOM_FRAME, rc.BASE_FRAME
+        msg.header.stamp, msg.header.frame_id, msg.child_frame_id = now, topics.ODOM_FRAME, topics.BASE_FRAME
         msg.pose.pose.position.x, msg.pose.pose.position.y = o.x, o.y
-        msg.pose.pose.orientation = rc.yaw_quaternion(o.yaw)
+        msg.pose.pose.orientation = yaw_quaternion(o.yaw)
         msg.twist.twist.linear.x, msg.twist.twist.angular.z = o.v, o.w
         self.pub_odom.publish(msg)
 
     def publish_truth(self, now):
         g = self.sim.ground_truth()
         msg = PoseStamped()
-        msg.header.stamp, msg.header.frame_id = now, rc.ARENA_FRAME
+        msg.header.stamp, msg.header.frame_id = now, topics.ARENA_FRAME
         msg.pose.position.x, msg.pose.position.y = g.x, g.y
-        msg.pose.orientation = rc.yaw_quaternion(g.yaw)
+        msg.pose.orientation = yaw_quaternion(g.yaw)
         self.pub_truth.publish(msg)
 
     def publish_camera(self, now):
@@ -192,7 +194,7 @@ class SimNode(Node):
             data = self.sim.render().tobytes()
         self.render_seconds += time.perf_counter() - started
         img = Image(height=cam.height, width=cam.width, encoding="rgb8", is_bigendian=0, step=cam.width * 3)
-        img.header.stamp, img.header.frame_id = now, rc.CAMERA_FRAME
+        img.header.stamp, img.header.frame_id = now, topics.CAMERA_FRAME
         img.data = data
         self.pub_image.publish(img)
         K = cam.K
@@ -208,8 +210,13 @@ class SimNode(Node):
         self.diag.set("camera covered", self.covered)
 
 
+    def close(self):
+        """Disconnect the simulation (:func:`irldc_ros_base.node_main.run_node` calls it at the end)."""
+        self.sim.close()
+
+
 def main(args=None):
-    return rc.run(SimNode, args, cleanup=lambda node: node.sim.close())
+    return run_node(SimNode, args)
 
 
 if __name__ == "__main__":

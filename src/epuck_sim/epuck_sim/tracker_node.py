@@ -22,36 +22,41 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from sensor_msgs.msg import CameraInfo, Image
 
-from irldc_core.domains.spec import load_domain
+from irldc_core.domains.spec import DomainError, load_domain
+from irldc_ros_base import topics
+from irldc_ros_base.conversions import yaw_quaternion
+from irldc_ros_base.diagnostics import Diagnostics
+from irldc_ros_base.node_main import run_node
+from irldc_ros_base.params import declare
 
-from . import ros_common as rc
 from . import tracking
 from .simulation import MARKER_HEIGHT
 
 
 class TrackerNode(Node):
+    prog = "tracker"
+
     def __init__(self, **kwargs):
         super().__init__("tracker", **kwargs)
-        domain = rc.declare(self, "domain_file", "arena_a", "arena domain YAML (for the arena's size in metres), "
+        domain = declare(self, "domain_file", "arena_a", "arena domain YAML (for the arena's size in metres), "
                             "or the name of one shipped with irldc_core", read_only=True)
-        self.marker_height = rc.declare(self, "marker_height", MARKER_HEIGHT, "height of the top-plate markers "
+        self.marker_height = declare(self, "marker_height", MARKER_HEIGHT, "height of the top-plate markers "
                                         "above the floor, m", lo=0.0, hi=0.5)
-        self.recalibrate_every = rc.declare(self, "recalibrate_every", 300, "frames between re-calibrations "
+        self.recalibrate_every = declare(self, "recalibrate_every", 300, "frames between re-calibrations "
                                             "from the arena frame (the camera may be bumped)", lo=1, hi=100000)
         spec = load_domain(domain)
         if spec.kind != "arena":
-            raise ValueError(f"{spec.source}: kind is {spec.kind!r}, the tracker needs an arena")
+            raise DomainError(spec.source, "kind", f"{spec.kind!r}: the tracker needs an arena")
         self.arena_size = (spec.cols * spec.cell_size, spec.rows * spec.cell_size)
         self.K = None
         self.calibration = None
         self.since_calibration = 0
         self.window = []                   # found / not found over the last diagnostics period
-        self.pub_pose = self.create_publisher(PoseStamped, rc.POSE, rc.SENSOR)
-        self.create_subscription(CameraInfo, rc.CAMERA_INFO, self.on_camera_info, rc.SENSOR)
-        self.create_subscription(Image, rc.IMAGE, self.on_image, rc.SENSOR)
-        self.diag = rc.Diagnostics(self, hardware_id="overhead_camera")
+        self.pub_pose = topics.publisher(self, topics.POSE)
+        topics.subscription(self, topics.CAMERA_INFO, self.on_camera_info)
+        topics.subscription(self, topics.IMAGE, self.on_image)
+        self.diag = Diagnostics(self, hardware_id="overhead_camera")
         self.create_timer(1.0, self.update_status)
         for key in ("frames", "poses published", "robot not found", "calibrations", "calibration failures"):
             self.diag.set(key, 0)
@@ -63,7 +68,8 @@ class TrackerNode(Node):
     def on_camera_info(self, msg):
         K = np.array(msg.k, dtype=np.float64).reshape(3, 3)
         if not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0 or K[2, 2] != 1.0:
-            self.diag.reject(rc.CAMERA_INFO, f"intrinsics K = {list(msg.k)} are not a camera matrix")
+            self.diag.reject(topics.CAMERA_INFO.name, f"{topics.CAMERA_INFO.name}: intrinsics K = {list(msg.k)} "
+                             "are not a camera matrix", "bad_intrinsics")
             return
         if self.K is None or not np.array_equal(K, self.K):
             self.K, self.calibration = K, None
@@ -92,9 +98,9 @@ class TrackerNode(Node):
                 self.diag.set("last miss", "markers not found")
         else:
             out = PoseStamped()
-            out.header.stamp, out.header.frame_id = msg.header.stamp, rc.ARENA_FRAME
+            out.header.stamp, out.header.frame_id = msg.header.stamp, topics.ARENA_FRAME
             out.pose.position.x, out.pose.position.y = pose.x, pose.y
-            out.pose.orientation = rc.yaw_quaternion(pose.yaw)
+            out.pose.orientation = yaw_quaternion(pose.yaw)
             self.pub_pose.publish(out)
             self.diag.count("poses published")
         self.processing += time.perf_counter() - started
@@ -103,11 +109,12 @@ class TrackerNode(Node):
     def decode(self, msg):
         """The image as (h, w, 3) rgb uint8, or None (rejected and counted)."""
         if msg.encoding not in ("rgb8", "bgr8"):
-            self.diag.reject(rc.IMAGE, f"encoding {msg.encoding!r}: expected rgb8 or bgr8")
+            self.diag.reject(topics.IMAGE.name, f"{topics.IMAGE.name}: encoding {msg.encoding!r}: expected rgb8 "
+                             "or bgr8", "bad_encoding")
             return None
         if msg.height == 0 or msg.width == 0 or msg.step < 3 * msg.width or len(msg.data) != msg.step * msg.height:
-            self.diag.reject(rc.IMAGE, f"{msg.width}x{msg.height}, step {msg.step}, {len(msg.data)} bytes: "
-                             "inconsistent")
+            self.diag.reject(topics.IMAGE.name, f"{topics.IMAGE.name}: {msg.width}x{msg.height}, step {msg.step}, "
+                             f"{len(msg.data)} bytes: inconsistent", "bad_size")
             return None
         rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)
         rgb = rows[:, :3 * msg.width].reshape(msg.height, msg.width, 3)
@@ -127,7 +134,7 @@ class TrackerNode(Node):
 
 
 def main(args=None):
-    return rc.run(TrackerNode, args)
+    return run_node(TrackerNode, args)
 
 
 if __name__ == "__main__":

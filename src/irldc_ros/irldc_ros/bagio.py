@@ -54,7 +54,9 @@ from rosbags.rosbag2.storage_mcap import Channel, McapWriter, PendingChunk, writ
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 
-from . import bagcheck, topics
+from irldc_ros_base import topics
+
+from . import bagcheck
 
 STORAGES = ("mcap", "sqlite3")
 METADATA_VERSION = 9
@@ -77,7 +79,7 @@ def _spec(topic: topics.Topic) -> TopicSpec:
 
 
 # ARCHITECTURE.md, "Topics": what a session bag holds, with the contract's types and QoS
-# (taken from irldc_ros.topics, the one definition the nodes use).
+# (taken from irldc_ros_base.topics, the one definition the nodes use).
 SESSION_TOPICS: Tuple[TopicSpec, ...] = tuple(_spec(t) for t in topics.ALL if t is not topics.DIAGNOSTICS)
 CAMERA_TOPICS: Tuple[TopicSpec, ...] = (
     TopicSpec("overhead_camera/image_raw", "sensor_msgs/msg/Image", qos_profile_sensor_data),

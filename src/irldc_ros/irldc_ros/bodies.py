@@ -21,7 +21,7 @@ The learner calls ``execute`` then ``poll`` on every tick of its timer until
 e-puck's closed-loop primitives) without blocking the executor. A body that
 needs ROS I/O (``epuck/pose`` in, ``cmd_vel`` out) receives the node in its
 constructor and creates its own subscriptions and publishers with
-:mod:`irldc_ros.topics`; an arena body should return ``None`` from
+:mod:`irldc_ros_base.topics`; an arena body should return ``None`` from
 ``state()``/``poll()`` and stop the robot when the pose stops arriving.
 
 :class:`GridBody` (``domain_mode: grid``) steps the grid world itself with

@@ -46,13 +46,13 @@ from geometry_msgs.msg import Twist
 from rclpy.node import Node
 
 from irldc_core.framework import EXPLORATION, choose_action
+from irldc_ros_base import topics
+from irldc_ros_base.diagnostics import Diagnostics
+from irldc_ros_base.node_main import run_node
+from irldc_ros_base.params import declare, guard_choices
 
 from . import messages as m
-from . import topics
 from .bodies import DOMAIN_MODES, load_world, make_body
-from .diagnostics import Diagnostics
-from .params import declare, guard_choices
-from .runner import run_node
 
 
 class Pending:

@@ -6,7 +6,7 @@
 
 Publishes every message of the bag (MCAP or sqlite3, also one a killed
 recorder left) as the serialised CDR it was recorded as, with the contract's
-QoS for the contract's topics (``irldc_ros.topics``) and the recorded offered
+QoS for the contract's topics (``irldc_ros_base.topics``) and the recorded offered
 QoS otherwise. Timing follows the node clock: the original gaps divided by
 ``--rate``, or none with ``--as-fast-as-possible`` (keep-all topics —
 ``irldc/experience``, ``irldc/critique`` — lose nothing; a subscriber with a
@@ -34,9 +34,9 @@ from rclpy.qos import ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from irldc_core.failures import command
+from irldc_ros_base.node_main import Stop, raise_stop
 
 from . import bagio
-from .runner import Stop, _raise_stop
 
 ACK_TIMEOUT = 2.0          # seconds
 # A match is seen first by the publisher; a volatile sample sent before the subscriber's side has
@@ -195,7 +195,7 @@ def main(args=None):
         return 1
     strip = (lambda names: {n.lstrip("/") for n in names} if names else None)
     rclpy.init(args=ros_argv, signal_handler_options=SignalHandlerOptions.NO)
-    previous = signal.signal(signal.SIGTERM, _raise_stop)
+    previous = signal.signal(signal.SIGTERM, raise_stop)
     node = None
     status = 0
     try:

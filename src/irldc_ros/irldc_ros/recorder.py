@@ -29,11 +29,11 @@ from rclpy.qos import QoSProfile
 from rclpy.utilities import remove_ros_args
 
 from irldc_core.failures import command
+from irldc_ros_base.diagnostics import Diagnostics
+from irldc_ros_base.node_main import run_node
+from irldc_ros_base.params import ParameterError, declare
 
 from . import bagio
-from .diagnostics import Diagnostics
-from .params import ParameterError, declare
-from .runner import run_node
 
 FLUSH_AT_ONCE = ("irldc/experience", "irldc/session")   # an experience record carries its critique
 READER_DEPTH = 100      # deeper than the publishers' keep-last depth: a busy recorder drops nothing

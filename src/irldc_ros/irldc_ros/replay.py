@@ -46,10 +46,10 @@ from irldc_core import DomainError, Scorer, load_domain
 from irldc_core.failures import command
 from irldc_core.estimator import UPDATE_MODES, Estimator, ModeChange, parameters
 from irldc_core.domains.spec import builtin_domain_path
+from irldc_ros_base import topics
 
 from . import bagio
 from . import messages as m
-from . import topics
 from .bodies import DomainNotSupported, ModelFileError, file_sha256, load_world, planning_mdp
 
 SCHEDULES = ("estimator", "final")

@@ -48,15 +48,15 @@ from std_srvs.srv import Trigger
 
 from irldc_core import active, soft_solve
 from irldc_core.estimator import PARAMETERS, Estimator, ModeChange, StepOrderError
+from irldc_ros_base import topics
+from irldc_ros_base.diagnostics import Diagnostics
+from irldc_ros_base.node_main import run_node
+from irldc_ros_base.params import declare
 
 from . import experience_log as xlog
 from . import messages as m
-from . import topics
 from .bodies import file_sha256, load_world, planning_mdp
-from .diagnostics import Diagnostics
-from .params import declare
 from .reward_map import reward_map
-from .runner import run_node
 
 
 class RewardEstimator(Node):

@@ -311,7 +311,7 @@ def make_monitor(world, scorer, sim_time=False):
     from std_srvs.srv import Trigger
 
     from . import messages as m
-    from . import topics
+    from irldc_ros_base import topics
 
     class Monitor(Node):
         """Follows the session: critiques used, θ after each update, the teacher's mode; grabs a camera frame."""
@@ -360,10 +360,8 @@ def make_monitor(world, scorer, sim_time=False):
 
         # ---- one camera frame with the pose the tracker found in it (arena only, at the end)
         def start_capture(self):
-            from epuck_sim import ros_common as rc
-            from sensor_msgs.msg import CameraInfo, Image
-            self.create_subscription(Image, rc.IMAGE, self.on_image, rc.SENSOR)
-            self.create_subscription(CameraInfo, rc.CAMERA_INFO, self.on_camera_info, rc.SENSOR)
+            topics.subscription(self, topics.IMAGE, self.on_image)
+            topics.subscription(self, topics.CAMERA_INFO, self.on_camera_info)
             topics.subscription(self, topics.POSE, self.on_pose)
 
         def on_camera_info(self, msg):
@@ -378,7 +376,7 @@ def make_monitor(world, scorer, sim_time=False):
             self._match()
 
         def on_pose(self, msg):
-            from epuck_sim.ros_common import quaternion_yaw
+            from irldc_ros_base.conversions import quaternion_yaw
             p = msg.pose
             self.poses[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = (
                 p.position.x, p.position.y, quaternion_yaw(p.orientation))
@@ -456,11 +454,12 @@ def main(argv=None):
     from rclpy.signals import SignalHandlerOptions
     from tqdm import tqdm
 
-    from .runner import CONFIG_ERRORS, Stop, _raise_stop
+    from irldc_core.failures import ConfigError
+    from irldc_ros_base.node_main import Stop, raise_stop
 
     children = Children()
     nodes = []
-    previous = signal.signal(signal.SIGTERM, _raise_stop)
+    previous = signal.signal(signal.SIGTERM, raise_stop)
     # In one process the nodes log to this terminal: only warnings, unless --verbose.
     local_args = ros_args + ([] if args.verbose else ["--log-level", "warn"])
     rclpy.init(args=None if plan.processes else local_args, signal_handler_options=SignalHandlerOptions.NO)
@@ -503,7 +502,7 @@ def main(argv=None):
                 overrides = [Parameter(k, value=v) for k, v in params[name].items()]
                 try:
                     nodes.append(cls(parameter_overrides=overrides))
-                except CONFIG_ERRORS as exc:
+                except ConfigError as exc:
                     print(f"irldc-session: {exc}", file=sys.stderr)
                     return 2
         for node in nodes + [monitor]:

@@ -31,13 +31,13 @@ from rclpy.node import Node
 from irldc_core import Scorer, SimulatedTeacher, optimal_actions
 from irldc_core.points import parse_point
 from irldc_core.teachers import teacher_policy_table
+from irldc_ros_base import topics
+from irldc_ros_base.diagnostics import Diagnostics
+from irldc_ros_base.node_main import run_node
+from irldc_ros_base.params import ParameterError, declare
 
 from . import messages as m
-from . import topics
 from .bodies import load_world, planning_mdp
-from .diagnostics import Diagnostics
-from .params import ParameterError, declare
-from .runner import run_node
 
 DEMO_MODELS = ("habitual", "random")
 RESEND_AFTER = 3.0      # seconds without a new state before a demonstration is sent again

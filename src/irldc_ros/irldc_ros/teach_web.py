@@ -56,19 +56,20 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 
 from irldc_core import Scorer
+from irldc_ros_base import topics
+from irldc_ros_base.conversions import quaternion_yaw
+from irldc_ros_base.diagnostics import Diagnostics, status_values
+from irldc_ros_base.node_main import run_node
+from irldc_ros_base.params import declare
 
 from . import messages as m
-from . import topics
 from .bodies import DomainNotSupported, load_world, planning_mdp
-from .diagnostics import Diagnostics, status_values
-from .params import declare
 from .reward_map import cell_rewards
-from .runner import run_node
 from .teleop_key import ACTION_KEYS, CRITIQUE_KEYS, HEADINGS, MODE_KEYS, describe
 from .web_server import WebServer, is_loopback
 
 WS_TOPIC = "websocket"             # the diagnostics key of what arrives from the page
-IMAGE_TOPIC = "overhead_camera/image_raw"
+IMAGE_TOPIC = topics.IMAGE.name
 # Arrow keys for the domain's actions, beside the keyboard teacher's letters (ACTION_KEYS).
 ARROW_KEYS = {
     "grid": {"ArrowUp": 0, "ArrowDown": 1, "ArrowLeft": 2, "ArrowRight": 3},
@@ -397,8 +398,6 @@ class CameraFeed:
     RECALIBRATE = 30           # frames to wait before trying again when the arena frame is not found
 
     def __init__(self, node: TeachWeb):
-        from epuck_sim import ros_common as rc
-        from sensor_msgs.msg import CameraInfo, Image
         self.node = node
         self.K = None
         self.calibration = None
@@ -407,15 +406,14 @@ class CameraFeed:
         # A token bucket of two frames: frames that arrive unevenly (a loaded sim) still go out at
         # min(source rate, camera_fps); a plain "period since the last one" would drop every late one.
         self.credit, self.last_image = 0.0, time.monotonic()
-        node.create_subscription(Image, rc.IMAGE, self.on_image, rc.SENSOR)
-        node.create_subscription(CameraInfo, rc.CAMERA_INFO, self.on_camera_info, rc.SENSOR)
+        topics.subscription(node, topics.IMAGE, self.on_image)
+        topics.subscription(node, topics.CAMERA_INFO, self.on_camera_info)
         topics.subscription(node, topics.POSE, self.on_pose)
 
     def on_camera_info(self, msg):
         self.K = np.array(msg.k, dtype=float).reshape(3, 3)
 
     def on_pose(self, msg):
-        from epuck_sim.ros_common import quaternion_yaw
         p = msg.pose
         self.pose = (p.position.x, p.position.y, quaternion_yaw(p.orientation))
         self.node.web.send("pose", {"x": p.position.x, "y": p.position.y, "yaw": self.pose[2]})

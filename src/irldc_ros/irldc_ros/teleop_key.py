@@ -36,13 +36,13 @@ from irldc_core import load_domain
 from irldc_core.domains.highway import HighwayWorld
 from irldc_core.domains.highway_view import render_road
 from irldc_core.failures import command
+from irldc_ros_base import topics
+from irldc_ros_base.diagnostics import Diagnostics
+from irldc_ros_base.node_main import Stop, build_node, raise_stop
+from irldc_ros_base.params import declare
 
 from . import messages as m
-from . import topics
 from .bodies import DomainNotSupported
-from .diagnostics import Diagnostics
-from .params import declare
-from .runner import Stop, _raise_stop, build_node
 
 # key -> action index, per domain kind (the numbering contract of ARCHITECTURE.md)
 ACTION_KEYS = {
@@ -234,7 +234,7 @@ def main(args=None):
         print("teleop_key: needs an interactive terminal (stdin is not a tty)", file=sys.stderr)
         return 2
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    previous = signal.signal(signal.SIGTERM, _raise_stop)
+    previous = signal.signal(signal.SIGTERM, raise_stop)
     node = build_node(TeleopKey, "teleop_key")
     if node is None:
         rclpy.try_shutdown()

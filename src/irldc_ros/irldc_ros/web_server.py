@@ -24,7 +24,8 @@ import threading
 from pathlib import Path
 from urllib.parse import urlsplit
 
-from .params import ParameterError
+from irldc_ros_base.params import ParameterError
+
 
 WEB_DIR = Path(__file__).resolve().parent / "web"
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "[::1]", "::1")

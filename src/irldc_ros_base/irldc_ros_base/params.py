@@ -3,22 +3,26 @@
 ``declare(node, name, default, description, ...)`` declares one parameter with a
 ``ParameterDescriptor`` (description, numeric range, read-only flag, the allowed
 choices in ``additional_constraints``) and returns its value; a value outside
-the choices raises :class:`ParameterError` naming the parameter. Values come
-from ``--params-file config/<node>.yaml``, ``-p name:=value`` or in-process
-overrides, in the usual ROS 2 order.
+the range or the choices, or of the wrong type, raises :class:`ParameterError`
+naming the parameter. Values come from ``--params-file config/<node>.yaml``,
+``-p name:=value`` or in-process overrides, in the usual ROS 2 order.
 """
 
 from __future__ import annotations
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+from irldc_core.failures import ConfigError
 
 
-class ParameterError(ValueError):
-    pass
+class ParameterError(ConfigError):
+    """A parameter value the node cannot run with (the message names the parameter)."""
 
 
 def declare(node, name, default, description, *, lo=None, hi=None, choices=None, read_only=False):
+    """Declare ``name`` with its descriptor; return its value (range and choices checked)."""
     desc = ParameterDescriptor(description=description, read_only=read_only)
     if lo is not None or hi is not None:
         if isinstance(default, bool) or not isinstance(default, (int, float)):
@@ -29,7 +33,10 @@ def declare(node, name, default, description, *, lo=None, hi=None, choices=None,
             desc.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
     if choices:
         desc.additional_constraints = "one of: " + ", ".join(choices)
-    value = node.declare_parameter(name, default, desc).value
+    try:
+        value = node.declare_parameter(name, default, desc).value
+    except (InvalidParameterTypeException, InvalidParameterValueException) as exc:     # rclpy refused an override
+        raise ParameterError(f"parameter {name}: {exc.args[0]}") from None
     if choices and value not in choices:
         raise ParameterError(f"parameter {name}: {value!r} is not one of {', '.join(choices)}")
     if lo is not None and not lo <= value <= hi:

@@ -1,4 +1,4 @@
-"""The topic contract of ARCHITECTURE.md: relative names, message types and QoS.
+"""The topic contract of ARCHITECTURE.md ("Topics"): relative names, message types and QoS.
 
 Every node and tool takes its names and QoS from here, so that a late joiner
 (the recorder, RViz, a restarted node) matches what is published:
@@ -8,8 +8,10 @@ Every node and tool takes its names and QoS from here, so that a late joiner
   local, depth 1 (a late joiner gets the latest value);
 - ``irldc/critique``, ``irldc/experience``: reliable, keep all (nothing a
   teacher said or a robot did is dropped by the middleware);
-- ``irldc/decision``, ``irldc/teacher_action``, ``cmd_vel``: reliable, depth 10;
-- poses, odometry and camera topics: the sensor-data profile.
+- ``irldc/decision``, ``irldc/critique_request``, ``irldc/teacher_action``,
+  ``cmd_vel``: reliable, depth 10;
+- poses, odometry and camera topics: the sensor-data profile;
+- ``clock`` and ``diagnostics``: the default (depth 10).
 
 Names are relative, so ``--ros-args -r __ns:=/robot1`` moves a whole robot.
 """
@@ -23,6 +25,8 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Float64MultiArray, Int32, Int32MultiArray, String, UInt8
 from visualization_msgs.msg import MarkerArray
 
@@ -42,6 +46,7 @@ class Topic(NamedTuple):
     qos: object     # a QoSProfile, or a depth
 
 
+# ---- the learner, its teachers and its estimator
 MODE = Topic("irldc/mode", String, LATCHED)
 TEACHER_ACTION = Topic("irldc/teacher_action", UInt8, RELIABLE_10)
 STATE = Topic("irldc/state", Int32, LATCHED)
@@ -54,16 +59,37 @@ POLICY = Topic("irldc/policy", Float64MultiArray, LATCHED)
 # irldc/policy, published by the estimator while a subscriber wants it. Not in ALL (not recorded):
 # it is derived from the recorded experience.
 QUERY = Topic("irldc/query", Float64MultiArray, LATCHED)
+# Addition to the contract (README): whether a decision asks for a critique (active critiques in budget
+# mode), [step, requested], published by the learner before the decision. Not in ALL (not recorded):
+# replay does not read it.
+CRITIQUE_REQUEST = Topic("irldc/critique_request", Int32MultiArray, RELIABLE_10)
 REWARD_MAP = Topic("irldc/reward_map", MarkerArray, LATCHED)
 SESSION = Topic("irldc/session", String, LATCHED)
+
+# ---- the robot (the e-puck simulation, or a real e-puck driver and camera) and its tracker
 CMD_VEL = Topic("cmd_vel", Twist, RELIABLE_10)
 ODOM = Topic("odom", Odometry, SENSOR)
-POSE = Topic("epuck/pose", PoseStamped, SENSOR)
+IMAGE = Topic("overhead_camera/image_raw", Image, SENSOR)              # rgb8
+CAMERA_INFO = Topic("overhead_camera/camera_info", CameraInfo, SENSOR)
+POSE = Topic("epuck/pose", PoseStamped, SENSOR)                        # frame ARENA_FRAME
+GROUND_TRUTH = Topic("sim/ground_truth", PoseStamped, SENSOR)          # frame ARENA_FRAME; tests, benchmarks
+CLOCK = Topic("clock", Clock, DEFAULT_10)
+
+# ---- every node
 DIAGNOSTICS = Topic("diagnostics", DiagnosticArray, DEFAULT_10)
 
-UPDATE_REWARD = "irldc/update_reward"     # std_srvs/Trigger on the estimator
-RESET = "irldc/reset"                     # std_srvs/Trigger on the estimator
+# Services (std_srvs/Trigger).
+UPDATE_REWARD = "irldc/update_reward"     # on the estimator
+RESET = "irldc/reset"                     # on the estimator
+RESPAWN = "sim/respawn"                   # on the sim: the robot, at rest, on a start state
 
+# Frames.
+ARENA_FRAME = "arena"
+ODOM_FRAME = "odom"
+BASE_FRAME = "base_link"
+CAMERA_FRAME = "overhead_camera"
+
+# What a session records (irldc_ros.recorder).
 ALL = (MODE, TEACHER_ACTION, STATE, DECISION, CRITIQUE, EXPERIENCE, REWARD, POLICY, REWARD_MAP, SESSION,
        CMD_VEL, ODOM, POSE, DIAGNOSTICS)
 

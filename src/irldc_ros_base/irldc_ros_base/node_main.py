@@ -1,0 +1,99 @@
+"""``main()`` for the nodes: init, build, spin, stop cleanly, destroy, shutdown.
+
+A configuration problem while the node is built (any
+:class:`irldc_core.failures.ConfigError`: a bad domain or model file, a
+parameter outside its range or choices) prints one line naming it and exits
+with status 2, no traceback; any other failure is one line and status 1
+(:mod:`irldc_core.failures`, traceback with ``--verbose``). SIGINT and SIGTERM
+end the spin with the context still valid (rclpy's own handler shuts the
+context down under a running take, which ends in a traceback).
+
+What a node class may define for :func:`run_node`:
+
+- ``prog``: its name in error lines (default: the class name in lower case);
+- ``finished``: an attribute that turns true when the node's work is done (the
+  spin ends, exit 0);
+- ``shutdown()``: called at the end while the context is still valid, so it can
+  still publish (the learner and the keyboard teacher send a zero ``cmd_vel``);
+- ``close()``: called at the end in every case, after ``shutdown()`` and before the
+  node is destroyed (a simulation disconnects, a collector writes its model).
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from irldc_core.failures import CONFIG_ERROR_STATUS, ConfigError, command
+
+
+class Stop(Exception):
+    """Raised in the main thread by SIGTERM (:func:`raise_stop`)."""
+
+
+def raise_stop(signum, frame):
+    """A signal handler: raise :class:`Stop` (``signal.signal(signal.SIGTERM, raise_stop)``)."""
+    raise Stop(signal.Signals(signum).name)
+
+
+def build_node(cls, prog, **kwargs):
+    """Construct a node, or print a one-line configuration error and return None."""
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return None
+
+
+def node_prog(cls):
+    """A node class's name in error lines."""
+    return getattr(cls, "prog", cls.__name__.lower())
+
+
+def run_node(cls, args=None):
+    """Run a node to the end; its exit status (0, 2 for a configuration error, 1 for any other failure)."""
+    return command(node_prog(cls))(_run_node)(args, cls)
+
+
+def _run_node(args, cls):
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = signal.signal(signal.SIGTERM, raise_stop)
+    # Even when started with SIGINT ignored (a background job), stop cleanly when asked to.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    node = None
+    try:
+        node = build_node(cls, node_prog(cls))
+        if node is None:
+            return CONFIG_ERROR_STATUS
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        # spin_once with a timeout, not spin(): the wait must return now and then so that Python can
+        # run the SIGINT/SIGTERM handlers even when no timer fires (use_sim_time with /clock stopped).
+        while rclpy.ok() and not getattr(node, "finished", False):
+            executor.spin_once(timeout_sec=0.2)
+    except (KeyboardInterrupt, Stop, ExternalShutdownException):
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if node is not None:
+            _end(node)
+        rclpy.try_shutdown()
+    return 0
+
+
+def _end(node):
+    try:
+        hook = getattr(node, "shutdown", None)
+        if hook is not None and rclpy.ok():
+            hook()
+    finally:
+        try:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+        finally:
+            node.destroy_node()
