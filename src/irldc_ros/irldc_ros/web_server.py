@@ -26,7 +26,6 @@ from urllib.parse import urlsplit
 
 from irldc_ros_base.params import ParameterError
 
-
 WEB_DIR = Path(__file__).resolve().parent / "web"
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "[::1]", "::1")
 
