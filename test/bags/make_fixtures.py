@@ -1,6 +1,7 @@
 """Derive the small and the broken fixture bags from the recorded ``grid_good`` session.
 
     python test/bags/make_fixtures.py            # rewrites every derived bag below
+    python test/bags/make_fixtures.py --out DIR  # writes them into DIR instead (test_documented_commands)
 
 Each holds the topics that have messages in it and is written with
 :class:`irldc_ros.bagio.SessionBagWriter`, the writer the recorder uses, from
@@ -24,6 +25,7 @@ some readable); the others are one chunk (smaller):
 
 from __future__ import annotations
 
+import argparse
 import shutil
 import sys
 from pathlib import Path
@@ -115,32 +117,42 @@ def extra_topic_messages(store, messages):
     return out
 
 
-def main():
+def parser():
+    p = argparse.ArgumentParser(prog="make_fixtures.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", type=Path, default=HERE,
+                   help="folder for the derived bags (default: test/bags, beside grid_good)")
+    return p
+
+
+def main(argv=None):
+    out_dir = parser().parse_args(argv).out
     good = bagio.open_bag(HERE / "grid_good")
     store = bagio.typestore()
     short = short_messages(good)
-    made = [write(HERE / "grid_short", good, short),
-            write(HERE / "grid_short_sqlite3", good, short, storage="sqlite3")]
+    made = [write(out_dir / "grid_short", good, short),
+            write(out_dir / "grid_short_sqlite3", good, short, storage="sqlite3")]
     extra = extra_topic_messages(store, short)
-    made.append(write(HERE / "grid_short_extra_topics", good, extra,
+    made.append(write(out_dir / "grid_short_extra_topics", good, extra,
                       types={"/chatter": "std_msgs/msg/String", "/robot_description": "std_msgs/msg/String"}))
 
-    truncated = write(HERE / "truncated", good, short, flush_each=True)
+    truncated = write(out_dir / "truncated", good, short, flush_each=True)
     mcap = truncated / "truncated.mcap"
     data = mcap.read_bytes()
     summary_start = int.from_bytes(data[-37 + 9:-37 + 17], "little")     # from the MCAP footer
     mcap.write_bytes(data[: int(summary_start * 0.6)])
     made.append(truncated)
 
-    made.append(write(HERE / "wrong_type", good, as_float_arrays(store, short),
+    made.append(write(out_dir / "wrong_type", good, as_float_arrays(store, short),
                       types={EXPERIENCE: "std_msgs/msg/Float64MultiArray"}))
-    made.append(write(HERE / "no_experience", good, [m for m in short if m.topic != EXPERIENCE]))
-    made.append(write(HERE / "state_out_of_range", good, rewrite_experience(store, short, BROKEN_RECORD, 1, 100)))
-    made.append(write(HERE / "unknown_source", good, rewrite_experience(store, short, BROKEN_RECORD, 5, 7)))
+    made.append(write(out_dir / "no_experience", good, [m for m in short if m.topic != EXPERIENCE]))
+    made.append(write(out_dir / "state_out_of_range", good, rewrite_experience(store, short, BROKEN_RECORD, 1, 100)))
+    made.append(write(out_dir / "unknown_source", good, rewrite_experience(store, short, BROKEN_RECORD, 5, 7)))
     for path in made:
         size = sum(f.stat().st_size for f in path.iterdir())
-        print(f"{path.relative_to(ROOT)}: {size / 1024:.1f} kB")
+        shown = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+        print(f"{shown}: {size / 1024:.1f} kB")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -4,6 +4,10 @@
                                           [--storage mcap|sqlite3]
     python test/bags/record_fixture.py OUT --domain arena_a [--budget N] [--seed S]
 
+``--dry-run`` prints the command line of every process it would start (with the
+parameters below) and starts nothing: ``test/test_documented_commands.py`` runs the
+README's recording commands so.
+
 Arena (``--domain`` names an arena): the ``recorder`` (on sim time) beside
 ``irldc-session --domain arena_a`` on the same free ROS_DOMAIN_ID — pybullet
 sim, camera tracker, learner, reward estimator and simulated teacher as
@@ -42,8 +46,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def parser():
+    p = argparse.ArgumentParser(prog="record_fixture.py", description=__doc__.split("\n\n")[0])
     p.add_argument("out", help="bag directory to create")
     p.add_argument("--teacher-epsilon", type=float, default=0.0)
     p.add_argument("--point", default="A5")
@@ -52,45 +56,68 @@ def main(argv=None):
     p.add_argument("--storage", default="mcap")
     p.add_argument("--timeout", type=float, default=300.0)
     p.add_argument("--domain", default="grid_10x10", help="grid_10x10 (default) or an arena domain")
-    args = p.parse_args(argv)
+    p.add_argument("--dry-run", action="store_true",
+                   help="print the command line of every process it would start, start nothing")
+    return p
+
+
+def graph_commands(args, work):
+    """``{name: argv}`` of the recorder and the nodes, with the parameters ``irldc-session --processes`` gives them."""
+    from irldc_ros.packages import config_dir, executable
+    from irldc_ros.session import parser as session_parser
+    from irldc_ros.session_plan import NODES, Plan, node_parameters, pace
+    from irldc_ros.supervisor import ros_argv
+    from irldc_ros.worlds import load_world
+
+    sargs = session_parser().parse_args(["--processes", "--domain", args.domain, "--point", args.point,
+                                         "--budget", str(args.budget), "--seed", str(args.seed)])
+    pace(sargs)                          # the defaults that depend on who teaches (here: the simulated teacher)
+    plan = Plan(sargs, load_world(sargs.domain))
+    params = node_parameters(sargs, plan, (work / "logs").resolve())
+    params["simulated_teacher"]["epsilon"] = args.teacher_epsilon
+    # Time for every publisher to match the recorder before the first (volatile) record goes out.
+    params["simulated_teacher"]["start_delay"] = 3.0
+    ros_args = ["--ros-args"] + [a for n in NODES + ("headless",)
+                                 for a in ("--params-file", str(config_dir() / f"{n}.yaml"))]
+    commands = {"recorder": [str(executable("recorder")), "-o", str(args.out), "-s", args.storage,
+                             "--exclude", "irldc/policy", "irldc/reward_map"]}
+    for name in NODES:                   # learner, reward_estimator, simulated_teacher: started in this order
+        commands[name] = ros_argv(executable(name), ros_args, params[name])
+    return commands
+
+
+def dry_run(commands):
+    """Print each command line (what a recording would start); 0."""
+    for name, argv in commands.items():
+        print(f"record_fixture: {name}: " + " ".join(argv))
+    return 0
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
     if args.domain != "grid_10x10":
         return record_arena(args)
+    out = Path(args.out)
+    if args.dry_run:
+        return dry_run(graph_commands(args, Path(tempfile.gettempdir()) / f"record-{out.name}"))
 
     import rclpy
     from rclpy.node import Node
     from std_srvs.srv import Trigger
 
-    from irldc_ros import session
     from irldc_ros_base import topics
-    from irldc_ros.bodies import load_world
     from irldc_ros.domain_ids import claim_domain_id
 
     domain, lock = claim_domain_id()
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    out = Path(args.out)
     work = Path(tempfile.mkdtemp(prefix=f"record-{out.name}-"))     # node logs and the estimator's log
-    # The parameters irldc-session --processes gives the nodes (its plan for this domain and point).
-    sargs = session.parser().parse_args(["--processes", "--domain", args.domain, "--point", args.point,
-                                         "--budget", str(args.budget), "--seed", str(args.seed)])
-    session.pace(sargs)                  # the defaults that depend on who teaches (here: the simulated teacher)
-    plan = session.Plan(sargs, load_world(sargs.domain))
-    params = session.node_parameters(sargs, plan, (work / "logs").resolve())
-    params["simulated_teacher"]["epsilon"] = args.teacher_epsilon
-    # Time for every publisher to match the recorder before the first (volatile) record goes out.
-    params["simulated_teacher"]["start_delay"] = 3.0
-    cfg = session.config_dir()
-    ros_args = ["--ros-args"] + [a for n in session.NODES + ("headless",)
-                                 for a in ("--params-file", str(cfg / f"{n}.yaml"))]
+    commands = graph_commands(args, work)
     procs = []
 
-    def start(name, argv):
+    def start(name):
         log = open(work / f"{name}.log", "w")
-        procs.append((name, subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT), log))
-
-    def start_node(name):
-        start(name, [str(session.executable(name))] + ros_args
-              + [a for k, v in params[name].items() for a in ("-p", f"{k}:={session._ros_value(v)}")])
+        procs.append((name, subprocess.Popen(commands[name], stdout=log, stderr=subprocess.STDOUT), log))
 
     rclpy.init()
     node = Node("fixture_monitor")
@@ -120,14 +147,13 @@ def main(argv=None):
     try:
         # The volatile records go out once: every reader (this monitor, the recorder, the estimator)
         # is on the graph before the teacher starts (a busy machine starts a process in seconds).
-        start("recorder", [str(session.executable("recorder")), "-o", str(out), "-s", args.storage,
-                           "--exclude", "irldc/policy", "irldc/reward_map"])
+        start("recorder")
         wait_for("recorder on irldc/experience", lambda: node.count_subscribers(experience) >= 2)
-        for name in session.NODES[:2]:                       # learner, reward_estimator
-            start_node(name)
+        start("learner")
+        start("reward_estimator")
         wait_for("estimator and learner on irldc/experience",
                  lambda: node.count_subscribers(experience) >= 3 and node.count_publishers(experience) >= 1)
-        start_node(session.NODES[2])                         # simulated_teacher
+        start("simulated_teacher")
         t0 = time.monotonic()
         while time.monotonic() - t0 < args.timeout:
             rclpy.spin_once(node, timeout_sec=0.1)
@@ -191,26 +217,35 @@ def stop(proc, timeout):
             proc.wait()
 
 
+def arena_commands(args, domain, work):
+    """``{name: argv}``: the recorder on sim time and ``irldc-session`` on ROS_DOMAIN_ID ``domain``."""
+    from irldc_ros.packages import executable
+    return {"recorder": [str(executable("recorder")), "-o", str(args.out), "-s", args.storage,
+                         # odom (the sim's odometry) was 3.2 MB of 3.4 MB of message data, cmd_vel 67 kB
+                         "--exclude", "irldc/policy", "irldc/reward_map", "odom", "cmd_vel",
+                         "--ros-args", "-p", "use_sim_time:=true"],
+            "irldc-session": [str(executable("irldc-session")), "--domain", args.domain, "--domain-id", str(domain),
+                              "--seed", str(args.seed), "--out", str(work / "session"), "--timeout",
+                              str(args.timeout), "--no-progress", "--start-delay", "5"]
+            + (["--budget", str(args.budget)] if args.budget != 300 else [])}
+
+
 def record_arena(args):
-    from irldc_ros import session
+    out = Path(args.out)
+    if args.dry_run:
+        return dry_run(arena_commands(args, "$ROS_DOMAIN_ID", Path(tempfile.gettempdir()) / f"record-{out.name}"))
     from irldc_ros.domain_ids import claim_domain_id
 
     domain, lock = claim_domain_id()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    out = Path(args.out)
     work = Path(tempfile.mkdtemp(prefix=f"record-{out.name}-"))
+    commands = arena_commands(args, domain, work)
     rec_log = open(work / "recorder.log", "w")
-    recorder = subprocess.Popen([str(session.executable("recorder")), "-o", str(out), "-s", args.storage,
-                                 # odom (the sim's odometry) was 3.2 MB of 3.4 MB of message data, cmd_vel 67 kB
-                                 "--exclude", "irldc/policy", "irldc/reward_map", "odom", "cmd_vel",
-                                 "--ros-args", "-p", "use_sim_time:=true"],
-                                env=env, stdout=rec_log, stderr=subprocess.STDOUT)
+    recorder = subprocess.Popen(commands["recorder"], env=env, stdout=rec_log, stderr=subprocess.STDOUT)
     status = 1
     try:
         time.sleep(2.0)             # the recorder is on the graph before the session's first message
-        cmd = [str(session.executable("irldc-session")), "--domain", args.domain, "--domain-id", str(domain),
-               "--seed", str(args.seed), "--out", str(work / "session"), "--timeout", str(args.timeout),
-               "--no-progress", "--start-delay", "5"] + (["--budget", str(args.budget)] if args.budget != 300 else [])
+        cmd = commands["irldc-session"]
         print("record_fixture: " + " ".join(cmd[1:]), flush=True)
         status = subprocess.run(cmd, env=env).returncode
         time.sleep(1.0)

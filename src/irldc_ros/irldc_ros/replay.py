@@ -51,6 +51,7 @@ from irldc_ros_base import topics
 from . import bagio
 from . import messages as m
 from .bodies import DomainNotSupported, ModelFileError, file_sha256, load_world, planning_mdp
+from .packages import shipped_model
 
 SCHEDULES = ("estimator", "final")
 # What a session record of an older estimator leaves out meant this: no `restarts` was the plain
@@ -142,7 +143,6 @@ def resolve_model(bag_path, header, world, override=None):
     elif recorded:
         candidates = [Path(recorded)]
         if not candidates[0].is_file():         # recorded on another machine: the shipped model of that name
-            from .session import shipped_model
             shipped = shipped_model(world)
             if shipped is not None and shipped.name == candidates[0].name:
                 candidates.append(shipped)

@@ -51,6 +51,7 @@ import numpy as np
 import scipy.optimize as so
 
 from ..domains.arena import ArenaWorld, load_transition_model
+from ..domains.shipped_models import shipped_model
 from ..evaluation import Scorer
 from ..feedback import DEFAULT_XI, dc_weight_table
 from ..framework import IRLDCLearner, run_teaching
@@ -210,7 +211,6 @@ def arena(name, model_path=None):
 
 def shipped_model_a():
     """A's §7 model as shipped in ``epuck_sim/models`` (made by ``collect_transitions``)."""
-    from irldc_ros.session import shipped_model     # run time only: irldc_core never imports ROS
     path = shipped_model(ArenaWorld("arena_a"))
     if path is None:
         raise FileNotFoundError("epuck_sim/models/arena_a_transitions.npz is missing (run ./project setup)")
