@@ -5,7 +5,7 @@ import pytest
 
 from irldc_core import GridWorld
 from irldc_core.domains.highway import HighwayWorld
-from irldc_ros.highway_body import HighwayBody
+from irldc_ros.bodies import HighwayBody
 
 
 @pytest.fixture(scope="module")

@@ -20,7 +20,7 @@ from irldc_core import ArenaWorld, soft_solve
 from irldc_core.domains.arena import FORWARD, save_transition_model
 from irldc_ros import messages as m
 from irldc_ros_base import topics
-from irldc_ros.bodies import planning_mdp
+from irldc_core.domains.arena import planning_mdp
 
 from graph_helpers import exe
 

@@ -259,6 +259,7 @@ def install_decompression_limits():
 
 # ------------------------------------------------------------------ sqlite3
 def _connect(path: Path, *, read_only: bool, seconds: float):
+    """A connection whose queries are stopped (``sqlite3.OperationalError``) once ``seconds`` have passed."""
     uri = f"file:{quote(str(path))}?mode={'ro' if read_only else 'rw'}"
     conn = sqlite3.connect(uri, uri=True)
     deadline = time.monotonic() + seconds
@@ -273,6 +274,7 @@ def read_sqlite(path: Path, *, read_only=True, seconds=None):
     are read (see the module docstring). :class:`Refused` or ``sqlite3.Error`` otherwise.
     """
     seconds = SQLITE_SECONDS if seconds is None else seconds
+    deadline = time.monotonic() + seconds
     conn = _connect(path, read_only=read_only, seconds=seconds)
     try:
         objects = conn.execute("SELECT type, name, sql FROM sqlite_master").fetchall()
@@ -305,8 +307,8 @@ def read_sqlite(path: Path, *, read_only=True, seconds=None):
                 raise Refused(f"{path.name}: a messages row is not (integer topic_id, integer timestamp, blob data)")
             rows.append(row)
         return topics, rows
-    except sqlite3.OperationalError as exc:
-        if "interrupted" in str(exc):
+    except sqlite3.OperationalError:
+        if time.monotonic() > deadline:         # the connection's progress handler stopped the query
             raise Refused(f"{path.name}: reading took more than {seconds:g} s") from None
         raise
     finally:

@@ -377,7 +377,7 @@ def _open_bag(path):
         except bagcheck.Refused:
             raise
         except (ReaderError, OSError, ValueError, KeyError, IndexError, struct.error) as exc:
-            if not (storage == "mcap" and isinstance(exc, ReaderError) and "end magic" in str(exc)):
+            if not (storage == "mcap" and isinstance(exc, ReaderError) and _unclosed_mcap(data_path)):
                 raise BagError(path, f"unreadable {storage} storage: {exc or type(exc).__name__}") from None
             # An MCAP without summary and footer: its recorder never closed it. Read its complete records.
             topics, messages = _scan_unfinished_mcap(path, data_path)
@@ -421,6 +421,15 @@ def _read_metadata(path):
 # MCAP opcodes (https://mcap.dev/spec): the records a ros2 MCAP holds.
 _HEADER, _FOOTER, _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK, _DATA_END = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x0F
 _MAGIC = b"\x89MCAP0\r\n"
+
+
+def _unclosed_mcap(data_path):
+    """An MCAP file its writer never closed: the magic at its start, not at its end (no footer)."""
+    with open(data_path, "rb") as f:
+        head = f.read(len(_MAGIC))
+        size = f.seek(0, os.SEEK_END)
+        f.seek(max(size - len(_MAGIC), len(_MAGIC)))
+        return head == _MAGIC and f.read() != _MAGIC
 
 
 def _scan_unfinished_mcap(bag, data_path):

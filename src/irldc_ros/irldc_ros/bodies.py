@@ -30,67 +30,23 @@ robot. ``domain_mode: epuck`` drives the e-puck (simulated or real) in an arena
 domain through :class:`epuck_sim.arena_body.ArenaBody` (closed-loop primitives
 on ``epuck/pose``, stopped while localisation is lost).
 
-:func:`planning_mdp` is the MDP the estimator and the simulated teacher plan
-on: the domain's nominal model, or the model estimated from logged triplets
-(ALGORITHM.md §7) that ``collect_transitions`` saved.
+:class:`HighwayBody` (``domain_mode: highway``) steps the road of paper §5.2 the
+same way. Loading a domain file as a world is :mod:`irldc_ros.worlds`.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Optional
 
 import numpy as np
 
-from irldc_core import GridWorld, TabularMDP, load_domain
-from irldc_core.domains.arena import ArenaWorld, load_transition_model
-from irldc_core.failures import ConfigError
+from irldc_core import GridWorld
+from irldc_core.domains.highway import HighwayWorld
+
+from .worlds import DomainNotSupported
 
 DOMAIN_MODES = ("grid", "epuck", "highway")
 BODY_KIND = {"grid": "grid", "epuck": "arena", "highway": "highway"}   # domain_mode -> the domain kind it drives
-
-
-class DomainNotSupported(ConfigError):
-    pass
-
-
-class ModelFileError(ConfigError):
-    """A transition-model file that cannot be used (names the file and the problem)."""
-
-
-def load_world(domain_file):
-    """The tabular domain of a domain file: a :class:`GridWorld`, :class:`ArenaWorld` or ``HighwayWorld``."""
-    spec = load_domain(domain_file)
-    if spec.kind == "grid":
-        return GridWorld(spec)
-    if spec.kind == "arena":
-        return ArenaWorld(spec)
-    if spec.kind == "highway":
-        from irldc_core.domains.highway import HighwayWorld
-        return HighwayWorld(spec)
-    raise DomainNotSupported(f"{spec.source}: kind {spec.kind!r} is not supported by these nodes")
-
-
-def file_sha256(path):
-    """The SHA-256 (hex) of a file's bytes."""
-    import hashlib
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def planning_mdp(world, transition_model="") -> TabularMDP:
-    """``world.mdp``, or the same MDP with the §7 transition model saved at ``transition_model``."""
-    if not transition_model:
-        return world.mdp
-    if not isinstance(world, ArenaWorld):
-        raise ModelFileError(f"{transition_model}: an estimated transition model needs an arena domain, "
-                             f"{world.spec.source} is a {world.spec.kind}")
-    try:
-        T = load_transition_model(transition_model, world)
-    except (ValueError, KeyError) as exc:
-        raise ModelFileError(str(exc) if str(transition_model) in str(exc)
-                             else f"{transition_model}: {exc}") from None
-    mdp = world.mdp
-    return TabularMDP(T, mdp.features, mdp.gamma, mdp.start)
 
 
 class GridBody:
@@ -132,6 +88,31 @@ class GridBody:
         return self.world.describe(state, action)
 
 
+class HighwayBody(GridBody):
+    """A simulated car on the highway (``domain_mode: highway``): each decision samples ``T[s, a, ·]``.
+
+    Like :class:`GridBody` it steps its domain itself —
+    :meth:`irldc_core.domains.highway.HighwayWorld.step` samples the next traffic
+    snapshot from the exact model — so the whole teaching loop (learner, estimator,
+    a teacher at ``teleop_key`` or the simulated teacher) runs over the ROS graph
+    without a simulator process. The road is a continuing task: no state is
+    terminal, the learner's ``episode_length`` cuts episodes, and a new episode
+    starts from a random collision-free snapshot (the domain's start distribution).
+    State and action numbering are the domain's (ARCHITECTURE.md,
+    :meth:`~irldc_core.domains.highway.HighwayWorld.encode`).
+    """
+
+    def __init__(self, world: HighwayWorld, rng=None):
+        if not isinstance(world, HighwayWorld):
+            raise TypeError(f"HighwayBody drives a HighwayWorld, got {type(world).__name__}")
+        super().__init__(world, rng)
+
+    def execute(self, action):
+        if not 0 <= int(action) < self.n_actions:
+            raise ValueError(f"action {action} is outside 0..{self.n_actions - 1}")
+        super().execute(action)
+
+
 def make_body(domain_mode, world, node=None, rng=None, **options):
     """The body for ``domain_mode``; ``DomainNotSupported`` if it does not fit the domain's kind.
 
@@ -148,7 +129,6 @@ def make_body(domain_mode, world, node=None, rng=None, **options):
     if domain_mode == "grid":
         return GridBody(world, rng)
     if domain_mode == "highway":
-        from .highway_body import HighwayBody
         return HighwayBody(world, rng)
     if node is None:
         raise ValueError("domain_mode epuck: the arena body needs the node (epuck/pose in, cmd_vel out)")

@@ -52,7 +52,8 @@ from irldc_ros_base.node_main import run_node
 from irldc_ros_base.params import declare, guard_choices
 
 from . import messages as m
-from .bodies import DOMAIN_MODES, load_world, make_body
+from .bodies import DOMAIN_MODES, make_body
+from .worlds import load_world
 
 
 class Pending:

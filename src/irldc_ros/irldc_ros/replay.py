@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -43,14 +42,15 @@ from typing import List, NamedTuple
 import numpy as np
 
 from irldc_core import DomainError, Scorer, load_domain
-from irldc_core.failures import command
-from irldc_core.estimator import UPDATE_MODES, Estimator, ModeChange, parameters
+from irldc_core.domains.arena import ModelFileError, planning_mdp
 from irldc_core.domains.spec import builtin_domain_path
+from irldc_core.estimator import UPDATE_MODES, Estimator, ModeChange, parameters
+from irldc_core.failures import command
 from irldc_ros_base import topics
 
 from . import bagio
 from . import messages as m
-from .bodies import DomainNotSupported, ModelFileError, file_sha256, load_world, planning_mdp
+from .worlds import DomainNotSupported, file_sha256, load_world
 from .packages import shipped_model
 
 SCHEDULES = ("estimator", "final")
@@ -360,7 +360,8 @@ def report(result):
 def main(argv=None):
     """A bad bag, a failed write or Ctrl-C is one line and a non-zero exit (irldc_core.failures)."""
     args = parser().parse_args(argv)
-    return _write(args, run(args))
+    _write(args, run(args))
+    return 0
 
 
 def _write(args, result):
@@ -370,13 +371,11 @@ def _write(args, result):
         try:
             out.parent.mkdir(parents=True, exist_ok=True)
             out.write_text(json.dumps(result, indent=2))
-        except OSError as exc:
-            print(f"irldc-replay: {out}: cannot write: {exc.strerror or exc}", file=sys.stderr)
-            return 1
+        except OSError as exc:                  # said by the one rule as "irldc-replay: <out>: cannot write: ..."
+            raise OSError(exc.errno, f"cannot write: {exc.strerror or exc}", str(out)) from None
         print(f"wrote {out}")
     else:
         print(json.dumps(result, indent=2))
-    return 0
 
 
 if __name__ == "__main__":

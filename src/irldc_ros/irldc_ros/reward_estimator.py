@@ -47,6 +47,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from irldc_core import active, soft_solve
+from irldc_core.domains.arena import planning_mdp
 from irldc_core.estimator import PARAMETERS, Estimator, ModeChange, StepOrderError
 from irldc_ros_base import topics
 from irldc_ros_base.diagnostics import Diagnostics
@@ -55,8 +56,8 @@ from irldc_ros_base.params import declare
 
 from . import experience_log as xlog
 from . import messages as m
-from .bodies import file_sha256, load_world, planning_mdp
 from .reward_map import reward_map
+from .worlds import file_sha256, load_world
 
 
 class RewardEstimator(Node):

@@ -29,6 +29,7 @@ import numpy as np
 from rclpy.node import Node
 
 from irldc_core import Scorer, SimulatedTeacher, optimal_actions
+from irldc_core.domains.arena import planning_mdp
 from irldc_core.points import parse_point
 from irldc_core.teachers import teacher_policy_table
 from irldc_ros_base import topics
@@ -37,7 +38,7 @@ from irldc_ros_base.node_main import run_node
 from irldc_ros_base.params import ParameterError, declare
 
 from . import messages as m
-from .bodies import load_world, planning_mdp
+from .worlds import load_world
 
 DEMO_MODELS = ("habitual", "random")
 RESEND_AFTER = 3.0      # seconds without a new state before a demonstration is sent again

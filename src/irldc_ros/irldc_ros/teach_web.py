@@ -56,6 +56,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 
 from irldc_core import Scorer
+from irldc_core.domains.arena import planning_mdp
 from irldc_ros_base import topics
 from irldc_ros_base.conversions import quaternion_yaw
 from irldc_ros_base.diagnostics import Diagnostics, status_values
@@ -63,10 +64,10 @@ from irldc_ros_base.node_main import run_node
 from irldc_ros_base.params import declare
 
 from . import messages as m
-from .bodies import DomainNotSupported, load_world, planning_mdp
 from .reward_map import cell_rewards
 from .teleop_key import ACTION_KEYS, CRITIQUE_KEYS, HEADINGS, MODE_KEYS, describe
 from .web_server import WebServer, is_loopback
+from .worlds import DomainNotSupported, load_world
 
 WS_TOPIC = "websocket"             # the diagnostics key of what arrives from the page
 IMAGE_TOPIC = topics.IMAGE.name
@@ -232,8 +233,10 @@ class TeachWeb(Node):
             st = self.hw.state_of(state)
             return {"lane": st.lane, "speed": st.speed, "gaps": list(st.gaps),
                     "collision": bool(self.hw.is_collision[int(state)])}
-        cell, heading = divmod(int(state), 4) if self.spec.kind == "arena" else (int(state), None)
-        r, c = divmod(cell, self.spec.cols)
+        if self.spec.kind == "arena":
+            r, c, heading = self.world.cell_heading(state)
+        else:
+            (r, c), heading = self.world.row_col(state), None
         out = {"row": r, "col": c}
         if heading is not None:
             out.update(heading=heading, facing=HEADINGS[heading])

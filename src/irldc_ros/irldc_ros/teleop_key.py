@@ -33,7 +33,9 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from irldc_core import load_domain
+from irldc_core.domains import arena, gridworld
 from irldc_core.domains.highway import HighwayWorld
+from irldc_core.domains.spec import state_count
 from irldc_core.domains.highway_view import render_road
 from irldc_core.failures import command
 from irldc_ros_base import topics
@@ -42,7 +44,7 @@ from irldc_ros_base.node_main import Stop, build_node, raise_stop
 from irldc_ros_base.params import declare
 
 from . import messages as m
-from .bodies import DomainNotSupported
+from .worlds import DomainNotSupported
 
 # key -> action index, per domain kind (the numbering contract of ARCHITECTURE.md)
 ACTION_KEYS = {
@@ -62,11 +64,10 @@ def describe(spec, state, action=None, world=None):
     if spec.kind == "highway":
         return world.describe(state, action)
     if spec.kind == "arena":
-        cell, heading = divmod(int(state), 4)
-        r, c = divmod(cell, spec.cols)
+        r, c, heading = arena.decode_state(state, spec.cols)
         text = f"cell ({r}, {c}) facing {HEADINGS[heading]} on {spec.cell(r, c)}"
     else:
-        r, c = divmod(int(state), spec.cols)
+        r, c = gridworld.decode_state(state, spec.cols)
         text = f"cell ({r}, {c}) on {spec.cell(r, c)}"
     return text if action is None else f"{text}: {spec.actions[int(action)].replace('_', ' ')}"
 
@@ -111,7 +112,7 @@ class TeleopKey(Node):
         if self.world is not None:
             self.n = self.world.n_states
         else:
-            self.n = self.spec.rows * self.spec.cols * (4 if self.spec.kind == "arena" else 1)
+            self.n = state_count(self.spec.kind, self.spec.rows, self.spec.cols)
         self.k = len(self.spec.actions)
         self.out = out or sys.stdout
         self.lock = threading.Lock()

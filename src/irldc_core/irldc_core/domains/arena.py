@@ -4,8 +4,9 @@ A grid of coloured floor cells (white, green, blue, gray, red by default) and a
 robot with a heading. Numbering (ARCHITECTURE.md): frame ``arena`` with x to
 the right, y up and the origin at the outer corner of cell (row 0, col 0);
 ``row = ⌊y / cell⌋``, ``col = ⌊x / cell⌋``; heading ``0 +x, 1 +y, 2 −x, 3 −y``
-(counter-clockwise); ``state = (row * cols + col) * 4 + heading``; actions
-``0 forward, 1 backward, 2 rotate_cw, 3 rotate_ccw, 4 stay``.
+(counter-clockwise); ``state = (row * cols + col) * 4 + heading``
+(:func:`encode_state`, :func:`decode_state`); actions ``0 forward, 1 backward,
+2 rotate_cw, 3 rotate_ccw, 4 stay``.
 
 Nominal motion: forward/backward move one cell along/against the heading and
 are blocked at the walls (the robot stays); the rotations turn by 90°; stay
@@ -14,7 +15,8 @@ nominal outcome of an action drawn uniformly from all five (so the intended
 outcome keeps ``1 − failure + failure / 5``), the arena's counterpart of the
 grid world's random one-step move. Goal cells are absorbing, as in the grid
 world. On the robot the model is replaced by one estimated from logged
-triplets (§7); :attr:`ArenaWorld.next_state` is the nominal prior for that.
+triplets (§7); :attr:`ArenaWorld.next_state` is the nominal prior for that, and
+:func:`planning_mdp` the MDP planned on with such a model.
 """
 
 from __future__ import annotations
@@ -24,15 +26,27 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
+from ..failures import ConfigError
 from ..mdp import TabularMDP
 from .base import SampledDomain
-from .spec import DomainSpec, load_domain
+from .spec import N_HEADINGS, DomainSpec, load_domain, state_count
 
-N_HEADINGS = 4
 HEADING_VECTORS = ((0, 1), (1, 0), (0, -1), (-1, 0))     # heading -> (d_row, d_col)
 HEADING_WORDS = ("east", "north", "west", "south")       # +x, +y, −x, −y
 ACTION_WORDS = ("forward", "backward", "rotate clockwise", "rotate counter-clockwise", "stay")
 FORWARD, BACKWARD, ROTATE_CW, ROTATE_CCW, STAY = range(5)
+
+
+def encode_state(row, col, heading, cols):
+    """The state of ``(row, col, heading)`` in an arena ``cols`` cells wide (ints or integer arrays)."""
+    return (row * cols + col) * N_HEADINGS + heading
+
+
+def decode_state(state, cols):
+    """``(row, col, heading)`` of ``state`` in an arena ``cols`` cells wide: the inverse of :func:`encode_state`."""
+    cell, heading = divmod(state if isinstance(state, np.ndarray) else int(state), N_HEADINGS)
+    row, col = divmod(cell, cols)
+    return row, col, heading
 
 
 class ArenaWorld(SampledDomain):
@@ -59,7 +73,7 @@ class ArenaWorld(SampledDomain):
             raise ValueError(f"failure: must be a probability, got {self.failure}")
         self.gamma = spec.gamma if gamma is None else float(gamma)
         n_cells = self.rows * self.cols
-        self.n_states, self.n_actions = n_cells * N_HEADINGS, len(ACTION_WORDS)
+        self.n_states, self.n_actions = state_count(spec.kind, self.rows, self.cols), len(ACTION_WORDS)
         index = {f: i for i, f in enumerate(self.feature_names)}
         cell_feature = np.array([index[spec.cell(c // self.cols, c % self.cols)] for c in range(n_cells)])
         self.cell_feature = np.repeat(cell_feature, N_HEADINGS)           # (n,) per state
@@ -75,13 +89,11 @@ class ArenaWorld(SampledDomain):
         if not (0 <= row < self.rows and 0 <= col < self.cols and 0 <= heading < N_HEADINGS):
             raise ValueError(f"(row, col, heading) = ({row}, {col}, {heading}) is outside the "
                              f"{self.rows}x{self.cols} arena")
-        return (int(row) * self.cols + int(col)) * N_HEADINGS + int(heading)
+        return encode_state(int(row), int(col), int(heading), self.cols)
 
     def cell_heading(self, state):
         """``(row, col, heading)`` of ``state``."""
-        cell, heading = divmod(int(state), N_HEADINGS)
-        row, col = divmod(cell, self.cols)
-        return row, col, heading
+        return decode_state(state, self.cols)
 
     def cell_centre(self, row, col):
         """``(x, y)`` in metres, frame ``arena``."""
@@ -114,17 +126,16 @@ class ArenaWorld(SampledDomain):
     # ---- dynamics
     def _nominal_table(self):
         n = self.n_states
-        cell, heading = np.divmod(np.arange(n), N_HEADINGS)
-        row, col = np.divmod(cell, self.cols)
+        row, col, heading = decode_state(np.arange(n), self.cols)
         d_row = np.array([v[0] for v in HEADING_VECTORS])[heading]
         d_col = np.array([v[1] for v in HEADING_VECTORS])[heading]
         table = np.empty((n, self.n_actions), dtype=np.int64)
         for action, sign in ((FORWARD, 1), (BACKWARD, -1)):
             r, c = row + sign * d_row, col + sign * d_col
             inside = (0 <= r) & (r < self.rows) & (0 <= c) & (c < self.cols)
-            table[:, action] = np.where(inside, (r * self.cols + c) * N_HEADINGS + heading, np.arange(n))
-        table[:, ROTATE_CW] = cell * N_HEADINGS + (heading - 1) % N_HEADINGS
-        table[:, ROTATE_CCW] = cell * N_HEADINGS + (heading + 1) % N_HEADINGS
+            table[:, action] = np.where(inside, encode_state(r, c, heading, self.cols), np.arange(n))
+        table[:, ROTATE_CW] = encode_state(row, col, (heading - 1) % N_HEADINGS, self.cols)
+        table[:, ROTATE_CCW] = encode_state(row, col, (heading + 1) % N_HEADINGS, self.cols)
         table[:, STAY] = np.arange(n)
         return table
 
@@ -201,8 +212,12 @@ def save_transition_model(path, world: ArenaWorld, triplets, *, alpha=0.1):
 MAX_MODEL_BYTES = 1 << 30        # a model file's arrays, uncompressed (a §7 model of 200 000 states is ~100 MB)
 
 
+class ModelFileError(ConfigError):
+    """A transition-model file that cannot be used (the message names the file and the problem)."""
+
+
 def load_transition_model(path, world: ArenaWorld):
-    """The ``(n*k, n)`` CSR model saved by :func:`save_transition_model`; ``ValueError`` naming the file.
+    """The ``(n*k, n)`` CSR model saved by :func:`save_transition_model`; :class:`ModelFileError` naming the file.
 
     Read only from a regular file, only if its arrays total at most :data:`MAX_MODEL_BYTES`
     uncompressed (as the archive declares them, which bounds what is read), and only if it is a
@@ -219,28 +234,46 @@ def load_transition_model(path, world: ArenaWorld):
                 raise ValueError(f"its arrays are {declared} bytes, more than the {MAX_MODEL_BYTES} accepted")
             fields = {k: f[k] for k in f.files}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise ValueError(f"{path}: not a transition model file ({exc})") from None
+        raise ModelFileError(f"{path}: not a transition model file ({exc})") from None
     missing = {"format", "domain", "domain_sha256", "data", "indices", "indptr", "shape"} - set(fields)
     if missing:
-        raise ValueError(f"{path}: not a transition model file (no {', '.join(sorted(missing))})")
+        raise ModelFileError(f"{path}: not a transition model file (no {', '.join(sorted(missing))})")
     if str(fields.get("format", "")) != MODEL_FORMAT:
-        raise ValueError(f"{path}: format is {fields.get('format')!r}, expected {MODEL_FORMAT!r}")
+        raise ModelFileError(f"{path}: format is {fields.get('format')!r}, expected {MODEL_FORMAT!r}")
     if str(fields["domain_sha256"]) != world.spec.sha256:
-        raise ValueError(f"{path}: estimated on another domain file ({fields['domain']}); "
-                         f"{world.spec.source} has changed or is a different arena")
+        raise ModelFileError(f"{path}: estimated on another domain file ({fields['domain']}); "
+                             f"{world.spec.source} has changed or is a different arena")
     want = (world.n_states * world.n_actions, world.n_states)
-    if fields["shape"].shape != (2,) or tuple(int(v) for v in fields["shape"]) != want:
-        raise ValueError(f"{path}: shape {fields['shape'].tolist()} does not fit {world.name}")
+    try:
+        fits = fields["shape"].shape == (2,) and tuple(int(v) for v in fields["shape"]) == want
+    except (ValueError, TypeError, OverflowError):          # not whole numbers
+        fits = False
+    if not fits:
+        raise ModelFileError(f"{path}: shape {fields['shape'].tolist()} does not fit {world.name}")
     try:
         T = sp.csr_matrix((fields["data"], fields["indices"], fields["indptr"]), shape=want)
         T.check_format(full_check=True)
     except (ValueError, TypeError, IndexError) as exc:
-        raise ValueError(f"{path}: not a sparse transition matrix ({exc})") from None
+        raise ModelFileError(f"{path}: not a sparse transition matrix ({exc})") from None
     if not np.all(np.isfinite(T.data)) or np.any(T.data < 0):
-        raise ValueError(f"{path}: negative or non-finite probabilities")
+        raise ModelFileError(f"{path}: negative or non-finite probabilities")
     sums = np.asarray(T.sum(axis=1)).ravel()
     bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-6)
     if bad.size:
         s, a = divmod(int(bad[0]), world.n_actions)
-        raise ValueError(f"{path}: P(·|s={s}, a={a}) sums to {sums[bad[0]]:.6g}, not 1")
+        raise ModelFileError(f"{path}: P(·|s={s}, a={a}) sums to {sums[bad[0]]:.6g}, not 1")
     return T
+
+
+def planning_mdp(world, transition_model="") -> TabularMDP:
+    """The MDP to plan on: ``world.mdp``, or the arena's MDP on the §7 model saved at ``transition_model``.
+
+    :class:`ModelFileError` when the file cannot be used or ``world`` is not an arena.
+    """
+    if not transition_model:
+        return world.mdp
+    if not isinstance(world, ArenaWorld):
+        raise ModelFileError(f"{transition_model}: an estimated transition model needs an arena domain, "
+                             f"{world.spec.source} is a {world.spec.kind}")
+    mdp = world.mdp
+    return TabularMDP(load_transition_model(transition_model, world), mdp.features, mdp.gamma, mdp.start)

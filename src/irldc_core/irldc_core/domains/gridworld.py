@@ -2,10 +2,11 @@
 
 One binary feature per cell (ground, puddle, grass, obstacle, goal by default),
 five actions ``0 up, 1 down, 2 left, 3 right, 4 stay`` and
-``state = row * cols + col`` (ARCHITECTURE.md). Every action fails with
-probability ``failure`` into a random one-step move (up, down, left or right,
-uniformly); moves off the map stay put. Goal cells are absorbing: an episode
-ends there, and for planning the goal keeps paying its reward.
+``state = row * cols + col`` (ARCHITECTURE.md; :func:`encode_state`,
+:func:`decode_state`). Every action fails with probability ``failure`` into a
+random one-step move (up, down, left or right, uniformly); moves off the map
+stay put. Goal cells are absorbing: an episode ends there, and for planning the
+goal keeps paying its reward.
 """
 
 from __future__ import annotations
@@ -15,10 +16,20 @@ import scipy.sparse as sp
 
 from ..mdp import TabularMDP
 from .base import SampledDomain
-from .spec import DomainSpec, load_domain
+from .spec import DomainSpec, load_domain, state_count
 
 MOVES = {0: (1, 0), 1: (-1, 0), 2: (0, -1), 3: (0, 1), 4: (0, 0)}   # action -> (d_row, d_col)
 ACTION_WORDS = ("up", "down", "left", "right", "stay")
+
+
+def encode_state(row, col, cols):
+    """The state of cell ``(row, col)`` in a grid ``cols`` cells wide (ints or integer arrays)."""
+    return row * cols + col
+
+
+def decode_state(state, cols):
+    """``(row, col)`` of ``state`` in a grid ``cols`` cells wide: the inverse of :func:`encode_state`."""
+    return divmod(state if isinstance(state, np.ndarray) else int(state), cols)
 
 
 class GridWorld(SampledDomain):
@@ -40,10 +51,10 @@ class GridWorld(SampledDomain):
         self.action_names = spec.actions
         self.failure = spec.failure if failure is None else float(failure)
         self.gamma = spec.gamma if gamma is None else float(gamma)
-        n = self.rows * self.cols
+        n = state_count(spec.kind, self.rows, self.cols)
         self.n_states, self.n_actions = n, len(MOVES)
         index = {f: i for i, f in enumerate(self.feature_names)}
-        self.cell_feature = np.array([index[spec.cell(s // self.cols, s % self.cols)] for s in range(n)])
+        self.cell_feature = np.array([index[spec.cell(*decode_state(s, self.cols))] for s in range(n)])
         goal_idx = [index[g] for g in spec.goal]
         self.is_goal = np.isin(self.cell_feature, goal_idx)
         self.goal_states = np.flatnonzero(self.is_goal)
@@ -66,10 +77,10 @@ class GridWorld(SampledDomain):
 
     # ---- numbering (ARCHITECTURE.md)
     def state(self, row, col):
-        return row * self.cols + col
+        return encode_state(row, col, self.cols)
 
     def row_col(self, state):
-        return divmod(int(state), self.cols)
+        return decode_state(state, self.cols)
 
     def describe(self, state, action=None):
         """Words for a person: ``"cell (2, 3) on grass: up"``."""
@@ -80,12 +91,12 @@ class GridWorld(SampledDomain):
     # ---- dynamics
     def _move_table(self):
         rows, cols = self.rows, self.cols
-        r, c = np.divmod(np.arange(rows * cols), cols)
-        table = np.empty((rows * cols, len(MOVES)), dtype=np.int64)
+        r, c = decode_state(np.arange(self.n_states), cols)
+        table = np.empty((self.n_states, len(MOVES)), dtype=np.int64)
         for a, (dr, dc) in MOVES.items():
             nr, nc = r + dr, c + dc
             inside = (0 <= nr) & (nr < rows) & (0 <= nc) & (nc < cols)
-            table[:, a] = np.where(inside, nr * cols + nc, r * cols + c)
+            table[:, a] = np.where(inside, encode_state(nr, nc, cols), encode_state(r, c, cols))
         return table
 
     def _transitions(self):

@@ -152,7 +152,7 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
     rows, cols = need("rows", int), need("cols", int)
     if rows < 1 or cols < 1:
         raise DomainError(source, "rows" if rows < 1 else "cols", "must be a positive integer")
-    _check_size(source, "rows", rows * cols * (N_HEADINGS if kind == "arena" else 1), len(DEFAULT_ACTIONS[kind]))
+    _check_size(source, "rows", state_count(kind, rows, cols), len(DEFAULT_ACTIONS[kind]))
     legend = need("legend", dict)
     for sym, feat in legend.items():
         if not isinstance(sym, str) or len(sym) != 1:
@@ -227,6 +227,11 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
 
 
 MAX_CELL_SIZE = 100.0                # metres
+
+
+def state_count(kind, rows, cols):
+    """How many states a ``grid`` (one per cell) or ``arena`` (one per cell and heading) domain has."""
+    return rows * cols * (N_HEADINGS if kind == "arena" else 1)
 
 
 def _one_line(text):

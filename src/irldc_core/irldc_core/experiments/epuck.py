@@ -50,7 +50,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.optimize as so
 
-from ..domains.arena import ArenaWorld, load_transition_model
+from ..domains.arena import ArenaWorld, planning_mdp
 from ..domains.shipped_models import shipped_model
 from ..evaluation import Scorer
 from ..feedback import DEFAULT_XI, dc_weight_table
@@ -201,11 +201,8 @@ class Arena(NamedTuple):
 
 def arena(name, model_path=None):
     world = ArenaWorld(name)
-    if model_path:
-        mdp = TabularMDP(load_transition_model(model_path, world), world.mdp.features, world.gamma, world.mdp.start)
-        model = f"§7 model {model_path}"
-    else:
-        mdp, model = world.mdp, "nominal model"
+    mdp = planning_mdp(world, model_path)
+    model = f"§7 model {model_path}" if model_path else "nominal model"
     return Arena(world, mdp, model, Scorer(mdp, world.true_theta), optimal_actions(mdp, world.true_theta))
 
 
