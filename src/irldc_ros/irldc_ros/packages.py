@@ -10,6 +10,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix, get_package_share_directory
+
 from irldc_core.domains.shipped_models import shipped_model
 
 __all__ = ["config_dir", "executable", "shipped_model"]
@@ -20,21 +22,16 @@ INSTALL_HINT = "run ./project setup (colcon build)"
 def config_dir():
     """irldc_ros's ``config`` folder: the installed share copy, else the source tree's."""
     try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-        try:
-            path = Path(get_package_share_directory("irldc_ros")) / "config"
-            if path.is_dir():
-                return path
-        except PackageNotFoundError:
-            pass
-    except ImportError:
+        path = Path(get_package_share_directory("irldc_ros")) / "config"
+        if path.is_dir():
+            return path
+    except PackageNotFoundError:
         pass
     return Path(__file__).resolve().parents[1] / "config"
 
 
 def executable(name, package="irldc_ros"):
     """The built executable ``name`` of ``package``; FileNotFoundError saying how to build it."""
-    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
     try:
         prefix = get_package_prefix(package)
     except PackageNotFoundError:
