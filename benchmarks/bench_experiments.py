@@ -16,7 +16,7 @@ import platform
 import time
 
 from irldc_core.experiments import STUDIES
-from irldc_core.experiments.runner import open_executor, run_studies
+from irldc_core.experiments.execution import open_executor, run_studies
 
 
 def main():

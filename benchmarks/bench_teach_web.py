@@ -179,7 +179,7 @@ def grid_latency(browser, args, tmp):
         if len(msg.data) != len(m.EXPERIENCE_FIELDS) or msg.data[-1] not in (m.DEMONSTRATION, m.OWN):
             return                       # not a step (the learner's mode-change records, source 2)
         e = m.unpack_experience(msg, world.n_states, world.n_actions)
-        if e.critique != m.NONE:
+        if e.critique != m.NO_CRITIQUE:
             with lock:
                 experience[e.step] = t
 

@@ -191,7 +191,7 @@ def test_mlirldc_defaults_to_the_restarted_fit(world):
     rng = np.random.default_rng(2)
     demos = np.column_stack([rng.integers(100, size=30), rng.integers(5, size=30)])
     crit = np.column_stack([demos[:10], rng.choice([-1, 1], size=10)])
-    fit = mlirldc(world.mdp, demos, crit, 5.0, 0.0, full_output=True)
+    fit = mlirldc(world.mdp, demos, crit, 5.0, 0.0)
     assert fit.starts == 1 + DEFAULT_RESTARTS
 
 

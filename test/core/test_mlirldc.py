@@ -18,8 +18,8 @@ def world():
 def test_mlirldc_without_critiques_equals_mlirl(world):
     g, _, opt = world
     d = demonstrations(g, opt, 60, 0.7, np.random.default_rng(1))
-    a = mlirl(g.mdp, d.pairs, 5.0)
-    b = mlirldc(g.mdp, d.pairs, np.zeros((0, 3), dtype=int), 5.0, 0.0)
+    a = mlirl(g.mdp, d.pairs, 5.0).theta
+    b = mlirldc(g.mdp, d.pairs, np.zeros((0, 3), dtype=int), 5.0, 0.0).theta
     np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-4)
 
 
@@ -34,7 +34,7 @@ def test_mlirl_from_abundant_optimal_demonstrations_recovers_the_style(world):
     g, scorer, opt = world
     d = demonstrations(g, opt, 1000, 1.0, np.random.default_rng(0))
     assert d.optimality == 1.0
-    theta = mlirl(g.mdp, d.pairs, 5.0)
+    theta = mlirl(g.mdp, d.pairs, 5.0).theta
     assert scorer.normalised(theta) >= 0.95
     assert_style_learned(theta, g.feature_names)
 
@@ -46,15 +46,15 @@ def test_mlirldc_from_critiques_alone_improves_on_random(world):
     states = rng.integers(g.n_states, size=150)
     actions = rng.integers(g.n_actions, size=150)
     crit = np.array([(s, a, teacher.critique(s, a)) for s, a in zip(states, actions)])
-    theta = mlirldc(g.mdp, crit[:, :2], crit, 5.0, 0.0)
+    theta = mlirldc(g.mdp, crit[:, :2], crit, 5.0, 0.0).theta
     assert scorer.normalised(theta) > best_one_feature_score(scorer, g.mdp.n_features) + 0.03   # "+goal": 0.921
     assert_style_learned(theta, g.feature_names)
 
 
 def test_habitual_demonstrations_at_A5_fall_short_of_the_teacher(world):
     g, scorer, opt = world
-    scores = [scorer.normalised(mlirl(g.mdp, demonstrations(g, opt, 100, 0.6, np.random.default_rng(s)).pairs, 5.0))
-              for s in range(6)]
+    scores = [scorer.normalised(mlirl(g.mdp, demonstrations(g, opt, 100, 0.6, np.random.default_rng(s)).pairs,
+                                      5.0).theta) for s in range(6)]
     assert np.mean(scores) < 0.9
 
 
@@ -102,5 +102,5 @@ def test_bad_loop_options_are_rejected(world):
 def test_plain_gradient_ascent_also_climbs(world):
     g, scorer, opt = world
     d = demonstrations(g, opt, 200, 1.0, np.random.default_rng(0))
-    res = mlirl(g.mdp, d.pairs, 5.0, method="gradient", lr=0.5, max_iter=100, full_output=True)
-    assert res.log_likelihood > mlirl(g.mdp, d.pairs, 5.0, method="gradient", max_iter=1, full_output=True).log_likelihood
+    res = mlirl(g.mdp, d.pairs, 5.0, method="gradient", lr=0.5, max_iter=100)
+    assert res.log_likelihood > mlirl(g.mdp, d.pairs, 5.0, method="gradient", max_iter=1).log_likelihood

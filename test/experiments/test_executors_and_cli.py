@@ -7,7 +7,7 @@ import pytest
 
 from irldc_core.experiments import STUDIES
 from irldc_core.experiments.cli import main
-from irldc_core.experiments.runner import open_executor, run_studies, write_csv
+from irldc_core.experiments.execution import open_executor, run_studies, write_csv
 
 
 def _csv(tmp_path, name, executor, seed=5, study="compare-b2"):

@@ -14,7 +14,7 @@ import pytest
 from irldc_core import GridWorld, Scorer
 from irldc_core.experiments import STUDIES
 from irldc_core.experiments.paper import MLIRL_EXTRA, PAPER_STUDIES, FILTERING, IRLDC
-from irldc_core.experiments.runner import CSV_FIELDS, open_executor, read_csv, run_studies, write_outputs
+from irldc_core.experiments.execution import CSV_FIELDS, open_executor, read_csv, run_studies, write_outputs
 from figure_checks import assert_figure
 
 NAMES = [s.name for s in PAPER_STUDIES if s.in_all]

@@ -31,7 +31,7 @@ def test_the_estimator_learns_the_highway_style_and_publishes_the_policy_of_its_
     demos = demonstrations(world, optimal_actions(world.mdp, world.true_theta), N_DEMOS, 1.0,
                            np.random.default_rng(0))
     for step, ((s, a), s_next) in enumerate(zip(demos.pairs, demos.next_states)):
-        experience.publish(m.pack_experience(m.Experience(step, int(s), int(a), int(s_next), m.NONE,
+        experience.publish(m.pack_experience(m.Experience(step, int(s), int(a), int(s_next), m.NO_CRITIQUE,
                                                           m.DEMONSTRATION)))
     probe.wait_for(lambda: int((probe.diag(diag, "/reward_estimator") or {}).get("records", 0)) == N_DEMOS, 30,
                    f"the estimator's diagnostics counting {N_DEMOS} records")

@@ -145,7 +145,7 @@ def test_the_estimator_plans_on_a_saved_section_7_transition_model(nodes, probe,
     # Demonstrations: drive forward along row 0, then rotate.
     demos = [(world.state(0, c, 0), FORWARD) for c in range(5)] + [(world.state(0, 5, 0), 3)]
     for step, (s, a) in enumerate(demos):
-        pub.publish(m.pack_experience(m.Experience(step, s, a, int(world.next_state[s, a]), m.NONE,
+        pub.publish(m.pack_experience(m.Experience(step, s, a, int(world.next_state[s, a]), m.NO_CRITIQUE,
                                                    m.DEMONSTRATION)))
     diag_name = probe.listen_topic(topics.DIAGNOSTICS)
     probe.wait_for(lambda: (probe.diag(diag_name, "reward_estimator") or {}).get("records") == str(len(demos)),

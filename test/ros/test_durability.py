@@ -25,7 +25,7 @@ def session_records(n_demos=20, n_own=40, seed=3):
         own = step >= n_demos
         a = int(rng.integers(5)) if own else int(np.flatnonzero(optimal[s])[0])
         s2 = world.step(s, a, rng)
-        critique = (m.GOOD if optimal[s, a] else m.BAD) if own and step % 4 else m.NONE
+        critique = (m.GOOD if optimal[s, a] else m.BAD) if own and step % 4 else m.NO_CRITIQUE
         records.append(m.Experience(step, s, a, s2, critique, m.OWN if own else m.DEMONSTRATION))
         s = world.sample_start(rng) if world.is_terminal(s2) else s2
     return records

@@ -51,4 +51,4 @@ def test_the_critique_window_is_measured_in_sim_time(nodes, probe):
         return probe.messages(experience)
     record = m.unpack_experience(probe.wait_for(closed, 60, "the window to close in sim time")[0], 100, 5)
     assert sim[0] >= t_decision + 2.0 - 0.05 - 1e-6      # the decision came at most one tick before we saw it
-    assert record.critique == m.NONE and record.source == m.OWN
+    assert record.critique == m.NO_CRITIQUE and record.source == m.OWN

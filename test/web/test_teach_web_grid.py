@@ -62,7 +62,7 @@ def test_clicks_and_keys_on_the_page_are_the_critiques_the_estimator_records(nod
 
     # exactly those critiques, for those decisions, in the estimator's durable session log
     loaded = xlog.load(xlog.latest_session(logs))
-    critiqued = [(e.step, e.state, e.action, e.critique) for e in loaded.experience if e.critique != m.NONE]
+    critiqued = [(e.step, e.state, e.action, e.critique) for e in loaded.experience if e.critique != m.NO_CRITIQUE]
     assert critiqued == [(first["step"], first["state"], first["action"], m.GOOD),
                          (second["step"], second["state"], second["action"], m.BAD)]
     demo = loaded.experience[0]

@@ -104,7 +104,7 @@ import numpy as np
 from .feedback import DEFAULT_XI, dc_weight_table
 from .likelihood import DEFAULT_L2, table_log_likelihood
 from .mdp import TabularMDP
-from .planning import _dense_P, hard_q, soft_solve
+from .planning import hard_q, soft_solve
 
 # Defaults of the query rule, chosen on small A5 grid runs (12–48 repetitions of 60 critiques, tuning
 # seeds): γ_q 0.8 against 0, 0.5, 0.95; temper 1 against ¼ and 4; 32 draws against 64; min_epsilon
@@ -208,7 +208,7 @@ def optimal_sets(mdp: TabularMDP, thetas, *, start=None, rtol=1e-8, max_iter=100
     if n > BATCHED_MAX_STATES:
         return _optimal_sets_by_value_iteration(mdp, R)
     J = len(thetas)
-    Pd = _dense_P(mdp)
+    Pd = mdp.dense_transitions()
     I_n = np.eye(n)
     rows = np.arange(n)
     policy = R.argmax(axis=2) if start is None else np.tile(np.asarray(start, dtype=np.int64), (J, 1))

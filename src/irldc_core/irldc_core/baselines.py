@@ -25,7 +25,7 @@ def mlirl_extra_optimal(mdp, demos, extra, beta=DEFAULT_BETA, theta0=None, **opt
                             np.asarray(extra, dtype=np.int64).reshape(-1, 2)])
     if len(pairs) == 0:
         return np.zeros(mdp.n_features)
-    return mlirl(mdp, pairs, beta, theta0, **options)
+    return mlirl(mdp, pairs, beta, theta0, **options).theta
 
 
 def advise_policy(critiques, n_states, n_actions, consistency=0.95):
@@ -51,7 +51,8 @@ class PolicyCombinationLearner:
         self.theta = np.zeros(mdp.n_features)
 
     def start(self, demos):
-        self.theta = mlirl(self.mdp, demos, self.beta, **self.fit_options) if len(demos) else np.zeros(self.mdp.n_features)
+        self.theta = (mlirl(self.mdp, demos, self.beta, **self.fit_options).theta if len(demos)
+                      else np.zeros(self.mdp.n_features))
         sol = soft_solve(self.mdp, self.theta, self.beta, jacobian=False)
         self.pi_D = sol.pi
         self._set(np.full_like(self.pi_D, 1.0 / self.mdp.n_actions))
@@ -87,7 +88,7 @@ class FilteringLearner:
 
     def _fit(self, pairs):
         if len(pairs):
-            self.theta = mlirl(self.mdp, pairs, self.beta, self.theta, **self.fit_options)
+            self.theta = mlirl(self.mdp, pairs, self.beta, self.theta, **self.fit_options).theta
         self._sol = soft_solve(self.mdp, self.theta, self.beta, jacobian=False)
 
     def update(self, demos, experience, critiques):

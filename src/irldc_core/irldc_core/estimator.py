@@ -40,10 +40,13 @@ from .feedback import DEFAULT_XI, mlirldc
 from .likelihood import DEFAULT_BETA, DEFAULT_RESTARTS, SCREEN_ITER, FitResult
 
 # ---------------------------------------------------------------- the records (ARCHITECTURE.md, "Topics")
+# The one definition of the critique values, experience sources and modes: every module (the nodes through
+# irldc_ros.messages, which re-exports them) uses these names, never the numbers or strings.
 GOOD, BAD, NO_CRITIQUE = 1, -1, 0
 DEMONSTRATION, OWN, MODE_CHANGE = 0, 1, 2        # experience `source`
-MODES = ("demonstrate", "learn", "pause", "satisfied")
-UPDATE_MODES = ("learn", "satisfied")            # a change to these asks for an update
+DEMONSTRATE, LEARN, PAUSE, SATISFIED = "demonstrate", "learn", "pause", "satisfied"
+MODES = (DEMONSTRATE, LEARN, PAUSE, SATISFIED)   # a mode change's index on irldc/experience is its place here
+UPDATE_MODES = (LEARN, SATISFIED)                # a change to these asks for an update
 BATCH_MODES = ("steps", "critiques")
 
 
@@ -259,8 +262,8 @@ class Estimator:
         p = self.params
         pairs, critiques = self.data()
         fit = mlirldc(self.mdp, pairs, critiques, p["beta"], p["epsilon"], self.theta, xi=p["xi"],
-                      full_output=True, max_iter=p["max_iter"], restarts=p["restarts"], seed=p["seed"],
-                      screen_iter=p["screen_iter"], warm=self._warm)
+                      max_iter=p["max_iter"], restarts=p["restarts"], seed=p["seed"], screen_iter=p["screen_iter"],
+                      warm=self._warm)
         self.theta = np.asarray(fit.theta, dtype=float)
         self._warm = fit.solution
         self.last_fit = fit

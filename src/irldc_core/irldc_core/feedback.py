@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .likelihood import DEFAULT_BETA, fit_table, validate_pairs
+from .likelihood import DEFAULT_BETA, FitResult, fit_table, validate_pairs
 from .mdp import TabularMDP
 
 DEFAULT_XI = 1e-3
@@ -105,14 +105,13 @@ def dc_weight_table(demos, critiques, n_states, n_actions, epsilon, xi=DEFAULT_X
 
 
 def mlirldc(mdp: TabularMDP, demos, critiques, beta=DEFAULT_BETA, epsilon=0.0, theta0=None, *,
-            xi=DEFAULT_XI, enhance=True, full_output=False, **options):
-    """MLIRLDC (§5): θ from demonstrations ``D_T ∪ D_L`` (``demos (N, 2)``) and
-    ``critiques (M, 3)`` with assumed feedback error ``epsilon``, warm-started at ``theta0``.
+            xi=DEFAULT_XI, enhance=True, **options) -> FitResult:
+    """MLIRLDC (§5): the fit from demonstrations ``D_T ∪ D_L`` (``demos (N, 2)``) and
+    ``critiques (M, 3)`` with assumed feedback error ``epsilon``, warm-started at ``theta0``;
+    θ̂ is ``.theta`` of the :class:`~irldc_core.likelihood.FitResult`.
 
     ``enhance=False`` is the no-enhancement ablation. Options go to
-    :func:`irldc_core.likelihood.fit_table`. ``full_output=True`` returns
-    the :class:`~irldc_core.likelihood.FitResult`.
+    :func:`irldc_core.likelihood.fit_table`.
     """
     C, _ = dc_weight_table(demos, critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance)
-    result = fit_table(mdp, C, beta, theta0, **options)
-    return result if full_output else result.theta
+    return fit_table(mdp, C, beta, theta0, **options)

@@ -13,6 +13,12 @@ with ``learner.act_policy()`` (the (n, k) policy it acts with),
 ``learner.greedy_q()`` (values for greedy exploration) and
 ``learner.eval_policy()`` (the (n,) policy that is scored). ``exploration="active"``
 acts by the query table of :mod:`irldc_core.active` (issue 15), built after every update.
+
+"Learner" names two things in this project, both the paper's learning agent: here (and in
+the §9 baselines of :mod:`irldc_core.baselines`) it is the simulated agent that both fits θ
+and plans its policy (:class:`IRLDCLearner`); in a ROS session the ``learner`` node
+(``irldc_ros.learner``) is the acting half — it chooses and executes actions and records the
+experience — while the ``reward_estimator`` node fits θ (:class:`irldc_core.estimator.Estimator`).
 """
 
 from __future__ import annotations
@@ -24,13 +30,13 @@ from typing import Callable, List, Optional
 import numpy as np
 
 from . import active
+from .estimator import BATCH_MODES
 from .evaluation import greedy_policy
 from .feedback import DEFAULT_XI, mlirldc
 from .likelihood import DEFAULT_BETA, mlirl
 from .planning import soft_solve
 
 EXPLORATION = ("probabilistic", "greedy", "random", "active")
-BATCH_MODES = ("steps", "critiques")
 
 
 class IRLDCLearner:
@@ -51,13 +57,14 @@ class IRLDCLearner:
         self._sol = None
 
     def start(self, demos):
-        self.theta = mlirl(self.mdp, demos, self.beta, **self.fit_options) if len(demos) else np.zeros(self.mdp.n_features)
+        self.theta = (mlirl(self.mdp, demos, self.beta, **self.fit_options).theta if len(demos)
+                      else np.zeros(self.mdp.n_features))
         self._plan()
 
     def update(self, demos, experience, critiques):
         pairs = np.concatenate([demos, experience]) if self.use_experience else demos
         fit = mlirldc(self.mdp, pairs, critiques, self.beta, self.epsilon, self.theta, xi=self.xi,
-                      enhance=self.enhance, warm=self._sol, full_output=True, **self.fit_options)
+                      enhance=self.enhance, warm=self._sol, **self.fit_options)
         self.theta, self.last_fit = fit.theta, fit
         self._sol = fit.solution
 

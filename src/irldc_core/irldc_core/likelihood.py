@@ -35,9 +35,10 @@ weight by a constant — a uniform ``π_T`` in MLIRLDC — leaves ``θ̂`` uncha
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import zlib
-from typing import Callable, NamedTuple
+from typing import Callable, Optional
 
 import numpy as np
 import scipy.optimize as so
@@ -55,7 +56,10 @@ TIE = 1e-9          # relative objective difference below which two optima are t
 SCREEN_ITER = 5     # iterations of each restart before the best one may be fitted to the end
 
 
-class FitResult(NamedTuple):
+@dataclasses.dataclass(frozen=True)
+class FitResult:
+    """What every fit returns (:func:`mlirl`, :func:`irldc_core.feedback.mlirldc`, :func:`fit_table`):
+    θ̂ and how it was found."""
     theta: np.ndarray          # (m,)
     log_likelihood: float      # L(θ̂), the weighted sum, without the prior
     objective: float           # L(θ̂) − prior
@@ -63,7 +67,7 @@ class FitResult(NamedTuple):
     iterations: int            # optimiser iterations
     converged: bool
     seconds: float
-    solution: SoftSolution     # soft planning at θ̂ (Q, dQ, π, ...)
+    solution: Optional[SoftSolution]    # soft planning at θ̂ (Q, dQ, π, ...)
     starts: int = 1            # starting points tried (the warm start and the restarts)
     best_start: int = 0        # which won: 0 the warm start (or θ = 0), i ≥ 1 the i-th random start
 
@@ -144,7 +148,7 @@ def best_of_starts(fit: Callable[[np.ndarray, bool], FitResult], theta0, starts)
         seconds += other.seconds
         if other.objective > best.objective + TIE * max(1.0, abs(best.objective)):
             best, winner = other, i
-    return best._replace(n_evals=evals, seconds=seconds, starts=1 + len(starts), best_start=winner)
+    return dataclasses.replace(best, n_evals=evals, seconds=seconds, starts=1 + len(starts), best_start=winner)
 
 
 def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTARTS, seed=0, warm=None,
@@ -181,9 +185,9 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTART
         polished = fit(short[top].theta, False)
         spent.append(polished)
         if polished.objective > best.objective:
-            best = polished._replace(best_start=top + 1)
-    return best._replace(n_evals=sum(f.n_evals for f in spent), seconds=sum(f.seconds for f in spent),
-                         starts=1 + len(starts))
+            best = dataclasses.replace(polished, best_start=top + 1)
+    return dataclasses.replace(best, n_evals=sum(f.n_evals for f in spent), seconds=sum(f.seconds for f in spent),
+                               starts=1 + len(starts))
 
 
 def fit_from(mdp: TabularMDP, C, beta, theta0, *, method="lbfgs", l2=DEFAULT_L2,
@@ -240,12 +244,10 @@ def fit_from(mdp: TabularMDP, C, beta, theta0, *, method="lbfgs", l2=DEFAULT_L2,
                      time.perf_counter() - t0, sol)
 
 
-def mlirl(mdp: TabularMDP, pairs, beta, theta0=None, *, weights=None, full_output=False, **options):
-    """MLIRL (§3): θ maximising the likelihood of demonstration ``pairs (N, 2)``.
+def mlirl(mdp: TabularMDP, pairs, beta, theta0=None, *, weights=None, **options) -> FitResult:
+    """MLIRL (§3): the fit maximising the likelihood of demonstration ``pairs (N, 2)``; θ̂ is ``.theta``.
 
     Options go to :func:`fit_table` (``restarts``, ``seed``, ``method``, ``l2``, ``max_iter``, ``tol``, ``lr``).
-    ``full_output=True`` returns the :class:`FitResult` instead of θ.
     """
     C = weight_table(pairs, weights, mdp.n_states, mdp.n_actions)
-    result = fit_table(mdp, C, beta, theta0, **options)
-    return result if full_output else result.theta
+    return fit_table(mdp, C, beta, theta0, **options)

@@ -61,19 +61,16 @@ class TabularMDP:
         self.gamma = gamma
         self.start = start
         self.n_states, self.n_actions, self.n_features = features.shape
-        self._PT = None
-
-    @property
-    def PT(self):
-        """``P`` transposed (CSR), cached: used by adjoint and evaluation solves."""
-        if self._PT is None:
-            self._PT = self.P.T.tocsr()
-        return self._PT
+        self._dense = None
 
     def dense_transitions(self):
-        """``T`` as a dense array (n, k, n): for small problems and tests only."""
-        n, k = self.n_states, self.n_actions
-        return self.P.toarray().reshape(n, k, n)
+        """``T`` as a dense array (n, k, n), read-only and made once: for small problems (the dense
+        solves of :mod:`irldc_core.planning` and :mod:`irldc_core.active`) and tests only."""
+        if self._dense is None:
+            n, k = self.n_states, self.n_actions
+            self._dense = self.P.toarray().reshape(n, k, n)
+            self._dense.flags.writeable = False
+        return self._dense
 
     def reward(self, theta):
         """``R_θ(s, a) = θ · φ(s, a)`` as (n, k) (ALGORITHM.md §1)."""

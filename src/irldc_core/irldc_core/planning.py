@@ -132,7 +132,7 @@ class LinearSolver:
         n, k = mdp.n_states, mdp.n_actions
         self.mdp = mdp
         if n <= DENSE_MAX_STATES:
-            Pd = _dense_P(mdp)
+            Pd = mdp.dense_transitions()
             A = np.eye(n) - mdp.gamma * np.einsum("sa,sat->st", W, Pd)
             self._lu = sla.lu_factor(A, check_finite=False)
             self.dense = True
@@ -153,14 +153,6 @@ class LinearSolver:
         if self.dense:
             return sla.lu_solve(self._lu, b, trans=1 if trans else 0, check_finite=False)
         return self._lu.solve(np.asarray(b, dtype=float), trans="T" if trans else "N")
-
-
-def _dense_P(mdp):
-    Pd = getattr(mdp, "_P_dense3", None)
-    if Pd is None:
-        Pd = mdp.P.toarray().reshape(mdp.n_states, mdp.n_actions, mdp.n_states)
-        mdp._P_dense3 = Pd
-    return Pd
 
 
 class _Newton(NamedTuple):

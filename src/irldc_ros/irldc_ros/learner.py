@@ -33,6 +33,10 @@ domain — the five actions as closed-loop primitives on ``epuck/pose``
 While the body reports no state (localisation lost for more than 0.5 s: the
 body has already sent a zero Twist) the learner neither decides nor accepts
 demonstrations; it resumes, and publishes ``irldc/state``, when poses return.
+
+This node is the acting half of the paper's learner; the fitting half is the ``reward_estimator``
+node. The core's :class:`irldc_core.framework.IRLDCLearner` is both halves in one simulated agent
+(:mod:`irldc_core.framework` says which is which).
 """
 
 from __future__ import annotations
@@ -63,7 +67,7 @@ class Pending:
         self.step, self.state, self.action, self.source = step, state, action, source
         self.started = started
         self.next_state: Optional[int] = None
-        self.critique = m.NONE
+        self.critique = m.NO_CRITIQUE
 
 
 class Learner(Node):
@@ -75,7 +79,7 @@ class Learner(Node):
         self.domain_mode = declare(self, "domain_mode", "grid", "body: 'grid' steps a grid domain itself; 'epuck' drives the "
                                    "e-puck in an arena domain (epuck/pose and odom in, cmd_vel out)",
                                    choices=DOMAIN_MODES, read_only=True)
-        declare(self, "mode", "pause", "mode until irldc/mode says otherwise", choices=m.MODES, read_only=True)
+        declare(self, "mode", m.PAUSE, "mode until irldc/mode says otherwise", choices=m.MODES, read_only=True)
         declare(self, "exploration", "probabilistic", "how actions are chosen from the policy (ALGORITHM.md §6)",
                 choices=EXPLORATION)
         declare(self, "critique_window", 2.0, "seconds to wait for a critique after each decision",
@@ -157,9 +161,9 @@ class Learner(Node):
         self.mode = mode
         self.mode_change = mode
         self.diag.set("mode", mode)
-        if mode == "learn":
+        if mode == m.LEARN:
             self.awaiting_policy_since = self.now()
-        if mode in ("pause", "satisfied"):
+        if mode in (m.PAUSE, m.SATISFIED):
             self.body.stop()
             self.try_publish(self.pub_cmd_vel, Twist())
             if self.pending is not None and self.pending.next_state is None:
@@ -172,7 +176,7 @@ class Learner(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.TEACHER_ACTION.name, exc)
             return
-        if self.mode != "demonstrate":
+        if self.mode != m.DEMONSTRATE:
             self.diag.reject(topics.TEACHER_ACTION.name,
                              m.MessageError("wrong_mode", f"{topics.TEACHER_ACTION.name}: action {action} "
                                             f"ignored in mode {self.mode} (demonstrate mode only)"))
@@ -238,7 +242,7 @@ class Learner(Node):
             self.diag.reject(topics.CRITIQUE.name, m.MessageError(
                 reason, f"{topics.CRITIQUE.name}: step {c.step}, the decision awaiting a critique is step {p.step}"))
             return
-        if p.critique != m.NONE:
+        if p.critique != m.NO_CRITIQUE:
             self.diag.reject(topics.CRITIQUE.name, m.MessageError(
                 "duplicate", f"{topics.CRITIQUE.name}: step {p.step} was already critiqued"))
             return
@@ -258,7 +262,7 @@ class Learner(Node):
                     return
             # the window stays open until it ends, or — advance_on_critique — until the critique came
             if p.source == m.OWN and not self.window_over(p) and (
-                    p.critique == m.NONE or not self.get_parameter("advance_on_critique").value):
+                    p.critique == m.NO_CRITIQUE or not self.get_parameter("advance_on_critique").value):
                 return
             self.finish(p)
             return
@@ -266,7 +270,7 @@ class Learner(Node):
         s = self.body.state()
         if s is not None and s != self.published_state:
             self.publish_state()       # localised at last, or again after a loss
-        if self.mode == "learn":
+        if self.mode == m.LEARN:
             self.maybe_decide()
 
     def window_over(self, p):

@@ -34,7 +34,9 @@ import numpy as np
 from std_msgs.msg import (Float64MultiArray, Int32, Int32MultiArray, MultiArrayDimension, String,
                           UInt8)
 
-from irldc_core.estimator import BATCH_MODES, BAD, DEMONSTRATION, GOOD, MODE_CHANGE, MODES, NO_CRITIQUE, OWN
+# The critique values, sources and modes are the core's (irldc_core.estimator), re-exported for the nodes.
+from irldc_core.estimator import (BAD, BATCH_MODES, DEMONSTRATE, DEMONSTRATION, GOOD, LEARN, MODE_CHANGE, MODES,
+                                  NO_CRITIQUE, OWN, PAUSE, SATISFIED, UPDATE_MODES)
 from irldc_core.estimator import PARAMETERS as ESTIMATOR_PARAMETERS
 from irldc_core.estimator import Experience, ModeChange
 from irldc_core.limits import MAX_ELEMENTS      # larger arrays are refused before they are read
@@ -44,7 +46,6 @@ DECISION_FIELDS = ("step", "state", "action")
 CRITIQUE_FIELDS = ("step", "value")
 EXPERIENCE_FIELDS = ("step", "state", "action", "next_state", "critique", "source")
 LATEST = -1                 # critique step meaning "the latest decision"
-NONE = NO_CRITIQUE          # (the older name of "no critique received")
 INT32_MAX = 2 ** 31 - 1     # steps and states travel as int32: nothing beyond it is a valid record
 
 
@@ -202,7 +203,8 @@ def experience_from_json(obj, n_states=None, n_actions=None) -> Experience:
                                                          g("critique"), g("source"))
     if (type(step) is int and type(state) is int and type(action) is int and type(next_state) is int
             and type(critique) is int and type(source) is int and 0 <= step <= INT32_MAX and 0 <= state < ns
-            and 0 <= action < na and 0 <= next_state < ns and -1 <= critique <= 1 and 0 <= source <= 1):
+            and 0 <= action < na and 0 <= next_state < ns and BAD <= critique <= GOOD
+            and DEMONSTRATION <= source <= OWN):
         return Experience(step, state, action, next_state, critique, source)    # (a log reloads 10⁶ of these)
     values = []
     for name in EXPERIENCE_FIELDS:
@@ -216,7 +218,7 @@ def experience_from_json(obj, n_states=None, n_actions=None) -> Experience:
     for name, value, limit in (("state", e.state, ns), ("action", e.action, na), ("next_state", e.next_state, ns)):
         if not 0 <= value < limit:
             raise ValueError(f"{name} {_shown(value)} outside 0..{limit - 1}")
-    if e.critique not in (GOOD, BAD, NONE):
+    if e.critique not in (GOOD, BAD, NO_CRITIQUE):
         raise ValueError(f"critique {_shown(e.critique)}, expected +1, -1 or 0")
     if e.source not in (DEMONSTRATION, OWN):
         raise ValueError(f"source {_shown(e.source)}, expected 0 (demonstration) or 1 (own)")

@@ -169,7 +169,7 @@ class RewardEstimator(Node):
             self.log.append_experience(e)                 # durable before it is counted
             update = self.est.add(e)
         self.publish_counts()
-        if not self.publish_update(update) and getattr(e, "source", None) == m.OWN and e.critique != m.NONE:
+        if not self.publish_update(update) and getattr(e, "source", None) == m.OWN and e.critique != m.NO_CRITIQUE:
             self.publish_query(rebuild=False)
 
     def on_mode(self, msg):

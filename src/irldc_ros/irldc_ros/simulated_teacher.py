@@ -143,7 +143,7 @@ class SimulatedTeacherNode(Node):
     # ------------------------------------------------------------ stage machine
     def on_timer(self):
         now = self.get_clock().now().nanoseconds * 1e-9
-        if self.stage == "demonstrate":
+        if self.stage == m.DEMONSTRATE:
             # The first action goes out when the learner tells its mode change (on_experience); a learner
             # that was in demonstrate mode already tells none, so after RESEND_AFTER it goes out anyway.
             # An action the learner did not take (lost, or it was busy) is sent again.
@@ -167,7 +167,7 @@ class SimulatedTeacherNode(Node):
         if now - self.learner_seen_at < self.start_delay:
             return
         self.mode_set_at = now
-        self.set_mode("demonstrate" if self.demo_steps > 0 else "learn")
+        self.set_mode(m.DEMONSTRATE if self.demo_steps > 0 else m.LEARN)
 
     def send_demonstration(self):
         a = int(self.demo_policy[self.state])
@@ -184,7 +184,7 @@ class SimulatedTeacherNode(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.STATE.name, exc)
             return
-        if self.stage == "demonstrate" and self.awaiting_state:
+        if self.stage == m.DEMONSTRATE and self.awaiting_state:
             self.awaiting_state = False
             # A state can come from before the action was taken (the learner says its state when it
             # changes mode), so the learner's own records count the demonstrations, not the states.
@@ -193,7 +193,7 @@ class SimulatedTeacherNode(Node):
             else:
                 # the learner published the last record before this state, and tells "learn" after it:
                 # the estimator fits on every demonstration (ordered stream)
-                self.set_mode("learn")
+                self.set_mode(m.LEARN)
 
     def on_experience(self, msg):
         try:
@@ -201,10 +201,10 @@ class SimulatedTeacherNode(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.EXPERIENCE.name, exc)
             return
-        if (isinstance(e, m.ModeChange) and e.mode == "demonstrate" and self.stage == "demonstrate"
+        if (isinstance(e, m.ModeChange) and e.mode == m.DEMONSTRATE and self.stage == m.DEMONSTRATE
                 and self.demos_sent == 0 and self.state is not None):
             self.send_demonstration()
-        elif isinstance(e, m.Experience) and e.source == m.DEMONSTRATION and self.stage == "demonstrate":
+        elif isinstance(e, m.Experience) and e.source == m.DEMONSTRATION and self.stage == m.DEMONSTRATE:
             self.demos_recorded += 1
 
     def on_decision(self, msg):
@@ -213,7 +213,7 @@ class SimulatedTeacherNode(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.DECISION.name, exc)
             return
-        if self.stage != "learn" or self.critiques >= self.budget:
+        if self.stage != m.LEARN or self.critiques >= self.budget:
             return
         value = self.critic.critique(d.state, d.action)
         if value is None:
@@ -223,7 +223,7 @@ class SimulatedTeacherNode(Node):
         self.refresh()
         if self.critiques >= self.budget:
             self.get_logger().info(f"critique budget of {self.budget} spent")
-            self.set_mode("satisfied")
+            self.set_mode(m.SATISFIED)
 
     def on_reward(self, msg):
         try:
@@ -233,9 +233,9 @@ class SimulatedTeacherNode(Node):
             return
         self.score = float(self.scorer.normalised(theta))
         self.refresh()
-        if self.stage == "learn" and self.score >= self.satisfied_score and self.satisfied_score <= 1.0:
+        if self.stage == m.LEARN and self.score >= self.satisfied_score and self.satisfied_score <= 1.0:
             self.get_logger().info(f"normalised score {self.score:.3f} ≥ {self.satisfied_score}: satisfied")
-            self.set_mode("satisfied")
+            self.set_mode(m.SATISFIED)
 
 
 def main(args=None):

@@ -384,7 +384,7 @@ class TeachWeb(Node):
     # ------------------------------------------------------------ exit
     def shutdown(self):
         """Pause and stop the robot (as teleop_key does), then close the page's connections."""
-        self.pub_mode.publish(m.pack_mode("pause"))
+        self.pub_mode.publish(m.pack_mode(m.PAUSE))
         self.pub_cmd_vel.publish(Twist())
         for pub in (self.pub_mode, self.pub_cmd_vel):
             pub.wait_for_all_acked(Duration(seconds=1.0))

@@ -53,7 +53,7 @@ ACTION_KEYS = {
     "highway": {"j": 0, "l": 1, "i": 2, ",": 3, "k": 4},           # left, right, speed up, slow down, no-op
 }
 CRITIQUE_KEYS = {"g": (m.GOOD, "good"), "b": (m.BAD, "bad")}
-MODE_KEYS = {"1": "demonstrate", "2": "learn", " ": "pause", "s": "satisfied"}
+MODE_KEYS = {"1": m.DEMONSTRATE, "2": m.LEARN, " ": m.PAUSE, "s": m.SATISFIED}
 QUIT_KEYS = ("q", "\x03")
 CLEAR = "\x1b[H\x1b[J"           # cursor home, clear to the end: the road is redrawn in place
 HEADINGS = ("east (+x)", "north (+y)", "west (-x)", "south (-y)")
@@ -167,7 +167,7 @@ class TeleopKey(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.STATE.name, exc)
             return
-        if self.mode == "demonstrate":
+        if self.mode == m.DEMONSTRATE:
             if self.world is not None:
                 self.show_road(s, words=f"car at {self.describe(s)}   (j/l change lane, i/, speed)")
             else:
@@ -209,7 +209,7 @@ class TeleopKey(Node):
         return True
 
     def stop_robot(self):
-        self.pub_mode.publish(m.pack_mode("pause"))
+        self.pub_mode.publish(m.pack_mode(m.PAUSE))
         self.pub_cmd_vel.publish(Twist())
         for pub in (self.pub_mode, self.pub_cmd_vel):
             pub.wait_for_all_acked(Duration(seconds=1.0))

@@ -26,6 +26,7 @@ from typing import List, Optional
 
 import numpy as np
 
+from ..estimator import BAD, DEMONSTRATE, GOOD, LEARN
 from ..evaluation import Scorer
 from ..failures import command
 from ..framework import IRLDCLearner, choose_action
@@ -36,15 +37,15 @@ from .spec import DomainError
 # Key bindings are data (teleop_twist_keyboard style): key name -> meaning.
 DRIVE_KEYS = {"left": LEFT, "a": LEFT, "right": RIGHT, "d": RIGHT, "up": SPEED_UP, "w": SPEED_UP,
               "down": SLOW_DOWN, "s": SLOW_DOWN, " ": NO_OP, ".": NO_OP}
-CRITIQUE_KEYS = {"g": 1, "+": 1, "b": -1, "-": -1}
+CRITIQUE_KEYS = {"g": GOOD, "+": GOOD, "b": BAD, "-": BAD}
 PASS_KEYS = (" ", ".", "n")
 ESCAPES = {"\x1b[A": "up", "\x1b[B": "down", "\x1b[C": "right", "\x1b[D": "left",
            "\x1bOA": "up", "\x1bOB": "down", "\x1bOC": "right", "\x1bOD": "left"}
 HELP = {
-    "demonstrate": "you drive:  <- / a  left   -> / d  right   ^ / w  speed up   v / s  slow down   "
-                   "space  keep going   |  l  let the learner drive   q  quit",
-    "learn": "the learner drives:  g  good   b  bad   space  no comment   |  u  update now   "
-             "t  take the wheel   q  quit",
+    DEMONSTRATE: "you drive:  <- / a  left   -> / d  right   ^ / w  speed up   v / s  slow down   "
+                 "space  keep going   |  l  let the learner drive   q  quit",
+    LEARN: "the learner drives:  g  good   b  bad   space  no comment   |  u  update now   "
+           "t  take the wheel   q  quit",
 }
 
 
@@ -109,7 +110,7 @@ class HighwayTeaching:
         self.learner = IRLDCLearner(world.mdp, beta=beta, epsilon=epsilon)
         self.learner_ready = False
         self.session = Session()
-        self.mode = "demonstrate"
+        self.mode = DEMONSTRATE
         self.decision = 0
         self.state, self.t = world.sample_start(self.rng), 0
         self.message = ""
@@ -118,7 +119,7 @@ class HighwayTeaching:
 
     # ---- drawing
     def draw(self, action=None, critique=None):
-        title = f"IRLDC highway - {'you drive' if self.mode == 'demonstrate' else 'the learner drives'}"
+        title = f"IRLDC highway - {'you drive' if self.mode == DEMONSTRATE else 'the learner drives'}"
         demos, _, crit = self.session.arrays()
         status = (f" demonstrations {len(demos)}   critiques {len(crit)} "
                   f"(bad {int((crit[:, 2] < 0).sum()) if len(crit) else 0})   updates {self.session.updates}")
@@ -134,7 +135,7 @@ class HighwayTeaching:
     def run(self):
         self.draw()
         while True:
-            if self.mode == "demonstrate":
+            if self.mode == DEMONSTRATE:
                 if not self._demonstrate_once():
                     return
             elif not self._learn_once():
@@ -162,7 +163,7 @@ class HighwayTeaching:
         return True
 
     def _hand_over(self):
-        self.mode = "learn"
+        self.mode = LEARN
         self.message = "learning from your demonstrations ..."
         self.draw()
         demos, experience, critiques = self.session.arrays()
@@ -182,7 +183,7 @@ class HighwayTeaching:
         if key == "q":
             return False
         if key == "t":
-            self.mode = "demonstrate"
+            self.mode = DEMONSTRATE
             self.message = "you drive again"
             self.draw()
             return True

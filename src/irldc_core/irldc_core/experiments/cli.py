@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from ..failures import command
 from . import STUDIES
-from .runner import SchedulerError, now, open_executor, run_studies, write_outputs
+from .execution import SchedulerError, now, open_executor, run_studies, write_outputs
 
 
 def parser():

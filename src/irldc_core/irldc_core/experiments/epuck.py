@@ -52,6 +52,7 @@ import scipy.optimize as so
 
 from ..domains.arena import ArenaWorld, planning_mdp
 from ..domains.shipped_models import shipped_model
+from ..estimator import DEMONSTRATION, NO_CRITIQUE, OWN
 from ..evaluation import Scorer
 from ..feedback import DEFAULT_XI, dc_weight_table
 from ..framework import IRLDCLearner, run_teaching
@@ -161,8 +162,8 @@ class CrossArenaLearner(IRLDCLearner):
     def start(self, demos):
         if len(demos):
             raise ValueError("CrossArenaLearner: the demonstrations come from the other arena (pass none here)")
-        self.theta = (mlirl(self.demo_mdp, self.foreign_demos, self.beta, **self.fit_options) if len(self.foreign_demos)
-                      else np.zeros(self.mdp.n_features))
+        self.theta = (mlirl(self.demo_mdp, self.foreign_demos, self.beta, **self.fit_options).theta
+                      if len(self.foreign_demos) else np.zeros(self.mdp.n_features))
         self._plan()
 
     def update(self, demos, experience, critiques):
@@ -307,11 +308,11 @@ def run_graph_task(task: EpuckTask):
                              "--demo-optimality", str(task.demo_optimality), *common], folder / "a", SESSION_TIMEOUT)
     sum_b, exp_b = _session(["--domain", "arena_b", "--demo-steps", "0", "--transition-model", path_b, *common],
                             folder / "b", SESSION_TIMEOUT)
-    demos = np.array([(e.state, e.action) for e in exp_a if e.source == 0], dtype=np.int64).reshape(-1, 2)
-    crit = [e for e in exp_b if e.source == 1 and e.critique != 0]
+    demos = np.array([(e.state, e.action) for e in exp_a if e.source == DEMONSTRATION], dtype=np.int64).reshape(-1, 2)
+    crit = [e for e in exp_b if e.source == OWN and e.critique != NO_CRITIQUE]
     experience = np.array([(e.state, e.action) for e in crit], dtype=np.int64).reshape(-1, 2)
     critiques = np.array([(e.state, e.action, e.critique) for e in crit], dtype=np.int64).reshape(-1, 3)
-    stage1 = mlirl(A.mdp, demos, BETA) if len(demos) else np.zeros(A.mdp.n_features)
+    stage1 = mlirl(A.mdp, demos, BETA).theta if len(demos) else np.zeros(A.mdp.n_features)
     theta_a, theta_c = np.array(sum_a["final"]["theta"]), np.array(sum_b["final"]["theta"])
     theta_b = cross_arena_fit(cross_arena_parts(A.mdp, demos, B.mdp, experience, critiques), BETA, theta_c)
     n_a, n_b = sum_a["final"]["critiques"], sum_b["final"]["critiques"]

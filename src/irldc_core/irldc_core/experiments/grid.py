@@ -100,7 +100,7 @@ def run_grid_task(task: GridTask):
     teacher_seq, loop_seq, fit_seq = interaction_seed(task).spawn(3)
     fit = _fit_options(opts, fit_seq)
     if task.kind == "stage1":
-        norm = np.array([ctx.scorer.normalised(mlirl(ctx.world.mdp, demos, opts.get("beta", 5.0), **fit))
+        norm = np.array([ctx.scorer.normalised(mlirl(ctx.world.mdp, demos, opts.get("beta", 5.0), **fit).theta)
                          if len(demos) else ctx.scorer.normalised(np.zeros(ctx.world.mdp.n_features))])
         return _rows(task, ctx, [0], norm, extra=False)
     if task.kind == "mlirl_extra":

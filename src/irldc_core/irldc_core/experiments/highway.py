@@ -90,7 +90,7 @@ def proxy_theta(ctx, task):
     """The paper's stand-in for the teacher's reward: MLIRL on its optimal demonstrations (§5.2)."""
     rng = np.random.default_rng(_seed(task, PROXY_STREAM, task.style))
     demos = demonstrations(ctx.world, ctx.optimal, PROXY_STEPS, 1.0, rng).pairs
-    return mlirl(ctx.world.mdp, demos, task.beta)
+    return mlirl(ctx.world.mdp, demos, task.beta).theta
 
 
 def perceived_demos(ctx, task):

@@ -1,4 +1,4 @@
-"""Run studies on a ``concurrent.futures`` executor and write their outputs.
+"""Execution of studies: run their tasks on a ``concurrent.futures`` executor and write their outputs.
 
 The executor is a local :class:`~concurrent.futures.ProcessPoolExecutor` or,
 with a scheduler address, a Dask ``distributed`` cluster through
