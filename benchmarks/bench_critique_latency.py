@@ -3,7 +3,9 @@
 Runs the built learner, reward_estimator (an MLIRLDC update after every
 critique: ``batch_mode: critiques``, ``batch: 1``) and simulated_teacher
 (point A5, then critiques) as separate processes, and a probe node that
-timestamps every ``irldc/critique`` and the first ``irldc/policy`` after it.
+timestamps every ``irldc/critique`` and the ``irldc/policy`` messages after it: the
+first (the warm start's optimum, published before the restarts run) and the last
+before the next critique (a restart's better optimum, where one won).
 The learner waits ``--step-period`` seconds between decisions so that each
 update finishes before the next critique (one latency per critique, no
 queueing). Prints the median and 95th percentile of the end-to-end latency
@@ -89,16 +91,20 @@ def main(argv=None):
         lock.close()
 
     pol = np.array(policies)
-    lat = []
-    for t in critiques:
-        after = pol[pol > t]
+    lat, final = [], []
+    ends = list(critiques[1:]) + [np.inf]
+    for t, t_next in zip(critiques, ends):
+        after = pol[(pol > t) & (pol < t_next)]
         if after.size:
-            lat.append(after[0] - t)
-    lat = np.array(lat) * 1e3
+            lat.append(after[0] - t)           # the warm fit's policy (the robot reacts)
+            final.append(after[-1] - t)        # the last one before the next critique (after the restarts)
+    lat, final = np.array(lat) * 1e3, np.array(final) * 1e3
     fits = np.array([u.seconds for u in xlog.load(xlog.latest_session(tmp / "logs")).updates]) * 1e3
     print(f"10×10 grid, point A5, MLIRLDC after every critique; {len(lat)} critiques over real DDS")
     print(f"  critique → new policy (end to end): median {np.median(lat):.0f} ms, "
           f"95th percentile {np.percentile(lat, 95):.0f} ms, max {lat.max():.0f} ms")
+    print(f"  critique → final policy (a restart's better optimum, where one won): median {np.median(final):.0f} ms, "
+          f"95th percentile {np.percentile(final, 95):.0f} ms; {int(np.sum(final > lat))} of {len(lat)} replaced")
     print(f"  of which the MLIRLDC fit (estimator): median {np.median(fits):.0f} ms, "
           f"95th percentile {np.percentile(fits, 95):.0f} ms")
     print(f"  logs in {tmp}")

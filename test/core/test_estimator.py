@@ -142,6 +142,32 @@ def test_the_same_stream_gives_the_same_theta_bit_for_bit(world):
     np.testing.assert_array_equal(a.theta, b.theta)
 
 
+def test_the_warm_answer_comes_first_and_changes_nothing(world):
+    """``on_warm_fit`` sees each update's warm-start optimum before the restarts run; the updates'
+    θ are those of an estimator without it, bit for bit, and where a restart won the warm answer
+    differs from the update's θ."""
+    seen = []
+    with_hook = Estimator(world.mdp, {"batch": 3, "seed": 7},
+                          on_warm_fit=lambda u: seen.append((u.reason, u.records, u.fit.theta.copy(), u.fit.starts)))
+    finals = []
+    for ev in stream():
+        u = with_hook.mode(ev) if isinstance(ev, ModeChange) else with_hook.add(ev)
+        if u is not None:
+            finals.append((u.reason, u.records, u.fit))
+    plain, _ = live(world, stream(), {"batch": 3, "seed": 7})
+    np.testing.assert_array_equal(with_hook.theta, plain.theta)
+    assert [(r, n) for r, n, *_ in seen] == [(r, n) for r, n, _ in finals] and len(seen) == with_hook.updates
+    assert all(starts == 1 for *_, starts in seen)                     # the warm start alone, not yet the restarts
+    for (_, _, warm, _), (_, _, fit) in zip(seen, finals):
+        assert (fit.best_start == 0) == np.array_equal(warm, fit.theta)
+    # no restarts, no early answer: the warm fit is the update
+    quiet = Estimator(world.mdp, {"batch": 3, "restarts": 0}, on_warm_fit=seen.append)
+    before = len(seen)
+    for ev in stream():
+        quiet.mode(ev) if isinstance(ev, ModeChange) else quiet.add(ev)
+    assert quiet.updates > 0 and len(seen) == before
+
+
 def test_the_schedule_counts_only_learner_steps():
     s = UpdateSchedule("steps", 2)
     assert not s.add(own=False, critiqued=False) and not s.add(own=True, critiqued=False)

@@ -166,11 +166,14 @@ class Estimator:
     """θ from an ordered stream of :class:`Experience` and :class:`ModeChange` (module docstring).
 
     ``mdp``: the MDP planned on (the domain's, or a §7 model's); ``params``: overrides of
-    :data:`DEFAULTS`; ``theta``: the starting θ (default 0).
+    :data:`DEFAULTS`; ``theta``: the starting θ (default 0). ``on_warm_fit(update)``, if given,
+    is called during an update with the warm start's optimum before the restarts run (an
+    anytime θ, for a node to publish at once); the update's result does not depend on it.
     """
 
-    def __init__(self, mdp, params=None, theta=None):
+    def __init__(self, mdp, params=None, theta=None, on_warm_fit=None):
         self.mdp = mdp
+        self.on_warm_fit = on_warm_fit
         self.params = parameters(params)
         self.schedule = UpdateSchedule(self.params["batch_mode"], self.params["batch"])
         self.theta = np.zeros(mdp.n_features) if theta is None else np.asarray(theta, dtype=float).copy()
@@ -261,9 +264,11 @@ class Estimator:
             return None
         p = self.params
         pairs, critiques = self.data()
+        hook = self.on_warm_fit
+        on_warm = None if hook is None else (lambda first: hook(Update(reason, len(self.experience), first)))
         fit = mlirldc(self.mdp, pairs, critiques, p["beta"], p["epsilon"], self.theta, xi=p["xi"],
                       max_iter=p["max_iter"], restarts=p["restarts"], seed=p["seed"], screen_iter=p["screen_iter"],
-                      warm=self._warm)
+                      warm=self._warm, on_warm=on_warm)
         self.theta = np.asarray(fit.theta, dtype=float)
         self._warm = fit.solution
         self.last_fit = fit

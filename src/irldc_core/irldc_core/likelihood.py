@@ -152,7 +152,7 @@ def best_of_starts(fit: Callable[[np.ndarray, bool], FitResult], theta0, starts)
 
 
 def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTARTS, seed=0, warm=None,
-              screen_iter=SCREEN_ITER, **options) -> FitResult:
+              screen_iter=SCREEN_ITER, on_warm=None, **options) -> FitResult:
     """Maximise ``Σ C log π_θ − (l2/2) ΣC ‖θ‖²`` over θ from ``theta0`` and ``restarts`` random
     starts (see the module docstring), keeping the best objective.
 
@@ -163,6 +163,11 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTART
     optimiser only climbs, so it can then only end higher). ``screen_iter=0`` fits every
     restart to the end. ``options`` go to the single-start optimiser :func:`fit_from`
     (``method``, ``l2``, ``max_iter``, ``tol``, ``lr``, ``bound``, ``solver_tol``).
+
+    ``on_warm(fit)``, when given and there are restarts, is called with the warm start's
+    optimum before any restart runs: an anytime answer (the ``reward_estimator`` publishes it,
+    so the robot reacts to a critique at the cost of the plain fit, and again if a restart wins).
+    It does not change the result.
     """
     m = mdp.n_features
     theta0 = np.zeros(m) if theta0 is None else np.asarray(theta0, dtype=float).copy()
@@ -173,7 +178,10 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTART
     starts = restart_starts(C, m, restarts, seed) if float(C.sum()) > 0 else np.zeros((0, m))
 
     def fit(theta, is_warm):
-        return fit_from(mdp, C, beta, theta, warm=warm if is_warm else None, **options)
+        result = fit_from(mdp, C, beta, theta, warm=warm if is_warm else None, **options)
+        if is_warm and on_warm is not None and len(starts):
+            on_warm(result)
+        return result
 
     if not screen_iter or len(starts) == 0:
         return best_of_starts(fit, theta0, starts)

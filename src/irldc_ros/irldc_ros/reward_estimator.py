@@ -20,7 +20,10 @@ fit, §2), ``irldc/reward_map`` and diagnostics. While a learner explores
 actively (a subscriber to ``irldc/query``), it also publishes the query table
 of :mod:`irldc_core.active` after every update and again after every critique
 until the next (the critiques reweight the posterior's draws). The fit restarts from random
-starts besides the warm one (``restarts``, ``seed``: a replay gives the same θ).
+starts besides the warm one (``restarts``, ``seed``: a replay gives the same θ). The warm
+start's optimum is published as soon as it is found, before the restarts run, so the robot
+answers a critique at the cost of the plain fit; ``irldc/reward`` and ``irldc/policy`` come
+again only when a restart finds a better optimum (the log holds each update's final θ).
 
 Sessions: on start the latest session log in ``log_dir`` is reloaded
 (``resume``) and the Estimator rebuilt from it; ``irldc/session`` (JSON) names
@@ -42,6 +45,7 @@ import json
 import sys
 import time
 
+import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -97,6 +101,7 @@ class RewardEstimator(Node):
         self.pub_session = topics.publisher(self, topics.SESSION)
         self.pub_query = topics.publisher(self, topics.QUERY)
         self.queries = None
+        self._warm_published = None     # θ of the warm fit published during the running update
         topics.subscription(self, topics.EXPERIENCE, self.on_experience)
         topics.subscription(self, topics.MODE, self.on_mode)
         self.create_service(Trigger, topics.UPDATE_REWARD, self.on_update_service)
@@ -108,7 +113,7 @@ class RewardEstimator(Node):
 
     # ------------------------------------------------------------ session and log
     def open_session(self, resume):
-        self.est = Estimator(self.mdp, self.estimator_params)
+        self.est = Estimator(self.mdp, self.estimator_params, on_warm_fit=self.publish_warm)
         path = xlog.latest_session(self.p["log_dir"]) if resume else None
         loaded = None
         if path is not None:
@@ -204,7 +209,9 @@ class RewardEstimator(Node):
             return False
         fit = update.fit
         self.log.append_update(xlog.Update(update.records, self.est.theta.tolist(), fit.log_likelihood, fit.seconds))
-        self.publish_estimate(fit.solution.pi)
+        if not np.array_equal(fit.theta, self._warm_published):       # a restart won: its θ replaces the warm one
+            self.publish_estimate(fit.solution.pi)
+        self._warm_published = None
         self.publish_query(rebuild=True)
         self.diag.set("last update", update.reason)
         self.diag.set("solve seconds", float(fit.seconds))
@@ -217,6 +224,14 @@ class RewardEstimator(Node):
         self.get_logger().info(f"update ({update.reason}): {pairs} pairs, {critiques} critiques, "
                                f"L = {fit.log_likelihood:.3f}, {fit.seconds:.3f} s")
         return True
+
+    def publish_warm(self, update):
+        """The warm start's optimum, published before the restarts run (the robot reacts to a
+        critique at the cost of the plain fit); :meth:`publish_update` publishes again only if a
+        restart finds a better optimum. Not logged: the log holds each update's final θ."""
+        self.publish_estimate(update.fit.solution.pi, update.fit.theta)
+        self._warm_published = np.array(update.fit.theta, dtype=float)
+        self.diag.count("warm estimates published")
 
     def publish_query(self, rebuild):
         """``irldc/query``: the active-critique table of the last fit (rebuilt at each update), its
@@ -232,11 +247,12 @@ class RewardEstimator(Node):
         self.pub_query.publish(m.pack_query(self.queries.observe(since_fit)))
         self.diag.count("query tables published")
 
-    def publish_estimate(self, pi):
+    def publish_estimate(self, pi, theta=None):
+        theta = self.est.theta if theta is None else theta
         self.pub_policy.publish(m.pack_policy(pi))
-        self.pub_reward.publish(m.pack_reward(self.est.theta, self.world.feature_names))
+        self.pub_reward.publish(m.pack_reward(theta, self.world.feature_names))
         if hasattr(self.world, "rows"):        # a map of cells (grid, arena); the highway has none
-            self.pub_map.publish(reward_map(self.world, self.est.theta, frame_id=self.p["frame_id"], cell=self.cell,
+            self.pub_map.publish(reward_map(self.world, theta, frame_id=self.p["frame_id"], cell=self.cell,
                                             stamp=self.get_clock().now().to_msg()))
 
     def summary(self):
