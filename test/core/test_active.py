@@ -239,3 +239,52 @@ def test_large_maps_take_value_iteration_to_the_same_optimal_sets():
     O = active.optimal_sets(mdp, thetas)
     for theta, o in zip(thetas, O):
         np.testing.assert_array_equal(o, optimal_action_sets(hard_q(mdp, mdp.reward(theta))[0]))
+
+
+def test_the_budget_rule_asks_where_a_critique_is_worth_the_threshold():
+    """By hand: at state 0 the posterior splits x and y evenly (ε = 0, w = 1: a critique of
+    either is worth 1 bit, of the third action nothing); state 1 is settled (0 bits)."""
+    info = active.information_gain([[0.5, 0.5, 0.0], [1.0, 0.0, 0.0]], 0.0, 1.0)
+    np.testing.assert_allclose(info, [[1.0, 1.0, 0.0], [0.0, 0.0, 0.0]], atol=1e-12)
+    assert active.worth_asking(info[0, 0], 0.5) and not active.worth_asking(info[1, 0], 0.5)
+    assert not active.worth_asking(info[0, 2], 0.5)          # the state is uncertain, that critique is not
+    np.testing.assert_array_equal(active.worth_asking(info, 0.5), [[True, True, False], [False] * 3])
+    assert active.worth_asking(info, 0.0).all()                # threshold 0: every decision asks
+    assert active.anything_to_ask(info, 1.0) and not active.anything_to_ask(info, 1.01)
+    with pytest.raises(ValueError, match="ask_threshold"):
+        active.worth_asking(0.3, -0.1)
+
+
+@pytest.mark.parametrize("discount", [0.0, active.QUERY_DISCOUNT])
+def test_the_information_is_recovered_from_the_query_table_alone(grid_problem, discount):
+    """What the learner node receives (U on irldc/query) gives back I_w, the goal's restart included."""
+    g, C, fit = grid_problem
+    q = active.query_table(g.mdp, C, BETA, fit.theta, warm=fit.solution, rng=3, discount=discount)
+    assert active.absorbing_states(g.mdp).any() and q.info.max() > 0.1
+    np.testing.assert_allclose(active.information_from_table(g.mdp, q.table, discount), q.info, atol=1e-6)
+    q.observe([[int(np.argmax(q.info.max(axis=1))), 0, 1]])                # after a critique, too
+    np.testing.assert_allclose(active.information_from_table(g.mdp, q.table, discount), q.info, atol=1e-6)
+    with pytest.raises(ValueError, match="shape"):
+        active.information_from_table(g.mdp, q.table[:-1], discount)
+
+
+def test_run_teaching_in_budget_mode_asks_less_than_it_decides_and_still_learns():
+    from irldc_core import IRLDCLearner, Scorer, SimulatedTeacher, run_teaching
+    from irldc_core.teachers import optimal_actions
+    g = GridWorld()
+    opt = optimal_actions(g.mdp, g.true_theta)
+
+    def run(threshold, exploration="active"):
+        return run_teaching(g, IRLDCLearner(g.mdp), SimulatedTeacher(opt, 0.0, rng=1), None, budget=20, batch=10,
+                            exploration=exploration, scorer=Scorer(g.mdp, g.true_theta), rng=4,
+                            ask_threshold=threshold)
+    every, asking = run(0.0), run(0.3)
+    assert every.decisions == every.requested == 20 == len(every.critiques)
+    assert every.records[-1].requested == 20
+    # The simulated teacher answers every request: requests = critiques ≤ budget < decisions.
+    assert asking.requested == len(asking.critiques) == 20 < asking.decisions
+    assert asking.records[-1].requested == 20 and asking.records[-1].steps == asking.decisions
+    assert asking.curve()[1][-1] >= 0.95, asking.curve()
+    np.testing.assert_array_equal(run(0.3).critiques, asking.critiques)      # seeded: the same run
+    with pytest.raises(ValueError, match="needs exploration 'active'"):
+        run(0.3, "probabilistic")

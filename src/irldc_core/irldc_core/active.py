@@ -91,6 +91,22 @@ are refreshed after every critique of the batch.
    or within reach) go by the Boltzmann policy
    (:func:`irldc_core.framework.choose_action`).
 
+5. **Asking only when it matters** (:func:`worth_asking`, the optional budget
+   mode). In §6 the teacher critiques whatever the learner does; a person's
+   critiques are the scarce resource, so the learner may ask only where the
+   answer is worth it: a critique of the chosen ``(s, a)`` is requested when
+
+       I_w(s, a) ≥ τ      (bits; τ = ``ask_threshold``),
+
+   the expected information of that very critique (step 3) — not ``U``, whose
+   steering part is bought by later critiques, not this one. Elsewhere the
+   learner acts without waiting and the step carries no critique (§6: "if the
+   teacher critiques"). ``τ = 0`` asks at every decision (``I_w ≥ 0``
+   always): the behaviour without budget mode. Where no pair of the table
+   reaches ``τ`` (:func:`anything_to_ask`) the learner has nothing left to
+   ask under this posterior. A reader holding only ``U`` (the learner node,
+   from ``irldc/query``) recovers ``I_w`` with :func:`information_from_table`.
+
 :class:`QueryTable` holds steps 1–2 for one estimate and returns the ``(n, k)``
 table ``U`` for the critiques received since (a lookup when none arrived).
 """
@@ -116,6 +132,7 @@ PRIOR_SCALE = 1.0
 MIN_EPSILON = 0.05
 BAD_WEIGHT = 0.5
 QUERY_DISCOUNT = 0.8
+ASK_THRESHOLD = 0.0           # bits; 0: every decision asks for a critique (step 5)
 FD_STEP = 1e-4
 BATCHED_MAX_STATES = 200      # policy iteration batched over the draws (dense n × n) up to this size
 
@@ -430,3 +447,40 @@ def for_estimator(estimator, **options) -> QueryTable:
     options.setdefault("rng", np.random.default_rng([int(p["seed"]), int(estimator.updates)]))
     return for_data(estimator.mdp, pairs, critiques, p["beta"], estimator.theta, epsilon=p["epsilon"], xi=p["xi"],
                     warm=None if fit is None else fit.solution, **options)
+
+
+def worth_asking(information, threshold=ASK_THRESHOLD):
+    """Whether a critique of a decision is worth requesting (step 5 of the module docstring):
+    ``I_w(s, a) ≥ threshold`` bits, for the chosen pair's ``information`` (a number or an array,
+    elementwise). ``threshold = 0`` always asks."""
+    if not threshold >= 0.0:
+        raise ValueError(f"ask_threshold: must be ≥ 0 bits, got {threshold}")
+    return np.asarray(information, dtype=float) >= float(threshold)
+
+
+def anything_to_ask(information, threshold=ASK_THRESHOLD) -> bool:
+    """Whether some pair of the information table ``I_w (n, k)`` is worth a critique (step 5)."""
+    return bool(np.any(worth_asking(information, threshold)))
+
+
+def information_from_table(mdp: TabularMDP, table, discount=QUERY_DISCOUNT, *, restart=True):
+    """``I_w (n, k)`` recovered from the query table ``U`` of :func:`steer` (step 4 inverted):
+
+        I(s, a) = U(s, a) − γ_q Σ_s' T[s, a, s'] V(s'),   V(s) = max_b U(s, b)
+
+    with ``V(s) = Σ μ0 V`` at the absorbing states (``restart``, as :class:`QueryTable` steers).
+    ``U`` is the fixed point to the tolerance of :func:`steer`, so the recovery is exact to
+    ``γ_q · tol · scale · (1 − γ_q)`` (below 1e-6 bit at its defaults); clipped at 0. It needs the
+    MDP the estimator planned on: with another transition model it is off by ``γ_q (T − T') V``.
+    """
+    U = np.asarray(table, dtype=float)
+    n, k = mdp.n_states, mdp.n_actions
+    if U.shape != (n, k):
+        raise ValueError(f"query table: expected shape ({n}, {k}), got {U.shape}")
+    if discount == 0:
+        return U.copy()
+    V = U.max(axis=1)
+    ends = absorbing_states(mdp) if restart else None
+    if ends is not None and np.any(ends):
+        V[ends] = mdp.start @ V
+    return np.maximum(U - float(discount) * np.asarray(mdp.P @ V).reshape(n, k), 0.0)

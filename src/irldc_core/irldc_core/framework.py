@@ -12,7 +12,9 @@ ablations and the §9 baselines share one interaction protocol:
 with ``learner.act_policy()`` (the (n, k) policy it acts with),
 ``learner.greedy_q()`` (values for greedy exploration) and
 ``learner.eval_policy()`` (the (n,) policy that is scored). ``exploration="active"``
-acts by the query table of :mod:`irldc_core.active` (issue 15), built after every update.
+acts by the query table of :mod:`irldc_core.active` (issue 15), built after every update;
+with ``ask_threshold > 0`` (budget mode) it asks the teacher only where that critique is
+worth the threshold in bits (:func:`irldc_core.active.worth_asking`) and acts on elsewhere.
 
 "Learner" names two things in this project, both the paper's learning agent: here (and in
 the §9 baselines of :mod:`irldc_core.baselines`) it is the simulated agent that both fits θ
@@ -84,9 +86,10 @@ class IRLDCLearner:
 @dataclass
 class TeachingRecord:
     critiques: int          # critiques used so far
-    steps: int              # interaction steps so far
+    steps: int              # interaction steps (decisions made) so far
     theta: Optional[np.ndarray]
     score: float            # normalised score (nan without a scorer)
+    requested: int = 0      # critiques requested so far (= steps unless in budget mode)
 
 
 @dataclass
@@ -95,6 +98,9 @@ class TeachingRun:
     experience: Optional[np.ndarray] = None     # (N, 2) D_L
     critiques: Optional[np.ndarray] = None      # (M, 3) F
     satisfied: bool = False
+    decisions: int = 0          # interaction steps
+    requested: int = 0          # critiques requested (every decision, unless in budget mode)
+    nothing_to_ask: bool = False    # budget mode ended: no pair of the posterior worth a critique
 
     def curve(self):
         return (np.array([r.critiques for r in self.records]), np.array([r.score for r in self.records]))
@@ -119,7 +125,8 @@ def choose_action(rng, exploration, pi_row, q_row):
 
 def run_teaching(env, learner, teacher, demos=None, *, budget=300, batch=10, batch_mode="steps",
                  exploration="probabilistic", episode_len=50, scorer=None, satisfied_at=None,
-                 rng=None, max_steps=None, progress: Optional[Callable[[int], None]] = None) -> TeachingRun:
+                 rng=None, max_steps=None, ask_threshold=0.0,
+                 progress: Optional[Callable[[int], None]] = None) -> TeachingRun:
     """Algorithm 1 (§6) until ``budget`` critiques are used or the teacher is satisfied.
 
     ``env``: ``sample_start(rng)``, ``step(s, a, rng)``, ``is_terminal(s)``.
@@ -128,6 +135,13 @@ def run_teaching(env, learner, teacher, demos=None, *, budget=300, batch=10, bat
     ``scorer``: an :class:`~irldc_core.evaluation.Scorer`; ``satisfied_at``: a normalised
     score at which the teacher declares itself satisfied. ``progress(n)`` is called with the
     critiques used after each update.
+
+    ``ask_threshold`` (bits, budget mode; ``exploration="active"`` only): a critique is
+    requested — and can count against ``budget`` — only where the chosen pair's expected
+    information reaches it (:func:`irldc_core.active.worth_asking`); the other steps go on
+    at once, uncritiqued. When no pair of a fresh query table reaches it, the run ends
+    (``run.nothing_to_ask``). 0 asks at every step, as without budget mode. The run reports
+    decisions made (``run.decisions``) and critiques requested (``run.requested``) apart.
     """
     if batch_mode not in BATCH_MODES:
         raise ValueError(f"batch_mode: expected one of {', '.join(BATCH_MODES)}, got {batch_mode!r}")
@@ -135,6 +149,10 @@ def run_teaching(env, learner, teacher, demos=None, *, budget=300, batch=10, bat
         raise ValueError(f"exploration: expected one of {', '.join(EXPLORATION)}, got {exploration!r}")
     if batch < 1:
         raise ValueError(f"batch: must be ≥ 1, got {batch}")
+    active.worth_asking(0.0, ask_threshold)             # the threshold's own check
+    budget_mode = ask_threshold > 0
+    if budget_mode and exploration != "active":
+        raise ValueError(f"ask_threshold: budget mode needs exploration 'active', got {exploration!r}")
     rng = np.random.default_rng(rng)
     demos = np.zeros((0, 2), dtype=np.int64) if demos is None else np.asarray(demos, dtype=np.int64).reshape(-1, 2)
     max_steps = max_steps if max_steps is not None else 200 * max(budget, 1)
@@ -143,9 +161,10 @@ def run_teaching(env, learner, teacher, demos=None, *, budget=300, batch=10, bat
 
     def record(n_crit, n_steps):
         score = scorer.normalised_policy(learner.eval_policy()) if scorer is not None else math.nan
-        run.records.append(TeachingRecord(n_crit, n_steps, getattr(learner, "theta", None), score))
+        run.records.append(TeachingRecord(n_crit, n_steps, getattr(learner, "theta", None), score, requested))
         return score
 
+    requested = 0
     score = record(0, 0)
     experience, critiques = [], []
     steps = 0
@@ -158,12 +177,19 @@ def run_teaching(env, learner, teacher, demos=None, *, budget=300, batch=10, bat
         queries = None if exploration != "active" else active.for_learner(
             learner, demos, np.array(experience, dtype=np.int64).reshape(-1, 2),
             np.array(critiques, dtype=np.int64).reshape(-1, 3), rng=rng)
+        if budget_mode and not active.anything_to_ask(queries.info, ask_threshold):
+            run.nothing_to_ask = True
+            break
         batch_steps = batch_crit = 0
         while len(critiques) < budget and steps < max_steps:
             row = Q[s] if queries is None else queries.observe(critiques[len(critiques) - batch_crit:])[s]
+            if budget_mode and not active.anything_to_ask(queries.info, ask_threshold):
+                break                    # nothing left to ask before the next update
             a = choose_action(rng, exploration, pi[s], row)
             s_next = env.step(s, a, rng)
-            f = teacher.critique(s, a)
+            ask = not budget_mode or bool(active.worth_asking(queries.info[s, a], ask_threshold))
+            f = teacher.critique(s, a) if ask else None
+            requested += ask
             steps += 1
             batch_steps += 1
             if f is not None:
@@ -184,6 +210,7 @@ def run_teaching(env, learner, teacher, demos=None, *, budget=300, batch=10, bat
             progress(len(critiques))
     if satisfied_at is not None and score >= satisfied_at:
         run.satisfied = True
+    run.decisions, run.requested = steps, requested
     run.experience = np.array(experience, dtype=np.int64).reshape(-1, 2)
     run.critiques = np.array(critiques, dtype=np.int64).reshape(-1, 3)
     return run

@@ -112,7 +112,7 @@ def run_grid_task(task: GridTask):
     run = run_teaching(ctx.world, learner, teacher, demos, budget=max(task.budgets),
                        batch=int(opts.get("batch", 10)), batch_mode=opts.get("batch_mode", "steps"),
                        exploration=opts.get("exploration", "probabilistic"), scorer=ctx.scorer,
-                       rng=np.random.default_rng(loop_seq))
+                       rng=np.random.default_rng(loop_seq), ask_threshold=float(opts.get("ask_threshold", 0.0)))
     crit, norm = run.curve()
     return _rows(task, ctx, task.budgets, at_budgets(crit, norm, task.budgets), extra=False)
 

@@ -65,6 +65,10 @@ COMPARISON_ARMS = (
 
 # Active critiques (irldc_core.active, issue 15): the same learner acting where a critique teaches most.
 ACTIVE_ARM = irldc(ACTIVE, exploration="active")
+# ... asking only where the critique is worth 0.1 bit (budget mode, irldc_core.active.worth_asking).
+ASK_THRESHOLD_BITS = 0.1
+ASKING_ARM = irldc(f"IRLDC, active, asking ≥ {ASK_THRESHOLD_BITS} bit", exploration="active",
+                   ask_threshold=ASK_THRESHOLD_BITS)
 
 
 def point(name):
@@ -277,6 +281,9 @@ PAPER_STUDIES = (
               + tuple(irldc(f"IRLDC, active, ε = {e}", epsilon=e, exploration="active") for e in (0.1, 0.3)), ("A5",), 300,
               findings=error_findings, notes="ε = 0.3 is not in the paper's Table 2; added to show 'below 50 %'. "
                                              "The active arms (issue 15) act by irldc_core.active."),
+    # Not a figure of the paper: active critiques asked at every decision or only where they matter.
+    GridStudy("active-budget", "active critiques, asked only where they matter (not in the paper)", "-",
+              (ACTIVE_ARM, ASKING_ARM), ("A5", "C"), 100, findings=exploration_findings, in_all=False),
     # Not a figure of the paper: the levers tried to bring IRLDC at A5 to teacher level sooner.
     GridStudy("levers-a5", "IRLDC levers at A5 (not in the paper)", "-",
               (irldc(), irldc("IRLDC, batch 5", batch=5), irldc("IRLDC, β = 2", beta=2.0),
