@@ -166,3 +166,107 @@ def test_active_exploration_on_the_highway(nodes, probe, tmp_path):
             decided += 1
             followed += any(d.action in np.flatnonzero(t[d.state] >= t[d.state].max() - 1e-12) for t in tables[-2:])
     assert decided >= 9 - 3 - 1 and followed >= 0.9 * decided, (followed, decided)
+
+
+def test_in_budget_mode_the_learner_asks_only_where_a_critique_is_worth_the_threshold(nodes, probe):
+    """``ask_threshold`` > 0: before each decision the learner says on irldc/critique_request whether it
+    asks — exactly where the rule (irldc_core.active.worth_asking) on the information recovered from
+    the query table says so; a requested step waits for its critique (the probe answers "good"), the
+    others are recorded at once with none, far inside the 30 s window."""
+    import time
+    from irldc_core import GridWorld, active
+    U = np.random.default_rng(3).uniform(0.0, 1.0, (N, K))
+    info = active.information_from_table(GridWorld().mdp, U)
+    threshold = float(np.median(info[np.arange(N), U.argmax(axis=1)]))    # about half the states ask
+    ns = "/ab"
+    diag = probe.listen_topic(topics.DIAGNOSTICS, ns)
+    stream = []             # (time, kind, message) as the probe received them
+    for kind, topic in (("request", topics.CRITIQUE_REQUEST), ("decision", topics.DECISION),
+                        ("experience", topics.EXPERIENCE)):
+        probe._subs.append(probe.node.create_subscription(
+            topic.type, f"{ns}/{topic.name}", lambda msg, kind=kind: stream.append((time.monotonic(), kind, msg)),
+            topic.qos))
+    learner = nodes.start("learner", {"mode": "learn", "exploration": "active", "ask_threshold": threshold,
+                                      "critique_window": 30.0, "step_period": 0.0, "seed": 5,
+                                      "policy_timeout": 10.0}, namespace=ns)
+    policy, query = probe.publisher(topics.POLICY, ns), probe.publisher(topics.QUERY, ns)
+    critique = probe.publisher(topics.CRITIQUE, ns)
+    for pub in (policy, query, critique):
+        probe.wait_matched(pub)
+    probe.wait_for(lambda: probe.diag(diag, f"{ns}/learner"), 30, "learner diagnostics")
+    policy.publish(m.pack_policy(np.full((N, K), 1.0 / K)))
+    query.publish(m.pack_query(U))
+
+    def of(kind):
+        return [(t, msg) for t, k, msg in list(stream) if k == kind]
+
+    answered = set()
+    deadline = time.monotonic() + 120
+    while len(of("experience")) < 24 and time.monotonic() < deadline:
+        for _, msg in of("request"):
+            r = m.unpack_critique_request(msg)
+            if r.requested and r.step not in answered:
+                critique.publish(m.pack_critique(m.Critique(r.step, m.GOOD)))
+                answered.add(r.step)
+        time.sleep(0.02)
+    requests = {m.unpack_critique_request(msg).step: (t, m.unpack_critique_request(msg).requested)
+                for t, msg in of("request")}
+    decisions = [m.unpack_decision(msg, N, K) for _, msg in of("decision")]
+    records = {e.step: (t, e) for t, e in ((t, m.unpack_experience(msg, N, K)) for t, msg in of("experience"))}
+    assert len(records) >= 24, f"{len(records)} records in 120 s"
+    asked = [d for d in decisions if d.step in records and requests[d.step][1]]
+    acted_on = [d for d in decisions if d.step in records and not requests[d.step][1]]
+    assert len(asked) >= 3 and len(acted_on) >= 3, (len(asked), len(acted_on))
+    for d in decisions:
+        if d.step in records:
+            assert requests[d.step][1] == bool(info[d.state, d.action] >= threshold), (d, info[d.state, d.action])
+    assert all(records[d.step][1].critique == m.GOOD for d in asked)
+    assert all(records[d.step][1].critique == m.NO_CRITIQUE for d in acted_on)
+    assert all(records[d.step][0] - requests[d.step][0] < 10.0 for d in acted_on)       # no 30 s window
+    values = probe.wait_for(lambda: (v := probe.diag(diag, f"{ns}/learner")) and int(v["decisions"]) >= 24 and v,
+                            30, "the learner's diagnostics")
+    assert 0 < int(values["critiques requested"]) < int(values["decisions"]), values
+    assert learner.poll() is None
+
+
+def test_critique_requests_travel_as_step_and_flag_and_bad_ones_are_refused():
+    from std_msgs.msg import Int32MultiArray
+    msg = m.pack_critique_request(m.CritiqueRequest(7, False))
+    assert list(msg.data) == [7, 0] and msg.layout.dim[0].label == "step,requested"
+    assert m.unpack_critique_request(msg) == m.CritiqueRequest(7, False)
+    assert m.unpack_critique_request(Int32MultiArray(data=[8, 1])) == m.CritiqueRequest(8, True)
+    for data, reason in (([7, 2], "bad_value"), ([-1, 1], "bad_step"), ([7], "wrong_length"),
+                         ([7, 1, 23], "oversized")):
+        with pytest.raises(m.MessageError) as info:
+            m.unpack_critique_request(Int32MultiArray(data=data))
+        assert info.value.reason == reason
+    # what a teacher keeps: the latest requests by step, the oldest forgotten
+    kept = {}
+    for step in range(m.REQUESTS_KEPT + 5):
+        m.remember_request(kept, m.pack_critique_request(m.CritiqueRequest(step, step % 2 == 0)))
+    assert len(kept) == m.REQUESTS_KEPT and min(kept) == 5 and kept[6] is True and kept[7] is False
+    assert kept.get(2) is None          # forgotten, as a step no request named: it asks
+
+
+def test_the_whole_loop_in_budget_mode_critiques_only_the_requested_decisions(nodes, probe, tmp_path):
+    """Estimator, learner (``ask_threshold`` 0.3 bit) and simulated teacher, after 60 optimal
+    demonstration steps: the learner asks at some decisions and acts on at others, and the teacher
+    answers only those that ask, so none of its critiques is refused."""
+    ns = "/aw"
+    diag = probe.listen_topic(topics.DIAGNOSTICS, ns)
+    nodes.start("reward_estimator", {"log_dir": tmp_path / "logs", "resume": False, "batch": 5, "seed": 2},
+                namespace=ns)
+    nodes.start("learner", {"exploration": "active", "ask_threshold": 0.3, "critique_window": 5.0,
+                            "step_period": 0.0, "seed": 4}, namespace=ns)
+    nodes.start("simulated_teacher", {"demo_steps": 60, "demo_optimality": 1.0, "critique_budget": 50,
+                                      "satisfied_score": 2.0, "seed": 6, "start_delay": 3.0}, namespace=ns)
+
+    def asked_and_not():
+        v = probe.diag(diag, f"{ns}/learner") or {}
+        requested = int(v.get("critiques requested", 0))
+        return requested >= 3 and int(v.get("decisions", 0)) - requested >= 3 and v
+
+    v = probe.wait_for(asked_and_not, 240, "3 decisions asking and 3 not")
+    critiqued = int(v.get("critiques good", 0)) + int(v.get("critiques bad", 0))
+    assert 0 < critiqued <= int(v["critiques requested"]), v
+    assert not any(key.startswith("rejected irldc/critique") for key in v), v

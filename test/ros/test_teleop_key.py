@@ -47,6 +47,18 @@ def test_keys_become_messages_and_the_terminal_is_restored(probe, tmp_path):
         got = [m.unpack_critique(x) for x in probe.messages(critique)]
         assert got == [m.Critique(7, m.GOOD), m.Critique(7, m.BAD)]
 
+        # budget mode: a decision says whether it asks (its request first, or after its words)
+        requests = probe.publisher(topics.CRITIQUE_REQUEST)
+        probe.wait_matched(requests)
+        requests.publish(m.pack_critique_request(m.CritiqueRequest(10, True)))
+        decisions.publish(m.pack_decision(m.Decision(10, 23, 3)))
+        term.wait_for_text("asking: g good / b bad")     # with the words, or just after them
+        assert "step 10: cell (2, 3) on ground: right" in term.plain
+        decisions.publish(m.pack_decision(m.Decision(11, 23, 4)))
+        term.wait_for_text("step 11: cell (2, 3) on ground")
+        requests.publish(m.pack_critique_request(m.CritiqueRequest(11, False)))
+        term.wait_for_text("step 11: not asking, acting on")
+
         # a malformed decision is refused and counted; the teleop keeps going
         diag = probe.listen_topic(topics.DIAGNOSTICS)
         decisions.publish(Int32MultiArray(data=[8, 23]))

@@ -12,7 +12,11 @@ Modes (``irldc/mode``):
   ``[step, state, action]``, execute it, wait up to ``critique_window``
   seconds (node clock, so ``use_sim_time`` works) for an ``irldc/critique``
   ``[step, ±1]`` (``step -1`` = the latest decision), then publish
-  ``irldc/experience`` with the critique received (or 0, ``source 1``);
+  ``irldc/experience`` with the critique received (or 0, ``source 1``).
+  Active, with ``ask_threshold`` > 0 (budget mode): a critique is requested only
+  where its expected information reaches the threshold
+  (:func:`irldc_core.active.worth_asking`), said on ``irldc/critique_request``
+  before the decision; elsewhere the step is recorded at once with no critique;
 - ``pause``, ``satisfied``: stand still.
 
 Every mode change is also told, in order, on ``irldc/experience`` (``source 2``,
@@ -49,6 +53,7 @@ import numpy as np
 from geometry_msgs.msg import Twist
 from rclpy.node import Node
 
+from irldc_core import active
 from irldc_core.framework import EXPLORATION, choose_action
 from irldc_ros_base import topics
 from irldc_ros_base.diagnostics import Diagnostics
@@ -63,9 +68,10 @@ from .worlds import load_world
 class Pending:
     """The decision or demonstration being executed and its critique."""
 
-    def __init__(self, step, state, action, source, started):
+    def __init__(self, step, state, action, source, started, requested=True):
         self.step, self.state, self.action, self.source = step, state, action, source
         self.started = started
+        self.requested = requested       # a decision waits for its critique only when it asked for one
         self.next_state: Optional[int] = None
         self.critique = m.NO_CRITIQUE
 
@@ -82,6 +88,10 @@ class Learner(Node):
         declare(self, "mode", m.PAUSE, "mode until irldc/mode says otherwise", choices=m.MODES, read_only=True)
         declare(self, "exploration", "probabilistic", "how actions are chosen from the policy (ALGORITHM.md §6)",
                 choices=EXPLORATION)
+        declare(self, "ask_threshold", active.ASK_THRESHOLD,
+                "bits; exploration active only (budget mode): ask for a critique only where its expected "
+                "information reaches this (irldc_core.active.worth_asking), elsewhere act on at once, uncritiqued; "
+                "0 asks at every decision", lo=0.0, hi=16.0)
         declare(self, "critique_window", 2.0, "seconds to wait for a critique after each decision",
                 lo=0.0, hi=60.0)
         declare(self, "advance_on_critique", True, "end the critique window as soon as the critique arrives")
@@ -118,6 +128,7 @@ class Learner(Node):
         self.t = 0
         self.warned_no_policy = False
         self.query = None                # the latest irldc/query table (active exploration)
+        self.query_info = None           # its information table I_w, recovered when budget mode needs it
         self.query_sub = None            # subscribed once exploration is active
         self.query_due_since = None      # a new fit's policy came; its query table follows
         self.warned_query = False
@@ -129,6 +140,7 @@ class Learner(Node):
         self.diag = Diagnostics(self, hardware_id=self.world.name)
         self.pub_state = topics.publisher(self, topics.STATE)
         self.pub_decision = topics.publisher(self, topics.DECISION)
+        self.pub_request = topics.publisher(self, topics.CRITIQUE_REQUEST)
         self.pub_experience = topics.publisher(self, topics.EXPERIENCE)
         self.pub_cmd_vel = topics.publisher(self, topics.CMD_VEL)
         topics.subscription(self, topics.MODE, self.on_mode)
@@ -140,7 +152,8 @@ class Learner(Node):
             self.query_sub = topics.subscription(self, topics.QUERY, self.on_query)
         self.timer = self.create_timer(tick, self.on_tick)
 
-        for key in ("decisions", "demonstrations", "critiques good", "critiques bad", "experience published"):
+        for key in ("decisions", "critiques requested", "demonstrations", "critiques good", "critiques bad",
+                    "experience published"):
             self.diag.set(key, 0)
         self.diag.set("mode", self.mode)
         self.state = self.body.reset()
@@ -223,6 +236,7 @@ class Learner(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.QUERY.name, exc)
             return
+        self.query_info = None
         self.query_due_since = None
         self.diag.count("query tables received")
 
@@ -241,6 +255,10 @@ class Learner(Node):
             reason = "late" if c.step < p.step else "unknown_step"
             self.diag.reject(topics.CRITIQUE.name, m.MessageError(
                 reason, f"{topics.CRITIQUE.name}: step {c.step}, the decision awaiting a critique is step {p.step}"))
+            return
+        if not p.requested:
+            self.diag.reject(topics.CRITIQUE.name, m.MessageError(
+                "not_requested", f"{topics.CRITIQUE.name}: step {p.step} did not ask for a critique (budget mode)"))
             return
         if p.critique != m.NO_CRITIQUE:
             self.diag.reject(topics.CRITIQUE.name, m.MessageError(
@@ -261,7 +279,7 @@ class Learner(Node):
                 if p.next_state is None:
                     return
             # the window stays open until it ends, or — advance_on_critique — until the critique came
-            if p.source == m.OWN and not self.window_over(p) and (
+            if p.source == m.OWN and p.requested and not self.window_over(p) and (
                     p.critique == m.NO_CRITIQUE or not self.get_parameter("advance_on_critique").value):
                 return
             self.finish(p)
@@ -304,7 +322,18 @@ class Learner(Node):
             if exploration is None:
                 return
         a = choose_action(self.rng, exploration, row, q_row)
-        self.start(a, m.OWN)
+        self.start(a, m.OWN, requested=self.asks(s, a, exploration))
+
+    def asks(self, s, a, exploration):
+        """Whether the decision ``(s, a)`` asks for a critique: always, unless acting by the query table
+        in budget mode (``ask_threshold`` > 0), where the rule of :func:`irldc_core.active.worth_asking`
+        decides on the information recovered from that table."""
+        threshold = self.get_parameter("ask_threshold").value
+        if threshold <= 0 or exploration != "active":
+            return True
+        if self.query_info is None:
+            self.query_info = active.information_from_table(self.world.mdp, self.query)
+        return bool(active.worth_asking(self.query_info[s, a], threshold))
 
     def query_choice(self, s, now):
         """``(exploration, row)`` for active exploration: the query table's row of ``s``; ``None`` while
@@ -359,20 +388,28 @@ class Learner(Node):
         except RuntimeError:                     # rclpy's RCLError
             self.diag.count(f"publish failures {publisher.topic_name}")
 
-    def start(self, action, source):
+    def start(self, action, source, requested=True):
         self.tell_mode_change()
         s = self.body.state()
         step = self.next_step
         self.next_step += 1
-        self.pending = Pending(step, s, int(action), source, self.now())
+        self.pending = Pending(step, s, int(action), source, self.now(), requested)
         self.last_start = self.pending.started
         if source == m.OWN:
+            if self.budget_mode():           # said before the decision it is about
+                self.try_publish(self.pub_request, m.pack_critique_request(m.CritiqueRequest(step, requested)))
             self.try_publish(self.pub_decision, m.pack_decision(m.Decision(step, s, int(action))))
             self.diag.count("decisions")
+            if requested:
+                self.diag.count("critiques requested")
         else:
             self.diag.count("demonstrations")
         self.body.execute(action)
         self.on_tick()
+
+    def budget_mode(self):
+        """Active critiques asked only where they matter (README, "Active critiques")."""
+        return self.get_parameter("exploration").value == "active" and self.get_parameter("ask_threshold").value > 0
 
     def interrupted(self, p):
         """The running action stopped by pause/satisfied: it ends where the robot stands (its start state

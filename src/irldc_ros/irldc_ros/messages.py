@@ -8,6 +8,7 @@ Layouts (every multi-array carries ``layout.dim[0].label`` naming its fields):
 
     irldc/decision    Int32MultiArray    [step, state, action]
     irldc/critique    Int32MultiArray    [step, value]          step -1 = the latest decision
+    irldc/critique_request  Int32MultiArray  [step, requested]  budget mode: 1 waits for a critique, 0 acts on
     irldc/experience  Int32MultiArray    [step, state, action, next_state, critique, source]
                                          a mode change, ordered with the records: [step, -1, mode, -1, 0, 2]
     irldc/reward      Float64MultiArray  θ, label = the feature names
@@ -355,3 +356,40 @@ def unpack_state(msg, n_states, topic="irldc/state") -> int:
     state = int(msg.data)
     _in_range(topic, "state", state, n_states)
     return state
+
+
+# ---------------------------------------------------------------- critique requests (budget mode)
+CRITIQUE_REQUEST_FIELDS = ("step", "requested")
+
+
+class CritiqueRequest(NamedTuple):
+    """Whether decision ``step`` asks for a critique (README, "Additions to the contract")."""
+    step: int
+    requested: bool
+
+
+def pack_critique_request(r: CritiqueRequest) -> Int32MultiArray:
+    return _int_array((r.step, int(bool(r.requested))), CRITIQUE_REQUEST_FIELDS)
+
+
+def unpack_critique_request(msg, topic="irldc/critique_request") -> CritiqueRequest:
+    step, requested = _fields(msg, CRITIQUE_REQUEST_FIELDS, topic)
+    if step < 0:
+        raise MessageError("bad_step", f"{topic}: step {step} is negative")
+    if requested not in (0, 1):
+        raise MessageError("bad_value", f"{topic}: requested {requested}, expected 1 (asks) or 0 (acts on)")
+    return CritiqueRequest(step, bool(requested))
+
+
+REQUESTS_KEPT = 100         # a teacher remembers whether the latest this many decisions ask
+
+
+def remember_request(requests: dict, msg, topic="irldc/critique_request") -> CritiqueRequest:
+    """Unpack a critique request into ``requests`` (step → asks), the oldest forgotten beyond
+    ``REQUESTS_KEPT``; ``requests.get(step)`` is then None for a decision no request named
+    (without budget mode: it asks). Raises :class:`MessageError` as :func:`unpack_critique_request`."""
+    r = unpack_critique_request(msg, topic)
+    requests[r.step] = r.requested
+    if len(requests) > REQUESTS_KEPT:
+        del requests[min(requests)]
+    return r

@@ -113,6 +113,10 @@ class SimulatedTeacherNode(Node):
         self.pub_action = topics.publisher(self, topics.TEACHER_ACTION)
         self.pub_critique = topics.publisher(self, topics.CRITIQUE)
         topics.subscription(self, topics.STATE, self.on_state)
+        # budget mode (README, irldc/critique_request): only the decisions that ask are critiqued; the
+        # request comes before its decision (subscribed first, so it is handled first when both wait)
+        self.requests = {}               # step → asks (m.remember_request)
+        topics.subscription(self, topics.CRITIQUE_REQUEST, self.on_critique_request)
         topics.subscription(self, topics.DECISION, self.on_decision)
         topics.subscription(self, topics.REWARD, self.on_reward)
         # the learner's mode changes come in order on its experience stream: the first demonstration
@@ -207,11 +211,19 @@ class SimulatedTeacherNode(Node):
         elif isinstance(e, m.Experience) and e.source == m.DEMONSTRATION and self.stage == m.DEMONSTRATE:
             self.demos_recorded += 1
 
+    def on_critique_request(self, msg):
+        try:
+            m.remember_request(self.requests, msg)
+        except m.MessageError as exc:
+            self.diag.reject(topics.CRITIQUE_REQUEST.name, exc)
+
     def on_decision(self, msg):
         try:
             d = m.unpack_decision(msg, self.n, self.k)
         except m.MessageError as exc:
             self.diag.reject(topics.DECISION.name, exc)
+            return
+        if self.requests.get(d.step) is False:
             return
         if self.stage != m.LEARN or self.critiques >= self.budget:
             return

@@ -6,7 +6,9 @@ bindings as data, reads single keys from a raw (cbreak) terminal, and on exit
 ``cmd_vel`` and restores the terminal. For each ``irldc/decision`` it says in
 words what the robot did (``step 7: cell (2, 3) on grass: up``), so the
 person can answer ``g`` (good) or ``b`` (bad); the critique names that
-decision's step (``-1``, "the latest", before any decision was seen).
+decision's step (``-1``, "the latest", before any decision was seen). In
+budget mode (active critiques asked only where they matter, ``irldc/critique_request``)
+the words end in "asking: g good / b bad" or "not asking, acting on".
 
 On a highway domain (paper §5.2; ``domain_mode: highway`` on the learner) every
 decision is drawn as the road — :func:`irldc_core.domains.highway_view.render_road`,
@@ -125,6 +127,8 @@ class TeleopKey(Node):
         self.pub_critique = topics.publisher(self, topics.CRITIQUE)
         self.pub_cmd_vel = topics.publisher(self, topics.CMD_VEL)
         topics.subscription(self, topics.DECISION, self.on_decision)
+        self.requests = {}               # step → asks for a critique (irldc/critique_request, budget mode)
+        topics.subscription(self, topics.CRITIQUE_REQUEST, self.on_critique_request)
         topics.subscription(self, topics.STATE, self.on_state)
         topics.subscription(self, topics.MODE, self.on_mode)
 
@@ -155,11 +159,30 @@ class TeleopKey(Node):
             return
         with self.lock:
             self.last_decision = d
-        words = f"step {d.step}: {self.describe(d.state, d.action)}   (g good / b bad)"
+        words = f"step {d.step}: {self.describe(d.state, d.action)}   {self.asking_words(d.step)}"
         if self.world is not None:
             self.show_road(d.state, d.action, step=d.step, words=words)
         else:
             self.say(words)
+
+    def asking_words(self, step):
+        """The hint after a decision's words: "(g good / b bad)", or in budget mode whether it asks."""
+        asks = self.requests.get(step)
+        if asks is None:
+            return "(g good / b bad)"
+        return "asking: g good / b bad" if asks else "not asking, acting on"
+
+    def on_critique_request(self, msg):
+        """Budget mode: remember whether the decision asks; said at once if its words are already out."""
+        try:
+            r = m.remember_request(self.requests, msg)
+        except m.MessageError as exc:
+            self.diag.reject(topics.CRITIQUE_REQUEST.name, exc)
+            return
+        with self.lock:
+            shown = self.last_decision is not None and self.last_decision.step == r.step
+        if shown:
+            self.say(f"step {r.step}: {self.asking_words(r.step)}")
 
     def on_state(self, msg):
         try:
