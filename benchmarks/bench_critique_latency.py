@@ -37,8 +37,9 @@ def main(argv=None):
                    help="the estimator's restarted fits (default: its own; 0: the plain warm-started fit)")
     args = p.parse_args(argv)
 
-    from irldc_ros import experience_log as xlog
-    from irldc_ros.session import claim_domain_id, executable
+    from irldc_core import experience_log as xlog
+    from irldc_ros.domain_ids import claim_domain_id
+    from irldc_ros.packages import executable
 
     domain_id, lock = claim_domain_id()
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)

@@ -80,7 +80,7 @@ def bench_reload(lines, feed):
     from rclpy.parameter import Parameter
 
     from irldc_core import GridWorld
-    from irldc_ros import experience_log as xlog
+    from irldc_core import experience_log as xlog
     from irldc_ros import messages as m
     from irldc_ros.reward_estimator import RewardEstimator
     world = GridWorld()

@@ -49,7 +49,8 @@ def wait(page, expression, timeout=60):
 
 
 def ros_argv(name, params, package="irldc_ros"):
-    from irldc_ros.session import executable, ros_argv as argv
+    from irldc_ros.packages import executable
+    from irldc_ros.supervisor import ros_argv as argv
     return argv(executable(name, package), ["--ros-args"], params)
 
 

@@ -11,8 +11,8 @@ own one-line error (or load); anything else is a *traceback*, any case slower th
 - **domain**: the YAML written to a file and :func:`irldc_core.load_domain` on it; a domain
   that loads is also built (grid, arena, highway) when it has at most 1000 states;
 - **log**: 1–8 lines (mutated records and raw bytes, the last one maybe torn) as a session
-  log: :func:`irldc_ros.experience_log.load` with the domain's sizes, every record it returns
-  within range, then :class:`~irldc_ros.experience_log.ExperienceLog` opened on it (the log
+  log: :func:`irldc_core.experience_log.load` with the domain's sizes, every record it returns
+  within range, then :class:`~irldc_core.experience_log.ExperienceLog` opened on it (the log
   never shrinks, its bytes stay a prefix) and loaded again;
 - **bag**: a copy of the ``grid_short`` fixture with a mutated ``metadata.yaml``:
   :func:`irldc_ros.bagio.open_bag` returns or raises ``BagError``.
@@ -156,7 +156,7 @@ def check_domain(raw: bytes, path: Path) -> bool:
 
 
 def check_log(lines, torn: bool, path: Path) -> bool:
-    from irldc_ros import experience_log as xlog
+    from irldc_core import experience_log as xlog
     data = b"\n".join(lines) + (b"" if torn else b"\n")
     path.write_bytes(data)
     loaded = xlog.load(path, n_states=N_STATES, n_actions=N_ACTIONS, n_features=N_FEATURES)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from irldc_core import GridWorld, optimal_actions
-from irldc_ros import experience_log as xlog
+from irldc_core import experience_log as xlog
 from irldc_ros import messages as m
 from irldc_ros_base import topics
 

@@ -1,4 +1,4 @@
-"""The estimator's session log (irldc_ros.experience_log): durable lines, append-only, every line validated."""
+"""The estimator's session log (irldc_core.experience_log): durable lines, append-only, every line validated."""
 
 import json
 import os
@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from irldc_ros import experience_log as xlog
+from irldc_core import experience_log as xlog
 from irldc_ros.messages import Experience
 
 E1 = Experience(0, 1, 2, 3, 0, 0)

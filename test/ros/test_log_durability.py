@@ -1,4 +1,4 @@
-"""The session log is durable when ``append`` returns (irldc_ros.experience_log, ARCHITECTURE.md "Durability").
+"""The session log is durable when ``append`` returns (irldc_core.experience_log, ARCHITECTURE.md "Durability").
 
 Two checks, each failing if a part of "written, flushed and fsync-ed" goes: a second
 process sees every acknowledged record the moment ``append`` returns, also after the
@@ -13,12 +13,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-from irldc_ros import experience_log as xlog
+from irldc_core import experience_log as xlog
 from irldc_ros.messages import Experience
 
 WRITER = r"""
 import sys
-from irldc_ros import experience_log as xlog
+from irldc_core import experience_log as xlog
 from irldc_ros.messages import Experience
 log = xlog.ExperienceLog.create(sys.argv[1], {"domain_sha256": "abc"})
 print(log.path, flush=True)

@@ -24,7 +24,7 @@ def run_session(tmp_path, *args):
 
 def recorded_experience(log_dir):
     """Experience records in the session log so far (the estimator fsyncs each as it comes)."""
-    from irldc_ros.experience_log import latest_session
+    from irldc_core.experience_log import latest_session
     path = latest_session(log_dir)
     return 0 if path is None else path.read_bytes().count(b'"kind": "experience"')
 
@@ -75,3 +75,22 @@ def test_ctrl_c_stops_the_session_and_every_node_process(ros_domain, tmp_path):
             proc.wait()
     assert proc.returncode == 130 and "interrupted" in output
     assert processes_on_domain(ros_domain) == []
+
+
+@pytest.mark.timeout(430)
+def test_budget_mode_through_the_graph_requests_fewer_critiques_than_it_makes_decisions(ros_domain, tmp_path):
+    _, result, run = run_session(tmp_path, "--exploration", "active", "--ask-threshold", "0.1", "--budget", "40")
+    assert 0 < run["critiques_requested"] < run["decisions"]
+    assert run["final"]["critiques"] <= run["critiques_requested"]      # the teacher answers only where asked
+    assert f"critiques requested at {run['critiques_requested']} of {run['decisions']} decisions" in result.stdout
+    assert run["final"]["normalised_score"] >= 0.9
+
+
+@pytest.mark.parametrize("args, problem", [
+    (["--ask-threshold", "0.1"], "--ask-threshold needs --exploration active"),
+    (["--ask-threshold", "nan", "--exploration", "active"], "outside 0..16 bits"),
+])
+def test_a_budget_mode_the_learner_cannot_run_is_refused_in_one_line(tmp_path, args, problem):
+    result = subprocess.run([exe("irldc-session"), "--out", str(tmp_path / "s"), "--no-progress", *args],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and problem in result.stderr and "Traceback" not in result.stderr

@@ -39,8 +39,6 @@ PIP_NAMES = {"python3-pybullet-pip": "pybullet", "python3-rosbags-pip": "rosbags
 # Imported, deliberately not declared: (package, module) → why.
 UNDECLARED = {
     ("irldc_core", "distributed"): "only for irldc-experiment --scheduler (a Dask cluster); no rosdep key",
-    ("irldc_core", "irldc_ros"): "the e-puck study starts the ROS session at run time; irldc_ros depends on "
-                                 "irldc_core, so declaring it would be a cycle",
 }
 
 

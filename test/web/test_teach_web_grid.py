@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from irldc_core import GridWorld
-from irldc_ros import experience_log as xlog
+from irldc_core import experience_log as xlog
 from irldc_ros import messages as m
 from irldc_ros.reward_map import cell_rewards
 from irldc_ros_base import topics

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from irldc_core.domains.arena import BACKWARD, FORWARD, N_HEADINGS, STAY, ArenaWorld
+from irldc_core.domains.arena import BACKWARD, FORWARD, N_HEADINGS, STAY, ArenaWorld, decode_state, encode_state
 from irldc_core.evaluation import greedy_policy
 
 from . import tracking
@@ -40,16 +40,16 @@ def greedy_moves(world: ArenaWorld, policy):
     dest = np.empty((world.rows, world.cols), dtype=np.int64)
     for row in range(world.rows):
         for col in range(world.cols):
-            cell = row * world.cols + col
             ends = Counter()
             for heading in range(N_HEADINGS):
-                s = cell * N_HEADINGS + heading
+                s = encode_state(row, col, heading, world.cols)
                 for _ in range(N_HEADINGS):
                     a = int(policy[s])
                     s = int(world.next_state[s, a])
                     if a in (FORWARD, BACKWARD, STAY):
                         break
-                ends[s // N_HEADINGS] += 1
+                end_row, end_col, _ = decode_state(s, world.cols)
+                ends[end_row * world.cols + end_col] += 1
             dest[row, col] = ends.most_common(1)[0][0]
     return dest
 
@@ -73,7 +73,7 @@ def reward_figure(path, world: ArenaWorld, theta, *, mdp=None, title=None):
                       extent=(0, world.cols, 0, world.rows))
     for row in range(world.rows):
         for col in range(world.cols):
-            feature = world.feature_of((row * world.cols + col) * N_HEADINGS)
+            feature = world.feature_of(encode_state(row, col, 0, world.cols))
             ax.text(col + 0.5, row + 0.8, feature, ha="center", va="center", fontsize=7, color="0.15")
             ax.text(col + 0.5, row + 0.2, f"{per_cell[row, col]:.2f}", ha="center", va="center", fontsize=7,
                     color="0.15")

@@ -5,6 +5,8 @@
   served: :func:`check_policy_size` refuses it when the domain file is read, before
   anything is allocated (with 5 actions: at most 200 000 states).
 - :data:`MAX_WEIGHT`: the largest ``|θ_i|`` accepted from a file (domain files, session logs).
+- :data:`INT32_MAX`: steps and states travel as int32 (ARCHITECTURE.md, "Topics"): nothing beyond it
+  is a valid record, on a topic or in a session log.
 - :func:`read_regular_file`: a file's bytes, read only if it is a regular file of at most
   ``limit`` bytes (a FIFO or ``/dev/zero`` is refused at once, not waited on or read forever).
 - :func:`finite_number` and :func:`shown`: the number test and the short repr every
@@ -19,6 +21,7 @@ import stat
 
 MAX_ELEMENTS = 1_000_000
 MAX_WEIGHT = 1e6
+INT32_MAX = 2 ** 31 - 1
 
 
 class TooLarge(ValueError):

@@ -40,6 +40,8 @@ from irldc_core.estimator import (BAD, BATCH_MODES, DEMONSTRATE, DEMONSTRATION, 
                                   NO_CRITIQUE, OWN, PAUSE, SATISFIED, UPDATE_MODES)
 from irldc_core.estimator import PARAMETERS as ESTIMATOR_PARAMETERS
 from irldc_core.estimator import Experience, ModeChange
+from irldc_core.experience_log import experience_from_json     # a log line's record: the log's rule, re-exported
+from irldc_core.limits import INT32_MAX          # steps and states travel as int32
 from irldc_core.limits import MAX_ELEMENTS      # larger arrays are refused before they are read
 from irldc_core.limits import shown as _shown
 
@@ -47,7 +49,6 @@ DECISION_FIELDS = ("step", "state", "action")
 CRITIQUE_FIELDS = ("step", "value")
 EXPERIENCE_FIELDS = ("step", "state", "action", "next_state", "critique", "source")
 LATEST = -1                 # critique step meaning "the latest decision"
-INT32_MAX = 2 ** 31 - 1     # steps and states travel as int32: nothing beyond it is a valid record
 
 
 class MessageError(ValueError):
@@ -189,41 +190,6 @@ def unpack_experience(msg, n_states, n_actions, topic="irldc/experience", *, mod
         expected = "0 (demonstration), 1 (own) or 2 (mode change)" if mode_changes else "0 (demonstration) or 1 (own)"
         raise MessageError("bad_value", f"{topic}: source {source}, expected {expected}")
     return Experience(step, state, action, next_state, critique, source)
-
-
-def experience_from_json(obj, n_states=None, n_actions=None) -> Experience:
-    """An :class:`Experience` from a mapping (a log line), with the ranges :func:`unpack_experience`
-    checks: step 0..2³¹−1, states in ``0..n_states−1`` and the action in ``0..n_actions−1`` (without the
-    domain's sizes: 0..2³¹−1), critique ±1 or 0, source 0 or 1. ValueError saying the field otherwise."""
-    if not isinstance(obj, dict):
-        raise ValueError(f"expected a JSON object, got {type(obj).__name__}")
-    ns = INT32_MAX + 1 if n_states is None else n_states
-    na = INT32_MAX + 1 if n_actions is None else n_actions
-    g = obj.get
-    step, state, action, next_state, critique, source = (g("step"), g("state"), g("action"), g("next_state"),
-                                                         g("critique"), g("source"))
-    if (type(step) is int and type(state) is int and type(action) is int and type(next_state) is int
-            and type(critique) is int and type(source) is int and 0 <= step <= INT32_MAX and 0 <= state < ns
-            and 0 <= action < na and 0 <= next_state < ns and BAD <= critique <= GOOD
-            and DEMONSTRATION <= source <= OWN):
-        return Experience(step, state, action, next_state, critique, source)    # (a log reloads 10⁶ of these)
-    values = []
-    for name in EXPERIENCE_FIELDS:
-        v = obj.get(name)
-        if type(v) is not int:
-            raise ValueError(f"field {name!r}: expected an integer, got {_shown(v)}")
-        values.append(v)
-    e = Experience(*values)
-    if not 0 <= e.step <= INT32_MAX:
-        raise ValueError(f"step {_shown(e.step)} outside 0..{INT32_MAX}")
-    for name, value, limit in (("state", e.state, ns), ("action", e.action, na), ("next_state", e.next_state, ns)):
-        if not 0 <= value < limit:
-            raise ValueError(f"{name} {_shown(value)} outside 0..{limit - 1}")
-    if e.critique not in (GOOD, BAD, NO_CRITIQUE):
-        raise ValueError(f"critique {_shown(e.critique)}, expected +1, -1 or 0")
-    if e.source not in (DEMONSTRATION, OWN):
-        raise ValueError(f"source {_shown(e.source)}, expected 0 (demonstration) or 1 (own)")
-    return e
 
 
 # ---------------------------------------------------------------- the session record

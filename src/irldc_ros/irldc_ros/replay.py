@@ -50,8 +50,8 @@ from irldc_ros_base import topics
 
 from . import bagio
 from . import messages as m
-from .worlds import DomainNotSupported, file_sha256, load_world
 from .packages import shipped_model
+from .worlds import DomainNotSupported, file_sha256, load_world
 
 SCHEDULES = ("estimator", "final")
 # What a session record of an older estimator leaves out meant this: no `restarts` was the plain

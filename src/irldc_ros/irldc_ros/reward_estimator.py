@@ -4,7 +4,7 @@ A thin adapter around :class:`irldc_core.estimator.Estimator`, which holds the
 buffer, the update schedule and the fit (the same object ``irldc-replay``
 drives): this node validates each ``irldc/experience`` record
 (:mod:`irldc_ros.messages`), appends it to the session log
-(:mod:`irldc_ros.experience_log`, fsync-ed) before it is counted, hands it to
+(:mod:`irldc_core.experience_log`, fsync-ed) before it is counted, hands it to
 the Estimator and publishes what an update gives. The experience stream is
 ordered and carries the learner's mode changes (``source 2``), so MLIRLDC runs
 
@@ -51,6 +51,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from irldc_core import active, soft_solve
+from irldc_core import experience_log as xlog
 from irldc_core.domains.arena import planning_mdp
 from irldc_core.estimator import PARAMETERS, Estimator, ModeChange, StepOrderError
 from irldc_ros_base import topics
@@ -58,7 +59,6 @@ from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
 from irldc_ros_base.params import declare
 
-from . import experience_log as xlog
 from . import messages as m
 from .reward_map import reward_map
 from .worlds import file_sha256, load_world
@@ -271,7 +271,7 @@ class RewardEstimator(Node):
 
 
 def _stream(events):
-    """A log's events (:attr:`irldc_ros.experience_log.Loaded.events`) as the Estimator's records."""
+    """A log's events (:attr:`irldc_core.experience_log.Loaded.events`) as the Estimator's records."""
     for ev in events:
         yield ModeChange(ev[1], ev[2]) if ev[0] == "mode" else ev[1]
 

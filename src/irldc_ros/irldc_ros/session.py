@@ -85,6 +85,14 @@ class Refused(ConfigError):
 REFUSALS = (ConfigError, FileNotFoundError)
 
 
+def _bits(text):
+    """``--ask-threshold``: bits in the learner's range of ``ask_threshold`` (0..16)."""
+    value = float(text)
+    if not 0.0 <= value <= 16.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is outside 0..16 bits")
+    return value
+
+
 def parser():
     p = argparse.ArgumentParser(prog=PROG, description=(
         "A headless IRLDC teaching session on the ROS 2 node graph (learner, reward_estimator, "
@@ -123,6 +131,9 @@ def parser():
                         "simulated teacher, 1 with a person)")
     p.add_argument("--epsilon", type=float, default=0.0, help="the teacher's feedback error ε (default: %(default)s)")
     p.add_argument("--exploration", choices=EXPLORATION, default="probabilistic", help="learner policy (default: %(default)s)")
+    p.add_argument("--ask-threshold", type=_bits, default=0.0, metavar="BITS",
+                   help="budget mode (with --exploration active): ask for a critique only where its expected "
+                        "information is at least this many bits, act on elsewhere (default: 0, always ask)")
     p.add_argument("--batch", type=int, default=10, help="learner steps per MLIRLDC update (default: %(default)s)")
     p.add_argument("--critique-window", type=float, default=None,
                    help="seconds the learner waits for a critique (default: 0.3 with the simulated teacher, "
@@ -177,6 +188,8 @@ def prepare(args):
         raise Refused(f"--{bad} is out of range")
     if (args.transition_model not in (None, "nominal") or args.collect) and not plan.arena:
         raise Refused("--transition-model and --collect need an arena domain")
+    if args.ask_threshold > 0 and args.exploration != "active":
+        raise Refused("--ask-threshold needs --exploration active (budget mode asks where the posterior is uncertain)")
     try:
         mdp = planning_mdp(world, plan.model or "")
     except ModelFileError as exc:
@@ -315,7 +328,8 @@ def announce(args, world, plan, teacher):
                  + (f" (satisfied at {plan.satisfied_at})" if plan.satisfied_at is not None else "")
                  if args.teacher == "simulated" else f"taught by a person ({teacher})")
     print(f"{PROG}: {world.name}, {plan_text}"
-          + f", ε = {args.epsilon}, {args.exploration} exploration, {graph}, "
+          + f", ε = {args.epsilon}, {args.exploration} exploration"
+          + (f" asking at ≥ {args.ask_threshold:g} bit" if args.ask_threshold > 0 else "") + f", {graph}, "
           f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}" + (f"; {plan.model_note}" if plan.arena else ""),
           flush=True)
 
@@ -335,9 +349,13 @@ def write_results(args, world, plan, mdp, scorer, monitor, final, seconds):
     print(score_table(crit, score, scorer.baselines, scorer))
     print(f"\nfinal normalised score {final_score:.3f} after {final['critiques']} critiques "
           f"({final['records']} experience records, {final['updates']} MLIRLDC updates) in {seconds:.1f} s")
+    if args.ask_threshold > 0:
+        print(f"critiques requested at {monitor.requested} of {monitor.decisions} decisions "
+              f"(asking at ≥ {args.ask_threshold:g} bit)")
     summary = {"domain": world.name, "domain_file": world.spec.source, "domain_sha256": world.spec.sha256,
                "point": plan.point, "demo_steps": plan.demo_steps, "demo_optimality": plan.demo_optimality,
-               "epsilon": args.epsilon, "exploration": args.exploration,
+               "epsilon": args.epsilon, "exploration": args.exploration, "ask_threshold": args.ask_threshold,
+               "decisions": monitor.decisions, "critiques_requested": monitor.requested,
                "budget": plan.budget, "seed": args.seed, "processes": plan.processes,
                "transition_model": None if plan.model is None else str(plan.model),
                "teacher_score": scorer.baselines.teacher, "random_score": scorer.baselines.random,

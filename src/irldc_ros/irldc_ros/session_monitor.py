@@ -35,6 +35,9 @@ class Monitor(Node):
         self.mode = None
         self.learner_mode = None
         self.curve = []            # (critiques, normalised score)
+        self.decisions = 0         # irldc/decision messages
+        self.requested = 0         # of them, the ones that asked for a critique (budget mode: irldc/critique_request)
+        self._requests = {}
         self.frames, self.poses = {}, {}
         self.K = None
         self.capture = None        # (rgb (h, w, 3), (x, y, yaw)) of one frame and its tracked pose
@@ -42,6 +45,8 @@ class Monitor(Node):
         topics.subscription(self, topics.EXPERIENCE, self.on_experience)
         topics.subscription(self, topics.REWARD, self.on_reward)
         topics.subscription(self, topics.MODE, self.on_mode)
+        topics.subscription(self, topics.DECISION, self.on_decision)
+        topics.subscription(self, topics.CRITIQUE_REQUEST, self.on_request)
 
     def on_experience(self, msg):
         try:
@@ -54,6 +59,21 @@ class Monitor(Node):
         self.records += 1
         self.demonstrations += int(e.source == m.DEMONSTRATION)
         self.critiques += int(e.source == m.OWN and e.critique != m.NO_CRITIQUE)
+
+    def on_decision(self, msg):
+        try:
+            m.unpack_decision(msg, self.world.n_states, self.world.n_actions)
+        except m.MessageError:
+            return
+        self.decisions += 1
+
+    def on_request(self, msg):
+        # Before each decision in budget mode; without it every decision asks (counted at the end).
+        try:
+            r = m.remember_request(self._requests, msg)
+        except m.MessageError:
+            return
+        self.requested += int(bool(r.requested))
 
     def on_reward(self, msg):
         try:

@@ -80,7 +80,8 @@ def node_parameters(args, plan, log_dir):
     clock = {"use_sim_time": True} if plan.arena else {}
     params = {
         "learner": {"domain_file": args.domain, "domain_mode": "epuck" if plan.arena else "grid",
-                    "exploration": args.exploration, "critique_window": args.critique_window,
+                    "exploration": args.exploration, "ask_threshold": float(args.ask_threshold),
+                    "critique_window": args.critique_window,
                     "step_period": args.step_period, "seed": args.seed, **clock},
         "reward_estimator": {"domain_file": args.domain, "epsilon": args.epsilon, "batch": args.batch,
                              "batch_mode": "steps", "log_dir": str(log_dir), "resume": False, **model, **clock},

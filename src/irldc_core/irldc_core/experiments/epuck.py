@@ -50,6 +50,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.optimize as so
 
+from .. import experience_log
 from ..domains.arena import ArenaWorld, planning_mdp
 from ..domains.shipped_models import shipped_model
 from ..estimator import DEMONSTRATION, NO_CRITIQUE, OWN
@@ -272,12 +273,11 @@ def _session(args, out, timeout):
 
 
 def _session_result(out):
-    from irldc_ros.experience_log import load      # run time only
     summary = json.loads((out / "run.json").read_text())
     logs = sorted((out / "logs").glob("session-*.jsonl"))
     if not logs:
         raise RuntimeError(f"{out / 'logs'}: no session log")
-    experience = load(logs[-1]).experience
+    experience = experience_log.load(logs[-1]).experience
     return summary, experience
 
 

@@ -25,14 +25,15 @@ to it and finds such a tail, it copies the torn bytes to ``<log>.torn-<n>``
 own that :func:`load` passes over without a warning (it lists the copy in
 :attr:`Loaded.set_aside`). A complete last record only gets its newline.
 
-**Every line is validated as a message is** (:mod:`irldc_ros.messages`): an
+**Every line is validated as a message is** (:func:`experience_from_json`, the rule `irldc_ros.messages` uses): an
 experience record's step 0..2³¹−1, its states and action within the domain's
 sizes, critique and source in their sets; an update's ``records`` not beyond
 the records before it, θ of the domain's feature count, finite and at most
 :data:`irldc_core.limits.MAX_WEIGHT` in size. Give :func:`load` the domain's
 ``n_states``, ``n_actions`` and ``n_features`` for the full check. A bad line
 is skipped, counted (:attr:`Loaded.skipped`) and reported (the first
-:data:`MAX_WARNINGS` in full), never fatal. Pure Python: no ROS.
+:data:`MAX_WARNINGS` in full), never fatal. Pure Python: no ROS (the reward_estimator node writes it,
+the studies and benchmarks read it).
 """
 
 from __future__ import annotations
@@ -46,9 +47,44 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import List, Optional
 
-from irldc_core.limits import MAX_WEIGHT, finite_number, open_regular, shown as _short
+from .estimator import BAD, DEMONSTRATION, GOOD, MODES, NO_CRITIQUE, OWN, Experience
+from .limits import INT32_MAX, MAX_WEIGHT, finite_number, open_regular, shown as _short
 
-from .messages import INT32_MAX, MODES, Experience, experience_from_json
+
+def experience_from_json(obj, n_states=None, n_actions=None) -> Experience:
+    """An :class:`Experience` from a mapping (a log line), with the ranges ``irldc_ros.messages.unpack_experience``
+    checks: step 0..2³¹−1, states in ``0..n_states−1`` and the action in ``0..n_actions−1`` (without the
+    domain's sizes: 0..2³¹−1), critique ±1 or 0, source 0 or 1. ValueError saying the field otherwise."""
+    if not isinstance(obj, dict):
+        raise ValueError(f"expected a JSON object, got {type(obj).__name__}")
+    ns = INT32_MAX + 1 if n_states is None else n_states
+    na = INT32_MAX + 1 if n_actions is None else n_actions
+    g = obj.get
+    step, state, action, next_state, critique, source = (g("step"), g("state"), g("action"), g("next_state"),
+                                                         g("critique"), g("source"))
+    if (type(step) is int and type(state) is int and type(action) is int and type(next_state) is int
+            and type(critique) is int and type(source) is int and 0 <= step <= INT32_MAX and 0 <= state < ns
+            and 0 <= action < na and 0 <= next_state < ns and BAD <= critique <= GOOD
+            and DEMONSTRATION <= source <= OWN):
+        return Experience(step, state, action, next_state, critique, source)    # (a log reloads 10⁶ of these)
+    values = []
+    for name in Experience._fields:
+        v = obj.get(name)
+        if type(v) is not int:
+            raise ValueError(f"field {name!r}: expected an integer, got {_short(v)}")
+        values.append(v)
+    e = Experience(*values)
+    if not 0 <= e.step <= INT32_MAX:
+        raise ValueError(f"step {_short(e.step)} outside 0..{INT32_MAX}")
+    for name, value, limit in (("state", e.state, ns), ("action", e.action, na), ("next_state", e.next_state, ns)):
+        if not 0 <= value < limit:
+            raise ValueError(f"{name} {_short(value)} outside 0..{limit - 1}")
+    if e.critique not in (GOOD, BAD, NO_CRITIQUE):
+        raise ValueError(f"critique {_short(e.critique)}, expected +1, -1 or 0")
+    if e.source not in (DEMONSTRATION, OWN):
+        raise ValueError(f"source {_short(e.source)}, expected 0 (demonstration) or 1 (own)")
+    return e
+
 
 PREFIX, SUFFIX = "session-", ".jsonl"
 TORN = ".torn-"
