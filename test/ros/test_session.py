@@ -88,9 +88,11 @@ def test_budget_mode_through_the_graph_requests_fewer_critiques_than_it_makes_de
 
 @pytest.mark.parametrize("args, problem", [
     (["--ask-threshold", "0.1"], "--ask-threshold needs --exploration active"),
-    (["--ask-threshold", "nan", "--exploration", "active"], "outside 0..16 bits"),
+    (["--ask-threshold", "nan", "--exploration", "active"], "outside 0..16 (a number of bits)"),
+    (["--ask-threshold", "abc", "--exploration", "active"], "'abc' is not a number of bits"),
+    (["--domain-id", "999"], "'999' is outside 0..232 (a ROS 2 domain id)"),
 ])
-def test_a_budget_mode_the_learner_cannot_run_is_refused_in_one_line(tmp_path, args, problem):
+def test_arguments_the_graph_cannot_run_are_refused_in_one_line(tmp_path, args, problem):
     result = subprocess.run([exe("irldc-session"), "--out", str(tmp_path / "s"), "--no-progress", *args],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and problem in result.stderr and "Traceback" not in result.stderr

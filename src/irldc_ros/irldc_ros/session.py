@@ -85,12 +85,23 @@ class Refused(ConfigError):
 REFUSALS = (ConfigError, FileNotFoundError)
 
 
-def _bits(text):
-    """``--ask-threshold``: bits in the learner's range of ``ask_threshold`` (0..16)."""
-    value = float(text)
-    if not 0.0 <= value <= 16.0:
-        raise argparse.ArgumentTypeError(f"{text!r} is outside 0..16 bits")
-    return value
+def _in_range(kind, low, high, what):
+    """An argparse ``type``: ``text`` as ``kind`` in ``low..high``, else one line saying why not (``what``: what it must be)."""
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{text!r} is outside {low:g}..{high:g} ({what})")
+        return value
+    return parse
+
+
+# --ask-threshold: bits in the learner's range of ask_threshold; --domain-id: the ids a ROS 2 (Fast DDS)
+# participant can take on Linux.
+_bits = _in_range(float, 0.0, 16.0, "a number of bits")
+_domain_id = _in_range(int, 0, 232, "a ROS 2 domain id")
 
 
 def parser():
@@ -149,7 +160,7 @@ def parser():
     p.add_argument("--timeout", type=float, default=None,
                    help="give up after this many seconds, 0 = never (default: 600 with the simulated teacher, "
                         "never with a person)")
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or a free one)")
+    p.add_argument("--domain-id", type=_domain_id, default=None, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or a free one)")
     p.add_argument("--network", action="store_true", help="discover beyond localhost")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--verbose", action="store_true", help="show the nodes' INFO logs (one-process mode)")
