@@ -53,13 +53,14 @@ def test_the_result_does_not_depend_on_the_number_of_workers(tmp_path):
     assert a == b
 
 
-def test_an_unreachable_scheduler_is_a_message_and_exit_2_without_traceback():
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:9", "nonsense"])   # nothing listening; no port at all
+def test_an_unreachable_scheduler_is_a_message_and_exit_2_without_traceback(address):
     proc = subprocess.run([sys.executable, "-c", "import sys; from irldc_core.experiments.cli import main; "
-                           "sys.exit(main(['compare-b2', '--reps', '1', '--scheduler', 'tcp://127.0.0.1:9', "
-                           "'--no-progress', '--out', sys.argv[1]]))", "/tmp/irldc-exp-unused"],
+                           "sys.exit(main(['compare-b2', '--reps', '1', '--scheduler', sys.argv[2], "
+                           "'--no-progress', '--out', sys.argv[1]]))", "/tmp/irldc-exp-unused", address],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
-    assert "cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'" in proc.stderr
+    assert f"cannot reach the Dask scheduler at '{address}'" in proc.stderr
     assert "Traceback" not in proc.stderr
 
 

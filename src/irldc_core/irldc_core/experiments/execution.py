@@ -35,7 +35,10 @@ def open_executor(jobs=1, scheduler=None, *, connect_timeout=10):
             yield pool
         return
     from distributed import Client
+    from distributed.comm.addressing import parse_address, parse_host_port
     try:
+        # A malformed address is refused here: a Client half-built on one hangs 20 s at exit closing itself.
+        parse_host_port(parse_address(scheduler)[1])
         client = Client(scheduler, timeout=connect_timeout, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
         raise SchedulerError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
