@@ -147,14 +147,14 @@ def test_the_warm_answer_comes_first_and_changes_nothing(world):
     θ are those of an estimator without it, bit for bit, and where a restart won the warm answer
     differs from the update's θ."""
     seen = []
-    with_hook = Estimator(world.mdp, {"batch": 3, "seed": 7},
+    with_hook = Estimator(world.mdp, {"batch": 3, "seed": 7, "restart": "always"},
                           on_warm_fit=lambda u: seen.append((u.reason, u.records, u.fit.theta.copy(), u.fit.starts)))
     finals = []
     for ev in stream():
         u = with_hook.mode(ev) if isinstance(ev, ModeChange) else with_hook.add(ev)
         if u is not None:
             finals.append((u.reason, u.records, u.fit))
-    plain, _ = live(world, stream(), {"batch": 3, "seed": 7})
+    plain, _ = live(world, stream(), {"batch": 3, "seed": 7, "restart": "always"})
     np.testing.assert_array_equal(with_hook.theta, plain.theta)
     assert [(r, n) for r, n, *_ in seen] == [(r, n) for r, n, _ in finals] and len(seen) == with_hook.updates
     assert all(starts == 1 for *_, starts in seen)                     # the warm start alone, not yet the restarts
@@ -238,3 +238,32 @@ def test_the_arena_a_run_that_stuck_at_0_07_reaches_teacher_level():
                            demos, budget=150, batch=BATCH, satisfied_at=SATISFIED_AT, scorer=A.scorer, rng=rng)
         scores[restarts] = (run.records[-1].score, run.satisfied)
     assert scores[0][0] < 0.5 and scores[1][1] and scores[1][0] >= SATISFIED_AT, scores
+
+
+# ---------------------------------------------------------------- restarts only where the warm fit contradicts a critique
+def test_contradicted_reads_good_and_bad_against_the_greedy_actions_ties_included():
+    from irldc_core.feedback import contradicted
+    from irldc_core.planning import optimal_action_sets
+    Q = optimal_action_sets(np.array([[1.0, 0.0, 1.0], [0.0, 2.0, 0.5]]))
+    assert not contradicted(Q, np.zeros((0, 3)))
+    assert not contradicted(Q, [[0, 0, 1], [0, 2, 1], [1, 1, 1], [0, 1, -1], [1, 2, -1]])   # 0 and 2 tie at s=0
+    assert contradicted(Q, [[1, 1, 1], [0, 1, 1]])          # a "good" to an action that is not greedy
+    assert contradicted(Q, [[0, 2, -1]])                    # a "bad" to a greedy (tied) one
+
+
+def test_restarts_run_only_when_the_warm_optimum_contradicts_a_critique(world):
+    from irldc_core.teachers import optimal_actions
+    optimal = optimal_actions(world.mdp, world.true_theta)
+    states = np.arange(0, 100, 3)
+    demos = np.column_stack([states, np.argmax(optimal[states], axis=1)])       # the teacher's own choices
+    agree = np.column_stack([demos, np.ones(len(states), dtype=int)])             # and "good" to each of them
+    theta0 = mlirldc(world.mdp, demos, agree, 5.0, 0.0, restarts=0).theta
+    fit = mlirldc(world.mdp, demos, agree, 5.0, 0.0, theta0, restart="contradicted")
+    assert fit.starts == 1   # the warm optimum agrees with every critique: no restarts were run
+    against = agree.copy()
+    against[:, 2] = -1       # "bad" to every greedy action: the warm optimum (if it keeps them) contradicts
+    both = [mlirldc(world.mdp, demos, against, 5.0, 0.0, theta0, restart=r, seed=4) for r in ("contradicted", "always")]
+    assert both[0].starts == both[1].starts == 1 + DEFAULT_RESTARTS
+    np.testing.assert_array_equal(both[0].theta, both[1].theta)          # then the very same fit as "always"
+    with pytest.raises(ValueError, match="restart"):
+        mlirldc(world.mdp, demos, agree, 5.0, 0.0, restart="sometimes")

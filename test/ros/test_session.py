@@ -91,6 +91,7 @@ def test_budget_mode_through_the_graph_requests_fewer_critiques_than_it_makes_de
     (["--ask-threshold", "nan", "--exploration", "active"], "outside 0..16 (a number of bits)"),
     (["--ask-threshold", "abc", "--exploration", "active"], "'abc' is not a number of bits"),
     (["--domain-id", "999"], "'999' is outside 0..232 (a ROS 2 domain id)"),
+    (["--teacher", "web", "--web-port", "99999"], "'99999' is outside 0..65535 (a TCP port)"),
 ])
 def test_arguments_the_graph_cannot_run_are_refused_in_one_line(tmp_path, args, problem):
     result = subprocess.run([exe("irldc-session"), "--out", str(tmp_path / "s"), "--no-progress", *args],

@@ -36,7 +36,7 @@ from typing import Iterable, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from .feedback import DEFAULT_XI, mlirldc
+from .feedback import DEFAULT_RESTART, DEFAULT_XI, RESTART_WHEN, mlirldc
 from .likelihood import DEFAULT_BETA, DEFAULT_RESTARTS, SCREEN_ITER, FitResult
 
 # ---------------------------------------------------------------- the records (ARCHITECTURE.md, "Topics")
@@ -93,6 +93,9 @@ PARAMETERS = (
     Parameter("restarts", DEFAULT_RESTARTS,
               "random starts of every fit besides the warm start; the best objective is kept "
               "(irldc_core.likelihood; 0: the plain warm-started fit)", 0, 100),
+    Parameter("restart", DEFAULT_RESTART,
+              "when the restarts run: 'contradicted' only when the warm start's optimum contradicts a critique "
+              "(irldc_core.feedback.contradicted), 'always' at every fit", choices=RESTART_WHEN),
     Parameter("screen_iter", SCREEN_ITER,
               "optimiser iterations of each restart before the best one may be fitted to the end "
               "(0: every restart to the end)", 0, 1000),
@@ -267,7 +270,7 @@ class Estimator:
         hook = self.on_warm_fit
         on_warm = None if hook is None else (lambda first: hook(Update(reason, len(self.experience), first)))
         fit = mlirldc(self.mdp, pairs, critiques, p["beta"], p["epsilon"], self.theta, xi=p["xi"],
-                      max_iter=p["max_iter"], restarts=p["restarts"], seed=p["seed"], screen_iter=p["screen_iter"],
+                      max_iter=p["max_iter"], restarts=p["restarts"], restart=p["restart"], seed=p["seed"], screen_iter=p["screen_iter"],
                       warm=self._warm, on_warm=on_warm)
         self.theta = np.asarray(fit.theta, dtype=float)
         self._warm = fit.solution

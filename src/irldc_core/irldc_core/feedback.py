@@ -15,6 +15,7 @@ import numpy as np
 
 from .likelihood import DEFAULT_BETA, FitResult, fit_table, validate_pairs
 from .mdp import TabularMDP
+from .planning import hard_q, optimal_action_sets
 
 DEFAULT_XI = 1e-3
 
@@ -104,14 +105,44 @@ def dc_weight_table(demos, critiques, n_states, n_actions, epsilon, xi=DEFAULT_X
     return flat.reshape(n_states, n_actions), pi_T
 
 
+RESTART_WHEN = ("always", "contradicted")
+# When MLIRLDC runs the restarts of its fit (project rule; docs/RESULTS.md, "Restarted fits"): only when the
+# warm start's optimum contradicts a critique — a fit that agrees with every critique has nothing to escape.
+DEFAULT_RESTART = "contradicted"
+
+
+def contradicted(optimal, critiques) -> bool:
+    """Whether the optimal actions ``optimal (n, k)`` (boolean, ties kept: :func:`irldc_core.planning.
+    optimal_action_sets` of hard planning, §8) disagree with any critique ``(s, a, f)``: a "good" (+1)
+    to an action that is not optimal at ``s``, or a "bad" (−1) to one that is.
+
+    Under the teacher model of §4 (ε = 0) the learner's θ̂ explains a critique when its optimal
+    actions agree with it. A fit that agrees with every critique already explains the teacher; one
+    that contradicts a critique is one a better basin may explain (project rule for the restarted
+    fits of :func:`irldc_core.likelihood.fit_table`, ``restart="contradicted"``)."""
+    critiques = np.asarray(critiques)
+    if critiques.size == 0:
+        return False
+    s, a, f = critiques[:, 0].astype(np.int64), critiques[:, 1].astype(np.int64), critiques[:, 2]
+    good = np.asarray(optimal, dtype=bool)[s, a]
+    return bool(np.any((f > 0) & ~good) or np.any((f < 0) & good))
+
+
 def mlirldc(mdp: TabularMDP, demos, critiques, beta=DEFAULT_BETA, epsilon=0.0, theta0=None, *,
-            xi=DEFAULT_XI, enhance=True, **options) -> FitResult:
+            xi=DEFAULT_XI, enhance=True, restart=DEFAULT_RESTART, **options) -> FitResult:
     """MLIRLDC (§5): the fit from demonstrations ``D_T ∪ D_L`` (``demos (N, 2)``) and
     ``critiques (M, 3)`` with assumed feedback error ``epsilon``, warm-started at ``theta0``;
     θ̂ is ``.theta`` of the :class:`~irldc_core.likelihood.FitResult`.
 
-    ``enhance=False`` is the no-enhancement ablation. Options go to
+    ``enhance=False`` is the no-enhancement ablation. ``restart``: ``"always"`` runs the
+    restarts of every fit; ``"contradicted"`` (:data:`DEFAULT_RESTART`) only when the warm
+    start's optimum contradicts a critique (:func:`contradicted`). Options go to
     :func:`irldc_core.likelihood.fit_table`.
     """
+    if restart not in RESTART_WHEN:
+        raise ValueError(f"restart: expected one of {', '.join(RESTART_WHEN)}, got {restart!r}")
     C, _ = dc_weight_table(demos, critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance)
+    if restart == "contradicted":
+        crit = validate_critiques(critiques, mdp.n_states, mdp.n_actions)
+        options["restart_if"] = lambda fit: contradicted(optimal_action_sets(hard_q(mdp, mdp.reward(fit.theta))[0]), crit)
     return fit_table(mdp, C, beta, theta0, **options)

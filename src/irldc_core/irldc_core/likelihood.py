@@ -17,13 +17,17 @@ can settle in a poor local maximum and stay in it update after update (a
 robot that ignores its teacher: measured at A5, 1 run in 12 kept a
 normalised score of 0.20 for 300 critiques; in arena A 4 of 10 library runs
 never learned). Every fit therefore also starts from ``restarts`` random
-points ``θ0 ~ N(0, σ² I)`` (``σ = RESTART_SCALE``) and keeps the start whose
-optimum has the highest objective. The random starts are drawn from a
+points ``θ0 ~ N(0, σ² I)`` (``σ = RESTART_SCALE``), each screened for
+``screen_iter`` iterations, and keeps the start whose optimum has the highest
+objective (:func:`fit_table`). The random starts are drawn from a
 generator keyed by ``seed`` and the weight table ``C`` itself, so a fit is a
 pure function of its data, its warm start and its seed: a replay of a session
-reproduces the live θ bit for bit. One restart (the default) took 10 of 10
-arena-A runs to teacher level and removed the stuck A5 runs (docs/RESULTS.md,
-"Restarted fits"); a second restart bought nothing measurable. θ = 0 is no
+reproduces the live θ bit for bit. MLIRLDC runs the restarts only when the
+warm start's optimum contradicts a critique (``restart="contradicted"``,
+:func:`irldc_core.feedback.contradicted`): at A5, 100 repetitions, that gave
+the same curve as restarting every fit (mean ≥ 0.98 at 80 critiques, no run
+below 0.958 at 150) at a fraction of its cost (docs/RESULTS.md, "Restarted fits"). Four screened starts free 20 of 30 stuck
+fits against 8 of 30 for one start fitted to the end. θ = 0 is no
 useful extra start: on these domains it is a symmetric point that leads into
 the same basin as the warm start. ``restarts=0`` is the plain warm-started
 fit, kept as an ablation. A weak
@@ -152,7 +156,7 @@ def best_of_starts(fit: Callable[[np.ndarray, bool], FitResult], theta0, starts)
 
 
 def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTARTS, seed=0, warm=None,
-              screen_iter=SCREEN_ITER, on_warm=None, **options) -> FitResult:
+              screen_iter=SCREEN_ITER, on_warm=None, restart_if=None, **options) -> FitResult:
     """Maximise ``Σ C log π_θ − (l2/2) ΣC ‖θ‖²`` over θ from ``theta0`` and ``restarts`` random
     starts (see the module docstring), keeping the best objective.
 
@@ -167,7 +171,9 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTART
     ``on_warm(fit)``, when given and there are restarts, is called with the warm start's
     optimum before any restart runs: an anytime answer (the ``reward_estimator`` publishes it,
     so the robot reacts to a critique at the cost of the plain fit, and again if a restart wins).
-    It does not change the result.
+    It does not change the result. ``restart_if(fit)``, when given, is asked after the warm fit
+    whether the restarts should run at all (:func:`irldc_core.feedback.contradicted`); ``False``
+    returns the warm fit.
     """
     m = mdp.n_features
     theta0 = np.zeros(m) if theta0 is None else np.asarray(theta0, dtype=float).copy()
@@ -177,13 +183,16 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTART
         raise ValueError(f"restarts: must be ≥ 0, got {restarts}")
     starts = restart_starts(C, m, restarts, seed) if float(C.sum()) > 0 else np.zeros((0, m))
 
-    def fit(theta, is_warm):
-        result = fit_from(mdp, C, beta, theta, warm=warm if is_warm else None, **options)
-        if is_warm and on_warm is not None and len(starts):
-            on_warm(result)
-        return result
+    first = fit_from(mdp, C, beta, theta0, warm=warm, **options)      # the warm start, fitted once
+    if not len(starts) or (restart_if is not None and not restart_if(first)):
+        return dataclasses.replace(first, starts=1)
+    if on_warm is not None:
+        on_warm(first)
 
-    if not screen_iter or len(starts) == 0:
+    def fit(theta, is_warm):
+        return first if is_warm else fit_from(mdp, C, beta, theta, **options)
+
+    if not screen_iter:
         return best_of_starts(fit, theta0, starts)
     best = fit(theta0, True)
     short = [fit_from(mdp, C, beta, start, **dict(options, max_iter=int(screen_iter))) for start in starts]
@@ -252,10 +261,12 @@ def fit_from(mdp: TabularMDP, C, beta, theta0, *, method="lbfgs", l2=DEFAULT_L2,
                      time.perf_counter() - t0, sol)
 
 
-def mlirl(mdp: TabularMDP, pairs, beta, theta0=None, *, weights=None, **options) -> FitResult:
+def mlirl(mdp: TabularMDP, pairs, beta, theta0=None, *, weights=None, restart="always", **options) -> FitResult:
     """MLIRL (§3): the fit maximising the likelihood of demonstration ``pairs (N, 2)``; θ̂ is ``.theta``.
 
     Options go to :func:`fit_table` (``restarts``, ``seed``, ``method``, ``l2``, ``max_iter``, ``tol``, ``lr``).
+    ``restart`` is MLIRLDC's option (:func:`irldc_core.feedback.mlirldc`); with no critiques to
+    contradict, MLIRL runs its restarts either way.
     """
     C = weight_table(pairs, weights, mdp.n_states, mdp.n_actions)
     return fit_table(mdp, C, beta, theta0, **options)

@@ -244,9 +244,10 @@ def validate_session_record(header) -> dict:
             raise bad(f"parameters.{key}", f"expected {'an integer' if kind is int else 'a number'} "
                                            f"in {lo:g}..{hi:g}, got {_shown(value)}")
         checked[key] = kind(value)
-    if "batch_mode" in params and params["batch_mode"] not in BATCH_MODES:
-        raise bad("parameters.batch_mode", f"expected one of {', '.join(BATCH_MODES)}, "
-                                           f"got {_shown(params['batch_mode'])}")
+    for spec in ESTIMATOR_PARAMETERS:          # the choices (batch_mode, restart), said once in the core
+        if spec.choices and spec.name in params and params[spec.name] not in spec.choices:
+            raise bad(f"parameters.{spec.name}", f"expected one of {', '.join(spec.choices)}, "
+                                                 f"got {_shown(params[spec.name])}")
     for key in ("transition_model", "domain_file"):
         value = params.get(key)
         if value is not None and not (isinstance(value, str) and len(value) <= MAX_TEXT):

@@ -55,9 +55,9 @@ from .worlds import DomainNotSupported, file_sha256, load_world
 
 SCHEDULES = ("estimator", "final")
 # What a session record of an older estimator leaves out meant this: no `restarts` was the plain
-# warm-started fit, no `screen_iter` every restart fitted to the end; no `settle` an update at once
-# on a mode change (legacy mode-topic bags only).
-LEGACY_DEFAULTS = {"restarts": 0, "screen_iter": 0, "settle": 0.0}
+# warm-started fit, no `screen_iter` every restart fitted to the end, no `restart` the restarts at every
+# fit; no `settle` an update at once on a mode change (legacy mode-topic bags only).
+LEGACY_DEFAULTS = {"restarts": 0, "screen_iter": 0, "restart": "always", "settle": 0.0}
 
 
 class Session(NamedTuple):

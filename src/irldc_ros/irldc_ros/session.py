@@ -99,9 +99,10 @@ def _in_range(kind, low, high, what):
 
 
 # --ask-threshold: bits in the learner's range of ask_threshold; --domain-id: the ids a ROS 2 (Fast DDS)
-# participant can take on Linux.
+# participant can take on Linux; --web-port: teach_web's range of port.
 _bits = _in_range(float, 0.0, 16.0, "a number of bits")
 _domain_id = _in_range(int, 0, 232, "a ROS 2 domain id")
+_port = _in_range(int, 0, 65535, "a TCP port")
 
 
 def parser():
@@ -116,7 +117,7 @@ def parser():
     p.add_argument("--web-host", default="127.0.0.1",
                    help="--teacher web: address of the page; any but a loopback one needs the printed token "
                         "(default: %(default)s)")
-    p.add_argument("--web-port", type=int, default=8080, help="--teacher web: port of the page (default: %(default)s)")
+    p.add_argument("--web-port", type=_port, default=8080, help="--teacher web: port of the page (default: %(default)s)")
     p.add_argument("--domain", default="grid_10x10",
                    help="domain YAML file or shipped name: grid_10x10, arena_a, arena_b (default: %(default)s)")
     p.add_argument("--point", default=None,

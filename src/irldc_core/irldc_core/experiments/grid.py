@@ -120,7 +120,10 @@ def run_grid_task(task: GridTask):
 def _fit_options(opts, fit_seq):
     """The fit's restarts (the core's default unless an arm says, e.g. 0 for the plain warm-started
     fit) and its seed, from the repetition's fit stream."""
-    return {"restarts": int(opts.get("restarts", DEFAULT_RESTARTS)), "seed": int(fit_seq.generate_state(1)[0])}
+    fit = {"restarts": int(opts.get("restarts", DEFAULT_RESTARTS)), "seed": int(fit_seq.generate_state(1)[0])}
+    if "restart" in opts:
+        fit["restart"] = opts["restart"]
+    return fit
 
 
 def _learner(kind, mdp, opts, fit):

@@ -29,6 +29,7 @@ POLICY_COMBINATION = "policy combination"
 FILTERING = "demonstration filtering"
 MLIRL_EXTRA = "MLIRL + extra optimal demos"
 PLAIN_FIT = "IRLDC, plain warm-started fit"
+RESTART_ALWAYS = "IRLDC, restarts at every fit"    # the default restarts only a fit that contradicts a critique
 ACTIVE = "IRLDC, active critiques"
 
 
@@ -288,7 +289,7 @@ PAPER_STUDIES = (
     GridStudy("levers-a5", "IRLDC levers at A5 (not in the paper)", "-",
               (irldc(), irldc("IRLDC, batch 5", batch=5), irldc("IRLDC, β = 2", beta=2.0),
                irldc("IRLDC, assumed ε = 0.1", assumed_epsilon=0.1),
-               irldc(PLAIN_FIT, restarts=0)), ("A5",), 200,
+               irldc(PLAIN_FIT, restarts=0), irldc(RESTART_ALWAYS, restart="always")), ("A5",), 200,
               findings=exploration_findings, in_all=False),
 )
 
