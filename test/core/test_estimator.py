@@ -241,17 +241,17 @@ def test_the_arena_a_run_that_stuck_at_0_07_reaches_teacher_level():
 
 
 # ---------------------------------------------------------------- restarts only where the warm fit contradicts a critique
-def test_contradicted_reads_good_and_bad_against_the_greedy_actions_ties_included():
-    from irldc_core.feedback import contradicted
+def test_contradiction_is_the_share_of_critiques_against_the_optimal_actions_ties_included():
+    from irldc_core.feedback import contradiction
     from irldc_core.planning import optimal_action_sets
     Q = optimal_action_sets(np.array([[1.0, 0.0, 1.0], [0.0, 2.0, 0.5]]))
-    assert not contradicted(Q, np.zeros((0, 3)))
-    assert not contradicted(Q, [[0, 0, 1], [0, 2, 1], [1, 1, 1], [0, 1, -1], [1, 2, -1]])   # 0 and 2 tie at s=0
-    assert contradicted(Q, [[1, 1, 1], [0, 1, 1]])          # a "good" to an action that is not greedy
-    assert contradicted(Q, [[0, 2, -1]])                    # a "bad" to a greedy (tied) one
+    assert contradiction(Q, np.zeros((0, 3))) == 0.0
+    assert contradiction(Q, [[0, 0, 1], [0, 2, 1], [1, 1, 1], [0, 1, -1], [1, 2, -1]]) == 0.0   # 0 and 2 tie at s=0
+    assert contradiction(Q, [[1, 1, 1], [0, 1, 1]]) == 0.5     # a "good" to an action that is not optimal
+    assert contradiction(Q, [[0, 2, -1], [1, 0, -1], [1, 2, -1], [1, 1, 1]]) == 0.25   # a "bad" to an optimal one
 
 
-def test_restarts_run_only_when_the_warm_optimum_contradicts_a_critique(world):
+def test_restarts_run_only_when_the_warm_optimum_contradicts_more_critiques_than_epsilon_explains(world):
     from irldc_core.teachers import optimal_actions
     optimal = optimal_actions(world.mdp, world.true_theta)
     states = np.arange(0, 100, 3)
@@ -261,9 +261,11 @@ def test_restarts_run_only_when_the_warm_optimum_contradicts_a_critique(world):
     fit = mlirldc(world.mdp, demos, agree, 5.0, 0.0, theta0, restart="contradicted")
     assert fit.starts == 1   # the warm optimum agrees with every critique: no restarts were run
     against = agree.copy()
-    against[:, 2] = -1       # "bad" to every greedy action: the warm optimum (if it keeps them) contradicts
+    against[:, 2] = -1       # "bad" to every optimal action: the warm optimum (if it keeps them) contradicts
     both = [mlirldc(world.mdp, demos, against, 5.0, 0.0, theta0, restart=r, seed=4) for r in ("contradicted", "always")]
     assert both[0].starts == both[1].starts == 1 + DEFAULT_RESTARTS
     np.testing.assert_array_equal(both[0].theta, both[1].theta)          # then the very same fit as "always"
+    # a teacher assumed to err this often explains the same contradictions: no restarts
+    assert mlirldc(world.mdp, demos, against, 5.0, 0.97, theta0, restart="contradicted").starts == 1
     with pytest.raises(ValueError, match="restart"):
         mlirldc(world.mdp, demos, agree, 5.0, 0.0, restart="sometimes")

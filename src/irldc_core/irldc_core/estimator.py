@@ -94,8 +94,9 @@ PARAMETERS = (
               "random starts of every fit besides the warm start; the best objective is kept "
               "(irldc_core.likelihood; 0: the plain warm-started fit)", 0, 100),
     Parameter("restart", DEFAULT_RESTART,
-              "when the restarts run: 'contradicted' only when the warm start's optimum contradicts a critique "
-              "(irldc_core.feedback.contradicted), 'always' at every fit", choices=RESTART_WHEN),
+              "when the restarts run: 'contradicted' only when the warm start's optimum contradicts more of the "
+              "critiques than epsilon explains (irldc_core.feedback.contradiction), 'always' at every fit",
+              choices=RESTART_WHEN),
     Parameter("screen_iter", SCREEN_ITER,
               "optimiser iterations of each restart before the best one may be fitted to the end "
               "(0: every restart to the end)", 0, 1000),

@@ -107,25 +107,28 @@ def dc_weight_table(demos, critiques, n_states, n_actions, epsilon, xi=DEFAULT_X
 
 RESTART_WHEN = ("always", "contradicted")
 # When MLIRLDC runs the restarts of its fit (project rule; docs/RESULTS.md, "Restarted fits"): only when the
-# warm start's optimum contradicts a critique — a fit that agrees with every critique has nothing to escape.
+# warm start's optimum contradicts more critiques than the teacher's assumed error ε explains, by this margin.
 DEFAULT_RESTART = "contradicted"
+RESTART_MARGIN = 0.05
 
 
-def contradicted(optimal, critiques) -> bool:
-    """Whether the optimal actions ``optimal (n, k)`` (boolean, ties kept: :func:`irldc_core.planning.
-    optimal_action_sets` of hard planning, §8) disagree with any critique ``(s, a, f)``: a "good" (+1)
-    to an action that is not optimal at ``s``, or a "bad" (−1) to one that is.
+def contradiction(optimal, critiques) -> float:
+    """The share of critiques ``(s, a, f)`` that the optimal actions ``optimal (n, k)`` (boolean, ties
+    kept: :func:`irldc_core.planning.optimal_action_sets` of hard planning, §8) contradict: a "good"
+    (+1) to an action that is not optimal at ``s``, or a "bad" (−1) to one that is (0 with none).
 
-    Under the teacher model of §4 (ε = 0) the learner's θ̂ explains a critique when its optimal
-    actions agree with it. A fit that agrees with every critique already explains the teacher; one
-    that contradicts a critique is one a better basin may explain (project rule for the restarted
-    fits of :func:`irldc_core.likelihood.fit_table`, ``restart="contradicted"``)."""
+    The teacher of §4 answers against the optimal actions with probability ε, so a θ̂ with the
+    teacher's optimal actions contradicts a share ε of the critiques in expectation; a fit that
+    contradicts clearly more ignores what the teacher said, and a better basin may explain it
+    (``restart="contradicted"`` of :func:`mlirldc`: restarts when the share exceeds
+    ``ε + RESTART_MARGIN``). Measured at A5 (12 repetitions, 180 fits): the 5 fits a restart
+    improved contradicted 10–25 % of the critiques; 99 of the 180 contradicted under 5 %."""
     critiques = np.asarray(critiques)
     if critiques.size == 0:
-        return False
+        return 0.0
     s, a, f = critiques[:, 0].astype(np.int64), critiques[:, 1].astype(np.int64), critiques[:, 2]
     good = np.asarray(optimal, dtype=bool)[s, a]
-    return bool(np.any((f > 0) & ~good) or np.any((f < 0) & good))
+    return float(np.mean(((f > 0) & ~good) | ((f < 0) & good)))
 
 
 def mlirldc(mdp: TabularMDP, demos, critiques, beta=DEFAULT_BETA, epsilon=0.0, theta0=None, *,
@@ -136,7 +139,8 @@ def mlirldc(mdp: TabularMDP, demos, critiques, beta=DEFAULT_BETA, epsilon=0.0, t
 
     ``enhance=False`` is the no-enhancement ablation. ``restart``: ``"always"`` runs the
     restarts of every fit; ``"contradicted"`` (:data:`DEFAULT_RESTART`) only when the warm
-    start's optimum contradicts a critique (:func:`contradicted`). Options go to
+    start's optimum contradicts a share of the critiques above ``epsilon + RESTART_MARGIN``
+    (:func:`contradiction`). Options go to
     :func:`irldc_core.likelihood.fit_table`.
     """
     if restart not in RESTART_WHEN:
@@ -144,5 +148,7 @@ def mlirldc(mdp: TabularMDP, demos, critiques, beta=DEFAULT_BETA, epsilon=0.0, t
     C, _ = dc_weight_table(demos, critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance)
     if restart == "contradicted":
         crit = validate_critiques(critiques, mdp.n_states, mdp.n_actions)
-        options["restart_if"] = lambda fit: contradicted(optimal_action_sets(hard_q(mdp, mdp.reward(fit.theta))[0]), crit)
+        limit = float(epsilon) + RESTART_MARGIN
+        options["restart_if"] = lambda fit: contradiction(
+            optimal_action_sets(hard_q(mdp, mdp.reward(fit.theta))[0]), crit) > limit
     return fit_table(mdp, C, beta, theta0, **options)

@@ -23,10 +23,9 @@ objective (:func:`fit_table`). The random starts are drawn from a
 generator keyed by ``seed`` and the weight table ``C`` itself, so a fit is a
 pure function of its data, its warm start and its seed: a replay of a session
 reproduces the live θ bit for bit. MLIRLDC runs the restarts only when the
-warm start's optimum contradicts a critique (``restart="contradicted"``,
-:func:`irldc_core.feedback.contradicted`): at A5, 100 repetitions, that gave
-the same curve as restarting every fit (mean ≥ 0.98 at 80 critiques, no run
-below 0.958 at 150) at a fraction of its cost (docs/RESULTS.md, "Restarted fits"). Four screened starts free 20 of 30 stuck
+warm start's optimum contradicts more of the critiques than the teacher's
+error ε explains (``restart="contradicted"``,
+:func:`irldc_core.feedback.contradiction`; docs/RESULTS.md, "Restarted fits"). Four screened starts free 20 of 30 stuck
 fits against 8 of 30 for one start fitted to the end. θ = 0 is no
 useful extra start: on these domains it is a symmetric point that leads into
 the same basin as the warm start. ``restarts=0`` is the plain warm-started
@@ -172,7 +171,7 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTART
     optimum before any restart runs: an anytime answer (the ``reward_estimator`` publishes it,
     so the robot reacts to a critique at the cost of the plain fit, and again if a restart wins).
     It does not change the result. ``restart_if(fit)``, when given, is asked after the warm fit
-    whether the restarts should run at all (:func:`irldc_core.feedback.contradicted`); ``False``
+    whether the restarts should run at all (:func:`irldc_core.feedback.contradiction`); ``False``
     returns the warm fit.
     """
     m = mdp.n_features
