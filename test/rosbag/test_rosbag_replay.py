@@ -123,3 +123,14 @@ def test_a_domain_file_with_other_contents_than_recorded_is_refused(tmp_path):
     other.write_text(builtin_domain_path("grid_10x10").read_text() + "\n# edited\n")
     proc = run_tool("irldc-replay", BAGS / "grid_short", "--domain", other, "--json", "-")
     assert proc.returncode == 1 and "the session's is" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("flag, value, problem", [
+    ("--epsilon", "1.5", "'1.5' is outside 0..0.99"),
+    ("--epsilon", "nan", "'nan' is outside 0..0.99"),
+    ("--beta", "x", "'x' is not a β"),
+])
+def test_an_override_outside_the_estimators_range_is_refused_before_the_bag_is_read(flag, value, problem):
+    proc = run_tool("irldc-replay", BAGS / "grid_short", flag, value, "--json", "-", "--no-progress")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines()[-1].startswith(f"irldc-replay: error: argument {flag}: {problem}")

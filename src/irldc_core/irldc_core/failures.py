@@ -36,6 +36,22 @@ class ConfigError(ValueError):
     """
 
 
+def argument_in_range(kind, low, high, what):
+    """An argparse ``type``: the text as ``kind`` in ``low..high``, else argparse's one line saying why
+    not (``what``: what the value must be) and exit 2, before the program does anything."""
+    import argparse
+
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if not low <= value <= high:            # NaN fails the comparison
+            raise argparse.ArgumentTypeError(f"{text!r} is outside {low:g}..{high:g} ({what})")
+        return value
+    return parse
+
+
 def verbose_requested(argv=None) -> bool:
     """``--verbose`` among the arguments (``sys.argv`` by default) or ``IRLDC_VERBOSE`` set to a true value."""
     argv = sys.argv[1:] if argv is None else argv

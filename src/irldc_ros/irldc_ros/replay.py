@@ -44,8 +44,8 @@ import numpy as np
 from irldc_core import DomainError, Scorer, load_domain
 from irldc_core.domains.arena import ModelFileError, planning_mdp
 from irldc_core.domains.spec import builtin_domain_path
-from irldc_core.estimator import UPDATE_MODES, Estimator, ModeChange, parameters
-from irldc_core.failures import command
+from irldc_core.estimator import PARAMETERS, UPDATE_MODES, Estimator, ModeChange, parameters
+from irldc_core.failures import argument_in_range, command
 from irldc_ros_base import topics
 
 from . import bagio
@@ -286,8 +286,11 @@ def parser():
     p.add_argument("--transition-model", metavar="FILE",
                    help="§7 transition model (.npz) to plan on instead of the one the session record names; "
                         "'nominal' for the domain's nominal model (arena domains)")
-    p.add_argument("--beta", type=float, help="override the session's β")
-    p.add_argument("--epsilon", type=float, help="override the session's assumed feedback error ε")
+    spec = {q.name: q for q in PARAMETERS}          # the estimator's ranges, said once
+    p.add_argument("--beta", type=argument_in_range(float, spec["beta"].lo, spec["beta"].hi, "a β"),
+                   help="override the session's β")
+    p.add_argument("--epsilon", type=argument_in_range(float, spec["epsilon"].lo, spec["epsilon"].hi, "an ε"),
+                   help="override the session's assumed feedback error ε")
     p.add_argument("--namespace", default="/", help="namespace of the recorded robot (default: %(default)s)")
     p.add_argument("--skip-invalid", action="store_true",
                    help="skip records that break the contract (as the live estimator does) instead of failing")

@@ -61,7 +61,7 @@ from irldc_core import Scorer
 from irldc_core.cli import score_table
 from irldc_core.domains.arena import ModelFileError, planning_mdp
 from irldc_core.estimator import LEARN, SATISFIED
-from irldc_core.failures import CONFIG_ERROR_STATUS, FAILED, ConfigError, command
+from irldc_core.failures import CONFIG_ERROR_STATUS, FAILED, ConfigError, argument_in_range, command
 from irldc_core.framework import EXPLORATION
 from irldc_ros_base.node_main import Stop, raise_stop
 
@@ -85,24 +85,9 @@ class Refused(ConfigError):
 REFUSALS = (ConfigError, FileNotFoundError)
 
 
-def _in_range(kind, low, high, what):
-    """An argparse ``type``: ``text`` as ``kind`` in ``low..high``, else one line saying why not (``what``: what it must be)."""
-    def parse(text):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
-        if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f"{text!r} is outside {low:g}..{high:g} ({what})")
-        return value
-    return parse
-
-
-# --ask-threshold: bits in the learner's range of ask_threshold; --domain-id: the ids a ROS 2 (Fast DDS)
-# participant can take on Linux; --web-port: teach_web's range of port.
-_bits = _in_range(float, 0.0, 16.0, "a number of bits")
-_domain_id = _in_range(int, 0, 232, "a ROS 2 domain id")
-_port = _in_range(int, 0, 65535, "a TCP port")
+_bits = argument_in_range(float, 0.0, 16.0, "a number of bits")
+_domain_id = argument_in_range(int, 0, 232, "a ROS 2 domain id")
+_port = argument_in_range(int, 0, 65535, "a TCP port")
 
 
 def parser():
