@@ -228,11 +228,8 @@ class RewardEstimator(Node):
     def publish_warm(self, update):
         """The warm start's optimum, published before the restarts run (the robot reacts to a
         critique at the cost of the plain fit); :meth:`publish_update` publishes again only if a
-        restart finds a better optimum. Not logged: the log holds each update's final θ. Not while
-        a learner acts by ``irldc/query``: it acts by the query table of the final fit, and a policy
-        without its table would only make it wait for one."""
-        if self.pub_query.get_subscription_count() > 0:
-            return
+        restart finds a better optimum. Not logged: the log holds each update's final θ. An active
+        learner waits for the query table that follows the update (at most its ``policy_timeout``)."""
         self.publish_estimate(update.fit.solution.pi, update.fit.theta)
         self._warm_published = np.array(update.fit.theta, dtype=float)
         self.diag.count("warm estimates published")
