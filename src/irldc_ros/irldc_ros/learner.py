@@ -136,6 +136,7 @@ class Learner(Node):
         self.mode_change = None          # a mode change still to be told on irldc/experience
         self.diag_warned_publish = False
         self.outbox = []                 # experience records DDS refused, in order
+        self.warned_no_reader = False
 
         self.diag = Diagnostics(self, hardware_id=self.world.name)
         self.pub_state = topics.publisher(self, topics.STATE)
@@ -368,7 +369,17 @@ class Learner(Node):
         self.flush()
 
     def flush(self):
-        """Publish the kept experience records in order; what DDS refuses waits for the next tick."""
+        """Publish the kept experience records in order; what DDS refuses waits for the next tick. While
+        no reader of ``irldc/experience`` is matched yet (the estimator or the recorder still being
+        discovered), the records wait too: DDS drops a message no reader is matched for, and the learn
+        mode change, the first record a session's estimator acts on, was lost that way under load."""
+        if self.outbox and self.pub_experience.get_subscription_count() == 0:
+            if not self.warned_no_reader:
+                self.get_logger().warning(f"{topics.EXPERIENCE.name}: no reader matched yet; keeping "
+                                          f"{len(self.outbox)} record(s) until one is")
+                self.warned_no_reader = True
+            self.diag.set("records kept for a reader", len(self.outbox))
+            return
         while self.outbox:
             try:
                 self.pub_experience.publish(self.outbox[0])
