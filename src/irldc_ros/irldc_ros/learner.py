@@ -391,6 +391,8 @@ class Learner(Node):
                     self.diag_warned_publish = True
                 return
             self.outbox.pop(0)
+        if self.warned_no_reader:
+            self.diag.set("records kept for a reader", 0)     # a reader matched: nothing is held now
 
     def try_publish(self, publisher, msg):
         """A decision or state: DDS refusing it (back-pressure) is counted, not fatal; the next one follows."""
