@@ -24,6 +24,24 @@ def test_actions_and_modes_within_the_contract_are_accepted():
     assert parse({"type": "mode", "mode": "satisfied"}) == {"type": "mode", "mode": "satisfied"}
 
 
+def test_a_critique_of_a_decision_that_did_not_ask_is_refused_as_the_learner_would():
+    """Budget mode: ``requests`` as :func:`messages.remember_request` fills it from irldc/critique_request."""
+    requests = {}
+    m.remember_request(requests, m.pack_critique_request(m.CritiqueRequest(7, False)))
+    for step in (7, m.LATEST):                         # named, or the latest decision (7)
+        with pytest.raises(m.MessageError) as refused:
+            parse_command(json.dumps({"type": "critique", "value": "good", "step": step}), 5, max_bytes=4096,
+                          known_steps=[6, 7], requests=requests)
+        assert refused.value.reason == "not_requested"
+        assert "step 7" in str(refused.value) and "did not ask" in str(refused.value)
+    # a decision that asks, and one no request named (no budget mode), take their critique
+    m.remember_request(requests, m.pack_critique_request(m.CritiqueRequest(8, True)))
+    for step in (6, 8):
+        got = parse_command(json.dumps({"type": "critique", "value": "bad", "step": step}), 5, max_bytes=4096,
+                            known_steps=[6, 7, 8], requests=requests)
+        assert got == {"type": "critique", "step": step, "value": m.BAD}
+
+
 @pytest.mark.parametrize("raw, reason", [
     (b"\x00\x9f", "binary"),
     ("{" + "x" * 5000, "oversized"),

@@ -5,8 +5,11 @@ domain; the page is Debian's chromium. The learner waits for each critique (a lo
 ``critique_window``), so every decision on the page is one the person answers.
 """
 
+import json
+
 import numpy as np
 import pytest
+from std_msgs.msg import Int32MultiArray
 
 from irldc_core import GridWorld
 from irldc_core import experience_log as xlog
@@ -106,3 +109,63 @@ def test_without_a_true_reward_the_curve_is_the_estimators_log_likelihood(nodes,
                             30, "the estimator's update")
     assert first == [0, pytest.approx(float(values["log-likelihood"]), rel=1e-5)]
     assert "log-likelihood" in page.inner_text("#counts")
+
+
+def test_budget_mode_the_page_says_whether_a_decision_asks_and_takes_no_critique_where_it_does_not(
+        nodes, probe, browser_page):
+    """irldc/critique_request [step, 0]: "not asking", Good / Bad disabled, g refused in the page and a
+    critique sent anyway refused by teach_web; [step, 1] (before or after its decision): "asking"."""
+    critique = probe.listen_topic(topics.CRITIQUE)
+    web, url = start_teach_web(nodes, probe)
+    page = browser_page
+    open_page(page, url)
+    mode, decisions, requests = (probe.publisher(t) for t in (topics.MODE, topics.DECISION, topics.CRITIQUE_REQUEST))
+    for pub in (mode, decisions, requests):
+        probe.wait_matched(pub)
+    mode.publish(m.pack_mode(m.LEARN))
+    page.wait_for_function("teach.mode === 'learn'", timeout=30_000)
+
+    requests.publish(m.pack_critique_request(m.CritiqueRequest(5, False)))
+    decisions.publish(m.pack_decision(m.Decision(5, 23, 3)))
+    page.wait_for_function("teach.decision && teach.decision.step === 5 && teach.requests[5] === false",
+                           timeout=30_000)
+    assert page.inner_text("#asking") == "not asking — acting on"
+    assert page.is_disabled("#good") and page.is_disabled("#bad")
+    screenshot(page, "teach_web_not_asking.png")
+    page.keyboard.press("g")                                    # refused in the page: nothing is sent
+    step5 = json.dumps({"type": "critique", "value": "good", "step": 5})
+    page.evaluate("text => teach.ws.send(text)", step5)          # sent anyway: refused by teach_web
+    probe.wait_for(lambda: web_diag(probe).get("rejected websocket not_requested") == "1", 30,
+                   "the critique of a decision that did not ask refused")
+    page.wait_for_function("teach.errors.length === 1", timeout=30_000)
+    assert "did not ask" in page.evaluate("teach.errors[0]")
+
+    decisions.publish(m.pack_decision(m.Decision(6, 23, 4)))    # its request after it: the label follows
+    page.wait_for_function("teach.decision.step === 6", timeout=30_000)
+    requests.publish(m.pack_critique_request(m.CritiqueRequest(6, True)))
+    page.wait_for_function("document.getElementById('asking').textContent === 'asking: Good / Bad'",
+                           timeout=30_000)
+    assert not page.is_disabled("#good")
+    page.click("#good")
+    page.wait_for_function("teach.critiqued[6] === 1", timeout=30_000)
+
+    decisions.publish(m.pack_decision(m.Decision(7, 23, 0)))    # no request (no budget mode): it asks
+    page.wait_for_function("teach.decision.step === 7", timeout=30_000)
+    assert page.inner_text("#asking") == ""
+    page.keyboard.press("b")
+    page.wait_for_function("teach.critiqued[7] === -1", timeout=30_000)
+    probe.wait_for(lambda: len(probe.messages(critique)) == 2, 30, "two critiques")
+    assert [m.unpack_critique(x) for x in probe.messages(critique)] == [m.Critique(6, m.GOOD), m.Critique(7, m.BAD)]
+
+    # malformed requests are rejected and counted, as teleop_key does; the page keeps the last good word
+    for data in ([8], [8, 2], [-1, 1]):
+        requests.publish(Int32MultiArray(data=data))
+    probe.wait_for(lambda: web_diag(probe).get("rejected irldc/critique_request") == "3", 30,
+                   "three malformed requests counted")
+    values = web_diag(probe)
+    assert (values.get("rejected irldc/critique_request wrong_length"),
+            values.get("rejected irldc/critique_request bad_step"),
+            values.get("rejected irldc/critique_request bad_value")) == ("1", "1", "1")
+    assert values.get("rejected total") == "4" and values.get("critiques") == "2"
+    assert page.inner_text("#asking") == "" and page.errors == []
+    assert web.poll() is None

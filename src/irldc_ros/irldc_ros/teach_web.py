@@ -20,6 +20,12 @@ live over one websocket:
 - the current decision in words with Good / Bad (keys ``g`` / ``b``), the
   domain's actions in demonstrate mode (buttons, arrow keys and the keyboard
   teacher's keys), the modes, pause and "satisfied";
+- in budget mode (the learner's ``ask_threshold`` > 0) whether the decision
+  asks for a critique, from ``irldc/critique_request`` as ``teleop_key`` reads
+  it (:func:`messages.remember_request`): "asking: Good / Bad", or "not asking —
+  acting on" with Good / Bad disabled; a critique the page sends anyway for a
+  decision that did not ask is refused here (``not_requested``, as the learner
+  would). Without budget mode no request arrives and every decision asks;
 - the learning curve from the estimator's ``diagnostics`` (critiques, records,
   updates, log-likelihood, θ): the normalised score (ALGORITHM.md §8) where the
   domain knows its true θ, otherwise the log-likelihood.
@@ -94,11 +100,13 @@ class Command(dict):
     """One validated command from the page: ``{"type": "critique"|"action"|"mode", ...}``."""
 
 
-def parse_command(raw, n_actions, *, max_bytes, known_steps):
+def parse_command(raw, n_actions, *, max_bytes, known_steps, requests=None):
     """A :class:`Command` from one websocket message, or :class:`messages.MessageError`.
 
-    ``known_steps``: the decision steps the page may critique (a critique without
-    ``step`` means the latest decision, as ``teleop_key`` sends it).
+    ``known_steps``: the decision steps the page may critique, oldest first (a
+    critique without ``step`` means the latest decision, as ``teleop_key`` sends
+    it). ``requests``: step → asks, filled by :func:`messages.remember_request`
+    (budget mode); a critique of a decision that did not ask is refused.
     """
     if isinstance(raw, bytes):
         raise m.MessageError("binary", f"{WS_TOPIC}: a binary message ({len(raw)} bytes); the page sends JSON text")
@@ -121,6 +129,10 @@ def parse_command(raw, n_actions, *, max_bytes, known_steps):
             raise m.MessageError("bad_step", f"{WS_TOPIC}: critique step {step!r} is not an integer")
         if step != m.LATEST and step not in known_steps:
             raise m.MessageError("unknown_step", f"{WS_TOPIC}: critique of step {step}, which is not a recent decision")
+        target = known_steps[-1] if step == m.LATEST and known_steps else step
+        if (requests or {}).get(target) is False:
+            raise m.MessageError("not_requested", f"{WS_TOPIC}: critique of step {target}, which did not ask "
+                                                  f"for one (budget mode: the learner acts on)")
         return Command(type="critique", step=step, value=CRITIQUE_WORDS[word])
     if kind == "action":
         a = obj.get("action")
@@ -189,6 +201,7 @@ class TeachWeb(Node):
         self.web = WebServer(host=host, port=port, token=token, inbound=self.inbound, wake=self.guard.trigger,
                              max_message_bytes=self.max_message_bytes)
         self.recent_steps = deque(maxlen=64)
+        self.requests = {}               # step → asks for a critique (irldc/critique_request, budget mode)
         self.critiqued = set()
         self.state = None
         self.pi = None
@@ -198,6 +211,7 @@ class TeachWeb(Node):
         self.web.send("config", self.config())
 
         topics.subscription(self, topics.DECISION, self.on_decision)
+        topics.subscription(self, topics.CRITIQUE_REQUEST, self.on_critique_request)
         topics.subscription(self, topics.STATE, self.on_state)
         topics.subscription(self, topics.MODE, self.on_mode)
         topics.subscription(self, topics.REWARD, self.on_reward)
@@ -255,7 +269,16 @@ class TeachWeb(Node):
         self.recent_steps.append(d.step)
         self.web.send("decision", {"step": d.step, "state": d.state, "action": d.action,
                                    "words": self.words(d.state, d.action), "view": self.view(d.state),
-                                   "greedy": self.greedy(d.state)})
+                                   "greedy": self.greedy(d.state), "asking": self.requests.get(d.step)})
+
+    def on_critique_request(self, msg):
+        """Budget mode: whether a decision asks (usually before it, else the page updates the shown one)."""
+        try:
+            r = m.remember_request(self.requests, msg)
+        except m.MessageError as exc:
+            self.diag.reject(topics.CRITIQUE_REQUEST.name, exc)
+            return
+        self.web.send("request", {"step": r.step, "asking": r.requested})
 
     def on_state(self, msg):
         try:
@@ -354,7 +377,8 @@ class TeachWeb(Node):
                 continue
             _, client, raw = item
             try:
-                cmd = parse_command(raw, self.k, max_bytes=self.max_message_bytes, known_steps=self.recent_steps)
+                cmd = parse_command(raw, self.k, max_bytes=self.max_message_bytes, known_steps=self.recent_steps,
+                                    requests=self.requests)
                 self.apply(cmd)
             except m.MessageError as exc:
                 self.diag.reject(WS_TOPIC, exc)

@@ -5,8 +5,10 @@
 const teach = window.teach = {
   config: null, mode: null, state: null, decision: null, estimate: null, progress: null, pose: null,
   connected: false, frames: 0, frameTimes: [], frameSize: null, mapDraws: 0, errors: [], clicks: [],
-  critiqued: {}, ws: null,
+  critiqued: {}, requests: {}, ws: null,
 };
+// teach.requests: step → asks for a critique, as teach_web read it from irldc/critique_request
+// (budget mode; no entry: no request named the step, and it asks, as without budget mode).
 
 const FEATURE_COLOURS = {
   ground: "#d7ccc8", puddle: "#64b5f6", grass: "#81c784", obstacle: "#546e7a", goal: "#ffd54f",
@@ -52,7 +54,8 @@ function receive(msg) {
     case "config": setup(msg); break;
     case "mode": teach.mode = msg.mode; showMode(); break;
     case "state": teach.state = msg; drawWorld(); drawMap(false); showWhere(); break;
-    case "decision": teach.decision = msg; showDecision(); drawWorld(); break;
+    case "decision": decided(msg); showDecision(); drawWorld(); break;
+    case "request": teach.requests[msg.step] = msg.asking; showDecision(); break;
     case "critiqued": teach.critiqued[msg.step] = msg.value; showDecision(); break;
     case "demonstrated": $("error").textContent = ""; break;
     case "estimate": teach.estimate = msg; drawMap(true); break;
@@ -99,7 +102,7 @@ function setup(config) {
     actions.append(b);
   });
   $("hint").textContent = "In demonstrate mode the buttons or keys move the robot; in learn mode say " +
-                          "Good (g) or Bad (b) about each decision.";
+                          "Good (g) or Bad (b) about each decision (in budget mode, each one that asks).";
   $("good").onclick = (e) => critique("good", e);
   $("bad").onclick = (e) => critique("bad", e);
   if (config.camera) {
@@ -118,9 +121,16 @@ function setup(config) {
 
 const ARROWS = {ArrowUp: "↑", ArrowDown: "↓", ArrowLeft: "←", ArrowRight: "→"};
 
+function decided(msg) {
+  teach.decision = msg;
+  if (msg.asking !== null && msg.asking !== undefined) teach.requests[msg.step] = msg.asking;
+  for (const step of Object.keys(teach.requests)) if (Number(step) < msg.step) delete teach.requests[step];
+}
+
 function critique(word, event) {
   const d = teach.decision;
-  if (!d || teach.critiqued[d.step] !== undefined) return;
+  // a decision that did not ask (budget mode) takes no critique: the learner would refuse it
+  if (!d || teach.critiqued[d.step] !== undefined || teach.requests[d.step] === false) return;
   teach.clicks.push({step: d.step, value: word, t: performance.timeOrigin + event.timeStamp});
   send({type: "critique", value: word, step: d.step});
 }
@@ -147,7 +157,11 @@ function showDecision() {
   if (!d) return;
   const given = teach.critiqued[d.step];
   $("decision").textContent = `step ${d.step}: ${d.words}`;
-  const open = given === undefined && teach.mode === "learn";
+  const asks = teach.requests[d.step];
+  const asking = $("asking");
+  asking.className = "asking" + (asks === true ? " yes" : asks === false ? " no" : "");
+  asking.textContent = asks === true ? "asking: Good / Bad" : asks === false ? "not asking — acting on" : "";
+  const open = given === undefined && teach.mode === "learn" && asks !== false;
   $("good").disabled = !open;
   $("bad").disabled = !open;
   verdict.className = given === 1 ? "good" : given === -1 ? "bad" : "";
