@@ -1,5 +1,6 @@
 """One code path for the local pool and a Dask cluster; clear errors for bad options."""
 
+import json
 import subprocess
 import sys
 
@@ -7,7 +8,7 @@ import pytest
 
 from irldc_core.experiments import STUDIES
 from irldc_core.experiments.cli import main
-from irldc_core.experiments.execution import open_executor, run_studies, write_csv
+from irldc_core.experiments.execution import open_executor, read_csv, run_studies, write_csv
 
 
 def _csv(tmp_path, name, executor, seed=5, study="compare-b2"):
@@ -68,6 +69,9 @@ def test_an_unreachable_scheduler_is_a_message_and_exit_2_without_traceback(addr
     (["compare-a5", "--reps", "0"], "--reps must be ≥ 1"),
     (["compare-a5", "--jobs", "0"], "--jobs must be ≥ 1"),
     (["compare-a5", "--max-budget", "-1"], "--max-budget must be ≥ 0"),
+    (["exploration", "--method", "IRLDC, bogus"],
+     "--method 'IRLDC, bogus': not an arm of exploration (its arms: 'IRLDC, probabilistic', "),
+    (["highway", "--method", "IRLDC"], "--method: highway runs all its arms in one task"),
 ])
 def test_bad_options_are_rejected_with_a_message(args, message, capsys, tmp_path):
     assert main(args + ["--out", str(tmp_path)]) == 2
@@ -89,6 +93,15 @@ def test_the_cli_writes_every_output_of_a_study(tmp_path, capsys):
     assert main(["report", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "### Fig. 7: learning from critiques alone (point C)" in out and "| IRLDC |" in out
+
+
+def test_method_runs_only_the_arms_named(tmp_path, capsys):
+    assert main(["exploration", "--method", "IRLDC, random", "--method", "IRLDC, greedy", "--reps", "1",
+                 "--max-budget", "10", "--no-progress", "--out", str(tmp_path)]) == 0
+    methods = {r.method for r in read_csv(tmp_path / "exploration.csv")}
+    assert methods == {"IRLDC, random", "IRLDC, greedy"}
+    summary = json.loads((tmp_path / "exploration.json").read_text())
+    assert summary["methods"] == ["IRLDC, random", "IRLDC, greedy"]
 
 
 @pytest.mark.parametrize("args, message", [

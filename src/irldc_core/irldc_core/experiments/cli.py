@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from ..failures import command
 from . import STUDIES
-from .execution import SchedulerError, now, open_executor, run_studies, write_outputs
+from .execution import SchedulerError, now, open_executor, run_studies, study_methods, write_outputs
 
 
 def parser():
@@ -49,6 +49,9 @@ def parser():
         q.add_argument("--max-budget", type=int, default=None,
                        help="cap every curve at this many critiques (quick runs; default: each study's own)")
         q.add_argument("--no-progress", action="store_true", help="no progress bar")
+        if s is not None:       # not for 'all': an arm belongs to one study
+            q.add_argument("--method", action="append", default=None, metavar="NAME",
+                           help="run only this arm (its label in the CSV; repeat for several; default: every arm)")
     return p
 
 
@@ -84,6 +87,15 @@ def main(argv=None):
     if args.max_budget is not None and args.max_budget < 0:
         return _fail("--max-budget must be ≥ 0")
     studies = [s for s in STUDIES.values() if s.in_all] if args.study == "all" else [STUDIES[args.study]]
+    methods = getattr(args, "method", None)
+    if methods:
+        arms = study_methods(studies[0], args.seed, args.max_budget)
+        if arms is None:
+            return _fail(f"--method: {studies[0].name} runs all its arms in one task; they cannot be run apart")
+        unknown = [m for m in methods if m not in arms]
+        if unknown:
+            return _fail(f"--method {unknown[0]!r}: not an arm of {studies[0].name} "
+                         f"(its arms: {', '.join(repr(a) for a in arms)})")
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -104,7 +116,7 @@ def main(argv=None):
         meta = {"command": command, "reps": args.reps, "seed": args.seed, "started": started,
                 "seconds_until_written": seconds, "repetitions": n,
                 "executor": args.scheduler or f"local process pool, {args.jobs} worker(s)",
-                "max_budget": args.max_budget}
+                "max_budget": args.max_budget, "methods": methods}
         paths = write_outputs(study, rows, out, meta)
         written.append((study.name, n))
         tqdm.write(f"{study.name} ({n} repetitions, done after {seconds:.1f} s): "
@@ -113,7 +125,8 @@ def main(argv=None):
     try:
         with open_executor(args.jobs, args.scheduler) as executor:
             run_studies(studies, reps=args.reps, seed=args.seed, executor=executor,
-                        max_budget=args.max_budget, show_progress=not args.no_progress, on_study_done=write)
+                        max_budget=args.max_budget, methods=methods, show_progress=not args.no_progress,
+                        on_study_done=write)
     except SchedulerError as exc:
         return _fail(str(exc))
     except KeyboardInterrupt:

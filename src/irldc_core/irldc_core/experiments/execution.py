@@ -66,8 +66,20 @@ def execute(executor, jobs, progress=None, done=None):
     return results
 
 
-def run_studies(studies, *, reps, seed, executor, max_budget=None, show_progress=True, on_study_done=None):
+def study_methods(study, seed=0, max_budget=None):
+    """The arms of ``study`` (the ``method`` labels of its tasks), in the study's order; ``None`` when
+    its tasks are not one arm each (the highway and e-puck studies run every arm in one task)."""
+    tasks = study.tasks(1, seed, max_budget)
+    if not all(isinstance(getattr(t, "method", None), str) for t in tasks):
+        return None
+    return list(dict.fromkeys(t.method for t in tasks))
+
+
+def run_studies(studies, *, reps, seed, executor, max_budget=None, methods=None, show_progress=True,
+                on_study_done=None):
     """``{study name: rows}`` for every study, all repetitions on one executor.
+
+    ``methods``: run only the tasks of these arms (``task.method``; default every arm).
 
     ``on_study_done(study, rows)`` is called as soon as the last repetition of a study is in
     (studies are submitted in order, so the first finish first): a long ``all`` run keeps
@@ -78,6 +90,8 @@ def run_studies(studies, *, reps, seed, executor, max_budget=None, show_progress
     jobs, owner = [], []
     for k, study in enumerate(studies):
         for task in study.tasks(reps, seed, max_budget):
+            if methods and task.method not in methods:
+                continue
             jobs.append((study.run, task))
             owner.append(k)
     left = [owner.count(k) for k in range(len(studies))]
