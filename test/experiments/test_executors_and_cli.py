@@ -104,6 +104,17 @@ def test_method_runs_only_the_arms_named(tmp_path, capsys):
     assert summary["methods"] == ["IRLDC, random", "IRLDC, greedy"]
 
 
+def test_a_run_of_some_arms_says_which_claims_it_cannot_summarise(tmp_path, capsys):
+    # feedback-only's eq. 15 finding compares IRLDC with the MLIRL arm, which this run leaves out
+    assert main(["feedback-only", "--method", "IRLDC", "--reps", "1", "--max-budget", "10", "--no-progress",
+                 "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "feedback-only.json").read_text())
+    assert "findings" not in summary
+    assert summary["findings_skipped"] == "no curve for 'MLIRL + extra optimal demos': the run left that arm out"
+    assert main(["report", "--out", str(tmp_path)]) == 0
+    assert "| IRLDC |" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("args, message", [
     (["report", "--out", "/nonexistent/run"], "report: /nonexistent/run: no such folder"),
     (["report", "fig-99"], "report: unknown study 'fig-99'"),

@@ -109,7 +109,7 @@ RESTART_WHEN = ("always", "contradicted")
 # When MLIRLDC runs the restarts of its fit (project rule; docs/RESULTS.md, "Restarted fits"): only when the
 # warm start's optimum contradicts more critiques than the teacher's assumed error ε explains, by this margin.
 DEFAULT_RESTART = "contradicted"
-RESTART_MARGIN = 0.05
+RESTART_MARGIN = 0.1
 
 
 def contradiction(optimal, critiques) -> float:
@@ -121,8 +121,12 @@ def contradiction(optimal, critiques) -> float:
     teacher's optimal actions contradicts a share ε of the critiques in expectation; a fit that
     contradicts clearly more ignores what the teacher said, and a better basin may explain it
     (``restart="contradicted"`` of :func:`mlirldc`: restarts when the share exceeds
-    ``ε + RESTART_MARGIN``). Measured at A5 (12 repetitions, 180 fits): the 5 fits a restart
-    improved contradicted 10–25 % of the critiques; 99 of the 180 contradicted under 5 %."""
+    ``ε + RESTART_MARGIN``). Measured at A5 (16 repetitions, 240 fits): the 6 fits a restart
+    improved contradicted 10–40 % of the critiques, 146 of the 240 under 5 %; 63 fits contradict
+    10 % or more against 94 above 5 %. The margin 0.1 skips one of the 6 (exactly 1 of 10, early,
+    where the next update recovers) and at 100 repetitions ends as well as 0.05 (93 and 91 runs
+    at teacher level by 150; docs/RESULTS.md, "Restarted fits"); 0.2 delays the mean's 0.98 from
+    80 to 120 critiques."""
     critiques = np.asarray(critiques)
     if critiques.size == 0:
         return 0.0

@@ -20,7 +20,7 @@ from ..points import ALL_A, ALL_B, parse_point
 from . import plots
 from .grid import GridTask, grid_context, run_grid_task
 from .registry import Study, register
-from .summary import area, below_everywhere, crossing_ratio, curve_summaries, find, mean_at
+from .summary import MissingArm, area, below_everywhere, crossing_ratio, curve_summaries, find, mean_at
 
 IRLDC = "IRLDC"
 NO_ENHANCE = "IRLDC without enhancement"
@@ -119,7 +119,10 @@ class GridStudy:
                "methods": {a.method: dict(a.options, kind=a.kind) for a in self.arms},
                "error_model": self.error_model, "curves": curves}
         if self.findings is not None:
-            out["findings"] = self.findings(curves)
+            try:
+                out["findings"] = self.findings(curves)
+            except MissingArm as exc:       # a run of some arms only: the claims need the others
+                out["findings_skipped"] = f"{exc}: the run left that arm out"
         return out
 
     def draw(self, rows, summary, out_dir):

@@ -66,11 +66,18 @@ def curve_summaries(rows):
     return [curve_summary(rows, method, point) for method, point in groups(rows)]
 
 
+class MissingArm(KeyError):
+    """A summary needs the curve of an arm the run left out (``irldc-experiment --method``)."""
+
+    def __str__(self):
+        return self.args[0]
+
+
 def find(curves, method, point=None):
     for c in curves:
         if c["method"] == method and (point is None or c["point"] == point):
             return c
-    raise KeyError(f"no curve for {method!r} at {point!r}")
+    raise MissingArm(f"no curve for {method!r}" + ("" if point is None else f" at {point!r}"))
 
 
 def mean_at(curve, budget):
