@@ -11,8 +11,13 @@ from irldc_core.experiments.cli import main
 from irldc_core.experiments.execution import open_executor, read_csv, run_studies, write_csv
 
 
-def _csv(tmp_path, name, executor, seed=5, study="compare-b2"):
-    rows = run_studies([STUDIES[study]], reps=2, seed=seed, executor=executor, max_budget=20,
+# The plumbing tests leave out the active arms (the slowest; test_active.py and test_studies.py run them).
+EXPLORATION_ARMS = ["IRLDC, probabilistic", "IRLDC, random"]
+ERROR_ARMS = ["IRLDC, ε = 0.1", "IRLDC, ε = 0.3"]
+
+
+def _csv(tmp_path, name, executor, seed=5, study="compare-b2", methods=None):
+    rows = run_studies([STUDIES[study]], reps=2, seed=seed, executor=executor, max_budget=20, methods=methods,
                        show_progress=False)[study]
     return write_csv(tmp_path / name, rows).read_bytes()
 
@@ -34,23 +39,25 @@ def test_each_study_is_handed_over_as_soon_as_its_last_repetition_is_in(tmp_path
     seen = []
     with open_executor(2) as pool:
         rows = run_studies([STUDIES["exploration"], STUDIES["feedback-error"]], reps=2, seed=1, executor=pool,
-                           max_budget=10, show_progress=False,
+                           max_budget=10, methods=EXPLORATION_ARMS + ERROR_ARMS, show_progress=False,
                            on_study_done=lambda study, r: seen.append((study.name, r)))
     assert sorted(name for name, _ in seen) == ["exploration", "feedback-error"]
     for name, r in seen:
-        assert r == rows[name] and len(r) == len(STUDIES[name].tasks(2, 1, 10)) * 2
+        assert r == rows[name] and len(r) == 2 * 2 * 2     # arms × repetitions × budgets (0, 10)
+        assert {row.method for row in r} == set(EXPLORATION_ARMS if name == "exploration" else ERROR_ARMS)
 
 
 def test_a_different_seed_gives_different_results(tmp_path):
     with open_executor(1) as pool:
-        assert _csv(tmp_path, "a.csv", pool, seed=1, study="exploration") != _csv(tmp_path, "b.csv", pool, seed=2, study="exploration")
+        assert (_csv(tmp_path, "a.csv", pool, seed=1, study="exploration", methods=EXPLORATION_ARMS)
+                != _csv(tmp_path, "b.csv", pool, seed=2, study="exploration", methods=EXPLORATION_ARMS))
 
 
 def test_the_result_does_not_depend_on_the_number_of_workers(tmp_path):
     with open_executor(1) as one:
-        a = _csv(tmp_path, "one.csv", one, study="feedback-error")
+        a = _csv(tmp_path, "one.csv", one, study="feedback-error", methods=ERROR_ARMS)
     with open_executor(2) as two:
-        b = _csv(tmp_path, "two.csv", two, study="feedback-error")
+        b = _csv(tmp_path, "two.csv", two, study="feedback-error", methods=ERROR_ARMS)
     assert a == b
 
 
