@@ -94,6 +94,9 @@ def test_budget_mode_through_the_graph_requests_fewer_critiques_than_it_makes_de
     (["--ask-threshold", "abc", "--exploration", "active"], "'abc' is not a number of bits"),
     (["--domain-id", "999"], "'999' is outside 0..232 (a ROS 2 domain id)"),
     (["--teacher", "web", "--web-port", "99999"], "'99999' is outside 0..65535 (a TCP port)"),
+    (["--budget", "-5"], "--budget -5: must be 1 or more critiques"),
+    (["--timeout", "-1"], "--timeout -1: must be 0 (never) or more seconds"),
+    (["--epsilon", "nan"], "--epsilon nan: must be 0 ≤ ε < 1"),
 ])
 def test_arguments_the_graph_cannot_run_are_refused_in_one_line(tmp_path, args, problem):
     result = subprocess.run([exe("irldc-session"), "--out", str(tmp_path / "s"), "--no-progress", *args],

@@ -182,7 +182,7 @@ def prepare(args):
         raise Refused(f"{world.spec.source}: true_theta: missing (the simulated teacher needs it)")
     bad = plan.check(args)
     if bad is not None:
-        raise Refused(f"--{bad} is out of range")
+        raise Refused(bad)
     if (args.transition_model not in (None, "nominal") or args.collect) and not plan.arena:
         raise Refused("--transition-model and --collect need an arena domain")
     if args.ask_threshold > 0 and args.exploration != "active":

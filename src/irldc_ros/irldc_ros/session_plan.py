@@ -63,14 +63,20 @@ class Plan:
         return self.point or f"{self.demo_steps} steps at {self.demo_optimality:.0%}"
 
     def check(self, args):
-        """The first argument out of range, or None."""
-        for name, ok in (("budget", self.budget >= 1), ("batch", args.batch >= 1),
-                         ("epsilon", 0.0 <= args.epsilon < 1.0), ("critique-window", args.critique_window >= 0),
-                         ("demo-steps", self.demo_steps >= 0), ("demo-optimality", 0.0 <= self.demo_optimality <= 1.0),
-                         ("collect", args.collect >= 0),
-                         ("start-delay", 0.0 <= args.start_delay <= 600.0), ("real-time-factor", 0.0 <= args.real_time_factor <= 100.0)):
-            if not ok:
-                return name
+        """The first argument out of range, as ``"--name VALUE: must be RANGE"``, or None."""
+        for name, value, ok, allowed in (
+                ("budget", self.budget, self.budget >= 1, "1 or more critiques"),
+                ("batch", args.batch, args.batch >= 1, "1 or more steps"),
+                ("epsilon", args.epsilon, 0.0 <= args.epsilon < 1.0, "0 ≤ ε < 1"),
+                ("critique-window", args.critique_window, args.critique_window >= 0, "0 or more seconds"),
+                ("demo-steps", self.demo_steps, self.demo_steps >= 0, "0 or more steps"),
+                ("demo-optimality", self.demo_optimality, 0.0 <= self.demo_optimality <= 1.0, "0..1"),
+                ("collect", args.collect, args.collect >= 0, "0 or more steps"),
+                ("start-delay", args.start_delay, 0.0 <= args.start_delay <= 600.0, "0..600 seconds"),
+                ("real-time-factor", args.real_time_factor, 0.0 <= args.real_time_factor <= 100.0, "0..100"),
+                ("timeout", args.timeout, args.timeout >= 0, "0 (never) or more seconds")):
+            if not ok:                              # NaN fails every comparison, so it lands here too
+                return f"--{name} {value:g}: must be {allowed}"
         return None
 
 
@@ -114,7 +120,7 @@ def pace(args):
     for key, value in PACE["simulated" if args.teacher == "simulated" else "person"].items():
         if getattr(args, key) is None:
             setattr(args, key, value)
-    if args.timeout <= 0:
+    if args.timeout == 0:
         args.timeout = float("inf")
     args.web_token = ""
     if args.teacher == "web":
