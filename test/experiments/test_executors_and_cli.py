@@ -96,6 +96,9 @@ def test_the_cli_writes_every_output_of_a_study(tmp_path, capsys):
     assert main(["feedback-only", "--reps", "1", "--max-budget", "10", "--no-progress", "--out", str(tmp_path)]) == 0
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == ["feedback-only.csv", "feedback-only.json", "feedback-only.pdf", "feedback-only.png"]
+    summary = json.loads((tmp_path / "feedback-only.json").read_text())
+    assert summary["methods"]["IRLDC"]["kind"] == "irldc" and "methods_run" not in summary    # the run's meta adds
+    assert "findings" in summary                                                               # beside, never over
     assert "repetitions in" in capsys.readouterr().out
     assert main(["report", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
@@ -108,7 +111,18 @@ def test_method_runs_only_the_arms_named(tmp_path, capsys):
     methods = {r.method for r in read_csv(tmp_path / "exploration.csv")}
     assert methods == {"IRLDC, random", "IRLDC, greedy"}
     summary = json.loads((tmp_path / "exploration.json").read_text())
-    assert summary["methods"] == ["IRLDC, random", "IRLDC, greedy"]
+    assert summary["methods_run"] == ["IRLDC, random", "IRLDC, greedy"]
+    assert summary["methods"]["IRLDC, random"]["exploration"] == "random"      # the arms' options stay
+    # a second run of some arms into the same folder would replace the first: refused
+    assert main(["exploration", "--method", "IRLDC, random", "--reps", "1", "--max-budget", "10",
+                 "--no-progress", "--out", str(tmp_path)]) == 2
+    assert "exploration.csv exists (an earlier run); choose another --out" in capsys.readouterr().err
+
+
+def test_run_studies_refuses_an_arm_of_none_of_its_studies():
+    with open_executor(1) as pool, pytest.raises(ValueError, match="'IRLDC, bogus' is an arm of none of exploration"):
+        run_studies([STUDIES["exploration"]], reps=1, seed=0, executor=pool, max_budget=10,
+                    methods=["IRLDC, bogus"], show_progress=False)
 
 
 def test_a_run_of_some_arms_says_which_claims_it_cannot_summarise(tmp_path, capsys):
@@ -117,7 +131,8 @@ def test_a_run_of_some_arms_says_which_claims_it_cannot_summarise(tmp_path, caps
                  "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "feedback-only.json").read_text())
     assert "findings" not in summary
-    assert summary["findings_skipped"] == "no curve for 'MLIRL + extra optimal demos': the run left that arm out"
+    assert summary["findings_skipped"].startswith(
+        "the claims need an arm this run left out (no curve for 'MLIRL + extra optimal demos'; left out: ")
     assert main(["report", "--out", str(tmp_path)]) == 0
     assert "| IRLDC |" in capsys.readouterr().out
 

@@ -246,6 +246,9 @@ def test_critique_requests_travel_as_step_and_flag_and_bad_ones_are_refused():
         m.remember_request(kept, m.pack_critique_request(m.CritiqueRequest(step, step % 2 == 0)))
     assert len(kept) == m.REQUESTS_KEPT and min(kept) == 5 and kept[6] is True and kept[7] is False
     assert kept.get(2) is None          # forgotten, as a step no request named: it asks
+    # a learner restarted from step 0: the old numbering is forgotten, the new request kept
+    m.remember_request(kept, m.pack_critique_request(m.CritiqueRequest(3, False)))
+    assert kept == {3: False}
 
 
 def test_the_whole_loop_in_budget_mode_critiques_only_the_requested_decisions(nodes, probe, tmp_path):

@@ -97,6 +97,8 @@ def test_budget_mode_through_the_graph_requests_fewer_critiques_than_it_makes_de
     (["--budget", "-5"], "--budget -5: must be 1 or more critiques"),
     (["--timeout", "-1"], "--timeout -1: must be 0 (never) or more seconds"),
     (["--epsilon", "nan"], "--epsilon nan: must be 0 ≤ ε < 1"),
+    (["--seed", "-1"], "--seed -1: must be 0..2147483646"),
+    (["--batch", "100001"], "--batch 100001: must be 1..100000 steps"),
 ])
 def test_arguments_the_graph_cannot_run_are_refused_in_one_line(tmp_path, args, problem):
     result = subprocess.run([exe("irldc-session"), "--out", str(tmp_path / "s"), "--no-progress", *args],

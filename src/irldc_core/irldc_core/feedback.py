@@ -122,11 +122,13 @@ def contradiction(optimal, critiques) -> float:
     contradicts clearly more ignores what the teacher said, and a better basin may explain it
     (``restart="contradicted"`` of :func:`mlirldc`: restarts when the share exceeds
     ``ε + RESTART_MARGIN``). Measured at A5 (16 repetitions, 240 fits): the 6 fits a restart
-    improved contradicted 10–40 % of the critiques, 146 of the 240 under 5 %; 63 fits contradict
-    10 % or more against 94 above 5 %. The margin 0.1 skips one of the 6 (exactly 1 of 10, early,
-    where the next update recovers) and at 100 repetitions ends as well as 0.05 (93 and 91 runs
-    at teacher level by 150; docs/RESULTS.md, "Restarted fits"); 0.2 delays the mean's 0.98 from
-    80 to 120 critiques."""
+    improved contradicted 10–40 % of the critiques, 146 of the 240 under 5 %; at most 63 fits
+    contradict more than 10 %, 94 more than 5 %. The margin 0.1 skips one of the 6 (exactly 1 of
+    10, at the first update; the next update recovers) and at 100 repetitions ends as well as 0.05
+    (93 and 91 runs at teacher level by 150; docs/RESULTS.md, "Restarted fits"); 0.2 (measured
+    with a variant since reverted) delayed the mean's 0.98 from 80 to 120 critiques. The share is
+    compared with a tolerance of 1e-9, so a share equal to ε + margin is not "more" whatever
+    the rounding of the sum."""
     critiques = np.asarray(critiques)
     if critiques.size == 0:
         return 0.0
@@ -154,5 +156,5 @@ def mlirldc(mdp: TabularMDP, demos, critiques, beta=DEFAULT_BETA, epsilon=0.0, t
         crit = validate_critiques(critiques, mdp.n_states, mdp.n_actions)
         limit = float(epsilon) + RESTART_MARGIN
         options["restart_if"] = lambda fit: contradiction(
-            optimal_action_sets(hard_q(mdp, mdp.reward(fit.theta))[0]), crit) > limit
+            optimal_action_sets(hard_q(mdp, mdp.reward(fit.theta))[0]), crit) > limit + 1e-9
     return fit_table(mdp, C, beta, theta0, **options)

@@ -354,9 +354,14 @@ REQUESTS_KEPT = 100         # a teacher remembers whether the latest this many d
 def remember_request(requests: dict, msg, topic="irldc/critique_request") -> CritiqueRequest:
     """Unpack a critique request into ``requests`` (step → asks), the oldest forgotten beyond
     ``REQUESTS_KEPT``; ``requests.get(step)`` is then None for a decision no request named
-    (without budget mode: it asks). Raises :class:`MessageError` as :func:`unpack_critique_request`."""
+    (without budget mode: it asks). A step below the last one remembered starts a new numbering
+    (a learner restarted from step 0): the requests of the old one are forgotten. "Oldest" is by
+    arrival, not by step. Raises :class:`MessageError` as :func:`unpack_critique_request`."""
     r = unpack_critique_request(msg, topic)
+    if requests and r.step < next(reversed(requests)):
+        requests.clear()
+    requests.pop(r.step, None)              # re-inserted last: dicts keep arrival order
     requests[r.step] = r.requested
-    if len(requests) > REQUESTS_KEPT:
-        del requests[min(requests)]
+    while len(requests) > REQUESTS_KEPT:
+        del requests[next(iter(requests))]
     return r

@@ -12,6 +12,8 @@ from __future__ import annotations
 import secrets
 from pathlib import Path
 
+from irldc_core.estimator import PARAMETERS
+from irldc_core.limits import INT32_MAX
 from irldc_core.points import parse_point
 
 from .packages import shipped_model
@@ -25,6 +27,8 @@ GRID_DEFAULTS = {"point": "A5", "budget": 150, "satisfied_at": None}
 # --teacher: the simulated teacher (headless, as fast as possible) or a person at the web page or the keyboard,
 # who needs the robot at real time and time to answer each decision (the learner moves on once answered).
 TEACHERS = {"simulated": "simulated_teacher", "web": "teach_web", "keyboard": "teleop_key"}
+BATCH = next(spec for spec in PARAMETERS if spec.name == "batch")      # the estimator's own range
+
 PACE = {"simulated": {"real_time_factor": 0.0, "critique_window": 0.3, "step_period": 0.02, "timeout": 600.0},
         "person": {"real_time_factor": 1.0, "critique_window": 5.0, "step_period": 1.0, "timeout": 0.0}}
 
@@ -66,7 +70,7 @@ class Plan:
         """The first argument out of range, as ``"--name VALUE: must be RANGE"``, or None."""
         for name, value, ok, allowed in (
                 ("budget", self.budget, self.budget >= 1, "1 or more critiques"),
-                ("batch", args.batch, args.batch >= 1, "1 or more steps"),
+                ("batch", args.batch, BATCH.lo <= args.batch <= BATCH.hi, f"{BATCH.lo:g}..{BATCH.hi:g} steps"),
                 ("epsilon", args.epsilon, 0.0 <= args.epsilon < 1.0, "0 ≤ ε < 1"),
                 ("critique-window", args.critique_window, args.critique_window >= 0, "0 or more seconds"),
                 ("demo-steps", self.demo_steps, self.demo_steps >= 0, "0 or more steps"),
@@ -74,9 +78,12 @@ class Plan:
                 ("collect", args.collect, args.collect >= 0, "0 or more steps"),
                 ("start-delay", args.start_delay, 0.0 <= args.start_delay <= 600.0, "0..600 seconds"),
                 ("real-time-factor", args.real_time_factor, 0.0 <= args.real_time_factor <= 100.0, "0..100"),
-                ("timeout", args.timeout, args.timeout >= 0, "0 (never) or more seconds")):
+                ("timeout", args.timeout, args.timeout >= 0, "0 (never) or more seconds"),
+                # the teacher draws from seed + 1; -1 would make the nodes pick a fresh, unrecorded seed
+                ("seed", args.seed, 0 <= args.seed < INT32_MAX, f"0..{INT32_MAX - 1}")):
             if not ok:                              # NaN fails every comparison, so it lands here too
-                return f"--{name} {value:g}: must be {allowed}"
+                return f"--{name} {value:g}: must be {allowed}" if isinstance(value, float) else \
+                    f"--{name} {value}: must be {allowed}"
         return None
 
 

@@ -87,7 +87,7 @@ def main(argv=None):
     if args.max_budget is not None and args.max_budget < 0:
         return _fail("--max-budget must be ≥ 0")
     studies = [s for s in STUDIES.values() if s.in_all] if args.study == "all" else [STUDIES[args.study]]
-    methods = getattr(args, "method", None)
+    methods = list(dict.fromkeys(getattr(args, "method", None) or ())) or None     # in order, once each
     if methods:
         arms = study_methods(studies[0], args.seed, args.max_budget)
         if arms is None:
@@ -101,6 +101,10 @@ def main(argv=None):
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         return _fail(f"--out {out}: {exc.strerror or exc}")
+    if methods and (out / f"{studies[0].name}.csv").exists():
+        # a quick run of some arms must not replace a long run of all of them
+        return _fail(f"--method: {out / (studies[0].name + '.csv')} exists (an earlier run); "
+                     "choose another --out for a run of some arms")
     command = "irldc-experiment " + " ".join(shlex.quote(a) for a in argv)
     print(f"{len(studies)} stud{'y' if len(studies) == 1 else 'ies'} ({', '.join(s.name for s in studies)}), "
           f"{args.reps} repetitions each, seed {args.seed}, "
@@ -116,7 +120,9 @@ def main(argv=None):
         meta = {"command": command, "reps": args.reps, "seed": args.seed, "started": started,
                 "seconds_until_written": seconds, "repetitions": n,
                 "executor": args.scheduler or f"local process pool, {args.jobs} worker(s)",
-                "max_budget": args.max_budget, "methods": methods}
+                "max_budget": args.max_budget}
+        if methods:
+            meta["methods_run"] = methods
         paths = write_outputs(study, rows, out, meta)
         written.append((study.name, n))
         tqdm.write(f"{study.name} ({n} repetitions, done after {seconds:.1f} s): "

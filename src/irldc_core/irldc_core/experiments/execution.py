@@ -79,7 +79,8 @@ def run_studies(studies, *, reps, seed, executor, max_budget=None, methods=None,
                 on_study_done=None):
     """``{study name: rows}`` for every study, all repetitions on one executor.
 
-    ``methods``: run only the tasks of these arms (``task.method``; default every arm).
+    ``methods``: run only the tasks of these arms (``task.method``; default every arm); a name
+    that is an arm of none of the studies is a ValueError.
 
     ``on_study_done(study, rows)`` is called as soon as the last repetition of a study is in
     (studies are submitted in order, so the first finish first): a long ``all`` run keeps
@@ -87,6 +88,11 @@ def run_studies(studies, *, reps, seed, executor, max_budget=None, methods=None,
     """
     from tqdm import tqdm
 
+    if methods:
+        arms = {m for study in studies for m in (study_methods(study, seed, max_budget) or ())}
+        missing = [m for m in methods if m not in arms]
+        if missing:
+            raise ValueError(f"methods: {missing[0]!r} is an arm of none of {', '.join(s.name for s in studies)}")
     jobs, owner = [], []
     for k, study in enumerate(studies):
         for task in study.tasks(reps, seed, max_budget):

@@ -119,10 +119,14 @@ class GridStudy:
                "methods": {a.method: dict(a.options, kind=a.kind) for a in self.arms},
                "error_model": self.error_model, "curves": curves}
         if self.findings is not None:
+            left_out = [a.method for a in self.arms if a.method not in {c["method"] for c in curves}]
             try:
                 out["findings"] = self.findings(curves)
-            except MissingArm as exc:       # a run of some arms only: the claims need the others
-                out["findings_skipped"] = f"{exc}: the run left that arm out"
+            except MissingArm as exc:
+                if not left_out:            # a full run: an arm the findings name is a bug, not a choice
+                    raise
+                out["findings_skipped"] = (f"the claims need an arm this run left out ({exc}; left out: "
+                                           + ", ".join(repr(m) for m in left_out) + ")")
         return out
 
     def draw(self, rows, summary, out_dir):
