@@ -249,6 +249,12 @@ def test_critique_requests_travel_as_step_and_flag_and_bad_ones_are_refused():
     # a learner restarted from step 0: the old numbering is forgotten, the new request kept
     m.remember_request(kept, m.pack_critique_request(m.CritiqueRequest(3, False)))
     assert kept == {3: False}
+    # whether a decision takes a critique: every one without budget mode; in budget mode as its
+    # request said, and not yet known before its request arrives (two topics: it may come second)
+    assert m.decision_asks({}, 3) is True
+    assert (m.decision_asks(kept, 3), m.decision_asks(kept, 4)) == (False, None)
+    m.remember_request(kept, m.pack_critique_request(m.CritiqueRequest(4, True)))
+    assert m.decision_asks(kept, 4) is True
 
 
 def test_the_whole_loop_in_budget_mode_critiques_only_the_requested_decisions(nodes, probe, tmp_path):

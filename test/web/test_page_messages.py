@@ -34,12 +34,19 @@ def test_a_critique_of_a_decision_that_did_not_ask_is_refused_as_the_learner_wou
                           known_steps=[6, 7], requests=requests)
         assert refused.value.reason == "not_requested"
         assert "step 7" in str(refused.value) and "did not ask" in str(refused.value)
-    # a decision that asks, and one no request named (no budget mode), take their critique
+    # a decision that asks takes its critique; while requests come, one whose request is late does not
     m.remember_request(requests, m.pack_critique_request(m.CritiqueRequest(8, True)))
-    for step in (6, 8):
-        got = parse_command(json.dumps({"type": "critique", "value": "bad", "step": step}), 5, max_bytes=4096,
-                            known_steps=[6, 7, 8], requests=requests)
-        assert got == {"type": "critique", "step": step, "value": m.BAD}
+    got = parse_command(json.dumps({"type": "critique", "value": "bad", "step": 8}), 5, max_bytes=4096,
+                        known_steps=[6, 7, 8], requests=requests)
+    assert got == {"type": "critique", "step": 8, "value": m.BAD}
+    with pytest.raises(m.MessageError) as pending:
+        parse_command(json.dumps({"type": "critique", "value": "bad", "step": 9}), 5, max_bytes=4096,
+                      known_steps=[7, 8, 9], requests=requests)
+    assert pending.value.reason == "request_pending"
+    # without budget mode (no request at all) every decision takes one
+    got = parse_command(json.dumps({"type": "critique", "value": "good", "step": 6}), 5, max_bytes=4096,
+                        known_steps=[6], requests={})
+    assert got == {"type": "critique", "step": 6, "value": m.GOOD}
 
 
 @pytest.mark.parametrize("raw, reason", [

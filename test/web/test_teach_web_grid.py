@@ -140,8 +140,10 @@ def test_budget_mode_the_page_says_whether_a_decision_asks_and_takes_no_critique
     page.wait_for_function("teach.errors.length === 1", timeout=30_000)
     assert "did not ask" in page.evaluate("teach.errors[0]")
 
-    decisions.publish(m.pack_decision(m.Decision(6, 23, 4)))    # its request after it: the label follows
+    decisions.publish(m.pack_decision(m.Decision(6, 23, 4)))    # its request after it: wait, then the label follows
     page.wait_for_function("teach.decision.step === 6", timeout=30_000)
+    assert page.inner_text("#asking") == "waiting for the learner: asking or not"
+    assert page.is_disabled("#good") and page.is_disabled("#bad")
     requests.publish(m.pack_critique_request(m.CritiqueRequest(6, True)))
     page.wait_for_function("document.getElementById('asking').textContent === 'asking: Good / Bad'",
                            timeout=30_000)
@@ -149,13 +151,15 @@ def test_budget_mode_the_page_says_whether_a_decision_asks_and_takes_no_critique
     page.click("#good")
     page.wait_for_function("teach.critiqued[6] === 1", timeout=30_000)
 
-    decisions.publish(m.pack_decision(m.Decision(7, 23, 0)))    # no request (no budget mode): it asks
-    page.wait_for_function("teach.decision.step === 7", timeout=30_000)
+    # a learner restarted without budget mode: the steps start over, the old requests are forgotten
+    # and every decision asks
+    decisions.publish(m.pack_decision(m.Decision(0, 23, 0)))
+    page.wait_for_function("teach.decision.step === 0", timeout=30_000)
     assert page.inner_text("#asking") == ""
     page.keyboard.press("b")
-    page.wait_for_function("teach.critiqued[7] === -1", timeout=30_000)
+    page.wait_for_function("teach.critiqued[0] === -1", timeout=30_000)
     probe.wait_for(lambda: len(probe.messages(critique)) == 2, 30, "two critiques")
-    assert [m.unpack_critique(x) for x in probe.messages(critique)] == [m.Critique(6, m.GOOD), m.Critique(7, m.BAD)]
+    assert [m.unpack_critique(x) for x in probe.messages(critique)] == [m.Critique(6, m.GOOD), m.Critique(0, m.BAD)]
 
     # malformed requests are rejected and counted, as teleop_key does; the page keeps the last good word
     for data in ([8], [8, 2], [-1, 1]):

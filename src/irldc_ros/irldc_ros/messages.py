@@ -351,6 +351,18 @@ def unpack_critique_request(msg, topic="irldc/critique_request") -> CritiqueRequ
 REQUESTS_KEPT = 100         # a teacher remembers whether the latest this many decisions ask
 
 
+def decision_asks(requests: dict, step):
+    """Whether the decision ``step`` takes a critique, from the ``requests`` that
+    :func:`remember_request` keeps: ``True`` it asks, ``False`` it does not (budget mode: the learner
+    acts on and refuses a critique as ``not_requested``), ``None`` not known yet — requests are
+    coming (budget mode) but this decision's has not arrived (request and decision travel on two
+    topics). Without budget mode no request comes and every decision asks."""
+    asks = requests.get(step)
+    if asks is None:
+        return None if requests else True
+    return asks
+
+
 def remember_request(requests: dict, msg, topic="irldc/critique_request") -> CritiqueRequest:
     """Unpack a critique request into ``requests`` (step → asks), the oldest forgotten beyond
     ``REQUESTS_KEPT``; ``requests.get(step)`` is then None for a decision no request named

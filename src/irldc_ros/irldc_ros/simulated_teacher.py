@@ -116,6 +116,7 @@ class SimulatedTeacherNode(Node):
         # budget mode (README, irldc/critique_request): only the decisions that ask are critiqued; the
         # request comes before its decision (subscribed first, so it is handled first when both wait)
         self.requests = {}               # step → asks (m.remember_request)
+        self.pending = None              # the last decision whose request had not arrived (budget mode)
         topics.subscription(self, topics.CRITIQUE_REQUEST, self.on_critique_request)
         topics.subscription(self, topics.DECISION, self.on_decision)
         topics.subscription(self, topics.REWARD, self.on_reward)
@@ -213,9 +214,13 @@ class SimulatedTeacherNode(Node):
 
     def on_critique_request(self, msg):
         try:
-            m.remember_request(self.requests, msg)
+            r = m.remember_request(self.requests, msg)
         except m.MessageError as exc:
             self.diag.reject(topics.CRITIQUE_REQUEST.name, exc)
+            return
+        pending, self.pending = self.pending, None
+        if pending is not None and pending.step == r.step and r.requested:
+            self.answer(pending)            # the decision came before its request: answered now
 
     def on_decision(self, msg):
         try:
@@ -223,8 +228,14 @@ class SimulatedTeacherNode(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.DECISION.name, exc)
             return
-        if self.requests.get(d.step) is False:
+        asks = m.decision_asks(self.requests, d.step)
+        self.pending = d if asks is None else None      # budget mode, its request not here yet: wait for it
+        if asks is not True:
             return
+        self.answer(d)
+
+    def answer(self, d):
+        """The critique of decision ``d`` (one that asks), unless the teacher is not teaching now."""
         if self.stage != m.LEARN or self.critiques >= self.budget:
             return
         value = self.critic.critique(d.state, d.action)

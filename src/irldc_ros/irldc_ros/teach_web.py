@@ -106,7 +106,9 @@ def parse_command(raw, n_actions, *, max_bytes, known_steps, requests=None):
     ``known_steps``: the decision steps the page may critique, oldest first (a
     critique without ``step`` means the latest decision, as ``teleop_key`` sends
     it). ``requests``: step → asks, filled by :func:`messages.remember_request`
-    (budget mode); a critique of a decision that did not ask is refused.
+    (budget mode); a critique of a decision that did not ask is refused, and so is one of a
+    decision whose request has not arrived yet while requests are coming (request and decision
+    travel on two topics, so the decision may come first).
     """
     if isinstance(raw, bytes):
         raise m.MessageError("binary", f"{WS_TOPIC}: a binary message ({len(raw)} bytes); the page sends JSON text")
@@ -130,9 +132,13 @@ def parse_command(raw, n_actions, *, max_bytes, known_steps, requests=None):
         if step != m.LATEST and step not in known_steps:
             raise m.MessageError("unknown_step", f"{WS_TOPIC}: critique of step {step}, which is not a recent decision")
         target = known_steps[-1] if step == m.LATEST and known_steps else step
-        if (requests or {}).get(target) is False:
+        asks = m.decision_asks(requests or {}, target)
+        if asks is False:
             raise m.MessageError("not_requested", f"{WS_TOPIC}: critique of step {target}, which did not ask "
                                                   f"for one (budget mode: the learner acts on)")
+        if asks is None:
+            raise m.MessageError("request_pending", f"{WS_TOPIC}: critique of step {target}, whose critique "
+                                                    f"request has not arrived yet (budget mode)")
         return Command(type="critique", step=step, value=CRITIQUE_WORDS[word])
     if kind == "action":
         a = obj.get("action")
@@ -266,10 +272,15 @@ class TeachWeb(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.DECISION.name, exc)
             return
+        if self.recent_steps and d.step < self.recent_steps[-1]:
+            # a new step numbering (the learner restarted): the old decisions and requests are not its
+            self.recent_steps.clear()
+            self.requests.clear()
         self.recent_steps.append(d.step)
         self.web.send("decision", {"step": d.step, "state": d.state, "action": d.action,
                                    "words": self.words(d.state, d.action), "view": self.view(d.state),
-                                   "greedy": self.greedy(d.state), "asking": self.requests.get(d.step)})
+                                   "greedy": self.greedy(d.state), "asking": self.requests.get(d.step),
+                                   "budget": bool(self.requests)})
 
     def on_critique_request(self, msg):
         """Budget mode: whether a decision asks (usually before it, else the page updates the shown one)."""
@@ -278,7 +289,7 @@ class TeachWeb(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.CRITIQUE_REQUEST.name, exc)
             return
-        self.web.send("request", {"step": r.step, "asking": r.requested})
+        self.web.send("request", {"step": r.step, "asking": r.requested, "budget": True})
 
     def on_state(self, msg):
         try:

@@ -167,9 +167,11 @@ class TeleopKey(Node):
 
     def asking_words(self, step):
         """The hint after a decision's words: "(g good / b bad)", or in budget mode whether it asks."""
-        asks = self.requests.get(step)
-        if asks is None:
+        if not self.requests:
             return "(g good / b bad)"
+        asks = m.decision_asks(self.requests, step)
+        if asks is None:
+            return "waiting for the learner: asking or not"
         return "asking: g good / b bad" if asks else "not asking, acting on"
 
     def on_critique_request(self, msg):
@@ -219,6 +221,11 @@ class TeleopKey(Node):
             with self.lock:
                 d = self.last_decision
             step = d.step if d is not None else m.LATEST
+            if d is not None and m.decision_asks(self.requests, d.step) is not True:
+                # budget mode: the learner would refuse it (not_requested), or its request is not here yet
+                self.diag.count("critiques held back (not asking)")
+                self.say(f"step {d.step}: {self.asking_words(d.step)}; critique not sent")
+                return True
             self.pub_critique.publish(m.pack_critique(m.Critique(step, value)))
             self.diag.count("critiques")
             if self.world is not None and d is not None:

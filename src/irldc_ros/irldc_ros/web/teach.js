@@ -5,7 +5,7 @@
 const teach = window.teach = {
   config: null, mode: null, state: null, decision: null, estimate: null, progress: null, pose: null,
   connected: false, frames: 0, frameTimes: [], frameSize: null, mapDraws: 0, errors: [], clicks: [],
-  critiqued: {}, requests: {}, ws: null,
+  critiqued: {}, requests: {}, budget: false, ws: null,
 };
 // teach.requests: step → asks for a critique, as teach_web read it from irldc/critique_request
 // (budget mode; no entry: no request named the step, and it asks, as without budget mode).
@@ -55,7 +55,7 @@ function receive(msg) {
     case "mode": teach.mode = msg.mode; showMode(); break;
     case "state": teach.state = msg; drawWorld(); drawMap(false); showWhere(); break;
     case "decision": decided(msg); showDecision(); drawWorld(); break;
-    case "request": teach.requests[msg.step] = msg.asking; showDecision(); break;
+    case "request": teach.requests[msg.step] = msg.asking; teach.budget = msg.budget; showDecision(); break;
     case "critiqued": teach.critiqued[msg.step] = msg.value; showDecision(); break;
     case "demonstrated": $("error").textContent = ""; break;
     case "estimate": teach.estimate = msg; drawMap(true); break;
@@ -122,15 +122,27 @@ function setup(config) {
 const ARROWS = {ArrowUp: "↑", ArrowDown: "↓", ArrowLeft: "←", ArrowRight: "→"};
 
 function decided(msg) {
+  if (teach.decision && msg.step < teach.decision.step) {    // a new step numbering: the learner restarted
+    teach.requests = {};
+    teach.critiqued = {};
+  }
   teach.decision = msg;
+  teach.budget = msg.budget;
   if (msg.asking !== null && msg.asking !== undefined) teach.requests[msg.step] = msg.asking;
   for (const step of Object.keys(teach.requests)) if (Number(step) < msg.step) delete teach.requests[step];
+}
+
+// whether a decision takes a critique: without budget mode every one; in budget mode only one whose
+// request said it asks (teach_web refuses the others: not_requested, request_pending)
+function asks(step) {
+  const said = teach.requests[step];
+  return said === true || (said === undefined && !teach.budget);
 }
 
 function critique(word, event) {
   const d = teach.decision;
   // a decision that did not ask (budget mode) takes no critique: the learner would refuse it
-  if (!d || teach.critiqued[d.step] !== undefined || teach.requests[d.step] === false) return;
+  if (!d || teach.critiqued[d.step] !== undefined || !asks(d.step)) return;
   teach.clicks.push({step: d.step, value: word, t: performance.timeOrigin + event.timeStamp});
   send({type: "critique", value: word, step: d.step});
 }
@@ -157,11 +169,12 @@ function showDecision() {
   if (!d) return;
   const given = teach.critiqued[d.step];
   $("decision").textContent = `step ${d.step}: ${d.words}`;
-  const asks = teach.requests[d.step];
+  const said = teach.requests[d.step];
   const asking = $("asking");
-  asking.className = "asking" + (asks === true ? " yes" : asks === false ? " no" : "");
-  asking.textContent = asks === true ? "asking: Good / Bad" : asks === false ? "not asking — acting on" : "";
-  const open = given === undefined && teach.mode === "learn" && asks !== false;
+  asking.className = "asking" + (said === true ? " yes" : said === false ? " no" : teach.budget ? " no" : "");
+  asking.textContent = said === true ? "asking: Good / Bad" : said === false ? "not asking — acting on"
+                     : teach.budget ? "waiting for the learner: asking or not" : "";
+  const open = given === undefined && teach.mode === "learn" && asks(d.step);
   $("good").disabled = !open;
   $("bad").disabled = !open;
   verdict.className = given === 1 ? "good" : given === -1 ? "bad" : "";
