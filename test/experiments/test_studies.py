@@ -19,6 +19,9 @@ from figure_checks import assert_figure
 
 NAMES = [s.name for s in PAPER_STUDIES if s.in_all]
 REPS, BUDGET = 2, 20
+# The module's one run of every study (the fixture) is the first test's setup; it took longer than
+# pytest.ini's 180 s on this 2-core machine at a load average of 4 (16 Dec).
+pytestmark = pytest.mark.timeout(600)
 
 
 @pytest.fixture(scope="module")
