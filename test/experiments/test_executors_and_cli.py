@@ -134,7 +134,8 @@ def test_a_run_of_some_arms_says_which_claims_it_cannot_summarise(tmp_path, caps
     assert summary["findings_skipped"].startswith(
         "the claims need an arm this run left out (no curve for 'MLIRL + extra optimal demos'; left out: ")
     assert main(["report", "--out", str(tmp_path)]) == 0
-    assert "| IRLDC |" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "| IRLDC |" in out and "Only these arms were run: IRLDC. Not summarised: the claims need an arm" in out
 
 
 @pytest.mark.parametrize("args, message", [

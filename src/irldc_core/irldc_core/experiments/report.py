@@ -94,6 +94,10 @@ def study_report(path):
     head = [f"### {summary.get('figure', '-')}: {summary.get('title', summary['study'])}", "",
             f"`{summary.get('command', '?')}` — {reps} repetitions per method and point, "
             f"seed {summary.get('seed')}; normalised score (0 random policy, 1 teacher).", ""]
+    if summary.get("methods_run"):      # a run of some arms (--method)
+        head += ["Only these arms were run: " + ", ".join(summary["methods_run"]) + "."
+                 + (f" Not summarised: {summary['findings_skipped']}." if summary.get("findings_skipped") else ""),
+                 ""]
     if "points" in summary:
         body = stage1_table(summary)
     elif "curves" in summary:
