@@ -151,6 +151,12 @@ def test_budget_mode_the_page_says_whether_a_decision_asks_and_takes_no_critique
     page.click("#good")
     page.wait_for_function("teach.critiqued[6] === 1", timeout=30_000)
 
+    # a learner restarted in budget mode: its first request (before its decision) survives the new numbering
+    requests.publish(m.pack_critique_request(m.CritiqueRequest(2, False)))
+    decisions.publish(m.pack_decision(m.Decision(2, 23, 1)))
+    page.wait_for_function("teach.decision.step === 2", timeout=30_000)
+    assert page.inner_text("#asking") == "not asking — acting on" and page.is_disabled("#good")
+
     # a learner restarted without budget mode: the steps start over, the old requests are forgotten
     # and every decision asks
     decisions.publish(m.pack_decision(m.Decision(0, 23, 0)))

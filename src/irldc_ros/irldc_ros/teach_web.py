@@ -25,7 +25,9 @@ live over one websocket:
   it (:func:`messages.remember_request`): "asking: Good / Bad", or "not asking —
   acting on" with Good / Bad disabled; a critique the page sends anyway for a
   decision that did not ask is refused here (``not_requested``, as the learner
-  would). Without budget mode no request arrives and every decision asks;
+  would), and so is one for a decision whose request has not arrived yet
+  ("waiting for the learner", ``request_pending``; :func:`messages.decision_asks`).
+  Without budget mode no request arrives and every decision asks;
 - the learning curve from the estimator's ``diagnostics`` (critiques, records,
   updates, log-likelihood, θ): the normalised score (ALGORITHM.md §8) where the
   domain knows its true θ, otherwise the log-likelihood.
@@ -274,8 +276,10 @@ class TeachWeb(Node):
             return
         if self.recent_steps and d.step < self.recent_steps[-1]:
             # a new step numbering (the learner restarted): the old decisions and requests are not its
+            # (a request of the new numbering, which comes before its decision, is kept)
             self.recent_steps.clear()
-            self.requests.clear()
+            for step in [s for s in self.requests if s > d.step]:
+                del self.requests[step]
         self.recent_steps.append(d.step)
         self.web.send("decision", {"step": d.step, "state": d.state, "action": d.action,
                                    "words": self.words(d.state, d.action), "view": self.view(d.state),

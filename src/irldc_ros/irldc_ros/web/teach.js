@@ -8,7 +8,8 @@ const teach = window.teach = {
   critiqued: {}, requests: {}, budget: false, ws: null,
 };
 // teach.requests: step → asks for a critique, as teach_web read it from irldc/critique_request
-// (budget mode; no entry: no request named the step, and it asks, as without budget mode).
+// (budget mode). No entry: without budget mode (teach.budget false) the decision asks; in budget
+// mode its request has not arrived yet, and it waits (irldc_ros.messages.decision_asks).
 
 const FEATURE_COLOURS = {
   ground: "#d7ccc8", puddle: "#64b5f6", grass: "#81c784", obstacle: "#546e7a", goal: "#ffd54f",
@@ -123,7 +124,8 @@ const ARROWS = {ArrowUp: "↑", ArrowDown: "↓", ArrowLeft: "←", ArrowRight: 
 
 function decided(msg) {
   if (teach.decision && msg.step < teach.decision.step) {    // a new step numbering: the learner restarted
-    teach.requests = {};
+    // the old numbering's requests and verdicts go; a request of the new one (it comes first) stays
+    for (const step of Object.keys(teach.requests)) if (Number(step) > msg.step) delete teach.requests[step];
     teach.critiqued = {};
   }
   teach.decision = msg;
