@@ -255,6 +255,11 @@ def test_critique_requests_travel_as_step_and_flag_and_bad_ones_are_refused():
     assert (m.decision_asks(kept, 3), m.decision_asks(kept, 4)) == (False, None)
     m.remember_request(kept, m.pack_critique_request(m.CritiqueRequest(4, True)))
     assert m.decision_asks(kept, 4) is True
+    # decisions that start over forget the old numbering's requests, not a new one that came first
+    assert not m.new_numbering(kept, 5, 4) and kept == {3: False, 4: True}
+    kept[9] = True
+    assert m.new_numbering(kept, 4, 9) and kept == {3: False, 4: True}
+    assert m.new_numbering(kept, 0, 4) and kept == {} and m.decision_asks(kept, 0) is True
 
 
 def test_the_whole_loop_in_budget_mode_critiques_only_the_requested_decisions(nodes, probe, tmp_path):

@@ -363,6 +363,17 @@ def decision_asks(requests: dict, step):
     return asks
 
 
+def new_numbering(requests: dict, step, last_step) -> bool:
+    """On a decision ``step`` after the decision ``last_step`` (None: the first): whether the steps
+    started over (a learner restarted); then the old numbering's requests are forgotten, and a
+    request of the new one, which comes before its decision, is kept."""
+    if last_step is None or step >= last_step:
+        return False
+    for old in [s for s in requests if s > step]:
+        del requests[old]
+    return True
+
+
 def remember_request(requests: dict, msg, topic="irldc/critique_request") -> CritiqueRequest:
     """Unpack a critique request into ``requests`` (step → asks), the oldest forgotten beyond
     ``REQUESTS_KEPT``; ``requests.get(step)`` is then None for a decision no request named

@@ -117,6 +117,7 @@ class SimulatedTeacherNode(Node):
         # request comes before its decision (subscribed first, so it is handled first when both wait)
         self.requests = {}               # step → asks (m.remember_request)
         self.pending = None              # the last decision whose request had not arrived (budget mode)
+        self.last_step = None            # the last decision's step (a lower one: the learner restarted)
         topics.subscription(self, topics.CRITIQUE_REQUEST, self.on_critique_request)
         topics.subscription(self, topics.DECISION, self.on_decision)
         topics.subscription(self, topics.REWARD, self.on_reward)
@@ -228,6 +229,8 @@ class SimulatedTeacherNode(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.DECISION.name, exc)
             return
+        m.new_numbering(self.requests, d.step, self.last_step)
+        self.last_step = d.step
         asks = m.decision_asks(self.requests, d.step)
         self.pending = d if asks is None else None      # budget mode, its request not here yet: wait for it
         if asks is not True:

@@ -274,12 +274,8 @@ class TeachWeb(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.DECISION.name, exc)
             return
-        if self.recent_steps and d.step < self.recent_steps[-1]:
-            # a new step numbering (the learner restarted): the old decisions and requests are not its
-            # (a request of the new numbering, which comes before its decision, is kept)
-            self.recent_steps.clear()
-            for step in [s for s in self.requests if s > d.step]:
-                del self.requests[step]
+        if m.new_numbering(self.requests, d.step, self.recent_steps[-1] if self.recent_steps else None):
+            self.recent_steps.clear()           # the learner restarted: the old decisions are not its
         self.recent_steps.append(d.step)
         self.web.send("decision", {"step": d.step, "state": d.state, "action": d.action,
                                    "words": self.words(d.state, d.action), "view": self.view(d.state),

@@ -158,6 +158,7 @@ class TeleopKey(Node):
             self.diag.reject(topics.DECISION.name, exc)
             return
         with self.lock:
+            m.new_numbering(self.requests, d.step, None if self.last_decision is None else self.last_decision.step)
             self.last_decision = d
         words = f"step {d.step}: {self.describe(d.state, d.action)}   {self.asking_words(d.step)}"
         if self.world is not None:
