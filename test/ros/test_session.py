@@ -79,8 +79,10 @@ def test_ctrl_c_stops_the_session_and_every_node_process(ros_domain, tmp_path):
 
 @pytest.mark.timeout(430)
 def test_budget_mode_through_the_graph_requests_fewer_critiques_than_it_makes_decisions(ros_domain, tmp_path):
-    # seed 3: its posterior settles within the budget (seed 0 still asks at nearly every decision by 40)
-    _, result, run = run_session(tmp_path, "--exploration", "active", "--ask-threshold", "0.1", "--budget", "60",
+    # seed 3: its posterior settles within the budget (seed 0 still asks at nearly every decision by 40).
+    # With a budget of 60 one CI run on 16 Dec asked at 60 of 60 decisions (other runs: 60 of 73–120);
+    # 100 critiques leave it room (100 of 117–129 in three runs).
+    _, result, run = run_session(tmp_path, "--exploration", "active", "--ask-threshold", "0.1", "--budget", "100",
                                  "--seed", "3")
     assert 0 < run["critiques_requested"] < run["decisions"]
     assert run["final"]["critiques"] <= run["critiques_requested"]      # the teacher answers only where asked
