@@ -388,3 +388,13 @@ def remember_request(requests: dict, msg, topic="irldc/critique_request") -> Cri
     while len(requests) > REQUESTS_KEPT:
         del requests[next(iter(requests))]
     return r
+
+
+def take_request(requests: dict, msg, diag, topic="irldc/critique_request"):
+    """A subscriber's :func:`remember_request`: the request, or ``None`` after a malformed one was
+    rejected (a warning and the diagnostics counters of ``diag``; the node keeps running)."""
+    try:
+        return remember_request(requests, msg, topic)
+    except MessageError as exc:
+        diag.reject(topic, exc)
+        return None

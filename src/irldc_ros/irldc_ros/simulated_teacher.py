@@ -214,10 +214,8 @@ class SimulatedTeacherNode(Node):
             self.demos_recorded += 1
 
     def on_critique_request(self, msg):
-        try:
-            r = m.remember_request(self.requests, msg)
-        except m.MessageError as exc:
-            self.diag.reject(topics.CRITIQUE_REQUEST.name, exc)
+        r = m.take_request(self.requests, msg, self.diag, topics.CRITIQUE_REQUEST.name)
+        if r is None:
             return
         pending, self.pending = self.pending, None
         if pending is not None and pending.step == r.step and r.requested:

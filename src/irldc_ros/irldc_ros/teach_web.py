@@ -284,10 +284,8 @@ class TeachWeb(Node):
 
     def on_critique_request(self, msg):
         """Budget mode: whether a decision asks (usually before it, else the page updates the shown one)."""
-        try:
-            r = m.remember_request(self.requests, msg)
-        except m.MessageError as exc:
-            self.diag.reject(topics.CRITIQUE_REQUEST.name, exc)
+        r = m.take_request(self.requests, msg, self.diag, topics.CRITIQUE_REQUEST.name)
+        if r is None:
             return
         self.web.send("request", {"step": r.step, "asking": r.requested, "budget": True})
 

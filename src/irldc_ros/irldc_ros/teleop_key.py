@@ -177,10 +177,8 @@ class TeleopKey(Node):
 
     def on_critique_request(self, msg):
         """Budget mode: remember whether the decision asks; said at once if its words are already out."""
-        try:
-            r = m.remember_request(self.requests, msg)
-        except m.MessageError as exc:
-            self.diag.reject(topics.CRITIQUE_REQUEST.name, exc)
+        r = m.take_request(self.requests, msg, self.diag, topics.CRITIQUE_REQUEST.name)
+        if r is None:
             return
         with self.lock:
             shown = self.last_decision is not None and self.last_decision.step == r.step
