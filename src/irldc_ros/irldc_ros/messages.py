@@ -364,7 +364,7 @@ def decision_asks(requests: dict, step):
 
 
 def new_numbering(requests: dict, step, last_step) -> bool:
-    """On a decision ``step`` after the decision ``last_step`` (None: the first): whether the steps
+    """On a decision or request ``step`` after ``last_step`` (None: the first): whether the steps
     started over (a learner restarted); then the old numbering's requests are forgotten, and a
     request of the new one, which comes before its decision, is kept."""
     if last_step is None or step >= last_step:
@@ -381,8 +381,7 @@ def remember_request(requests: dict, msg, topic="irldc/critique_request") -> Cri
     (a learner restarted from step 0): the requests of the old one are forgotten. "Oldest" is by
     arrival, not by step. Raises :class:`MessageError` as :func:`unpack_critique_request`."""
     r = unpack_critique_request(msg, topic)
-    if requests and r.step < next(reversed(requests)):
-        requests.clear()
+    new_numbering(requests, r.step, next(reversed(requests)) if requests else None)
     requests.pop(r.step, None)              # re-inserted last: dicts keep arrival order
     requests[r.step] = r.requested
     while len(requests) > REQUESTS_KEPT:

@@ -7,9 +7,9 @@ const teach = window.teach = {
   connected: false, frames: 0, frameTimes: [], frameSize: null, mapDraws: 0, errors: [], clicks: [],
   critiqued: {}, requests: {}, budget: false, ws: null,
 };
-// teach.requests: step → asks for a critique, as teach_web read it from irldc/critique_request
-// (budget mode). No entry: without budget mode (teach.budget false) the decision asks; in budget
-// mode its request has not arrived yet, and it waits (irldc_ros.messages.decision_asks).
+// teach.requests: the shown decision's step → whether it asks for a critique (budget mode). No entry:
+// without budget mode (teach.budget false) it asks; in budget mode its request has not arrived yet,
+// and it waits (irldc_ros.messages.decision_asks).
 
 const FEATURE_COLOURS = {
   ground: "#d7ccc8", puddle: "#64b5f6", grass: "#81c784", obstacle: "#546e7a", goal: "#ffd54f",
@@ -56,7 +56,7 @@ function receive(msg) {
     case "mode": teach.mode = msg.mode; showMode(); break;
     case "state": teach.state = msg; drawWorld(); drawMap(false); showWhere(); break;
     case "decision": decided(msg); showDecision(); drawWorld(); break;
-    case "request": teach.requests[msg.step] = msg.asking; teach.budget = msg.budget; showDecision(); break;
+    case "request": requested(msg); break;
     case "critiqued": teach.critiqued[msg.step] = msg.value; showDecision(); break;
     case "demonstrated": $("error").textContent = ""; break;
     case "estimate": teach.estimate = msg; drawMap(true); break;
@@ -122,16 +122,19 @@ function setup(config) {
 
 const ARROWS = {ArrowUp: "↑", ArrowDown: "↓", ArrowLeft: "←", ArrowRight: "→"};
 
+// teach_web keeps the requests (irldc_ros.messages) and says with each decision whether it asks;
+// the page holds only the shown decision's answer, and a request that comes after its decision.
 function decided(msg) {
-  if (teach.decision && msg.step < teach.decision.step) {    // a new step numbering: the learner restarted
-    // the old numbering's requests and verdicts go; a request of the new one (it comes first) stays
-    for (const step of Object.keys(teach.requests)) if (Number(step) > msg.step) delete teach.requests[step];
-    teach.critiqued = {};
-  }
+  if (teach.decision && msg.step < teach.decision.step) teach.critiqued = {};   // the learner restarted
   teach.decision = msg;
   teach.budget = msg.budget;
-  if (msg.asking !== null && msg.asking !== undefined) teach.requests[msg.step] = msg.asking;
-  for (const step of Object.keys(teach.requests)) if (Number(step) < msg.step) delete teach.requests[step];
+  teach.requests = msg.asking === null || msg.asking === undefined ? {} : {[msg.step]: msg.asking};
+}
+
+function requested(msg) {
+  teach.budget = msg.budget;
+  if (teach.decision && msg.step === teach.decision.step) teach.requests[msg.step] = msg.asking;
+  showDecision();
 }
 
 // whether a decision takes a critique: without budget mode every one; in budget mode only one whose
