@@ -29,7 +29,7 @@ import numpy as np
 import scipy.optimize as so
 
 from irldc_core import GridWorld, SimulatedTeacher
-from irldc_core.feedback import dc_weight_table
+from irldc_core.feedback import dc_weight_table, mlirldc
 from irldc_core.likelihood import fit_table
 from irldc_core._kernels import soft_sweep
 from irldc_core.planning import soft_solve
@@ -68,18 +68,31 @@ def tables(g, demos, crit):
 
 
 def bench_warm_solve(size, repeats):
+    """The interactive loop's re-estimate three ways, each warm-started from the previous fit:
+    the plain fit (one start), the product's default (:func:`mlirldc`: restarts only when the warm
+    optimum contradicts the critiques, ALGORITHM.md §5 and feedback.RESTART_MARGIN) and every
+    restart run (``fit_table``'s restarts unconditionally)."""
     g = world(size)
     demos, crit = interactive_problem(g)
-    prev = fit_table(g.mdp, tables(g, demos, crit[:-10]), BETA)
+    prev = fit_table(g.mdp, tables(g, demos, crit[:-10]), BETA, restarts=0)
     C = tables(g, demos, crit)
-    times, evals = [], []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        res = fit_table(g.mdp, C, BETA, prev.theta, warm=prev.solution)
-        times.append(time.perf_counter() - t0)
-        evals.append(res.n_evals)
-    cold = fit_table(g.mdp, C, BETA)
-    return g, C, prev, res, float(np.median(times)), int(np.median(evals)), cold
+    variants = {
+        "plain": lambda: fit_table(g.mdp, C, BETA, prev.theta, warm=prev.solution, restarts=0),
+        "default": lambda: mlirldc(g.mdp, np.concatenate([demos, crit[:, :2]]), crit, BETA, 0.0,
+                                   prev.theta, warm=prev.solution),
+        "always": lambda: fit_table(g.mdp, C, BETA, prev.theta, warm=prev.solution),
+    }
+    out = {}
+    for name, run in variants.items():
+        times, evals = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            res = run()
+            times.append(time.perf_counter() - t0)
+            evals.append(res.n_evals)
+        out[name] = (res, float(np.median(times)), int(np.median(evals)))
+    cold = fit_table(g.mdp, C, BETA, restarts=0)
+    return g, C, prev, out, cold
 
 
 def bench_sweep(g, theta, n_sweeps=200):
@@ -172,12 +185,18 @@ def main():
     repeats = 3 if args.quick else 7
 
     print("== 1. warm-started MLIRLDC solve (10 new critiques on top of 190) ==")
-    print(f"{'grid':>8} {'states':>7} {'median s':>9} {'evals':>6} {'cold s':>7} {'target':>7}")
+    print("plain: one start; default: mlirldc (restarts only when the warm optimum contradicts the critiques);"
+          " always: every restart")
+    print(f"{'grid':>8} {'states':>7} {'plain s':>8} {'evals':>5} {'default s':>9} {'evals':>5} {'starts':>6}"
+          f" {'always s':>9} {'evals':>5} {'cold s':>7} {'target (default)':>16}")
     results = {}
     for size, target in ((10, 0.05), (50, 2.0), (100, 2.0)):
-        g, C, prev, res, t, ev, cold = bench_warm_solve(size, repeats)
+        g, C, prev, out, cold = bench_warm_solve(size, repeats)
+        res, t, ev = out["plain"]
         results[size] = (g, C, prev, res, t)
-        print(f"{size}x{size:<4} {g.n_states:>7} {t:>9.4f} {ev:>6} {cold.seconds:>7.3f} {'≤ %gs' % target:>7}")
+        d, a = out["default"], out["always"]
+        print(f"{size}x{size:<4} {g.n_states:>7} {t:>8.4f} {ev:>5} {d[1]:>9.4f} {d[2]:>5} {d[0].starts:>6}"
+              f" {a[1]:>9.4f} {a[2]:>5} {cold.seconds:>7.3f} {'≤ %gs' % target:>16}")
 
     print("\n== 2. §2 sweep throughput against the memory-bandwidth bound ==")
     bw = copy_bandwidth()
@@ -209,7 +228,7 @@ def main():
     print("\n== 4. optimisers on the exact gradient (10x10, cold start from θ = 0) ==")
     g, C = results[10][0], results[10][1]
     for method, opts in (("lbfgs", {}), ("gradient", {"lr": 0.5, "max_iter": 200})):
-        r = fit_table(g.mdp, C, BETA, method=method, **opts)
+        r = fit_table(g.mdp, C, BETA, method=method, restarts=0, **opts)
         print(f"{method:>9}: L = {r.log_likelihood:.4f} after {r.n_evals} solves in {r.seconds:.3f} s")
 
 
