@@ -40,6 +40,28 @@ def test_separate_processes_teach_the_grid_style_to_a_normalised_score_of_090(ro
         assert_node_log(out / f"{node}.log", node, nodes)   # each ran as its own process
     assert processes_on_domain(ros_domain) == []         # and none is left behind
     assert_style_learned(run["final"]["theta"], GRID_FEATURES, scorer=grid_scorer(), data_limit=GRID_LIMIT)
+    assert_the_live_estimate_is_its_logs_replay(out / "logs", run)
+
+
+def assert_the_live_estimate_is_its_logs_replay(log_dir, run):
+    """The estimator fitted exactly where §6's schedule says — after every batch of 10 learner steps and at
+    the mode changes, never in between (a final request made while it still read the records would fit
+    part of a batch early) — and one Estimator fed the logged stream in order reaches the live θ bit for bit."""
+    from irldc_core import experience_log as xlog
+    from irldc_core.estimator import PARAMETERS, Estimator, ModeChange
+    from irldc_ros.worlds import load_world
+
+    loaded = xlog.load(xlog.latest_session(log_dir))
+    world = load_world(loaded.header["domain_file"])
+    est = Estimator(world.mdp, {spec.name: loaded.header["parameters"][spec.name] for spec in PARAMETERS})
+    fitted_at = []
+    for ev in loaded.events:
+        update = est.mode(ModeChange(ev[1], ev[2])) if ev[0] == "mode" else est.add(ev[1])
+        if update is not None:
+            fitted_at.append(update.records)
+    assert [u.records for u in loaded.updates] == fitted_at
+    assert est.update("end of the session") is None             # the live session's final request fitted nothing new
+    assert est.theta.tolist() == run["final"]["theta"]
 
 
 @pytest.mark.timeout(430)      # run_session bounds the session at 400 s

@@ -23,8 +23,13 @@ Schedule (§6, batch mode): MLIRLDC runs
 except that an update whose data — ``D_T ∪ D_L`` and ``F`` — have not changed
 since the last fit does nothing (θ is already their fit; uncritiqued steps
 carry no information, §6 adds a step to ``D_L`` only with its critique). So
-the θ of a stream does not depend on how often it was asked for: a replay
-reproduces the live θ whatever requests the live session made. Each fit is
+a request right after an update, or a second one, changes nothing, and a
+replay reproduces the live θ. A request *between* a batch's records does
+change it: it fits part of the batch early, the batches after it count from
+there, and every later fit warm-starts from another θ — a fit no replay of
+the bag makes, since requests are not recorded. ``irldc-session`` therefore
+asks for its final update only once the estimator has read the learner's
+"satisfied" (README, "A scripted teacher outpaces the fits"). Each fit is
 :func:`irldc_core.mlirldc` warm-started from the last θ, with the restarted
 starts of :func:`irldc_core.likelihood.fit_table` keyed by ``seed``.
 """

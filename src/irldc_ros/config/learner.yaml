@@ -8,7 +8,8 @@
     critique_window: 2.0           # seconds to wait for a critique after each decision
     advance_on_critique: true      # end the window as soon as the critique arrives
     step_period: 0.5               # minimum seconds between two decisions
-    policy_timeout: 5.0            # seconds to wait for a fresh policy on entering learn mode
+    policy_timeout: 5.0            # seconds to wait for a fresh policy on entering learn mode (or after a batch)
+    sync_batch: 0                  # wait for the estimator's policy after every this many own steps; 0: never
     episode_length: 50             # steps before an episode restarts (also at the goal)
     seed: -1                       # -1: a fresh random seed
     first_step: 0                  # step id of the first decision

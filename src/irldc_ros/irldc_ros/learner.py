@@ -76,6 +76,42 @@ class Pending:
         self.critique = m.NO_CRITIQUE
 
 
+class BatchSync:
+    """``sync_batch``: the own steps of the running batch, and the wait for the policy that follows it.
+
+    The estimator (batch_mode ``steps``) fits after every ``batch`` learner steps counted from its last
+    update, which it runs at the mode change to learn; its fit publishes irldc/policy (once, or twice
+    when a restart finds a better optimum). A batch with no critique changes none of its data, so it is
+    not fitted and nothing is waited for. The wait ends at the first policy received after the batch's
+    last record was sent; a restart's late second policy may end the next batch's wait early, and the
+    batch after that waits again for a policy newer than its own end, so the learner is at most one
+    batch ahead of the estimator and back in step one batch later.
+    """
+
+    def __init__(self):
+        self.steps, self.critiqued = 0, False
+        self.policies, self.since = 0, None        # policies received when the wait began; its start time
+
+    def step(self, critiqued, size, policies, now):
+        """Count one own step; True when it ends a batch that waits for the estimator's policy."""
+        if size <= 0:
+            return False
+        self.steps += 1
+        self.critiqued = self.critiqued or critiqued
+        if self.steps < size:
+            return False
+        wait = self.critiqued
+        self.steps, self.critiqued = 0, False
+        if wait:
+            self.policies, self.since = policies, now
+        return wait
+
+    def waiting(self, policies):
+        if self.since is not None and policies > self.policies:
+            self.since = None
+        return self.since is not None
+
+
 class Learner(Node):
     def __init__(self, **kwargs):
         super().__init__("learner", **kwargs)
@@ -97,8 +133,14 @@ class Learner(Node):
         declare(self, "advance_on_critique", True, "end the critique window as soon as the critique arrives")
         declare(self, "step_period", 0.5, "minimum seconds between the starts of two decisions", lo=0.0, hi=60.0)
         declare(self, "policy_timeout", 5.0,
-                "seconds to wait for a fresh policy on entering learn mode before acting on the last one",
-                lo=0.0, hi=600.0)
+                "seconds to wait for a fresh policy on entering learn mode (or after a batch, sync_batch) "
+                "before acting on the last one", lo=0.0, hi=600.0)
+        declare(self, "sync_batch", 0,
+                "after every this many of its own steps in learn mode (one of them critiqued), wait for the "
+                "estimator's next irldc/policy, at most policy_timeout, before deciding again: ALGORITHM.md §6's "
+                "loop, each batch acted on the fit of the batches before it. Set it to the estimator's batch "
+                "(batch_mode: steps) when a simulated teacher answers faster than the estimator fits; "
+                "0 never waits (a robot taught by a person acts on the latest policy)", lo=0, hi=100000)
         self.episode_length = declare(self, "episode_length", 50, "steps before an episode restarts",
                                       lo=1, hi=100000, read_only=True)
         seed = declare(self, "seed", -1, "random seed; -1 for a fresh one", lo=-1, hi=2**31 - 1, read_only=True)
@@ -122,6 +164,8 @@ class Learner(Node):
         self.mode = self.get_parameter("mode").value
         self.pi = None
         self.awaiting_policy_since = None
+        self.policies = 0                # irldc/policy messages received
+        self.batch = BatchSync()         # sync_batch: the batch being acted on
         self.pending: Optional[Pending] = None
         self.next_step = self.first_step
         self.last_start = None
@@ -177,6 +221,7 @@ class Learner(Node):
         self.diag.set("mode", mode)
         if mode == m.LEARN:
             self.awaiting_policy_since = self.now()
+            self.batch = BatchSync()     # the estimator's batches count from its update at this change
         if mode in (m.PAUSE, m.SATISFIED):
             self.body.stop()
             self.try_publish(self.pub_cmd_vel, Twist())
@@ -227,6 +272,7 @@ class Learner(Node):
             self.diag.reject(topics.POLICY.name, exc)
             return
         self.awaiting_policy_since = None
+        self.policies += 1
         self.diag.count("policies received")
         if self.query_sub is not None:
             self.query_due_since = self.now()
@@ -311,6 +357,13 @@ class Learner(Node):
                 return
             self.get_logger().warning("no fresh policy since entering learn mode: acting on the last one")
             self.awaiting_policy_since = None
+        if self.batch.waiting(self.policies):
+            if now - self.batch.since < self.get_parameter("policy_timeout").value:
+                return
+            self.get_logger().warning(f"no {topics.POLICY.name} within policy_timeout after a batch of "
+                                      f"{self.get_parameter('sync_batch').value} steps: acting on the last one")
+            self.diag.count("batch waits timed out")
+            self.batch.since = None
         s = self.body.state()
         if s is None:
             return
@@ -437,6 +490,9 @@ class Learner(Node):
         e = m.Experience(p.step, p.state, p.action, p.next_state, p.critique, p.source)
         self.send(m.pack_experience(e))
         self.diag.count("experience published")
+        if p.source == m.OWN and self.batch.step(p.critique != m.NO_CRITIQUE, self.get_parameter("sync_batch").value,
+                                                 self.policies, self.now()):
+            self.diag.count("batch waits")
         self.t += 1
         if self.body.is_terminal(p.next_state) or self.t >= self.episode_length:
             self.body.reset()

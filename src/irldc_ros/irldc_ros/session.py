@@ -73,6 +73,10 @@ from .supervisor import Children, SessionFailed, log_tail, ros_argv
 from .web_server import page_url
 from .worlds import load_world
 
+# Seconds (wall clock) after the learner's "satisfied" before the final request is made without the
+# estimator's diagnostics saying it has read that far (they come every second, and at every update).
+ESTIMATOR_SILENT_S = 10.0
+
 PROG = "irldc-session"
 
 
@@ -418,6 +422,7 @@ def teach(args, plan, monitor, children, bars):
     shown = shown_demos = 0
     shown_score = None
     future = None
+    satisfied_at = None          # when the monitor read the learner's "satisfied"
     while True:
         time.sleep(0.05)
         if monitor.demonstrations > shown_demos:
@@ -444,9 +449,15 @@ def teach(args, plan, monitor, children, bars):
                     bar.update(max(0, min(reply["critiques"], plan.budget) - shown))
                     bar.close()
                 return reply
-        # The learner's "satisfied" comes after its last record on the experience stream; the reply
-        # counts what the estimator holds, and the request is repeated until that is everything.
-        if (future is None and monitor.learner_mode == SATISFIED and monitor.update_client.service_is_ready()):
+        # The learner's "satisfied" comes after its last record on the experience stream. Ask only once the
+        # estimator has read it there (its diagnostics say so): a request while it still reads the records
+        # would fit part of a batch early and shift every batch after it, a fit no replay of the bag makes.
+        # The reply counts what the estimator holds; the request is repeated until that is everything (and
+        # made anyway after ESTIMATOR_SILENT_S without word from the estimator's diagnostics).
+        if monitor.learner_mode == SATISFIED and satisfied_at is None:
+            satisfied_at = time.monotonic()
+        if (future is None and satisfied_at is not None and monitor.update_client.service_is_ready()
+                and (monitor.estimator_mode == SATISFIED or time.monotonic() - satisfied_at > ESTIMATOR_SILENT_S)):
             future = monitor.update_client.call_async(Trigger.Request())
 
 

@@ -16,6 +16,7 @@ from std_srvs.srv import Trigger
 
 from irldc_ros_base import topics
 from irldc_ros_base.conversions import quaternion_yaw
+from irldc_ros_base.diagnostics import status_values
 
 from . import messages as m
 
@@ -34,6 +35,7 @@ class Monitor(Node):
         self.records = 0
         self.mode = None
         self.learner_mode = None
+        self.estimator_mode = None     # the learner's mode as the estimator has read it (its diagnostics)
         self.curve = []            # (critiques, normalised score)
         self.decisions = 0         # irldc/decision messages
         self.requested = 0         # of them, the ones that asked for a critique (budget mode: irldc/critique_request)
@@ -47,6 +49,7 @@ class Monitor(Node):
         topics.subscription(self, topics.MODE, self.on_mode)
         topics.subscription(self, topics.DECISION, self.on_decision)
         topics.subscription(self, topics.CRITIQUE_REQUEST, self.on_request)
+        topics.subscription(self, topics.DIAGNOSTICS, self.on_diagnostics)
 
     def on_experience(self, msg):
         try:
@@ -59,6 +62,11 @@ class Monitor(Node):
         self.records += 1
         self.demonstrations += int(e.source == m.DEMONSTRATION)
         self.critiques += int(e.source == m.OWN and e.critique != m.NO_CRITIQUE)
+
+    def on_diagnostics(self, msg):
+        values = status_values(msg, "reward_estimator")
+        if values is not None and values.get("learner mode"):
+            self.estimator_mode = values["learner mode"]
 
     def on_decision(self, msg):
         try:

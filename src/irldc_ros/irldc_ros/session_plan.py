@@ -95,7 +95,9 @@ def node_parameters(args, plan, log_dir):
         "learner": {"domain_file": args.domain, "domain_mode": "epuck" if plan.arena else "grid",
                     "exploration": args.exploration, "ask_threshold": float(args.ask_threshold),
                     "critique_window": args.critique_window,
-                    "step_period": args.step_period, "seed": args.seed, **clock},
+                    "step_period": args.step_period, "seed": args.seed, **clock,
+                    # a simulated teacher outpaces the fits: act each batch on the fit before it (§6)
+                    "sync_batch": args.batch if args.teacher == "simulated" else 0},
         "reward_estimator": {"domain_file": args.domain, "epsilon": args.epsilon, "batch": args.batch,
                              "batch_mode": "steps", "log_dir": str(log_dir), "resume": False, **model, **clock},
         "simulated_teacher": {"domain_file": args.domain, "demo_steps": plan.demo_steps,

@@ -1,0 +1,64 @@
+"""``sync_batch``: the learner acts each batch on the fit of the batches before it (ALGORITHM.md §6),
+over real DDS: after a critiqued batch it waits for the estimator's next ``irldc/policy``; a batch nobody
+critiqued changes no data, so it does not wait."""
+
+import time
+
+import numpy as np
+import pytest
+
+from irldc_ros import messages as m
+from irldc_ros.learner import BatchSync
+from irldc_ros_base import topics
+
+pytestmark = pytest.mark.ros
+N, K = 100, 5
+BATCH = 4
+
+
+def test_after_a_critiqued_batch_the_learner_waits_for_the_next_policy(nodes, probe):
+    nodes.start("learner", {"mode": "learn", "sync_batch": BATCH, "critique_window": 1.5, "step_period": 0.0,
+                            "seed": 3, "policy_timeout": 60.0}, namespace="/bs")
+    diag = probe.listen_topic(topics.DIAGNOSTICS, "/bs")
+    decisions = probe.listen_topic(topics.DECISION, "/bs")
+    policy = probe.publisher(topics.POLICY, "/bs")
+    critique = probe.publisher(topics.CRITIQUE, "/bs")
+    probe.wait_matched(policy)
+    probe.wait_matched(critique)
+    probe.wait_for(lambda: probe.diag(diag, "/bs/learner"), 30, "learner diagnostics")
+    uniform = m.pack_policy(np.full((N, K), 1.0 / K))
+    policy.publish(uniform)
+
+    def decision(i):
+        msgs = probe.wait_for(lambda: len(probe.messages(decisions)) > i and probe.messages(decisions), 60,
+                              f"decision {i + 1}")
+        return m.unpack_decision(msgs[i], N, K)
+
+    for i in range(BATCH):                      # a critiqued batch ...
+        critique.publish(m.pack_critique(m.Critique(decision(i).step, m.GOOD)))
+    time.sleep(3.0)                             # ... and no decision until the estimator's next policy
+    assert len(probe.messages(decisions)) == BATCH
+    assert int(probe.diag(diag, "/bs/learner").get("batch waits", 0)) == 1
+    policy.publish(uniform)
+    for i in range(BATCH, 2 * BATCH):          # the next batch goes uncritiqued: nothing to fit, no wait
+        decision(i)
+    decision(2 * BATCH)
+    assert int(probe.diag(diag, "/bs/learner").get("batch waits", 0)) == 1
+
+
+def test_the_wait_ends_at_a_policy_newer_than_the_batch_and_a_late_one_costs_one_batch_at_most():
+    sync = BatchSync()
+    assert not any(sync.step(True, 3, policies=0, now=0.0) for _ in range(2))
+    assert sync.step(True, 3, policies=0, now=1.0) and sync.waiting(0)       # 3 steps: wait for policy 1
+    assert not sync.waiting(1) and sync.since is None
+    # A batch ends while a restart's second policy (2) of the last update is still on its way: that
+    # policy ends the wait early ...
+    assert [sync.step(True, 3, policies=1, now=2.0 + t) for t in range(3)] == [False, False, True]
+    assert not sync.waiting(2)
+    # ... and the next batch waits for one newer than its own end, though the update's came meanwhile.
+    assert [sync.step(False, 3, policies=3, now=3.0), sync.step(True, 3, policies=3, now=3.1),
+            sync.step(False, 3, policies=3, now=3.2)] == [False, False, True]
+    assert sync.waiting(3) and not sync.waiting(4)
+    assert not any(sync.step(False, 3, policies=4, now=4.0 + t) for t in range(3))   # nothing critiqued
+    assert not sync.waiting(4)
+    assert not sync.step(True, 0, policies=4, now=5.0)                               # sync_batch 0: off
