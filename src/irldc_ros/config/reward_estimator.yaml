@@ -11,4 +11,5 @@
     resume: true                   # on start, continue the latest session in log_dir
     transition_model: ""           # §7 model (.npz from collect_transitions); empty: the nominal model
     frame_id: arena                # frame of irldc/reward_map
+    publish_warm: true             # publish the warm fit's θ before the restarts run (false: final θ only)
     max_iter: 200                  # optimiser iterations per update

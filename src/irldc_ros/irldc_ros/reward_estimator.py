@@ -24,6 +24,8 @@ starts besides the warm one (``restarts``, ``seed``: a replay gives the same θ)
 start's optimum is published as soon as it is found, before the restarts run, so the robot
 answers a critique at the cost of the plain fit; ``irldc/reward`` and ``irldc/policy`` come
 again only when a restart finds a better optimum (the log holds each update's final θ).
+``publish_warm: false`` publishes each update's final θ only: a simulated teacher judges every
+estimate it receives, and would be satisfied by a warm answer that a restart then replaces.
 
 Sessions: on start the latest session log in ``log_dir`` is reloaded
 (``resume``) and the Estimator rebuilt from it; ``irldc/session`` (JSON) names
@@ -84,6 +86,11 @@ class RewardEstimator(Node):
                                         "§7 transition model (.npz from collect_transitions) to plan on; "
                                         "empty: the domain's nominal model", read_only=True)
         p["frame_id"] = declare(self, "frame_id", "arena", "frame of irldc/reward_map", read_only=True)
+        p["publish_warm"] = declare(self, "publish_warm", True,
+                                    "publish the warm start's optimum as soon as it is found, before the restarts "
+                                    "run (a person sees the robot answer at the plain fit's cost), and again if a "
+                                    "restart wins; false: each update's final θ only (a simulated teacher, which "
+                                    "judges every estimate it receives)", read_only=True)
         self.p = p
         self.world = load_world(p["domain_file"])
         self.spec = self.world.spec
@@ -113,7 +120,8 @@ class RewardEstimator(Node):
 
     # ------------------------------------------------------------ session and log
     def open_session(self, resume):
-        self.est = Estimator(self.mdp, self.estimator_params, on_warm_fit=self.publish_warm)
+        self.est = Estimator(self.mdp, self.estimator_params,
+                             on_warm_fit=self.publish_warm if self.p["publish_warm"] else None)
         path = xlog.latest_session(self.p["log_dir"]) if resume else None
         loaded = None
         if path is not None:

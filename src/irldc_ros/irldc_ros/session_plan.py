@@ -99,6 +99,7 @@ def node_parameters(args, plan, log_dir):
                     # a simulated teacher outpaces the fits: act each batch on the fit before it (§6)
                     "sync_batch": args.batch if args.teacher == "simulated" else 0},
         "reward_estimator": {"domain_file": args.domain, "epsilon": args.epsilon, "batch": args.batch,
+                             "publish_warm": args.teacher != "simulated",
                              "batch_mode": "steps", "log_dir": str(log_dir), "resume": False, **model, **clock},
         "simulated_teacher": {"domain_file": args.domain, "demo_steps": plan.demo_steps,
                               "demo_optimality": float(plan.demo_optimality), "epsilon": args.epsilon,

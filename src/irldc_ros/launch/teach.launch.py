@@ -8,7 +8,8 @@
 The keyboard teacher needs its own terminal:
 ``ros2 run irldc_ros teleop_key --ros-args -r __ns:=/robot1``.
 Parameters come from ``config/<node>.yaml``; ``teacher:=simulated`` adds
-``config/headless.yaml`` (short critique window).
+``config/headless.yaml`` (a short critique window; the learner waits for each batch's fit,
+``sync_batch``, and the estimator publishes final estimates only, ``publish_warm: false``).
 """
 
 import os
@@ -40,7 +41,8 @@ def generate_launch_description():
                               description="keyboard (run teleop_key yourself), web (teach_web's page) or simulated"),
         GroupAction([
             PushRosNamespace(LaunchConfiguration("namespace")),
-            node("reward_estimator", ["reward_estimator.yaml"]),
+            node("reward_estimator", ["reward_estimator.yaml"], condition=UnlessCondition(simulated)),
+            node("reward_estimator", ["reward_estimator.yaml", "headless.yaml"], condition=IfCondition(simulated)),
             node("learner", ["learner.yaml"], condition=UnlessCondition(simulated)),
             node("learner", ["learner.yaml", "headless.yaml"], condition=IfCondition(simulated)),
             node("simulated_teacher", ["simulated_teacher.yaml"], condition=IfCondition(simulated)),

@@ -1,6 +1,12 @@
-"""``sync_batch``: the learner acts each batch on the fit of the batches before it (ALGORITHM.md §6),
-over real DDS: after a critiqued batch it waits for the estimator's next ``irldc/policy``; a batch nobody
-critiqued changes no data, so it does not wait."""
+"""A simulated teacher's pace, over real DDS (README, "A scripted teacher outpaces the fits").
+
+1. ``sync_batch``: the learner acts each batch on the fit of the batches before it (ALGORITHM.md §6):
+   after a critiqued batch it waits for the estimator's next ``irldc/policy``; a batch nobody critiqued
+   changes no data, so it does not wait.
+2. ``publish_warm``: an update whose restarts run publishes the warm optimum first (a person sees the
+   robot answer at once), or — ``false``, for a simulated teacher that judges every estimate — only its
+   final θ.
+"""
 
 import time
 
@@ -62,3 +68,30 @@ def test_the_wait_ends_at_a_policy_newer_than_the_batch_and_a_late_one_costs_one
     assert not any(sync.step(False, 3, policies=4, now=4.0 + t) for t in range(3))   # nothing critiqued
     assert not sync.waiting(4)
     assert not sync.step(True, 0, policies=4, now=5.0)                               # sync_batch 0: off
+
+
+@pytest.mark.parametrize("publish_warm", [True, False])
+def test_an_update_that_restarts_publishes_its_warm_optimum_first_unless_told_not_to(nodes, probe, tmp_path,
+                                                                                     publish_warm):
+    ns = f"/pw{int(publish_warm)}"
+    nodes.start("reward_estimator", {"publish_warm": publish_warm, "batch": 6, "log_dir": str(tmp_path / "logs"),
+                                     "resume": False}, namespace=ns)
+    diag = probe.listen_topic(topics.DIAGNOSTICS, ns)
+    policies = probe.listen_topic(topics.POLICY, ns)
+    experience = probe.publisher(topics.EXPERIENCE, ns)
+    probe.wait_matched(experience)
+    probe.wait_for(lambda: probe.diag(diag, f"{ns}/reward_estimator"), 30, "estimator diagnostics")
+    start = len(probe.messages(policies))       # the session's θ = 0, published on start
+    # A teacher who says "good" and "bad" to the same action in turn: whatever θ, its optimal actions
+    # contradict half of the critiques, above ε + RESTART_MARGIN, so the restarts run.
+    for step in range(1, 7):
+        experience.publish(m.pack_experience(m.Experience(step, 0, 3, 1, m.GOOD if step % 2 else m.BAD, m.OWN)))
+    values = probe.wait_for(lambda: (d := probe.diag(diag, f"{ns}/reward_estimator"))
+                            and int(d.get("updates", 0)) == 1 and d, 60, "the update")
+    time.sleep(1.0)                              # anything still on its way
+    warm = int(values.get("warm estimates published", 0))
+    received = len(probe.messages(policies)) - start
+    if publish_warm:
+        assert warm == 1 and received in (1, 2)  # the warm optimum, and a restart's better one if found
+    else:
+        assert warm == 0 and received == 1       # the update's final θ only
