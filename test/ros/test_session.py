@@ -59,6 +59,8 @@ def assert_the_live_estimate_is_its_logs_replay(log_dir, run):
         update = est.mode(ModeChange(ev[1], ev[2])) if ev[0] == "mode" else est.add(ev[1])
         if update is not None:
             fitted_at.append(update.records)
+    demonstrations = sum(1 for ev in loaded.events if ev[0] != "mode" and ev[1].source == 0)
+    assert demonstrations == run["demo_steps"]                # not one more when a state overtook a record
     assert [u.records for u in loaded.updates] == fitted_at
     assert est.update("end of the session") is None             # the live session's final request fitted nothing new
     assert est.theta.tolist() == run["final"]["theta"]

@@ -41,7 +41,7 @@ from . import messages as m
 from .worlds import load_world
 
 DEMO_MODELS = ("habitual", "random")
-RESEND_AFTER = 3.0      # seconds without a new state before a demonstration is sent again
+RESEND_AFTER = 3.0      # seconds without the learner taking a demonstration before it is sent again
 
 
 class SimulatedTeacherNode(Node):
@@ -103,6 +103,7 @@ class SimulatedTeacherNode(Node):
         self.demos_recorded = 0     # the learner's demonstration records: what counts as demonstrated
         self.demos_optimal = 0
         self.awaiting_state = False
+        self.state_since_sent = False   # a state has come since the last demonstration was sent
         self.critiques = 0
         self.score = float("nan")
         self.learner_seen_at = None
@@ -155,8 +156,11 @@ class SimulatedTeacherNode(Node):
             # An action the learner did not take (lost, or it was busy) is sent again.
             if self.demos_sent == 0 and self.state is not None and now - self.mode_set_at >= RESEND_AFTER:
                 self.send_demonstration()
+            elif self.awaiting_state and now - self.sent_at >= RESEND_AFTER and self.demos_recorded >= self.demos_sent:
+                self.state_since_sent = True        # taken (its record is here), its state never came: go on
+                self.next_demonstration()
             elif self.awaiting_state and now - self.sent_at >= RESEND_AFTER:
-                self.get_logger().warning("no new state from the learner: sending the demonstration again")
+                self.get_logger().warning("no record from the learner: sending the demonstration again")
                 self.demos_sent -= 1
                 self.demos_optimal -= int(self.optimal[self.sent_state, self.sent_action])
                 self.send_demonstration()
@@ -180,6 +184,7 @@ class SimulatedTeacherNode(Node):
         self.demos_sent += 1
         self.demos_optimal += int(self.optimal[self.state, a])
         self.awaiting_state = True
+        self.state_since_sent = False
         self.sent_at = self.get_clock().now().nanoseconds * 1e-9
         self.sent_state, self.sent_action = self.state, a
         self.pub_action.publish(m.pack_action(a))
@@ -190,16 +195,26 @@ class SimulatedTeacherNode(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.STATE.name, exc)
             return
-        if self.stage == m.DEMONSTRATE and self.awaiting_state:
-            self.awaiting_state = False
-            # A state can come from before the action was taken (the learner says its state when it
-            # changes mode), so the learner's own records count the demonstrations, not the states.
-            if self.demos_recorded < self.demo_steps:
-                self.send_demonstration()
-            else:
-                # the learner published the last record before this state, and tells "learn" after it:
-                # the estimator fits on every demonstration (ordered stream)
-                self.set_mode(m.LEARN)
+        self.state_since_sent = True
+        self.next_demonstration()
+
+    def next_demonstration(self):
+        """The next demonstration (or "learn" after the last) once the learner has taken the last one: its
+        record is here and a state since it was sent. The learner publishes the record, then the state it
+        stands in, but on two topics either may arrive first; acting on the state alone sent one
+        demonstration too many whenever the state overtook the last record. A state can also come from
+        before the action was taken (the learner says its state when it changes mode), so the records
+        count the demonstrations, not the states."""
+        if not (self.stage == m.DEMONSTRATE and self.awaiting_state and self.state_since_sent
+                and self.demos_recorded >= self.demos_sent):
+            return
+        self.awaiting_state = False
+        if self.demos_recorded < self.demo_steps:
+            self.send_demonstration()
+        else:
+            # the learner published the last record before its state, and tells "learn" after it:
+            # the estimator fits on every demonstration (ordered stream)
+            self.set_mode(m.LEARN)
 
     def on_experience(self, msg):
         try:
@@ -212,6 +227,7 @@ class SimulatedTeacherNode(Node):
             self.send_demonstration()
         elif isinstance(e, m.Experience) and e.source == m.DEMONSTRATION and self.stage == m.DEMONSTRATE:
             self.demos_recorded += 1
+            self.next_demonstration()
 
     def on_critique_request(self, msg):
         r = m.take_request(self.requests, msg, self.diag, topics.CRITIQUE_REQUEST.name)
