@@ -454,7 +454,9 @@ def teach(args, plan, monitor, children, bars):
         # would fit part of a batch early and shift every batch after it, a fit no replay of the bag makes.
         # The reply counts what the estimator holds; the request is repeated until that is everything (and
         # made anyway after ESTIMATOR_SILENT_S without word from the estimator's diagnostics).
-        if monitor.learner_mode == SATISFIED and satisfied_at is None:
+        # The estimator's word counts too: the monitor may have missed the few records of a short session
+        # (under load its reader can be matched after the learner's first messages).
+        if SATISFIED in (monitor.learner_mode, monitor.estimator_mode) and satisfied_at is None:
             satisfied_at = time.monotonic()
         if (future is None and satisfied_at is not None and monitor.update_client.service_is_ready()
                 and (monitor.estimator_mode == SATISFIED or time.monotonic() - satisfied_at > ESTIMATOR_SILENT_S)):
