@@ -76,6 +76,9 @@ from .worlds import load_world
 # Seconds (wall clock) after the learner's "satisfied" before the final request is made without the
 # estimator's diagnostics saying it has read that far (they come every second, and at every update).
 ESTIMATOR_SILENT_S = 10.0
+# Seconds (wall clock) of replies that hold the same records, fewer than the monitor counted, after which the
+# session takes the estimator's word (longer than any one fit: restarts on a 100 × 100 map take tens of seconds).
+STALLED_REPLY_S = 120.0
 
 PROG = "irldc-session"
 
@@ -423,6 +426,7 @@ def teach(args, plan, monitor, children, bars):
     shown_score = None
     future = None
     satisfied_at = None          # when the monitor read the learner's "satisfied"
+    last_reply, last_reply_at = None, None
     while True:
         time.sleep(0.05)
         if monitor.demonstrations > shown_demos:
@@ -440,11 +444,17 @@ def teach(args, plan, monitor, children, bars):
             if monitor.curve and monitor.curve[-1][1] != shown_score:
                 shown_score = monitor.curve[-1][1]
                 bar.set_postfix(score=f"{shown_score:.3f}")
-        children.check(f"mode {monitor.mode}, {monitor.critiques} critiques")
+        children.check(f"mode {monitor.mode}, {monitor.critiques} critiques; learner {monitor.learner_mode}, "
+                       f"estimator {monitor.estimator_mode}, {monitor.records} records seen, last reply "
+                       f"{'none' if last_reply is None else last_reply['records']} records")
         if future is not None and future.done():
             reply = json.loads(future.result().message)
             future = None
-            if reply["records"] >= monitor.records:     # the estimator has everything the learner did
+            if last_reply is None or reply["records"] != last_reply["records"]:
+                last_reply, last_reply_at = reply, time.monotonic()
+            # the estimator has everything the learner did (or has said the same for STALLED_REPLY_S: the
+            # monitor's count can be off when its reader missed a record; the estimator's log is the record)
+            if reply["records"] >= monitor.records or time.monotonic() - last_reply_at > STALLED_REPLY_S:
                 if bar is not None:
                     bar.update(max(0, min(reply["critiques"], plan.budget) - shown))
                     bar.close()
@@ -454,9 +464,9 @@ def teach(args, plan, monitor, children, bars):
         # would fit part of a batch early and shift every batch after it, a fit no replay of the bag makes.
         # The reply counts what the estimator holds; the request is repeated until that is everything (and
         # made anyway after ESTIMATOR_SILENT_S without word from the estimator's diagnostics).
-        # The estimator's word counts too: the monitor may have missed the few records of a short session
-        # (under load its reader can be matched after the learner's first messages).
-        if SATISFIED in (monitor.learner_mode, monitor.estimator_mode) and satisfied_at is None:
+        # The estimator's word counts too, and the teacher's: the monitor may have missed the few records of a
+        # short session (under load its reader can be matched after the learner's first messages).
+        if SATISFIED in (monitor.learner_mode, monitor.estimator_mode, monitor.mode) and satisfied_at is None:
             satisfied_at = time.monotonic()
         if (future is None and satisfied_at is not None and monitor.update_client.service_is_ready()
                 and (monitor.estimator_mode == SATISFIED or time.monotonic() - satisfied_at > ESTIMATOR_SILENT_S)):
