@@ -19,7 +19,9 @@ def run_session(tmp_path, *args):
     result = subprocess.run([exe("irldc-session"), "--out", str(out), "--no-progress", "--seed", "0", *args],
                             capture_output=True, text=True, timeout=400)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    return out, result, json.loads((out / "run.json").read_text())
+    run = json.loads((out / "run.json").read_text())
+    assert run["records_missed_by_estimator"] == 0, result.stdout[-3000:]     # every record reached the estimator
+    return out, result, run
 
 
 def recorded_experience(log_dir):

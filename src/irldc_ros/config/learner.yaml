@@ -10,6 +10,7 @@
     step_period: 0.5               # minimum seconds between two decisions
     policy_timeout: 5.0            # seconds to wait for a fresh policy on entering learn mode (or after a batch)
     sync_batch: 0                  # wait for the estimator's policy after every this many own steps; 0: never
+    wait_for_estimator: true       # keep records (refuse demonstrations) until irldc/policy's publisher reads them
     episode_length: 50             # steps before an episode restarts (also at the goal)
     seed: -1                       # -1: a fresh random seed
     first_step: 0                  # step id of the first decision

@@ -69,13 +69,8 @@ class TopicSpec(NamedTuple):
     qos: object        # the contract's rclpy QoSProfile (or a depth)
 
 
-def msgtype_of(cls) -> str:
-    """``std_msgs.msg.Int32MultiArray`` → ``std_msgs/msg/Int32MultiArray``."""
-    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
-
-
 def _spec(topic: topics.Topic) -> TopicSpec:
-    return TopicSpec(topic.name, msgtype_of(topic.type), topic.qos)
+    return TopicSpec(topic.name, topics.msgtype_of(topic.type), topic.qos)
 
 
 # ARCHITECTURE.md, "Topics": what a session bag holds, with the contract's types and QoS

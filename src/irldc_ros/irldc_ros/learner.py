@@ -141,6 +141,12 @@ class Learner(Node):
                 "loop, each batch acted on the fit of the batches before it. Set it to the estimator's batch "
                 "(batch_mode: steps) when a simulated teacher answers faster than the estimator fits; "
                 "0 never waits (a robot taught by a person acts on the latest policy)", lo=0, hi=100000)
+        self.wait_for_estimator = declare(
+            self, "wait_for_estimator", True,
+            "hold irldc/experience records, and refuse demonstrations, until the estimator (the node publishing "
+            "irldc/policy) reads irldc/experience: a record sent before it is matched is lost to it (DDS drops it), "
+            "even when a teacher or recorder already reads. false: send once any reader is matched (no estimator "
+            "in the graph, e.g. recording for an offline re-estimate)", read_only=True)
         self.episode_length = declare(self, "episode_length", 50, "steps before an episode restarts",
                                       lo=1, hi=100000, read_only=True)
         seed = declare(self, "seed", -1, "random seed; -1 for a fresh one", lo=-1, hi=2**31 - 1, read_only=True)
@@ -181,6 +187,7 @@ class Learner(Node):
         self.diag_warned_publish = False
         self.outbox = []                 # experience records DDS refused, in order
         self.warned_no_reader = False
+        self.estimator_reads = not self.wait_for_estimator      # known once true (topics.read_by_publisher_of)
 
         self.diag = Diagnostics(self, hardware_id=self.world.name)
         self.pub_state = topics.publisher(self, topics.STATE)
@@ -249,6 +256,12 @@ class Learner(Node):
             self.diag.reject(topics.TEACHER_ACTION.name,
                              m.MessageError("no_state", f"{topics.TEACHER_ACTION.name}: action {action} ignored, "
                                             "the robot is not localised"))
+            return
+        if not self.estimator_reading():
+            # the record of this step could not reach the estimator: the teacher sends it again (its resend)
+            self.diag.reject(topics.TEACHER_ACTION.name,
+                             m.MessageError("no_estimator", f"{topics.TEACHER_ACTION.name}: action {action} ignored, "
+                                            f"the estimator does not read {topics.EXPERIENCE.name} yet"))
             return
         self.start(action, m.DEMONSTRATION)
 
@@ -426,10 +439,11 @@ class Learner(Node):
         no reader of ``irldc/experience`` is matched yet (the estimator or the recorder still being
         discovered), the records wait too: DDS drops a message no reader is matched for, and the learn
         mode change, the first record a session's estimator acts on, was lost that way under load."""
-        if self.outbox and self.pub_experience.get_subscription_count() == 0:
+        if self.outbox and (self.pub_experience.get_subscription_count() == 0 or not self.estimator_reading()):
             if not self.warned_no_reader:
-                self.get_logger().warning(f"{topics.EXPERIENCE.name}: no reader matched yet; keeping "
-                                          f"{len(self.outbox)} record(s) until one is")
+                whom = "the estimator (irldc/policy's publisher)" if self.wait_for_estimator else "a reader"
+                self.get_logger().warning(f"{topics.EXPERIENCE.name}: {whom} not matched yet; keeping "
+                                          f"{len(self.outbox)} record(s) until it is")
                 self.warned_no_reader = True
             self.diag.set("records kept for a reader", len(self.outbox))
             return
@@ -446,6 +460,17 @@ class Learner(Node):
             self.outbox.pop(0)
         if self.warned_no_reader:
             self.diag.set("records kept for a reader", 0)     # a reader matched: nothing is held now
+
+    def estimator_reading(self):
+        """wait_for_estimator: whether the estimator's reader of irldc/experience is matched (once it is, it
+        stays so for this learner: an estimator restarted later reloads its log; records it misses while
+        down are its log's gap, as before)."""
+        if not self.estimator_reads and topics.read_by_publisher_of(self, self.pub_experience, topics.EXPERIENCE,
+                                                                      topics.POLICY):
+            self.estimator_reads = True
+            self.get_logger().info(f"the estimator reads {topics.EXPERIENCE.name}"
+                                   + (f"; sending the {len(self.outbox)} record(s) kept" if self.outbox else ""))
+        return self.estimator_reads
 
     def try_publish(self, publisher, msg):
         """A decision or state: DDS refusing it (back-pressure) is counted, not fatal; the next one follows."""

@@ -174,6 +174,13 @@ class RewardEstimator(Node):
         except StepOrderError as exc:
             self.diag.reject(topics.EXPERIENCE.name, m.MessageError("unknown_step", f"{topics.EXPERIENCE.name}: {exc}"))
             return
+        if e.step > self.est.next_step:
+            # the learner numbers every record, one after another: a jump is records this estimator never
+            # received (sent before it read irldc/experience, or while it was down); they are not in its log
+            missed = e.step - self.est.next_step
+            self.diag.count("records missed", missed)
+            self.get_logger().warning(f"{topics.EXPERIENCE.name}: step {e.step} follows step {self.est.next_step - 1}: "
+                                      f"{missed} record(s) never received (this session's θ is fitted without them)")
         if isinstance(e, ModeChange):
             self.log.append_mode(e.step, e.mode)          # durable before it acts
             self.diag.set("learner mode", e.mode)

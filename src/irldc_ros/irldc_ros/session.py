@@ -353,6 +353,9 @@ def write_results(args, world, plan, mdp, scorer, monitor, final, seconds):
     print(score_table(crit, score, scorer.baselines, scorer))
     print(f"\nfinal normalised score {final_score:.3f} after {final['critiques']} critiques "
           f"({final['records']} experience records, {final['updates']} MLIRLDC updates) in {seconds:.1f} s")
+    if monitor.estimator_missed:
+        print(f"warning: the estimator never received {monitor.estimator_missed} of the learner's records "
+              "(see reward_estimator.log); θ was fitted without them")
     if args.ask_threshold > 0:
         print(f"critiques requested at {monitor.requested} of {monitor.decisions} decisions "
               f"(asking at ≥ {args.ask_threshold:g} bit)")
@@ -360,6 +363,7 @@ def write_results(args, world, plan, mdp, scorer, monitor, final, seconds):
                "point": plan.point, "demo_steps": plan.demo_steps, "demo_optimality": plan.demo_optimality,
                "epsilon": args.epsilon, "exploration": args.exploration, "ask_threshold": args.ask_threshold,
                "decisions": monitor.decisions, "critiques_requested": monitor.requested,
+               "records_missed_by_estimator": monitor.estimator_missed,
                "budget": plan.budget, "seed": args.seed, "processes": plan.processes,
                "transition_model": None if plan.model is None else str(plan.model),
                "teacher_score": scorer.baselines.teacher, "random_score": scorer.baselines.random,

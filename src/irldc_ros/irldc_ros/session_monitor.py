@@ -36,6 +36,7 @@ class Monitor(Node):
         self.mode = None
         self.learner_mode = None
         self.estimator_mode = None     # the learner's mode as the estimator has read it (its diagnostics)
+        self.estimator_missed = 0      # records the estimator never received (its diagnostics: "records missed")
         self.curve = []            # (critiques, normalised score)
         self.decisions = 0         # irldc/decision messages
         self.requested = 0         # of them, the ones that asked for a critique (budget mode: irldc/critique_request)
@@ -65,8 +66,12 @@ class Monitor(Node):
 
     def on_diagnostics(self, msg):
         values = status_values(msg, "reward_estimator")
-        if values is not None and values.get("learner mode"):
+        if values is None:
+            return
+        if values.get("learner mode"):
             self.estimator_mode = values["learner mode"]
+        if values.get("records missed"):
+            self.estimator_missed = int(values["records missed"])
 
     def on_decision(self, msg):
         try:

@@ -23,8 +23,8 @@ from typing import NamedTuple
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSCompatibility, QoSProfile, ReliabilityPolicy,
+                       qos_check_compatible, qos_profile_sensor_data)
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Float64MultiArray, Int32, Int32MultiArray, String, UInt8
@@ -100,3 +100,31 @@ def publisher(node, topic: Topic):
 
 def subscription(node, topic: Topic, callback, **kwargs):
     return node.create_subscription(topic.type, topic.name, callback, topic.qos, **kwargs)
+
+
+def msgtype_of(cls) -> str:
+    """``std_msgs.msg.Int32MultiArray`` → ``std_msgs/msg/Int32MultiArray`` (the graph's and rosbag2's spelling)."""
+    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+
+
+def read_by_publisher_of(node, publisher, topic: Topic, other: Topic) -> bool:
+    """Whether ``publisher`` (on ``topic``) delivers to the node that publishes ``other``.
+
+    The learner's records must reach the estimator — the node that publishes ``irldc/policy`` — not merely
+    some reader: DDS drops a volatile message for a reader it has not matched yet, and under load a teacher
+    (which reads ``irldc/experience`` too) can be matched a second before the estimator, which then misses
+    the demonstrations. The graph names the readers, the publisher counts the matched ones but does not say
+    which; so: that node's reader is in the graph, and every reader the graph shows that can match (same
+    type, compatible QoS) is matched. A reader that leaves only makes the count larger than the graph's.
+    """
+    owners = {(i.node_namespace, i.node_name) for i in node.get_publishers_info_by_topic(node.resolve_topic_name(other.name))}
+    if not owners:
+        return False
+    readers = node.get_subscriptions_info_by_topic(node.resolve_topic_name(topic.name))
+    if not any((r.node_namespace, r.node_name) in owners for r in readers):
+        return False
+    qos = publisher.qos_profile
+    want = msgtype_of(topic.type)
+    can_match = sum(1 for r in readers if r.topic_type == want
+                    and qos_check_compatible(qos, r.qos_profile)[0] != QoSCompatibility.ERROR)
+    return publisher.get_subscription_count() >= can_match
