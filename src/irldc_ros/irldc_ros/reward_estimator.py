@@ -265,8 +265,10 @@ class RewardEstimator(Node):
 
     def publish_estimate(self, pi, theta=None):
         theta = self.est.theta if theta is None else theta
-        self.pub_policy.publish(m.pack_policy(pi))
+        # θ before π: a scripted teacher judges the new θ before the learner can act on its policy (a
+        # decision critiqued in between goes into the session's final refit after the teacher is satisfied)
         self.pub_reward.publish(m.pack_reward(theta, self.world.feature_names))
+        self.pub_policy.publish(m.pack_policy(pi))
         if hasattr(self.world, "rows"):        # a map of cells (grid, arena); the highway has none
             self.pub_map.publish(reward_map(self.world, theta, frame_id=self.p["frame_id"], cell=self.cell,
                                             stamp=self.get_clock().now().to_msg()))

@@ -114,6 +114,11 @@ class SimulatedTeacherNode(Node):
         self.pub_action = topics.publisher(self, topics.TEACHER_ACTION)
         self.pub_critique = topics.publisher(self, topics.CRITIQUE)
         topics.subscription(self, topics.STATE, self.on_state)
+        # θ first: rclpy's executor handles ready subscriptions in the order they were made, and a decision
+        # waiting beside the θ of the same update must not be critiqued before that θ may satisfy the teacher
+        # (its critique would go into the final refit: an arena session satisfied at 1.000 after 20 critiques
+        # ended at 0.965 after 21)
+        topics.subscription(self, topics.REWARD, self.on_reward)
         # budget mode (README, irldc/critique_request): only the decisions that ask are critiqued; the
         # request comes before its decision (subscribed first, so it is handled first when both wait)
         self.requests = {}               # step → asks (m.remember_request)
@@ -121,7 +126,6 @@ class SimulatedTeacherNode(Node):
         self.last_step = None            # the last decision's step (a lower one: the learner restarted)
         topics.subscription(self, topics.CRITIQUE_REQUEST, self.on_critique_request)
         topics.subscription(self, topics.DECISION, self.on_decision)
-        topics.subscription(self, topics.REWARD, self.on_reward)
         # the learner's mode changes come in order on its experience stream: the first demonstration
         # goes out once the learner says it is in demonstrate mode (no timer)
         topics.subscription(self, topics.EXPERIENCE, self.on_experience)
