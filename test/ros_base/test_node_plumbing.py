@@ -107,3 +107,41 @@ def test_the_node_main_says_a_configuration_error_in_one_line_and_lets_a_bug_thr
     assert capsys.readouterr().err == "sim: arena.yaml: rows: must be a positive integer\n"
     with pytest.raises(ValueError, match="a bug"):
         build_node(_Bug, "sim")
+
+
+# A node that, in its first timer callback, is interrupted the way rclpy's C++ turns a SIGINT arriving
+# inside a take into an error: the signal's KeyboardInterrupt comes out as a RuntimeError.
+_INTERRUPTED_NODE = """
+import os, signal, sys
+from rclpy.node import Node
+from irldc_ros_base.node_main import run_node
+
+class Interrupted(Node):
+    def __init__(self):
+        super().__init__("interrupted")
+        self.create_timer(0.05, self.tick)
+
+    def tick(self):
+        if sys.argv[1] == "signal":
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                signal.pause()                   # the handler runs here
+            except KeyboardInterrupt:
+                raise RuntimeError("Unable to convert call argument '0' to Python object") from None
+        raise RuntimeError("a bug in a callback")
+
+sys.exit(run_node(Interrupted))
+"""
+
+
+@pytest.mark.parametrize("case, status", [("signal", 0), ("bug", 1)])
+def test_a_stop_signal_that_surfaces_as_another_error_is_still_a_clean_stop(ros_domain, tmp_path, case, status):
+    import subprocess
+    import sys
+
+    script = tmp_path / "interrupted.py"
+    script.write_text(_INTERRUPTED_NODE)
+    run = subprocess.run([sys.executable, str(script), case], capture_output=True, text=True, timeout=60)
+    assert run.returncode == status, run.stderr
+    assert ("a bug in a callback" in run.stderr) == (case == "bug")
+    assert "Traceback" not in run.stderr

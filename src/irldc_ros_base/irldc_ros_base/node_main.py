@@ -6,7 +6,8 @@ parameter outside its range or choices) prints one line naming it and exits
 with status 2, no traceback; any other failure is one line and status 1
 (:mod:`irldc_core.failures`, traceback with ``--verbose``). SIGINT and SIGTERM
 end the spin with the context still valid (rclpy's own handler shuts the
-context down under a running take, which ends in a traceback).
+context down under a running take, which ends in a traceback); an interrupt that
+rclpy's C++ turns into another error on its way out is still the stop (exit 0).
 
 What a node class may define for :func:`run_node`:
 
@@ -61,9 +62,17 @@ def run_node(cls, args=None):
 
 def _run_node(args, cls):
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    previous = signal.signal(signal.SIGTERM, raise_stop)
+    stopping = []                     # the stop signals received
+
+    def on_signal(signum, frame):
+        stopping.append(signum)
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise_stop(signum, frame)
+
+    previous = signal.signal(signal.SIGTERM, on_signal)
     # Even when started with SIGINT ignored (a background job), stop cleanly when asked to.
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGINT, on_signal)
     node = None
     try:
         node = build_node(cls, node_prog(cls))
@@ -77,6 +86,11 @@ def _run_node(args, cls):
             executor.spin_once(timeout_sec=0.2)
     except (KeyboardInterrupt, Stop, ExternalShutdownException):
         pass
+    except Exception:
+        # The interrupt raised inside a call into rclpy's C++ (taking a message) comes out as that call's
+        # error ("RuntimeError: Unable to convert call argument ..."): asked to stop, it is the stop.
+        if not stopping:
+            raise
     finally:
         signal.signal(signal.SIGTERM, previous)
         if node is not None:
