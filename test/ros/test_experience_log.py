@@ -2,7 +2,6 @@
 
 import json
 import os
-import time
 
 import pytest
 
@@ -133,22 +132,21 @@ def test_every_bad_line_is_skipped_counted_and_never_fatal(tmp_path):
     assert len(xlog.load(log.path).experience) == 2 + 3      # state 500, next_state 100, action 5 pass
 
 
-def test_reloading_is_linear_and_cheaper_than_parsing_every_line(tmp_path):
+def test_reloading_reads_well_formed_records_without_parsing_them_as_json(tmp_path, monkeypatch):
+    """The reload's fast path: a well-formed experience line is matched, not json-parsed (its cost is measured by
+    benchmarks/bench_scale.py: 10⁶ log lines, README "Bad input: one line, nothing lost"; a
+    wall-clock ratio here flaked under load)."""
     path = tmp_path / "session-big.jsonl"
     line = json.dumps(dict(kind="experience", **E1._asdict())).encode() + b"\n"
     n = 100_000
     lines = [line.replace(b'"step": 0', b'"step": %d' % i) for i in range(n)]
-    path.write_bytes(json.dumps({"kind": "session"}).encode() + b"\n" + b"".join(lines))
-    t0 = time.perf_counter()
-    for raw in lines:                                           # the reference: one json.loads per line
-        json.loads(raw)
-    reference = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    path.write_bytes(json.dumps({"kind": "session"}).encode() + b"\n" + b"".join(lines) + b'{"kind": "mode"}\n')
+    parsed = []
+    real = json.loads
+    monkeypatch.setattr(xlog.json, "loads", lambda raw, *a, **k: parsed.append(raw) or real(raw, *a, **k))
     loaded = xlog.load(path, **SIZES)
-    seconds = time.perf_counter() - t0
-    assert len(loaded.experience) == n and loaded.skipped == 0
-    # about 1.3× here (10⁶ lines: 7.4 s on 2 cores under a load average of 7); relative, so load-proof
-    assert seconds < 3 * reference, f"{n} lines in {seconds:.2f} s, json.loads alone {reference:.2f} s"
+    assert len(loaded.experience) == n and [e.step for e in loaded.experience[::25_000]] == [0, 25_000, 50_000, 75_000]
+    assert len(parsed) == 2              # the header and the odd line out: every record took the fast path
 
 
 def test_a_fifo_is_not_read(tmp_path):
