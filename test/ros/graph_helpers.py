@@ -166,3 +166,17 @@ class Probe:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+
+
+def start_learner(nodes, probe, params, timeout=60):
+    """A learner process and the probe's view of it: ``(diagnostics, experience)`` listened to and an
+    ``irldc/teacher_action`` publisher matched, once the learner's diagnostics have come."""
+    from irldc_ros_base import topics
+
+    nodes.start("learner", params)
+    diag = probe.listen_topic(topics.DIAGNOSTICS)
+    experience = probe.listen_topic(topics.EXPERIENCE)
+    action = probe.publisher(topics.TEACHER_ACTION)
+    probe.wait_matched(action, timeout=timeout)
+    probe.wait_for(lambda: probe.diag(diag, "learner"), 30, "the learner's diagnostics")
+    return diag, experience, action

@@ -22,7 +22,7 @@ from irldc_ros import messages as m
 from irldc_ros_base import topics
 from irldc_core.domains.arena import planning_mdp
 
-from graph_helpers import exe
+from graph_helpers import exe, start_learner
 
 pytestmark = pytest.mark.ros
 
@@ -182,13 +182,8 @@ def test_a_grid_domain_in_epuck_mode_is_refused_with_one_line(ros_domain):
 def test_the_learner_refuses_a_demonstration_while_the_robot_is_not_localised(nodes, probe):
     nodes.start("sim", {"real_time_factor": 1.0, "camera_covered": True}, package="epuck_sim")
     nodes.start("tracker", {"use_sim_time": True}, package="epuck_sim")
-    nodes.start("learner", {"domain_file": "arena_a", "domain_mode": "epuck", "use_sim_time": True,
-                            "mode": "demonstrate"})
-    diag_name = probe.listen_topic(topics.DIAGNOSTICS)
-    experience_name = probe.listen_topic(topics.EXPERIENCE)
-    pub = probe.publisher(topics.TEACHER_ACTION)
-    probe.wait_matched(pub, timeout=60)
-    probe.wait_for(lambda: probe.diag(diag_name, "learner"), 30, "the learner's diagnostics")
+    diag_name, experience_name, pub = start_learner(nodes, probe, {
+        "domain_file": "arena_a", "domain_mode": "epuck", "use_sim_time": True, "mode": "demonstrate"})
     pub.publish(m.pack_action(FORWARD))
     probe.wait_for(lambda: (probe.diag(diag_name, "learner") or {}).get("rejected irldc/teacher_action no_state") == "1",
                    30, "the rejection in diagnostics")

@@ -12,6 +12,8 @@ import pytest
 from irldc_ros import messages as m
 from irldc_ros_base import topics
 
+from graph_helpers import start_learner
+
 pytestmark = pytest.mark.ros
 
 RIGHT = 3
@@ -22,14 +24,9 @@ def experience_steps(probe, name):
 
 
 def test_the_learner_keeps_its_records_until_the_estimator_reads_them(nodes, probe, tmp_path):
-    nodes.start("learner", {"mode": "pause", "seed": 1})
-    diag = probe.listen_topic(topics.DIAGNOSTICS)
-    experience = probe.listen_topic(topics.EXPERIENCE)            # a reader that is not the estimator
-    mode = probe.publisher(topics.MODE)
-    action = probe.publisher(topics.TEACHER_ACTION)
+    diag, experience, action = start_learner(nodes, probe, {"mode": "pause", "seed": 1})   # the probe: a
+    mode = probe.publisher(topics.MODE)                                                     # reader, not the estimator
     probe.wait_matched(mode, timeout=60)
-    probe.wait_matched(action, timeout=60)
-    probe.wait_for(lambda: probe.diag(diag, "/learner"), 30, "the learner's diagnostics")
     mode.publish(m.pack_mode(m.DEMONSTRATE))
     probe.wait_for(lambda: (probe.diag(diag, "/learner") or {}).get("mode") == m.DEMONSTRATE, 30, "demonstrate mode")
     action.publish(m.pack_action(RIGHT))
@@ -53,12 +50,8 @@ def test_the_learner_keeps_its_records_until_the_estimator_reads_them(nodes, pro
 
 def test_an_estimator_that_missed_records_says_so(nodes, probe, tmp_path):
     # wait_for_estimator: false is the learner sending to any reader (no estimator in the graph)
-    nodes.start("learner", {"mode": "demonstrate", "seed": 1, "wait_for_estimator": False})
-    diag = probe.listen_topic(topics.DIAGNOSTICS)
-    experience = probe.listen_topic(topics.EXPERIENCE)
-    action = probe.publisher(topics.TEACHER_ACTION)
-    probe.wait_matched(action, timeout=60)
-    probe.wait_for(lambda: probe.diag(diag, "/learner"), 30, "the learner's diagnostics")
+    diag, experience, action = start_learner(nodes, probe, {"mode": "demonstrate", "seed": 1,
+                                                            "wait_for_estimator": False})
     action.publish(m.pack_action(RIGHT))
     probe.wait_for(lambda: experience_steps(probe, experience) == [0], 60, "the record sent to the probe alone")
 
