@@ -12,6 +12,9 @@
 3. The same MLIRLDC solve by a plain dense implementation (dense ``T (n,k,n)``,
    §2 recursion iterated to convergence with einsum), side by side.
 4. Optimisers on the same exact gradient: L-BFGS against plain gradient ascent.
+5. The compiled dense kernels (``irldc_core._kernels``: Newton for §2, policy iteration for §8)
+   against the scipy path they replace (``_kernels.COMPILED`` off), interleaved, side by side:
+   a cold MLIRLDC fit with its restarts, the warm re-estimate of 1., and ``hard_q``.
 
 Figures are from one run of this script; the machine is shared, so compare
 the ratios within a run rather than absolute times across runs. The agreement
@@ -28,11 +31,11 @@ import time
 import numpy as np
 import scipy.optimize as so
 
-from irldc_core import GridWorld, SimulatedTeacher
+from irldc_core import GridWorld, SimulatedTeacher, _kernels
 from irldc_core.feedback import dc_weight_table, mlirldc
 from irldc_core.likelihood import fit_table
 from irldc_core._kernels import soft_sweep
-from irldc_core.planning import soft_solve
+from irldc_core.planning import hard_q, soft_solve
 from irldc_core.teachers import demonstrations, optimal_actions
 
 BETA = 5.0
@@ -230,6 +233,41 @@ def main():
     for method, opts in (("lbfgs", {}), ("gradient", {"lr": 0.5, "max_iter": 200})):
         r = fit_table(g.mdp, C, BETA, method=method, restarts=0, **opts)
         print(f"{method:>9}: L = {r.log_likelihood:.4f} after {r.n_evals} solves in {r.seconds:.3f} s")
+    bench_compiled(repeats)
+
+
+def bench_compiled(repeats):
+    """Section 5: the compiled dense kernels against the scipy path, side by side."""
+    print("\n== 5. compiled dense kernels against the scipy path (median of interleaved repeats) ==")
+    print(f"{'case':>34} {'compiled ms':>12} {'scipy ms':>9} {'ratio':>6}")
+    for size in (10, 25):
+        g = world(size)
+        demos, crit = interactive_problem(g)
+        C = tables(g, demos, crit)
+        prev = fit_table(g.mdp, tables(g, demos, crit[:-10]), BETA, restarts=0)
+        cases = {"cold fit, 4 restarts": lambda: fit_table(g.mdp, C, BETA),
+                 "warm re-estimate (plain)": lambda: fit_table(g.mdp, C, BETA, prev.theta, warm=prev.solution,
+                                                               restarts=0),
+                 "hard_q": lambda: hard_q(g.mdp, g.mdp.reward(prev.theta))}
+        for name, run in cases.items():
+            fast, slow = compiled_against_scipy(run, repeats)
+            print(f"{size}x{size} {name:>28} {fast * 1e3:>12.2f} {slow * 1e3:>9.2f} {slow / fast:>5.1f}×")
+
+
+def compiled_against_scipy(run, repeats):
+    """Median seconds of ``run()`` with the compiled kernels and with ``_kernels.COMPILED`` off."""
+    times = {True: [], False: []}
+    compiled = _kernels.COMPILED
+    try:
+        for _ in range(repeats):
+            for flag in (True, False):
+                _kernels.COMPILED = flag and compiled
+                t0 = time.perf_counter()
+                run()
+                times[flag].append(time.perf_counter() - t0)
+    finally:
+        _kernels.COMPILED = compiled
+    return float(np.median(times[True])), float(np.median(times[False]))
 
 
 if __name__ == "__main__":

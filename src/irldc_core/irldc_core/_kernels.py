@@ -1,4 +1,5 @@
-"""Compiled inner loops (numba): the fused soft-value sweep of ALGORITHM.md §2.
+"""Compiled inner loops (numba): the fused soft-value sweep and the dense Newton solve of
+ALGORITHM.md §2.
 
 One pass over the CSR rows of ``P`` computes, per state, ``Q = R + γ P V``,
 ``dQ = φ + γ P dV``, the max-shifted Boltzmann policy, ``V = Σ π Q`` and
@@ -6,9 +7,17 @@ One pass over the CSR rows of ``P`` computes, per state, ``Q = R + γ P V``,
 ``(n, k, m)``, so a sweep moves little more than the matrix and the arrays it
 must read and write.
 
-numba is an optional accelerator: without it (or with a broken install) the same
-loops run as plain Python — the same numbers, much slower on large maps — and a
-one-line warning says what to install.
+:func:`newton_dense` is :func:`irldc_core.planning._newton_local` for maps small
+enough for a dense Jacobian, in one compiled call: the backup, the factorisation
+of ``J = I − γ W P`` (LAPACK, through numba's ``np.linalg.solve``) and the guarded
+step, then the Jacobian solve for ``dV``. On the 10 × 10 grid the Python version
+spends most of a solve in per-call overhead of numpy and scipy (about 3 ms a
+solve, of which the LU itself is a tenth), which is what this removes.
+
+numba is an optional accelerator: without it (or with a broken install) the sweep
+runs as plain Python — the same numbers, much slower on large maps — the dense
+Newton solve takes the scipy path of :mod:`irldc_core.planning` (:data:`COMPILED`
+says which), and a one-line warning says what to install.
 """
 
 from __future__ import annotations
@@ -26,6 +35,17 @@ except ImportError as exc:
 
     def njit(*_args, **_options):
         return lambda function: function
+
+try:
+    from numba import types
+    from numba.np.linalg import F_INT_nptype, _LAPACK       # numba's own LAPACK binding (cacheable)
+    _getrf = _LAPACK().numba_xxgetrf(types.float64)
+    _KIND_DOUBLE = ord("d")
+    PIVOT_DTYPE = F_INT_nptype
+    COMPILED = True         # newton_dense can run; else planning keeps its scipy path
+except Exception:  # noqa: BLE001 -- no numba, or a numba without this binding: the scipy path is exact too
+    PIVOT_DTYPE = np.int32
+    COMPILED = False
 
 
 @njit(cache=True, nogil=True)
@@ -88,3 +108,304 @@ def soft_sweep(indptr, indices, data, k, gamma, beta, R, Phi, X, X_out, Q, dQ, p
                     dv += pi[s, a] * (1.0 + beta * (Q[s, a] - V)) * dq
                 X_out[s, c] = dv
     return q_change, q_abs, dq_change, dq_abs
+
+
+@njit(cache=True, nogil=True)
+def _soft_backup(indptr, indices, data, k, gamma, beta, R, V, Q, pi, log_pi, BV):
+    """``Q = R + γ P V``, the max-shifted Boltzmann ``π``, ``log π`` and ``BV = Σ π Q`` into the
+    given arrays (:func:`irldc_core.planning._backup`); returns ``(max |V − BV|, max |BV|)``,
+    NaN if any entry is."""
+    n = V.shape[0]
+    res = 0.0
+    size = 0.0
+    for s in range(n):
+        qmax = -np.inf
+        for a in range(k):
+            row = s * k + a
+            acc = 0.0
+            for p in range(indptr[row], indptr[row + 1]):
+                acc += data[p] * V[indices[p]]
+            q = R[s, a] + gamma * acc
+            Q[s, a] = q
+            if q > qmax:
+                qmax = q
+        zmax = beta * qmax
+        Z = 0.0
+        for a in range(k):
+            z = beta * Q[s, a] - zmax
+            e = np.exp(z)
+            pi[s, a] = e
+            log_pi[s, a] = z
+            Z += e
+        lz = np.log(Z)
+        v = 0.0
+        for a in range(k):
+            pi[s, a] /= Z
+            log_pi[s, a] -= lz
+            v += pi[s, a] * Q[s, a]
+        BV[s] = v
+        d = abs(V[s] - v)
+        if d > res or d != d:
+            res = d
+        if abs(v) > size or v != v:
+            size = abs(v)
+    return res, size
+
+
+SHORTEST_STEP = 1.0 / 8    # a fresh Newton step is halved at most three times
+CHORD_CONTRACTION = 0.5    # a chord step (stale factors) must shrink the residual at least this much
+
+
+@njit(cache=True, nogil=True)
+def step_verdict(fresh, res_n, res, best, slack):
+    """The rule of a trial Newton step ``V − t J⁻¹ F(V)`` with residual ``res_n``, shared by
+    :func:`irldc_core.planning._newton_local` and :func:`newton_dense`: ``1`` accept it, ``0``
+    halve ``t`` and try again, ``−1`` give it up. A chord step (``fresh`` False: factors of an
+    earlier point) is accepted only if it shrinks the residual ``res`` by :data:`CHORD_CONTRACTION`,
+    and never halved; a fresh step when its residual is finite and below ``slack`` × the best seen
+    (far from the solution Newton behaves like policy iteration, the residual may grow first)."""
+    if not fresh:
+        return 1 if res_n <= CHORD_CONTRACTION * res else -1
+    if np.isfinite(res_n) and res_n < slack * best:
+        return 1
+    return 0
+
+
+@njit(cache=True, nogil=True)
+def _finite(x):
+    for v in x.ravel():
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _factor_jacobian(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv):
+    """LU factors of ``J = I − γ W P``, ``W = π (1 + β (Q − BV))``, into ``LUt`` (``Jᵀ`` in C order,
+    i.e. ``J`` in LAPACK's column order) and ``piv``; returns ``(ok, W)``, ``ok`` False when
+    LAPACK finds ``J`` singular."""
+    n = LUt.shape[0]
+    W = np.empty((n, k))
+    LUt[:, :] = 0.0
+    for s in range(n):
+        LUt[s, s] = 1.0
+        for a in range(k):
+            w = pi[s, a] * (1.0 + beta * (Q[s, a] - BV[s]))
+            W[s, a] = w
+            row = s * k + a
+            for p in range(indptr[row], indptr[row + 1]):
+                LUt[indices[p], s] -= gamma * w * data[p]
+    info = _getrf(_KIND_DOUBLE, n, n, LUt.ctypes, n, piv.ctypes)
+    return info == 0, W
+
+
+@njit(cache=True, nogil=True)
+def _lu_solve(LUt, piv, b):
+    """``x = J⁻¹ b`` (``b`` (n,)) from the factors of :func:`_factor_jacobian`: LAPACK's row
+    interchanges, then the unit-lower and the upper triangle by columns (contiguous in ``LUt``)."""
+    n = b.shape[0]
+    x = b.copy()
+    for i in range(n):
+        p = piv[i] - 1
+        if p != i:
+            t = x[i]
+            x[i] = x[p]
+            x[p] = t
+    for j in range(n):
+        xj = x[j]
+        if xj != 0.0:
+            col = LUt[j]
+            for i in range(j + 1, n):
+                x[i] -= col[i] * xj
+    for j in range(n - 1, -1, -1):
+        x[j] /= LUt[j, j]
+        xj = x[j]
+        if xj != 0.0:
+            col = LUt[j]
+            for i in range(j):
+                x[i] -= col[i] * xj
+    return x
+
+
+@njit(cache=True, nogil=True)
+def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, max_iter, slack, Phi, jacobian):
+    """Newton on ``F(V) = V − B(V)`` from ``V0`` with ``J = I − γ W P`` dense, then (``jacobian``)
+    ``dV`` from ``(I − γ W P) dV = W Φ`` and ``dQ = Φ + γ P dV`` (§2).
+
+    :func:`irldc_core.planning._newton_local` in one compiled call. ``LUt``, ``piv`` hold the LU
+    factors of the Jacobian of a nearby problem (the warm start's; ``LUt`` of shape ``(0, 0)``
+    for none); they serve chord steps ``V ← V − J_old⁻¹ F(V)`` while each halves the residual;
+    otherwise ``J`` is factorised at the current point and the step halved (up to three times)
+    until the residual is finite and below ``slack`` × the best seen. ``dV`` takes a fresh
+    factorisation at the solution, as the dense Python path does.
+
+    Returns ``(converged, iterations, residual, Q, pi, log_pi, BV, dQ, LUt, piv)`` with the last
+    factors (for the next warm start). ``converged`` is False when a step fails or ``max_iter``
+    steps do not reach ``tol · max(1, |BV|)``: the caller then runs the general solver of
+    :mod:`irldc_core.planning` from the start.
+    """
+    n = V0.shape[0]
+    m = Phi.shape[2]
+    V = V0.copy()
+    Q, pi, log_pi, BV = np.empty((n, k)), np.empty((n, k)), np.empty((n, k)), np.empty(n)
+    Qn, pin, log_pin, BVn = np.empty((n, k)), np.empty((n, k)), np.empty((n, k)), np.empty(n)
+    dQ = np.empty((n, k, m if jacobian else 0))
+    have = LUt.shape[0] == n
+    if not have:
+        LUt, piv = np.empty((n, n)), np.empty(n, piv.dtype)
+    fresh = False
+    res, size = _soft_backup(indptr, indices, data, k, gamma, beta, R, V, Q, pi, log_pi, BV)
+    best = res
+    it = 0
+    while not res <= tol * max(1.0, size):
+        if it >= max_iter:
+            return False, it, res, Q, pi, log_pi, BV, dQ, LUt, piv
+        if not have:
+            ok, _ = _factor_jacobian(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv)
+            if not ok:
+                return False, it, res, Q, pi, log_pi, BV, dQ, LUt[:0, :0], piv
+            have, fresh = True, True
+        step = _lu_solve(LUt, piv, V - BV)
+        accepted = False
+        if _finite(step):
+            t = 1.0
+            while t >= SHORTEST_STEP:
+                Vn = V - t * step
+                res_n, size_n = _soft_backup(indptr, indices, data, k, gamma, beta, R, Vn, Qn, pin, log_pin, BVn)
+                verdict = step_verdict(fresh, res_n, res, best, slack)
+                if verdict != 0:
+                    accepted = verdict > 0
+                    break
+                t *= 0.5
+        if not accepted:
+            if fresh:
+                return False, it, res, Q, pi, log_pi, BV, dQ, LUt, piv
+            have = False                            # stale factors: retry with fresh ones
+            continue
+        it += 1
+        V, res, size = Vn, res_n, size_n
+        Q, Qn, pi, pin, log_pi, log_pin, BV, BVn = Qn, Q, pin, pi, log_pin, log_pi, BVn, BV
+        best = min(best, res)
+        fresh = False
+    if jacobian:
+        ok, W = _factor_jacobian(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv)
+        if not ok:
+            return False, it, res, Q, pi, log_pi, BV, dQ, LUt[:0, :0], piv
+        dV = np.empty((n, m))
+        b = np.empty(n)
+        for c in range(m):
+            for s in range(n):
+                acc = 0.0
+                for a in range(k):
+                    acc += W[s, a] * Phi[s, a, c]
+                b[s] = acc
+            dV[:, c] = _lu_solve(LUt, piv, b)
+        if not _finite(dV):
+            return False, it, res, Q, pi, log_pi, BV, dQ, LUt, piv
+        for s in range(n):
+            for a in range(k):
+                row = s * k + a
+                for c in range(m):
+                    acc = 0.0
+                    for p in range(indptr[row], indptr[row + 1]):
+                        acc += data[p] * dV[indices[p], c]
+                    dQ[s, a, c] = Phi[s, a, c] + gamma * acc
+    return True, it, res, Q, pi, log_pi, BV, dQ, LUt, piv
+
+
+@njit(cache=True, nogil=True)
+def _q_of(indptr, indices, data, k, gamma, R, V, Q):
+    """``Q = R + γ P V`` into ``Q (n, k)``."""
+    n = Q.shape[0]
+    for s in range(n):
+        for a in range(k):
+            row = s * k + a
+            acc = 0.0
+            for p in range(indptr[row], indptr[row + 1]):
+                acc += data[p] * V[indices[p]]
+            Q[s, a] = R[s, a] + gamma * acc
+
+
+@njit(cache=True, nogil=True)
+def policy_iteration(indptr, indices, data, k, gamma, R, policy, max_iter):
+    """Hard planning (§8) by policy iteration from ``policy (n,)``, dense exact evaluations
+    ``(I − γ P_π) V = R_π``; :func:`irldc_core.planning.hard_q`'s rule: an action is replaced only by
+    one better beyond ``1e-10 · max(1, max_s |max_a Q|)`` (no cycling on ties), the greedy choice
+    the lowest index among the best. Returns ``(Q, policy, converged)``; ``converged`` is False
+    when ``max_iter`` improvements were not enough or an evaluation was singular."""
+    n = R.shape[0]
+    policy = policy.copy()
+    LUt = np.empty((n, n))
+    piv = np.empty(n, PIVOT_DTYPE)
+    Q = np.empty((n, k))
+    r = np.empty(n)
+    for _ in range(max_iter):
+        LUt[:, :] = 0.0
+        for s in range(n):
+            LUt[s, s] = 1.0
+            a = policy[s]
+            r[s] = R[s, a]
+            row = s * k + a
+            for p in range(indptr[row], indptr[row + 1]):
+                LUt[indices[p], s] -= gamma * data[p]
+        if _getrf(_KIND_DOUBLE, n, n, LUt.ctypes, n, piv.ctypes) != 0:
+            return Q, policy, False
+        V = _lu_solve(LUt, piv, r)
+        _q_of(indptr, indices, data, k, gamma, R, V, Q)
+        scale = 1.0
+        for s in range(n):
+            b = Q[s].max()
+            if abs(b) > scale:
+                scale = abs(b)
+        changed = False
+        for s in range(n):
+            b = Q[s].max()
+            if b > Q[s, policy[s]] + 1e-10 * scale:
+                policy[s] = np.argmax(Q[s])
+                changed = True
+        if not changed:
+            return Q, policy, True
+    return Q, policy, False
+
+
+@njit(cache=True, nogil=True)
+def policy_iteration_many(indptr, indices, data, k, gamma, R, start, max_iter):
+    """:func:`policy_iteration` for each reward ``R[j] (n, k)`` from the policy ``start[j]``;
+    returns ``(Q (J, n, k), converged (J,))``."""
+    J, n, _ = R.shape
+    Q = np.empty((J, n, k))
+    ok = np.empty(J, np.bool_)
+    for j in range(J):
+        Qj, _, done = policy_iteration(indptr, indices, data, k, gamma, R[j], start[j], max_iter)
+        Q[j] = Qj
+        ok[j] = done
+    return Q, ok
+
+
+@njit(cache=True, nogil=True)
+def query_value_iteration(indptr, indices, data, k, info, discount, V, ends, start, bound, max_iter):
+    """``U = I + γ_q P V``, ``V = max_a U`` with ``V(s) = Σ μ0 V`` at the states ``ends`` (n,) bool,
+    swept until ``max |ΔV| ≤ bound`` or ``max_iter`` sweeps (:func:`irldc_core.active.steer`);
+    returns ``(U, V)``."""
+    n = info.shape[0]
+    U = np.empty((n, k))
+    V = V.copy()
+    V_new = np.empty(n)
+    for _ in range(max_iter):
+        _q_of(indptr, indices, data, k, discount, info, V, U)
+        for s in range(n):
+            V_new[s] = U[s].max()
+        restart = 0.0
+        for s in range(n):
+            restart += start[s] * V_new[s]
+        change = 0.0
+        for s in range(n):
+            if ends[s]:
+                V_new[s] = restart
+            d = abs(V_new[s] - V[s])
+            if d > change:
+                change = d
+        V[:] = V_new
+        if change <= bound:
+            break
+    return U, V

@@ -225,10 +225,17 @@ def optimal_sets(mdp: TabularMDP, thetas, *, start=None, rtol=1e-8, max_iter=100
     if n > BATCHED_MAX_STATES:
         return _optimal_sets_by_value_iteration(mdp, R)
     J = len(thetas)
+    policy = R.argmax(axis=2) if start is None else np.tile(np.asarray(start, dtype=np.int64), (J, 1))
+    from . import _kernels               # numba: imported on first use, as planning imports it
+    if _kernels.COMPILED:               # planning.hard_q's policy iteration, compiled, draw by draw
+        P = mdp.P
+        Q, done = _kernels.policy_iteration_many(P.indptr, P.indices, P.data, k, float(mdp.gamma),
+                                                 np.ascontiguousarray(R), policy, int(max_iter))
+        if done.all():
+            return _ties(Q, rtol)
     Pd = mdp.dense_transitions()
     I_n = np.eye(n)
     rows = np.arange(n)
-    policy = R.argmax(axis=2) if start is None else np.tile(np.asarray(start, dtype=np.int64), (J, 1))
     Q = np.empty((J, n, k))
     todo = np.arange(J)                  # draws whose policy may still improve
     for _ in range(max_iter):
@@ -246,6 +253,11 @@ def optimal_sets(mdp: TabularMDP, thetas, *, start=None, rtol=1e-8, max_iter=100
         todo = todo[improve.any(axis=1)]
         if len(todo) == 0:
             break
+    return _ties(Q, rtol)
+
+
+def _ties(Q, rtol):
+    """Boolean ``(J, n, k)``: :func:`irldc_core.planning.optimal_action_sets` of each ``Q[j]``."""
     best = Q.max(axis=2, keepdims=True)
     scale = np.maximum(1.0, np.abs(Q).max(axis=(1, 2)))[:, None, None]
     return Q >= best - rtol * scale
@@ -342,6 +354,14 @@ def steer(mdp: TabularMDP, info, discount=QUERY_DISCOUNT, *, restart=None, tol=1
     V = np.zeros(n) if warm is None else warm
     scale = max(1.0, float(np.abs(info).max()))
     restart = None if restart is None or not np.any(restart) else np.asarray(restart, dtype=bool)
+    from . import _kernels
+    if _kernels.COMPILED:                # the same sweeps, compiled
+        P = mdp.P
+        ends = np.zeros(n, dtype=bool) if restart is None else restart
+        return _kernels.query_value_iteration(P.indptr, P.indices, P.data, k, np.ascontiguousarray(info, dtype=float),
+                                              float(discount), np.asarray(V, dtype=float), ends,
+                                              np.asarray(mdp.start, dtype=float), tol * scale * (1.0 - discount),
+                                              int(max_iter))
     for _ in range(max_iter):
         U = info + discount * (mdp.P @ V).reshape(n, k)
         V_new = U.max(axis=1)

@@ -177,6 +177,7 @@ def _newton_local(mdp, R, beta, V, tol, max_iter, solver=None, slack=NONMONOTONE
     fresh step is taken unless it leaves the residual above ``slack`` × the best seen
     (halved up to three times); if none qualifies, Newton is outside its basin.
     """
+    from . import _kernels
     Q, pi, log_pi, BV = _backup(mdp, R, V, beta)
     res = np.abs(V - BV).max()
     best = res
@@ -194,15 +195,13 @@ def _newton_local(mdp, R, beta, V, tol, max_iter, solver=None, slack=NONMONOTONE
         step = _safe_solve(solver, V - BV)
         accepted = False
         t = 1.0
-        while step is not None and t >= 1.0 / 8:
+        while step is not None and t >= _kernels.SHORTEST_STEP:
             V_n = V - t * step
             Q_n, pi_n, log_pi_n, BV_n = _backup(mdp, R, V_n, beta)
             res_n = np.abs(V_n - BV_n).max()
-            if not fresh:                       # chord step: must contract, else refactorise
-                accepted = res_n <= 0.5 * res
-                break
-            if np.isfinite(res_n) and res_n < slack * best:
-                accepted = True
+            verdict = _kernels.step_verdict(fresh, float(res_n), float(res), float(best), float(slack))
+            if verdict != 0:                    # a chord step is never halved: it contracts or is refactorised
+                accepted = verdict > 0
                 break
             t *= 0.5
         if not accepted:
@@ -230,7 +229,12 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
        progress; they run to the tolerance (at most ``MAX_SWEEPS``) and Newton polishes.
     ``max_iter`` caps the Newton steps; the reported ``iterations`` add the sweeps.
     """
+    from . import _kernels                # numba: imported on first use, as the sweeps import it
     n, k = R.shape
+    if n <= DENSE_MAX_STATES and _kernels.COMPILED:
+        sol = _newton_compiled(mdp, R, beta, V0, factor, tol, min(max_iter, NEWTON_TRIES), jacobian)
+        if sol is not None:
+            return sol
     V = np.zeros(n) if V0 is None else V0.copy()
     solver = None if factor is None or factor.dense else factor
     sweeps = 0
@@ -258,6 +262,41 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
         dQ = Phi + mdp.gamma * (mdp.P @ dV).reshape(n, k, -1)
     return SoftSolution(out.Q, dQ, out.pi, out.log_pi, out.BV, iterations + sweeps, out.converged,
                         float(out.residual), solver)
+
+
+class DenseFactors(NamedTuple):
+    """LU factors of ``J = I − γ W P`` at a solution of the compiled dense solver (LAPACK's
+    column-major ``getrf`` output, held transposed in C order, and its pivots), kept by its
+    :class:`SoftSolution` for the next warm start's chord steps."""
+
+    mdp: TabularMDP
+    lu: np.ndarray
+    piv: np.ndarray
+    dense: bool = True
+
+
+def _newton_compiled(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
+    """Step 2 of :func:`_newton` for a dense map in one compiled call
+    (:func:`irldc_core._kernels.newton_dense`): the same guarded Newton and chord steps as
+    :func:`_newton_local`, where the chord steps may also use the warm start's factors
+    (:class:`DenseFactors`), and ``dV`` from a fresh factorisation at the solution. ``None`` when
+    it does not converge; the caller's general path then runs from the start."""
+    from . import _kernels
+    P = mdp.P
+    n = R.shape[0]
+    V = np.zeros(n) if V0 is None else V0
+    if isinstance(factor, DenseFactors) and factor.lu.shape == (n, n):
+        lu, piv = factor.lu, factor.piv
+    else:
+        lu, piv = np.empty((0, 0)), np.empty(0, dtype=_kernels.PIVOT_DTYPE)
+    done, it, res, Q, pi, log_pi, BV, dQ, lu, piv = _kernels.newton_dense(
+        P.indptr, P.indices, P.data, R.shape[1], float(mdp.gamma), beta, np.ascontiguousarray(R, dtype=float),
+        np.ascontiguousarray(V, dtype=float), lu, piv, float(tol), int(max_iter), NONMONOTONE, mdp.features,
+        bool(jacobian))
+    if not done:
+        return None
+    return SoftSolution(Q, dQ if jacobian else None, pi, log_pi, BV, int(it), True, float(res),
+                        DenseFactors(mdp, lu, piv) if jacobian and lu.shape == (n, n) else None)
 
 
 def _anderson_sweeps(mdp, R, beta, V, until, max_iter, memory=6):
@@ -405,9 +444,16 @@ def hard_q(mdp: TabularMDP, R, *, max_iter=200):
 
     Returns ``(Q, policy)`` with ``policy (n,)`` the greedy action (lowest index on ties).
     """
+    from . import _kernels
     R = np.asarray(R, dtype=float)
     n, k = R.shape
     policy = R.argmax(axis=1)
+    if n <= DENSE_MAX_STATES and _kernels.COMPILED:     # the same iteration, compiled
+        P = mdp.P
+        Q, policy, done = _kernels.policy_iteration(P.indptr, P.indices, P.data, k, float(mdp.gamma),
+                                                    np.ascontiguousarray(R), policy, int(max_iter))
+        if done:
+            return Q, policy
     for _ in range(max_iter):
         V = policy_evaluation(mdp, R, policy)
         Q = R + mdp.gamma * (mdp.P @ V).reshape(n, k)
