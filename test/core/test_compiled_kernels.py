@@ -55,6 +55,11 @@ def test_a_warm_start_reuses_the_factors_and_ends_at_the_cold_solution():
     theta = rng.normal(size=3)
     prev = planning.soft_solve(mdp, theta, 5.0)
     step = theta + 1e-3 * rng.normal(size=3)
+    lu, piv = prev.factor.lu.copy(), prev.factor.piv.copy()
+    far = planning.soft_solve(mdp, -3 * theta, 5.0, warm=prev)       # its chord steps fail: refactorised
+    assert far.converged and far.factor.lu is not prev.factor.lu
+    np.testing.assert_array_equal(prev.factor.lu, lu)                  # the warm start's factors untouched
+    np.testing.assert_array_equal(prev.factor.piv, piv)
     warm = planning.soft_solve(mdp, step, 5.0, warm=prev)
     cold = planning.soft_solve(mdp, step, 5.0)
     assert warm.converged and warm.iterations <= cold.iterations

@@ -237,7 +237,8 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
     for none); they serve chord steps ``V ← V − J_old⁻¹ F(V)`` while each halves the residual;
     otherwise ``J`` is factorised at the current point and the step halved (up to three times)
     until the residual is finite and below ``slack`` × the best seen. ``dV`` takes a fresh
-    factorisation at the solution, as the dense Python path does.
+    factorisation at the solution, as the dense Python path does. The warm factors are never
+    written to (a solution may be the warm start of several solves, e.g. a Hessian's columns).
 
     Returns ``(converged, iterations, residual, Q, pi, log_pi, BV, dQ, LUt, piv)`` with the last
     factors (for the next warm start). ``converged`` is False when a step fails or ``max_iter``
@@ -251,8 +252,7 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
     Qn, pin, log_pin, BVn = np.empty((n, k)), np.empty((n, k)), np.empty((n, k)), np.empty(n)
     dQ = np.empty((n, k, m if jacobian else 0))
     have = LUt.shape[0] == n
-    if not have:
-        LUt, piv = np.empty((n, n)), np.empty(n, piv.dtype)
+    own = False                                     # the warm factors are read, never overwritten
     fresh = False
     res, size = _soft_backup(indptr, indices, data, k, gamma, beta, R, V, Q, pi, log_pi, BV)
     best = res
@@ -261,6 +261,8 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
         if it >= max_iter:
             return False, it, res, Q, pi, log_pi, BV, dQ, LUt, piv
         if not have:
+            if not own:
+                LUt, piv, own = np.empty((n, n)), np.empty(n, piv.dtype), True
             ok, _ = _factor_jacobian(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv)
             if not ok:
                 return False, it, res, Q, pi, log_pi, BV, dQ, LUt[:0, :0], piv
@@ -288,6 +290,8 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
         best = min(best, res)
         fresh = False
     if jacobian:
+        if not own:
+            LUt, piv, own = np.empty((n, n)), np.empty(n, piv.dtype), True
         ok, W = _factor_jacobian(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv)
         if not ok:
             return False, it, res, Q, pi, log_pi, BV, dQ, LUt[:0, :0], piv
