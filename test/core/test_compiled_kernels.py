@@ -96,13 +96,65 @@ def test_a_fit_is_the_same_either_way(python_path):
     assert fast.best_start == slow.best_start
 
 
+def test_the_warm_factors_serve_chord_steps(python_path):
+    """Called directly, the kernel says how many factorisations it made: near the warm solution only
+    the one for dV; without warm factors at least one more for the Newton steps."""
+    mdp, rng = random_mdp(80, 4, 3, 11)
+    theta = rng.normal(size=3)
+    prev = planning.soft_solve(mdp, theta, 5.0)
+    P, R = mdp.P, np.ascontiguousarray(mdp.reward(theta + 1e-4 * rng.normal(size=3)))
+    none = (np.empty((0, 0)), np.empty(0, dtype=_kernels.PIVOT_DTYPE))
+    runs = {}
+    for name, (lu, piv) in (("warm", (prev.factor.lu, prev.factor.piv)), ("none", none)):
+        out = _kernels.newton_dense(P.indptr, P.indices, P.data, mdp.n_actions, mdp.gamma, 5.0, R, prev.V, lu, piv,
+                                    1e-10, 40, planning.NONMONOTONE, mdp.features, True)
+        assert out[0], name
+        runs[name] = out
+    assert runs["warm"][-1] == 1 and runs["none"][-1] >= 2
+    np.testing.assert_allclose(runs["warm"][3], runs["none"][3], rtol=0, atol=1e-9 * max(1.0, np.abs(prev.Q).max()))
+
+
+def chain(n=300, gamma=0.99):
+    """A corridor: action 1 steps right, 0 left; reward only at the far end (policy iteration from the
+    immediate reward's argmax needs about n improvements)."""
+    from irldc_core import TabularMDP
+    T = np.zeros((n, 2, n))
+    for s in range(n):
+        T[s, 0, max(s - 1, 0)] = 1.0
+        T[s, 1, min(s + 1, n - 1)] = 1.0
+    phi = np.zeros((n, 2, 1))
+    phi[n - 1, :, 0] = 1.0
+    return TabularMDP(T, phi, gamma, np.full(n, 1.0 / n))
+
+
+def test_policy_iteration_at_its_cap_warns_and_ends_where_the_python_loop_ends(python_path):
+    from irldc_core import ConvergenceWarning
+    mdp = chain()
+    R = mdp.reward(np.ones(1))
+    for cap in (3, 200):
+        with pytest.warns(ConvergenceWarning, match="cap"):
+            Q, policy = planning.hard_q(mdp, R, max_iter=cap)
+        with pytest.warns(ConvergenceWarning, match="cap"):
+            Q0, policy0 = python_path(planning.hard_q, mdp, R, max_iter=cap)
+        np.testing.assert_array_equal(policy, policy0)
+        np.testing.assert_allclose(Q, Q0, rtol=0, atol=1e-9 * max(1.0, np.abs(Q0).max()))
+    Q, policy = planning.hard_q(mdp, R, max_iter=400)
+    assert (policy[:-1] == 1).all()
+    with pytest.raises(ValueError, match="max_iter"):
+        planning.hard_q(mdp, R, max_iter=0)
+
+
 @pytest.mark.parametrize("world", range(3))
 def test_compiled_policy_iteration_gives_hard_q_of_the_python_loop(world, python_path):
     w = worlds()[world]
     mdp = w.mdp if isinstance(w, GridWorld) else w
     rng = np.random.default_rng(10 + world)
+    P = mdp.P
     for _ in range(5):
         R = mdp.reward(rng.normal(size=mdp.n_features))
+        _, _, done = _kernels.policy_iteration(P.indptr, P.indices, P.data, mdp.n_actions, mdp.gamma,
+                                               np.ascontiguousarray(R), R.argmax(axis=1), 200)
+        assert done                      # the compiled loop itself converged (not the fallback)
         Q, policy = planning.hard_q(mdp, R)
         Q0, policy0 = python_path(planning.hard_q, mdp, R)
         np.testing.assert_array_equal(policy, policy0)
@@ -115,6 +167,14 @@ def test_compiled_optimal_sets_of_the_draws_match_the_batched_numpy_ones(python_
     rng = np.random.default_rng(2)
     thetas = world.true_theta + 0.5 * rng.normal(size=(24, world.mdp.n_features))
     start = planning.hard_q(world.mdp, world.mdp.reward(world.true_theta))[1]
+    P = world.mdp.P
+    R = np.einsum("sam,jm->jsa", world.mdp.features, thetas)
+    _, done = _kernels.policy_iteration_many(P.indptr, P.indices, P.data, world.n_actions, world.mdp.gamma, R,
+                                             np.tile(start, (len(thetas), 1)), 100)
+    assert done.all()                    # the compiled loop itself converged (not the fallback)
+    for bad in (np.full(world.n_states, world.n_actions), start[:-1], start.astype(float)):
+        with pytest.raises(ValueError, match="start"):
+            active.optimal_sets(world.mdp, thetas, start=bad)
     for kwargs in ({}, {"start": start}):
         fast = active.optimal_sets(world.mdp, thetas, **kwargs)
         slow = python_path(active.optimal_sets, world.mdp, thetas, **kwargs)
@@ -136,3 +196,23 @@ def test_compiled_steering_sweeps_match_the_numpy_ones(discount, python_path):
         U0, V0 = python_path(active.steer, world.mdp, info, discount, restart=restart)
         np.testing.assert_allclose(U, U0, rtol=0, atol=1e-12)
         np.testing.assert_allclose(V, V0, rtol=0, atol=1e-12)
+        warm = rng.random(world.n_states)             # from a warm V, to the same fixed point
+        U1, V1 = active.steer(world.mdp, info, discount, restart=restart, warm=warm)
+        U2, V2 = python_path(active.steer, world.mdp, info, discount, restart=restart, warm=warm)
+        np.testing.assert_allclose(U1, U2, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(V1, V0, rtol=0, atol=1e-4)
+
+
+def test_steering_never_calls_a_nan_converged_and_refuses_bad_shapes(python_path):
+    world = GridWorld()
+    info = np.zeros((world.n_states, world.n_actions))
+    info[5, 1] = np.nan
+    U, V = active.steer(world.mdp, info, 0.8, max_iter=50)
+    U0, V0 = python_path(active.steer, world.mdp, info, 0.8, max_iter=50)
+    np.testing.assert_array_equal(np.isnan(U), np.isnan(U0))
+    assert np.isnan(V).sum() == np.isnan(V0).sum() > 1
+    for bad in ({"max_iter": 0}, {"restart": np.ones(3, dtype=bool)}, {"warm": np.zeros(3)}):
+        with pytest.raises(ValueError):
+            active.steer(world.mdp, np.zeros((world.n_states, world.n_actions)), 0.8, **bad)
+    with pytest.raises(ValueError, match="info"):
+        active.steer(world.mdp, np.zeros((3, world.n_actions)), 0.8)

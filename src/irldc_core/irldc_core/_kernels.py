@@ -9,7 +9,7 @@ must read and write.
 
 :func:`newton_dense` is :func:`irldc_core.planning._newton_local` for maps small
 enough for a dense Jacobian, in one compiled call: the backup, the factorisation
-of ``J = I − γ W P`` (LAPACK, through numba's ``np.linalg.solve``) and the guarded
+of ``J = I − γ W P`` (LAPACK ``getrf`` through numba's own binding) and the guarded
 step, then the Jacobian solve for ``dV``. On the 10 × 10 grid the Python version
 spends most of a solve in per-call overhead of numpy and scipy (about 3 ms a
 solve, of which the LU itself is a tenth), which is what this removes.
@@ -152,6 +152,7 @@ def _soft_backup(indptr, indices, data, k, gamma, beta, R, V, Q, pi, log_pi, BV)
     return res, size
 
 
+# Compile-time constants of the compiled kernels (numba freezes globals; change them here, not at run time).
 SHORTEST_STEP = 1.0 / 8    # a fresh Newton step is halved at most three times
 CHORD_CONTRACTION = 0.5    # a chord step (stale factors) must shrink the residual at least this much
 
@@ -240,8 +241,8 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
     factorisation at the solution, as the dense Python path does. The warm factors are never
     written to (a solution may be the warm start of several solves, e.g. a Hessian's columns).
 
-    Returns ``(converged, iterations, residual, Q, pi, log_pi, BV, dQ, LUt, piv)`` with the last
-    factors (for the next warm start). ``converged`` is False when a step fails or ``max_iter``
+    Returns ``(converged, iterations, residual, Q, pi, log_pi, BV, dQ, LUt, piv, factorisations)``
+    with the last factors (for the next warm start) and the number of factorisations made. ``converged`` is False when a step fails or ``max_iter``
     steps do not reach ``tol · max(1, |BV|)``: the caller then runs the general solver of
     :mod:`irldc_core.planning` from the start.
     """
@@ -253,19 +254,21 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
     dQ = np.empty((n, k, m if jacobian else 0))
     have = LUt.shape[0] == n
     own = False                                     # the warm factors are read, never overwritten
+    made = 0                                        # factorisations in this call
     fresh = False
     res, size = _soft_backup(indptr, indices, data, k, gamma, beta, R, V, Q, pi, log_pi, BV)
     best = res
     it = 0
     while not res <= tol * max(1.0, size):
         if it >= max_iter:
-            return False, it, res, Q, pi, log_pi, BV, dQ, LUt, piv
+            return False, it, res, Q, pi, log_pi, BV, dQ, LUt, piv, made
         if not have:
             if not own:
                 LUt, piv, own = np.empty((n, n)), np.empty(n, piv.dtype), True
             ok, _ = _factor_jacobian(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv)
+            made += 1
             if not ok:
-                return False, it, res, Q, pi, log_pi, BV, dQ, LUt[:0, :0], piv
+                return False, it, res, Q, pi, log_pi, BV, dQ, LUt[:0, :0], piv, made
             have, fresh = True, True
         step = _lu_solve(LUt, piv, V - BV)
         accepted = False
@@ -281,7 +284,7 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
                 t *= 0.5
         if not accepted:
             if fresh:
-                return False, it, res, Q, pi, log_pi, BV, dQ, LUt, piv
+                return False, it, res, Q, pi, log_pi, BV, dQ, LUt, piv, made
             have = False                            # stale factors: retry with fresh ones
             continue
         it += 1
@@ -293,8 +296,9 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
         if not own:
             LUt, piv, own = np.empty((n, n)), np.empty(n, piv.dtype), True
         ok, W = _factor_jacobian(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv)
+        made += 1
         if not ok:
-            return False, it, res, Q, pi, log_pi, BV, dQ, LUt[:0, :0], piv
+            return False, it, res, Q, pi, log_pi, BV, dQ, LUt[:0, :0], piv, made
         dV = np.empty((n, m))
         b = np.empty(n)
         for c in range(m):
@@ -305,7 +309,7 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
                 b[s] = acc
             dV[:, c] = _lu_solve(LUt, piv, b)
         if not _finite(dV):
-            return False, it, res, Q, pi, log_pi, BV, dQ, LUt, piv
+            return False, it, res, Q, pi, log_pi, BV, dQ, LUt, piv, made
         for s in range(n):
             for a in range(k):
                 row = s * k + a
@@ -314,7 +318,7 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
                     for p in range(indptr[row], indptr[row + 1]):
                         acc += data[p] * dV[indices[p], c]
                     dQ[s, a, c] = Phi[s, a, c] + gamma * acc
-    return True, it, res, Q, pi, log_pi, BV, dQ, LUt, piv
+    return True, it, res, Q, pi, log_pi, BV, dQ, LUt, piv, made
 
 
 @njit(cache=True, nogil=True)
@@ -407,7 +411,7 @@ def query_value_iteration(indptr, indices, data, k, info, discount, V, ends, sta
             if ends[s]:
                 V_new[s] = restart
             d = abs(V_new[s] - V[s])
-            if d > change:
+            if d > change or d != d:        # NaN never converges, as numpy's max propagates it
                 change = d
         V[:] = V_new
         if change <= bound:

@@ -225,7 +225,11 @@ def optimal_sets(mdp: TabularMDP, thetas, *, start=None, rtol=1e-8, max_iter=100
     if n > BATCHED_MAX_STATES:
         return _optimal_sets_by_value_iteration(mdp, R)
     J = len(thetas)
-    policy = R.argmax(axis=2) if start is None else np.tile(np.asarray(start, dtype=np.int64), (J, 1))
+    if start is not None:
+        start = np.asarray(start)
+        if start.shape != (n,) or not np.issubdtype(start.dtype, np.integer) or start.min() < 0 or start.max() >= k:
+            raise ValueError(f"start: expected {n} action indices in [0, {k}), got {start!r}")
+    policy = R.argmax(axis=2) if start is None else np.tile(start.astype(np.int64), (J, 1))
     from . import _kernels               # numba: imported on first use, as planning imports it
     if _kernels.COMPILED:               # planning.hard_q's policy iteration, compiled, draw by draw
         P = mdp.P
@@ -246,7 +250,7 @@ def optimal_sets(mdp: TabularMDP, thetas, *, start=None, rtol=1e-8, max_iter=100
         Qt = R[todo] + mdp.gamma * (mdp.P @ V.T).T.reshape(len(todo), n, k)
         Q[todo] = Qt
         best = Qt.max(axis=2)
-        scale = np.maximum(1.0, np.abs(Qt).max(axis=(1, 2)))[:, None]
+        scale = np.maximum(1.0, np.abs(best).max(axis=1))[:, None]     # planning.hard_q's rule
         current = np.take_along_axis(Qt, pol[..., None], axis=2)[..., 0]
         improve = best > current + 1e-10 * scale
         policy[todo] = np.where(improve, Qt.argmax(axis=2), pol)
@@ -349,11 +353,19 @@ def steer(mdp: TabularMDP, info, discount=QUERY_DISCOUNT, *, restart=None, tol=1
     ``μ0``; their value is the start distribution's, ``V(s) = Σ μ0(s') V(s')``.
     """
     n, k = info.shape
+    if (n, k) != (mdp.n_states, mdp.n_actions):
+        raise ValueError(f"info: expected shape ({mdp.n_states}, {mdp.n_actions}), got {info.shape}")
+    if int(max_iter) < 1:
+        raise ValueError(f"max_iter: must be ≥ 1, got {max_iter}")
     if discount == 0:
         return info.copy(), info.max(axis=1)
     V = np.zeros(n) if warm is None else warm
     scale = max(1.0, float(np.abs(info).max()))
     restart = None if restart is None or not np.any(restart) else np.asarray(restart, dtype=bool)
+    if restart is not None and restart.shape != (n,):
+        raise ValueError(f"restart: expected {n} booleans, got shape {restart.shape}")
+    if warm is not None and np.shape(warm) != (n,):
+        raise ValueError(f"warm: expected {n} values, got shape {np.shape(warm)}")
     from . import _kernels
     if _kernels.COMPILED:                # the same sweeps, compiled
         P = mdp.P

@@ -296,7 +296,7 @@ def _newton_compiled(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
         lu, piv = factor.lu, factor.piv
     else:
         lu, piv = np.empty((0, 0)), np.empty(0, dtype=_kernels.PIVOT_DTYPE)
-    done, it, res, Q, pi, log_pi, BV, dQ, lu, piv = _kernels.newton_dense(
+    done, it, res, Q, pi, log_pi, BV, dQ, lu, piv, _ = _kernels.newton_dense(
         P.indptr, P.indices, P.data, R.shape[1], float(mdp.gamma), beta, np.ascontiguousarray(R, dtype=float),
         np.ascontiguousarray(V, dtype=float), lu, piv, float(tol), int(max_iter), NONMONOTONE, mdp.features,
         bool(jacobian))
@@ -454,14 +454,18 @@ def hard_q(mdp: TabularMDP, R, *, max_iter=200):
     from . import _kernels
     R = np.asarray(R, dtype=float)
     n, k = R.shape
+    if R.shape != (mdp.n_states, mdp.n_actions):
+        raise ValueError(f"R: expected shape ({mdp.n_states}, {mdp.n_actions}), got {R.shape}")
+    if int(max_iter) < 1:
+        raise ValueError(f"max_iter: must be ≥ 1, got {max_iter}")
     policy = R.argmax(axis=1)
     if n <= DENSE_MAX_STATES and _kernels.COMPILED:     # the same iteration, compiled
         P = mdp.P
-        Q, policy, done = _kernels.policy_iteration(P.indptr, P.indices, P.data, k, float(mdp.gamma),
-                                                    np.ascontiguousarray(R), policy, int(max_iter))
+        Q, pol, done = _kernels.policy_iteration(P.indptr, P.indices, P.data, k, float(mdp.gamma),
+                                                 np.ascontiguousarray(R), policy, int(max_iter))
         if done:
-            return Q, policy
-    for _ in range(max_iter):
+            return Q, pol
+    for _ in range(max_iter):                           # from the start: the compiled call gave up
         V = policy_evaluation(mdp, R, policy)
         Q = R + mdp.gamma * (mdp.P @ V).reshape(n, k)
         best = Q.max(axis=1)
