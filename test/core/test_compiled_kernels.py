@@ -216,3 +216,14 @@ def test_steering_never_calls_a_nan_converged_and_refuses_bad_shapes(python_path
             active.steer(world.mdp, np.zeros((world.n_states, world.n_actions)), 0.8, **bad)
     with pytest.raises(ValueError, match="info"):
         active.steer(world.mdp, np.zeros((3, world.n_actions)), 0.8)
+
+
+def test_warm_up_compiles_every_kernel_a_session_uses_and_says_so():
+    """``./project setup`` runs ``python -m irldc_core.warm_up``; afterwards a session's first fit
+    loads the kernels from numba's cache instead of compiling them."""
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-m", "irldc_core.warm_up"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    (line,) = proc.stdout.splitlines()
+    assert line.startswith("irldc_core.warm_up: kernels compiled and cached in ")
