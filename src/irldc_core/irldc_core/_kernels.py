@@ -201,6 +201,17 @@ def _factor_jacobian(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv)
 
 
 @njit(cache=True, nogil=True)
+def _fresh_factors(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv, own):
+    """:func:`_factor_jacobian` into arrays of this call's own (allocated on first need, so the
+    warm start's factors are never overwritten); returns ``(ok, W, LUt, piv)``."""
+    if not own:
+        n = Q.shape[0]
+        LUt, piv = np.empty((n, n)), np.empty(n, piv.dtype)
+    ok, W = _factor_jacobian(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv)
+    return ok, W, LUt, piv
+
+
+@njit(cache=True, nogil=True)
 def _lu_solve(LUt, piv, b):
     """``x = J⁻¹ b`` (``b`` (n,)) from the factors of :func:`_factor_jacobian`: LAPACK's row
     interchanges, then the unit-lower and the upper triangle by columns (contiguous in ``LUt``)."""
@@ -263,9 +274,8 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
         if it >= max_iter:
             return False, it, res, Q, pi, log_pi, BV, dQ, LUt, piv, made
         if not have:
-            if not own:
-                LUt, piv, own = np.empty((n, n)), np.empty(n, piv.dtype), True
-            ok, _ = _factor_jacobian(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv)
+            ok, _, LUt, piv = _fresh_factors(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv, own)
+            own = True
             made += 1
             if not ok:
                 return False, it, res, Q, pi, log_pi, BV, dQ, LUt[:0, :0], piv, made
@@ -293,9 +303,8 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
         best = min(best, res)
         fresh = False
     if jacobian:
-        if not own:
-            LUt, piv, own = np.empty((n, n)), np.empty(n, piv.dtype), True
-        ok, W = _factor_jacobian(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv)
+        ok, W, LUt, piv = _fresh_factors(indptr, indices, data, k, gamma, beta, Q, pi, BV, LUt, piv, own)
+        own = True
         made += 1
         if not ok:
             return False, it, res, Q, pi, log_pi, BV, dQ, LUt[:0, :0], piv, made
@@ -347,6 +356,7 @@ def policy_iteration(indptr, indices, data, k, gamma, R, policy, max_iter):
     piv = np.empty(n, PIVOT_DTYPE)
     Q = np.empty((n, k))
     r = np.empty(n)
+    best = np.empty(n)
     for _ in range(max_iter):
         LUt[:, :] = 0.0
         for s in range(n):
@@ -362,13 +372,12 @@ def policy_iteration(indptr, indices, data, k, gamma, R, policy, max_iter):
         _q_of(indptr, indices, data, k, gamma, R, V, Q)
         scale = 1.0
         for s in range(n):
-            b = Q[s].max()
-            if abs(b) > scale:
-                scale = abs(b)
+            best[s] = Q[s].max()
+            if abs(best[s]) > scale:
+                scale = abs(best[s])
         changed = False
         for s in range(n):
-            b = Q[s].max()
-            if b > Q[s, policy[s]] + 1e-10 * scale:
+            if best[s] > Q[s, policy[s]] + 1e-10 * scale:
                 policy[s] = np.argmax(Q[s])
                 changed = True
         if not changed:

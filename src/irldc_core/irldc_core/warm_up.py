@@ -28,7 +28,6 @@ def main() -> int:
     cold = soft_solve(mdp, theta, 5.0)
     soft_solve(mdp, theta * 1.01, 5.0, warm=cold)
     soft_solve(mdp, theta, 5.0, jacobian=False)
-    hard_q(mdp, mdp.reward(theta))
     start = hard_q(mdp, mdp.reward(theta))[1]
     draws = np.tile(theta, (2, 1))
     active.optimal_sets(mdp, draws)
