@@ -178,6 +178,103 @@ def test_laplace_posterior_on_the_chain_splits_x_from_y_and_steers_there():
     assert table is q.table and q.observe([[1, 0, 1]]) is table     # seen critiques are not counted twice
 
 
+def binary_entropy_of(p):
+    return float(-(p * np.log2(p) + (1 - p) * np.log2(1 - p)))
+
+
+def chain_with_a_flipped_good():
+    """The chain's demonstrations as pairs — at M always → X (state 2, the better cell) — and one
+    "good" for M → Y (a teacher's mistake): §5 enhances all 20 pairs at M to → Y."""
+    pairs = np.array([[0, 0]] * 20 + [[0, 1]] * 2 + [[0, 2]] + [[1, 0]] * 20 + [[1, 2]])
+    return pairs, np.array([[1, 1, 1]])
+
+
+def test_a_flipped_good_that_decides_many_pairs_is_doubted_by_epsilon():
+    """Step 6 of irldc_core.active on the chain: refitted without its one critique, M goes back to
+    → X, so M is doubted with δ = ε; a critique there is worth more than without the doubt, and
+    the running batch's answers move δ by Bayes (a "bad" for → Y: to ½; a "good": to ε²/(ε² + (1−ε)²))."""
+    from irldc_core.feedback import mlirldc
+    mdp = chain()
+    pairs, crit = chain_with_a_flipped_good()
+    eps = 0.1
+    fit = mlirldc(mdp, pairs, crit, BETA, eps, restarts=0)
+    sets = optimal_action_sets(hard_q(mdp, mdp.reward(fit.theta))[0])
+    assert sets[1].tolist() == [False, True, False]                   # the fit follows the mistaken "good"
+    d = active.doubts(mdp, pairs, crit, BETA, fit.theta, epsilon=eps)
+    assert d.states.tolist() == [1]
+    assert d.alternative[0].tolist() == [True, False, False] and d.estimate[0].tolist() == [False, True, False]
+    refit = hard_q(mdp, mdp.reward(d.thetas[0]))[1]
+    assert refit[1] == 0                                              # θ₋ₛ: back to the demonstrations
+    delta = lambda q: 1.0 / (1.0 + np.exp(-q.doubt.log_odds[0]))
+    q = active.for_data(mdp, pairs, crit, BETA, fit.theta, epsilon=eps, rng=2, samples=200, discount=0.0)
+    plain = active.for_data(mdp, pairs, crit, BETA, fit.theta, epsilon=eps, rng=2, samples=200, discount=0.0,
+                            leverage=None)
+    assert plain.doubt is None and delta(q) == pytest.approx(eps)
+    np.testing.assert_allclose(q.share[1], (1 - eps) * plain.share[1] + eps * np.array([1.0, 0, 0]))
+    np.testing.assert_allclose(q.info, active.information_gain(q.share, eps, active.BAD_WEIGHT))   # reach 0
+    # Under a posterior sure of → Y (the saturated softmax leaves the Laplace draws broad here), the
+    # doubt alone makes M worth asking: both answers at M now tell the hypotheses apart.
+    sure = active.gaussian(fit.theta, 1e-8 * np.eye(4))
+    blind = active.QueryTable(mdp, sure, epsilon=eps, rng=2, samples=50, discount=0.0)
+    doubting = active.QueryTable(mdp, sure, epsilon=eps, rng=2, samples=50, discount=0.0, doubt=d)
+    assert blind.info[1].max() < 1e-9
+    np.testing.assert_allclose(doubting.share[1], [eps, 1 - eps, 0.0])
+    want = binary_entropy_of(eps + (1 - 2 * eps) * (1 - eps)) - binary_entropy_of(eps)     # BALD, q = 1 − ε
+    bald = active.QueryTable(mdp, sure, epsilon=eps, rng=2, samples=50, discount=0.0, doubt=d, bad_weight=1.0)
+    np.testing.assert_allclose(bald.info[1, :2], want)
+    assert doubting.info[1, 0] > 0.05 and doubting.info[1, 1] > 0.05
+    np.testing.assert_array_equal(doubting.info[[0, 2, 3, 4]], blind.info[[0, 2, 3, 4]])
+    q.observe([[1, 1, -1]])
+    assert delta(q) == pytest.approx(0.5)
+    q.observe([[1, 1, -1], [1, 1, 1], [1, 1, 1]])                      # two more "good"s for → Y
+    assert delta(q) == pytest.approx(eps ** 2 / (eps ** 2 + (1 - eps) ** 2))
+    # Leverage: a state whose critiques move less than LEVERAGE pairs of weight is not refitted.
+    assert active.doubts(mdp, pairs, crit, BETA, fit.theta, epsilon=eps, leverage=100.0) is None
+
+
+def test_nothing_is_doubted_when_the_teacher_does_not_err():
+    """ε = 0: step 6 is off, and the query table is exactly the one without it."""
+    from irldc_core.feedback import mlirldc
+    mdp = chain()
+    pairs, crit = chain_with_a_flipped_good()
+    fit = mlirldc(mdp, pairs, crit, BETA, 0.0, restarts=0)
+    assert active.doubts(mdp, pairs, crit, BETA, fit.theta, epsilon=0.0) is None
+    a = active.for_data(mdp, pairs, crit, BETA, fit.theta, rng=3)
+    b = active.for_data(mdp, pairs, crit, BETA, fit.theta, rng=3, leverage=None)
+    np.testing.assert_array_equal(a.table, b.table)
+
+
+def test_doubt_log_odds_multiply_the_answers_likelihoods():
+    """``log Λ⁻ − log Λ⁺`` against the product of P(f | O) over each state's critiques, by hand."""
+    rng = np.random.default_rng(5)
+    k, eps = 4, 0.2
+    states = np.array([3, 7, 9])
+    alt, est = rng.random((3, k)) < 0.4, rng.random((3, k)) < 0.4
+    crit = np.column_stack([rng.choice([3, 7, 9, 1], 40), rng.integers(k, size=40), rng.choice([-1, 1], 40)])
+    got = active.doubt_log_odds(crit, states, alt, est, eps)
+
+    def lik(O, a, f):
+        p_good = 1 - eps if O[a] else eps
+        return p_good if f > 0 else 1 - p_good
+    for i, s in enumerate(states):
+        here = crit[crit[:, 0] == s]
+        want = sum(np.log(lik(alt[i], a, f)) - np.log(lik(est[i], a, f)) for _, a, f in here)
+        assert got[i] == pytest.approx(want, abs=1e-12)
+
+
+def test_a_mistaken_good_that_collapsed_an_active_run_is_asked_again_at_once():
+    """The feedback-error study's active ε = 0.1 arm, seed 0, repetition 60: after 80 critiques one
+    flipped "good" at a state with 24 demonstration pairs has taken the fit to about 0 (the draws
+    all agree with it). Without step 6 the run stayed there until past 180 critiques; with it the
+    learner asks there again in the next batch and is back at teacher level after 90."""
+    from irldc_core.experiments import STUDIES
+    from irldc_core.experiments.grid import run_grid_task
+    task = [t for t in STUDIES["feedback-error"].tasks(61, 0, 100) if t.method == "IRLDC, active, ε = 0.1"][60]
+    curve = {r.critiques: r.normalised for r in run_grid_task(task)}
+    assert curve[70] > 0.98 and curve[80] < 0.1          # the collapse this test is about still happens
+    assert curve[90] > 0.98 and curve[100] > 0.98
+
+
 def test_query_tables_are_deterministic_for_a_seed(grid_problem):
     g, C, fit = grid_problem
     a = active.query_table(g.mdp, C, BETA, fit.theta, warm=fit.solution, rng=11)

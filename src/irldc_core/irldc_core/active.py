@@ -107,8 +107,39 @@ are refreshed after every critique of the batch.
    ask under this posterior. A reader holding only ``U`` (the learner node,
    from ``irldc/query``) recovers ``I_w`` with :func:`information_from_table`.
 
-:class:`QueryTable` holds steps 1–2 for one estimate and returns the ``(n, k)``
-table ``U`` for the critiques received since (a lookup when none arrived).
+6. **Doubting a critique that decides a state** (:func:`doubts`). In §5 the
+   critiques of a state decide the action of every pair there (enhancement),
+   so one answer — wrong with probability ε — can override many demonstrated
+   pairs, and the draws, all fitted to it, agree with it: the learner never
+   asks there again. (Measured: repetition 60 of the feedback-error study's
+   active ε = 0.1 arm, seed 0. One flipped "good" at a state with 24
+   demonstration pairs took the fit from 1.000 to 0.006, and the run stayed
+   near 0 for the next 100 critiques.) For each critiqued state ``s`` whose
+   critiques move at least :data:`LEVERAGE` pairs of §5 weight,
+   ``ℓ_s = Σ_a |C₋ₛ[s, a] − C[s, a]|`` (``C₋ₛ``: the table without the critiques
+   at ``s``; other rows are unchanged, ``π_T`` being per state), the estimate
+   is refitted without them, warm from ``θ̂`` (one local fit, no restarts):
+   ``θ₋ₛ``; at most :data:`DOUBT_REFITS` states per estimate, largest ``ℓ_s``
+   first (at ε = 0.1 an active run has about 14 such states, 28 at most, over
+   3 repetitions of 300 critiques; the collapse above had ``ℓ_s`` ≈ 30). A one-step (influence-function) estimate ``θ̂ + H⁻¹∇J₋ₛ(θ̂)`` is not
+   enough: in the case above it stays at the collapsed action, while the
+   refit returns to the demonstrated one and to a score of 1.000. Where the
+   optimal actions ``O⁻`` of ``θ₋ₛ`` at ``s`` share none with the estimate's
+   ``O⁺``, two hypotheses are weighed by the critiques at ``s`` under §4, with
+   equal prior:
+
+       δ_s = Λ⁻ / (Λ⁻ + Λ⁺),   Λ^± = Π_{(s,a,f)} P(f | O^±),
+       P(good | O) = 1 − ε if a ∈ O, else ε;  P(bad | O) = 1 − P(good | O)
+
+   and the share becomes ``p_s ← (1 − δ_s) p_s + δ_s O⁻_s``. With one answer,
+   ``δ = ε``: the chance that it was the teacher's mistake. With ε = 0 nothing
+   is doubted and the rule is unchanged. Critiques of the running batch update
+   ``Λ^±`` as they reweight the draws (step 3), so a confirmation settles the
+   doubt and a contradiction raises it.
+
+:class:`QueryTable` holds steps 1–2 (and the doubts of step 6) for one estimate
+and returns the ``(n, k)`` table ``U`` for the critiques received since (a
+lookup when none arrived).
 """
 
 from __future__ import annotations
@@ -118,7 +149,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .feedback import DEFAULT_XI, dc_weight_table
-from .likelihood import DEFAULT_L2, table_log_likelihood
+from .likelihood import DEFAULT_L2, fit_table, table_log_likelihood
 from .mdp import TabularMDP
 from .planning import hard_q, soft_solve
 
@@ -135,6 +166,8 @@ QUERY_DISCOUNT = 0.8
 ASK_THRESHOLD = 0.0           # bits; 0: every decision asks for a critique (step 5)
 FD_STEP = 1e-4
 BATCHED_MAX_STATES = 200      # policy iteration batched over the draws (dense n × n) up to this size
+LEVERAGE = 2.0                # pairs of §5 weight a state's critiques must move to be doubted (step 6)
+DOUBT_REFITS = 4              # refits per estimate at most, the states of largest leverage first (step 6)
 
 
 class Objective(NamedTuple):
@@ -386,16 +419,85 @@ def steer(mdp: TabularMDP, info, discount=QUERY_DISCOUNT, *, restart=None, tol=1
     return U, V
 
 
+class Doubt(NamedTuple):
+    """The doubted states of step 6 and what their critiques' being wrong would mean."""
+    states: np.ndarray          # (D,) critiqued states whose refit without their critiques acts otherwise
+    alternative: np.ndarray     # (D, k) boolean: the optimal actions O⁻ of that refit at each
+    estimate: np.ndarray        # (D, k) boolean: the estimate's optimal actions O⁺ there
+    log_odds: np.ndarray        # (D,) log Λ⁻ − log Λ⁺ of the critiques given so far; δ = 1 / (1 + e^(−log_odds))
+    reach: np.ndarray           # (D,) the other states where the refit's optimal actions share none with the estimate's
+    thetas: np.ndarray          # (D, m) the refits θ₋ₛ
+
+
+def doubt_log_odds(critiques, states, alternative, estimate, epsilon):
+    """``log Λ⁻ − log Λ⁺`` (D,) of ``critiques (M, 3)`` at each doubted state (step 6)."""
+    c = np.asarray(critiques, dtype=np.int64).reshape(-1, 3)
+    states = np.asarray(states, dtype=np.int64)
+    out = np.zeros(len(states))
+    if not len(c) or not len(states):
+        return out
+    eps = float(epsilon)
+    row = np.full(int(max(states.max(), c[:, 0].max())) + 1, -1)
+    row[states] = np.arange(len(states))
+    i = row[c[:, 0]]
+    c, i = c[i >= 0], i[i >= 0]
+    in_alt, in_est = alternative[i, c[:, 1]], estimate[i, c[:, 1]]
+    good = c[:, 2] > 0
+    step = np.where(in_alt == good, np.log1p(-eps), np.log(eps)) - np.where(in_est == good, np.log1p(-eps), np.log(eps))
+    np.add.at(out, i, np.where(in_alt != in_est, step, 0.0))
+    return out
+
+
+def doubts(mdp: TabularMDP, pairs, critiques, beta, theta, *, epsilon=0.0, xi=DEFAULT_XI, enhance=True,
+           l2=DEFAULT_L2, warm=None, leverage=LEVERAGE, refits=DOUBT_REFITS, table=None):
+    """The :class:`Doubt` of an MLIRLDC estimate ``theta`` of ``pairs`` and ``critiques`` (step 6),
+    or ``None`` when nothing is doubted (always with ``epsilon = 0``: the teacher does not err).
+    ``table``: their §5 weight table when the caller has it."""
+    crit = np.asarray(critiques).reshape(-1, 3).astype(np.int64)
+    if not 0.0 < float(epsilon) < 1.0 or not len(crit):
+        return None
+    pairs = np.asarray(pairs).reshape(-1, 2)
+    n, k = mdp.n_states, mdp.n_actions
+    C = dc_weight_table(pairs, crit, n, k, epsilon, xi, enhanced=enhance)[0] if table is None else table
+    moved = []
+    for s in np.unique(crit[:, 0]):
+        row = dc_weight_table(pairs[pairs[:, 0] == s], crit[:0], n, k, epsilon, xi, enhanced=enhance)[0][s]
+        lev = float(np.abs(row - C[s]).sum())
+        if lev >= float(leverage):
+            moved.append((-lev, int(s), row))
+    if not moved or int(refits) < 1:
+        return None
+    tables = []
+    for _, s, row in sorted(moved, key=lambda m: m[:2])[:int(refits)]:
+        without = C.copy()
+        without[s] = row
+        tables.append((s, without))
+    refits = np.array([fit_table(mdp, without, beta, theta, restarts=0, l2=l2, warm=warm).theta
+                       for _, without in tables])
+    sets = optimal_sets(mdp, np.vstack([theta, refits]), start=hard_q(mdp, mdp.reward(theta))[1])
+    picked = [i for i, (s, _) in enumerate(tables) if not np.any(sets[1 + i, s] & sets[0, s])]
+    if not picked:
+        return None
+    where = np.array([tables[i][0] for i in picked], dtype=np.int64)
+    alternative = np.array([sets[1 + i, s] for i, s in zip(picked, where)])
+    estimate = sets[0, where]
+    apart = ~np.any(sets[1:][picked] & sets[0][None], axis=2)                     # (D, n)
+    return Doubt(where, alternative, estimate, doubt_log_odds(crit, where, alternative, estimate, epsilon),
+                 apart.sum(axis=1) - 1, refits[picked])
+
+
 class QueryTable:
     """The active rule for one posterior: its draws, their optimal sets, and the query
     table ``U (n, k)`` for the critiques received since (steps 2–4 of the module docstring).
 
-    ``epsilon`` is the learner's assumed feedback error (§4). Deterministic for a given
-    ``rng``. :func:`query_table` builds one from an MLIRLDC estimate.
+    ``epsilon`` is the learner's assumed feedback error (§4). ``doubt`` the :class:`Doubt` of
+    the estimate (step 6; :func:`doubts`), or ``None``. Deterministic for a given ``rng``.
+    :func:`query_table` builds one from an MLIRLDC estimate.
     """
 
     def __init__(self, mdp: TabularMDP, posterior: Posterior, *, epsilon=0.0, rng=None, samples=SAMPLES,
-                 min_epsilon=MIN_EPSILON, discount=QUERY_DISCOUNT, bad_weight=BAD_WEIGHT, restart=True):
+                 min_epsilon=MIN_EPSILON, discount=QUERY_DISCOUNT, bad_weight=BAD_WEIGHT, restart=True,
+                 doubt=None):
         if not 0.0 <= epsilon < 1.0:
             raise ValueError(f"epsilon: must be in [0, 1), got {epsilon}")
         if samples < 1:
@@ -415,6 +517,7 @@ class QueryTable:
         self.bad_weight = float(bad_weight)
         self.restart = absorbing_states(mdp) if restart else None
         self._log_w = np.zeros(len(self.thetas))
+        self.doubt = doubt
         self._seen = 0
         self._V = None
         self._refresh()
@@ -423,7 +526,17 @@ class QueryTable:
         w = np.exp(self._log_w - self._log_w.max())
         self.weights = w / w.sum()
         self.share = np.einsum("j,jsa->sa", self.weights, self.optimal)
+        if self.doubt is not None:                       # step 6: the chance the critiques there mislead
+            d = self.doubt
+            delta = 1.0 / (1.0 + np.exp(-d.log_odds))[:, None]
+            self.share[d.states] = (1.0 - delta) * self.share[d.states] + delta * d.alternative
         self.info = information_gain(self.share, self.epsilon, self.bad_weight)
+        if self.doubt is not None:                       # step 6: the answer decides the other states too
+            d = self.doubt
+            delta = 1.0 / (1.0 + np.exp(-d.log_odds))
+            both = information_gain(np.column_stack([1.0 - delta, delta]), self.epsilon, self.bad_weight)
+            side = np.where(d.estimate & ~d.alternative, both[:, :1], np.where(d.alternative & ~d.estimate, both[:, 1:], 0.0))
+            self.info[d.states] += d.reach[:, None] * side
         self.table, self._V = steer(self.mdp, self.info, self.discount, restart=self.restart, warm=self._V)
 
     def observe(self, critiques):
@@ -434,6 +547,10 @@ class QueryTable:
             new = c[self._seen:]
             agree = self.optimal[:, new[:, 0], new[:, 1]] == (new[:, 2] > 0)[None, :]   # (J, M')
             self._log_w += np.where(agree, np.log1p(-self.noise), np.log(self.noise)).sum(axis=1)
+            if self.doubt is not None:
+                d = self.doubt
+                self.doubt = d._replace(log_odds=d.log_odds + doubt_log_odds(new, d.states, d.alternative,
+                                                                             d.estimate, self.epsilon))
             self._seen = len(c)
             self._refresh()
         return self.table
@@ -448,11 +565,14 @@ def query_table(mdp: TabularMDP, C, beta, theta, *, epsilon=0.0, l2=DEFAULT_L2, 
 
 
 def for_data(mdp: TabularMDP, pairs, critiques, beta, theta, *, epsilon=0.0, xi=DEFAULT_XI, enhance=True,
-             l2=DEFAULT_L2, warm=None, **options) -> QueryTable:
+             l2=DEFAULT_L2, warm=None, leverage=LEVERAGE, **options) -> QueryTable:
     """The :class:`QueryTable` of an MLIRLDC estimate ``theta`` of ``D_T ∪ D_L`` (``pairs``) and
-    ``F`` (``critiques``): the §5 weight table rebuilt as the fit built it."""
+    ``F`` (``critiques``): the §5 weight table rebuilt as the fit built it, with the doubts of
+    step 6 (``leverage=None``: none, an ablation)."""
     C, _ = dc_weight_table(pairs, critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance)
-    return query_table(mdp, C, beta, theta, epsilon=epsilon, l2=l2, warm=warm, **options)
+    doubt = None if leverage is None else doubts(mdp, pairs, critiques, beta, theta, epsilon=epsilon, xi=xi,
+                                                 enhance=enhance, l2=l2, warm=warm, leverage=leverage, table=C)
+    return query_table(mdp, C, beta, theta, epsilon=epsilon, l2=l2, warm=warm, doubt=doubt, **options)
 
 
 def for_learner(learner, demos, experience, critiques, **options) -> QueryTable:
