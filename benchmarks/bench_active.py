@@ -12,6 +12,11 @@
 3. With ``--study-reps N``: wall seconds of N repetitions of the exploration
    study's probabilistic and active arms (A5, 300 critiques, one process), the
    ratio the study's run time follows.
+4. **With feedback error** (step 6 of ``irldc_core.active``: doubting a critique
+   that decides a state, on only when ε > 0): the table build after a fit with
+   and without the doubts (``leverage=None``), interleaved, on the data of every
+   update of one repetition of the feedback-error study's active ε = 0.1 arm
+   (repetition 60, seed 0, 150 critiques: the run whose collapse step 6 fixed).
 
 The teaching states are A5 demonstrations plus 0, 30 and 100 critiques of the
 error-free teacher, fitted as the learner would fit them.
@@ -104,15 +109,55 @@ def bench_study(reps):
         print(f"{method}: {(time.perf_counter() - t0) / len(chosen):.2f} s per repetition (A5, 300 critiques)")
 
 
+def bench_doubts(repeats):
+    from irldc_core.experiments import STUDIES
+    from irldc_core.experiments.grid import grid_context, run_grid_task
+    from irldc_core.framework import IRLDCLearner
+
+    task = [t for t in STUDIES["feedback-error"].tasks(61, 0, 150) if t.method == "IRLDC, active, ε = 0.1"][60]
+    states = []
+    update = IRLDCLearner.update
+
+    def recording(self, demos, experience, critiques):
+        update(self, demos, experience, critiques)
+        states.append((np.concatenate([demos, experience]), critiques.copy(), self.theta.copy(), self.last_fit))
+    IRLDCLearner.update = recording
+    try:
+        run_grid_task(task)
+    finally:
+        IRLDCLearner.update = update
+    mdp = grid_context(task.domain).world.mdp
+    with_d, without, doubted = [], [], []
+    for r in range(max(1, repeats // 10)):
+        for pairs, crit, theta, fit in states:
+            if not len(crit):
+                continue
+            for leverage, out in ((active.LEVERAGE, with_d), (None, without)):
+                t0 = time.perf_counter()
+                q = active.for_data(mdp, pairs, crit, BETA, theta, epsilon=0.1, warm=fit.solution, rng=r,
+                                    leverage=leverage)
+                out.append(time.perf_counter() - t0)
+                if leverage is not None and r == 0:
+                    doubted.append(0 if q.doubt is None else len(q.doubt.states))
+    w, wo = median_ms(with_d), median_ms(without)
+    print(f"feedback error ε = 0.1, {len(doubted)} updates of one active run (up to 150 critiques), "
+          f"table build after a fit: with step 6 {w[0]:.1f} / {w[1]:.1f} ms (median / p95), "
+          f"without {wo[0]:.1f} / {wo[1]:.1f} ms, ratio {w[0] / wo[0]:.2f}; "
+          f"states doubted per update: mean {np.mean(doubted):.2f}, at most {max(doubted)}")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=30)
     p.add_argument("--study-reps", type=int, default=0)
+    p.add_argument("--no-doubts", action="store_true", help="skip section 4 (feedback error, step 6)")
     args = p.parse_args(argv)
     g = GridWorld()
     opt = optimal_actions(g.mdp, g.true_theta)
     active.query_table(g.mdp, teaching_state(g, opt, 0)[0], BETA, np.zeros(g.mdp.n_features))   # warm-up
     bench_tables(g, opt, args.repeats)
+    if not args.no_doubts:
+        bench_doubts(args.repeats)
     if args.study_reps:
         bench_study(args.study_reps)
 

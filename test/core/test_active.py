@@ -262,6 +262,61 @@ def test_doubt_log_odds_multiply_the_answers_likelihoods():
         assert got[i] == pytest.approx(want, abs=1e-12)
 
 
+def two_way_by_hand(first, eps, w):
+    """I_w of asking the action of the first of two hypotheses (share ``first``), Bayes by hand."""
+    H = binary_entropy_of
+    g = eps + (1 - 2 * eps) * first
+    after_good, after_bad = (1 - eps) * first / g, eps * first / (1 - g)
+    return g * (H(first) - H(after_good)) + w * (1 - g) * (H(first) - H(after_bad))
+
+
+@pytest.mark.parametrize("bad_weight", [0.5, 1.0])
+def test_a_doubt_counts_its_answer_once_for_every_state_it_decides(bad_weight):
+    """Step 6's ``I(s, a) = I_w(s, a) + r_s · I_w^{(1−δ, δ)}(a)`` by hand: a doubt at M with δ = 0.3 that
+    decides 5 other states, under a posterior sure of → Y. An action in O⁺ only (→ Y) and one in O⁻
+    only (→ X) get the two-way information of their own side; "stay", in neither, gets none."""
+    mdp = chain()
+    eps, delta, reach = 0.1, 0.3, 5
+    sure = active.gaussian(np.array([0.0, 0.0, 1.0, -1.0]), 1e-8 * np.eye(4))
+    d = active.Doubt(np.array([1]), np.array([[True, False, False]]), np.array([[False, True, False]]),
+                     np.array([np.log(delta / (1 - delta))]), np.array([reach]), np.zeros((1, 4)))
+    q = active.QueryTable(mdp, sure, epsilon=eps, rng=0, samples=20, discount=0.0, doubt=d, bad_weight=bad_weight)
+    np.testing.assert_allclose(q.share[1], [delta, 1 - delta, 0.0])
+    own = active.information_gain(q.share, eps, bad_weight)[1]
+    np.testing.assert_allclose(q.info[1, 1], own[1] + reach * two_way_by_hand(1 - delta, eps, bad_weight), rtol=1e-9)
+    np.testing.assert_allclose(q.info[1, 0], own[0] + reach * two_way_by_hand(delta, eps, bad_weight), rtol=1e-9)
+    assert q.info[1, 2] == pytest.approx(own[2], abs=1e-12)
+    assert q.info[1, 0] > 1.0                      # more than one answer's bits: it decides 6 states
+
+
+def test_a_refit_that_acts_as_the_estimate_does_is_no_doubt():
+    """A "good" that confirms the demonstrated → X is refitted (leverage 0 admits every critiqued
+    state) but, acting as the estimate does at M, is not doubted."""
+    from irldc_core.feedback import mlirldc
+    mdp = chain()
+    pairs, _ = chain_with_a_flipped_good()
+    confirm = np.array([[1, 0, 1]])
+    fit = mlirldc(mdp, pairs, confirm, BETA, 0.1, restarts=0)
+    assert active.doubts(mdp, pairs, confirm, BETA, fit.theta, epsilon=0.1, leverage=0.0) is None
+
+
+def test_doubts_refuse_bad_critiques_and_stay_finite():
+    from irldc_core.feedback import mlirldc
+    mdp = chain()
+    pairs, crit = chain_with_a_flipped_good()
+    fit = mlirldc(mdp, pairs, crit, BETA, 0.1, restarts=0)
+    q = active.for_data(mdp, pairs, crit, BETA, fit.theta, epsilon=0.1, rng=2, samples=50)
+    for bad in ([[-1, 1, -1]], [[5, 0, 1]], [[1, 3, 1]], [[1, 1, 0]]):
+        with pytest.raises(ValueError, match="critiques"):
+            q.observe(bad)
+    with pytest.raises(ValueError, match="doubt"):
+        active.QueryTable(mdp, q.posterior, epsilon=0.0, doubt=q.doubt)
+    tiny = active.for_data(mdp, pairs, crit, BETA, fit.theta, epsilon=1e-6, rng=2, samples=50)
+    with np.errstate(all="raise"):
+        tiny.observe([[1, 1, 1]] * 60)
+    assert np.all(np.isfinite(tiny.table)) and tiny.doubt.log_odds[0] < -800
+
+
 def test_a_mistaken_good_that_collapsed_an_active_run_is_asked_again_at_once():
     """The feedback-error study's active ε = 0.1 arm, seed 0, repetition 60: after 80 critiques one
     flipped "good" at a state with 24 demonstration pairs has taken the fit to about 0 (the draws

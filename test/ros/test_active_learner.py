@@ -63,19 +63,23 @@ def test_the_learner_acts_by_the_latest_query_table(nodes, probe):
     assert learner.poll() is None
 
 
-def test_the_estimator_serves_query_tables_and_the_learner_follows_them(nodes, probe, tmp_path):
-    ns = "/aq"
+@pytest.mark.parametrize("epsilon", [0.0, 0.1])
+def test_the_estimator_serves_query_tables_and_the_learner_follows_them(nodes, probe, tmp_path, epsilon):
+    """ε = 0.1: a teacher that errs, and an estimator that assumes it (its query tables weigh the
+    doubts of step 6, :func:`irldc_core.active.doubts`)."""
+    ns = "/aq" if epsilon == 0 else "/aqe"
     diag = probe.listen_topic(topics.DIAGNOSTICS, ns)
     stream = []             # ("query" | "decision", message) in the order the probe received them
     for kind, topic in (("query", topics.QUERY), ("decision", topics.DECISION)):
         probe._subs.append(probe.node.create_subscription(
             topic.type, f"{ns}/{topic.name}", lambda msg, kind=kind: stream.append((kind, msg)), topic.qos))
-    nodes.start("reward_estimator", {"log_dir": tmp_path / "logs", "resume": False, "batch": 5, "seed": 2},
-                namespace=ns)
+    nodes.start("reward_estimator", {"log_dir": tmp_path / "logs", "resume": False, "batch": 5, "seed": 2,
+                                     "epsilon": epsilon}, namespace=ns)
     nodes.start("learner", {"exploration": "active", "critique_window": 2.0, "step_period": 0.0, "seed": 4},
                 namespace=ns)
     nodes.start("simulated_teacher", {"demo_steps": 30, "demo_optimality": 0.6, "critique_budget": 15,
-                                      "satisfied_score": 2.0, "seed": 6, "start_delay": 3.0}, namespace=ns)
+                                      "satisfied_score": 2.0, "seed": 6, "start_delay": 3.0, "epsilon": epsilon},
+                namespace=ns)
 
     def values(node):
         return probe.diag(diag, f"{ns}/{node}") or {}
@@ -268,12 +272,13 @@ def test_the_whole_loop_in_budget_mode_critiques_only_the_requested_decisions(no
     answers only those that ask, so none of its critiques is refused."""
     ns = "/aw"
     diag = probe.listen_topic(topics.DIAGNOSTICS, ns)
-    nodes.start("reward_estimator", {"log_dir": tmp_path / "logs", "resume": False, "batch": 5, "seed": 2},
-                namespace=ns)
+    nodes.start("reward_estimator", {"log_dir": tmp_path / "logs", "resume": False, "batch": 5, "seed": 2,
+                                     "epsilon": epsilon}, namespace=ns)
     nodes.start("learner", {"exploration": "active", "ask_threshold": 0.3, "critique_window": 5.0,
                             "step_period": 0.0, "seed": 4}, namespace=ns)
     nodes.start("simulated_teacher", {"demo_steps": 60, "demo_optimality": 1.0, "critique_budget": 50,
-                                      "satisfied_score": 2.0, "seed": 6, "start_delay": 3.0}, namespace=ns)
+                                      "satisfied_score": 2.0, "seed": 6, "start_delay": 3.0, "epsilon": epsilon},
+                namespace=ns)
 
     def asked_and_not():
         v = probe.diag(diag, f"{ns}/learner") or {}

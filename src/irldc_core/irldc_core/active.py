@@ -114,28 +114,61 @@ are refreshed after every critique of the batch.
    asks there again. (Measured: repetition 60 of the feedback-error study's
    active ε = 0.1 arm, seed 0. One flipped "good" at a state with 24
    demonstration pairs took the fit from 1.000 to 0.006, and the run stayed
-   near 0 for the next 100 critiques.) For each critiqued state ``s`` whose
-   critiques move at least :data:`LEVERAGE` pairs of §5 weight,
-   ``ℓ_s = Σ_a |C₋ₛ[s, a] − C[s, a]|`` (``C₋ₛ``: the table without the critiques
-   at ``s``; other rows are unchanged, ``π_T`` being per state), the estimate
-   is refitted without them, warm from ``θ̂`` (one local fit, no restarts):
-   ``θ₋ₛ``; at most :data:`DOUBT_REFITS` states per estimate, largest ``ℓ_s``
-   first (at ε = 0.1 an active run has about 14 such states, 28 at most, over
-   3 repetitions of 300 critiques; the collapse above had ``ℓ_s`` ≈ 30). A one-step (influence-function) estimate ``θ̂ + H⁻¹∇J₋ₛ(θ̂)`` is not
+   near 0 for the next 100 critiques.)
+
+   *Which states.* The critiques at ``s`` move ``ℓ_s = Σ_a |C₋ₛ[s, a] − C[s, a]|``
+   of §5 weight (``C₋ₛ`` is the table without the critiques at ``s``, whose
+   other rows are unchanged, ``π_T`` being per state). For the states with
+   ``ℓ_s ≥`` :data:`LEVERAGE`, at most :data:`DOUBT_REFITS` of them, largest
+   first, the estimate is refitted without their critiques, warm from ``θ̂``
+   with the fit's own local options and no restarts: ``θ₋ₛ``. (At ε = 0.1 an
+   active run has about 14 such states, 28 at most, over 3 repetitions of
+   300 critiques; the collapse above had ``ℓ_s`` ≈ 30.) ``ℓ_s`` also counts a
+   critique that confirms the demonstrated action, by the weight it adds; a
+   measure of the pairs moved to other actions only (``N_s`` times the total
+   variation of the row's action shares) was tried instead, on the
+   feedback-error study's active arms (100 repetitions, seed 0). It gave the
+   same curve at ε = 0.1 (within 0.0012) and a worse one at ε = 0.3 (0.935
+   against 0.960 at 300 critiques, up to 0.056 below), so the weight moved
+   stays. A one-step (influence-function) estimate ``θ̂ + H⁻¹∇J₋ₛ(θ̂)`` is not
    enough: in the case above it stays at the collapsed action, while the
-   refit returns to the demonstrated one and to a score of 1.000. Where the
-   optimal actions ``O⁻`` of ``θ₋ₛ`` at ``s`` share none with the estimate's
-   ``O⁺``, two hypotheses are weighed by the critiques at ``s`` under §4, with
-   equal prior:
+   refit returns to the demonstrated one and to a score of 1.000.
 
-       δ_s = Λ⁻ / (Λ⁻ + Λ⁺),   Λ^± = Π_{(s,a,f)} P(f | O^±),
-       P(good | O) = 1 − ε if a ∈ O, else ε;  P(bad | O) = 1 − P(good | O)
+   *The doubt.* Where the optimal actions ``O⁻`` of ``θ₋ₛ`` at ``s`` share
+   none with the estimate's ``O⁺``, two hypotheses about the critiques at
+   ``s`` are weighed under §4, with equal prior:
 
-   and the share becomes ``p_s ← (1 − δ_s) p_s + δ_s O⁻_s``. With one answer,
-   ``δ = ε``: the chance that it was the teacher's mistake. With ε = 0 nothing
-   is doubted and the rule is unchanged. Critiques of the running batch update
-   ``Λ^±`` as they reweight the draws (step 3), so a confirmation settles the
-   doubt and a contradiction raises it.
+       δ_s = Λ⁻ / (Λ⁻ + Λ⁺),   Λ^± = Π_{(s,a,f) at s} P(f | O^±),
+       P(good | O) = 1 − ε if a ∈ O, else ε;  P(bad | O) = 1 − P(good | O).
+
+   One answer that agrees with the estimate gives ``δ = ε``, the chance that
+   it was the teacher's mistake. Only the critiques at ``s`` count. The
+   hypothesis is about them, and the rest of the evidence is what the fit
+   already weighed; counting the other states' critiques would make ``δ``
+   side with ``θ₋ₛ``, and the learner would stop asking at ``s`` while the
+   fit still follows the doubted answer. Critiques of the running batch at
+   ``s`` update ``Λ^±`` as they reweight the draws (step 3): a confirmation
+   settles the doubt, a contradiction raises it.
+
+   *What a critique there is worth.* The share becomes
+   ``p_s ← (1 − δ_s) p_s + δ_s O⁻_s``, so ``I_w(s, ·)`` of step 3 sees the doubt.
+   The answer also decides the ``r_s`` other states where ``O⁺`` and ``O⁻``
+   share no action (:attr:`Doubt.reach`). Its information about the
+   hypotheses, ``I_w`` of the two-way share ``(1 − δ_s, δ_s)`` for an action in
+   exactly one of the two sets (0 for an action in both or neither), is
+   counted once for each of them:
+
+       I(s, a) = I_w(s, a) + r_s · I_w^{(1 − δ_s, δ_s)}(a).
+
+   So at a doubted state ``I`` is not the bits of one binary answer (at most
+   1) but a sum over the states the answer decides: for each of the ``r_s``
+   others, the expected fall of the entropy of the two-way choice between
+   ``O⁺`` and ``O⁻`` there, weighted ``(1 − δ_s, δ_s)`` (the draws' own
+   uncertainty at those states stays with their own ``I_w``). It is what
+   steering (step 4) and budget mode (step 5, whose threshold ``τ`` then
+   compares the same sum) read. Without the ``r_s`` term the run above stayed
+   near 0 for 60 critiques more, since one state's bits did not outweigh the
+   rest of the grid. At ε = 0 nothing is doubted and the rule is unchanged.
 
 :class:`QueryTable` holds steps 1–2 (and the doubts of step 6) for one estimate
 and returns the ``(n, k)`` table ``U`` for the critiques received since (a
@@ -144,12 +177,14 @@ lookup when none arrived).
 
 from __future__ import annotations
 
+import inspect
 from typing import NamedTuple
 
 import numpy as np
+from scipy.special import expit
 
-from .feedback import DEFAULT_XI, dc_weight_table
-from .likelihood import DEFAULT_L2, fit_table, table_log_likelihood
+from .feedback import DEFAULT_XI, dc_weight_table, validate_critiques
+from .likelihood import DEFAULT_L2, fit_from, fit_table, table_log_likelihood
 from .mdp import TabularMDP
 from .planning import hard_q, soft_solve
 
@@ -437,6 +472,10 @@ def doubt_log_odds(critiques, states, alternative, estimate, epsilon):
     if not len(c) or not len(states):
         return out
     eps = float(epsilon)
+    if not 0.0 < eps < 1.0:
+        raise ValueError(f"epsilon: a doubt needs 0 < ε < 1, got {epsilon}")
+    if c[:, 0].min() < 0 or states.min() < 0:
+        raise ValueError("doubt_log_odds: states must be indices ≥ 0")
     row = np.full(int(max(states.max(), c[:, 0].max())) + 1, -1)
     row[states] = np.arange(len(states))
     i = row[c[:, 0]]
@@ -449,10 +488,11 @@ def doubt_log_odds(critiques, states, alternative, estimate, epsilon):
 
 
 def doubts(mdp: TabularMDP, pairs, critiques, beta, theta, *, epsilon=0.0, xi=DEFAULT_XI, enhance=True,
-           l2=DEFAULT_L2, warm=None, leverage=LEVERAGE, refits=DOUBT_REFITS, table=None):
+           l2=DEFAULT_L2, warm=None, leverage=LEVERAGE, refits=DOUBT_REFITS, table=None, local=None):
     """The :class:`Doubt` of an MLIRLDC estimate ``theta`` of ``pairs`` and ``critiques`` (step 6),
     or ``None`` when nothing is doubted (always with ``epsilon = 0``: the teacher does not err).
-    ``table``: their §5 weight table when the caller has it."""
+    ``table``: their §5 weight table when the caller has it; ``local``: the estimate's own options
+    of the single-start optimiser (:func:`local_fit_options`), so a refit climbs as its fit did."""
     crit = np.asarray(critiques).reshape(-1, 3).astype(np.int64)
     if not 0.0 < float(epsilon) < 1.0 or not len(crit):
         return None
@@ -472,7 +512,8 @@ def doubts(mdp: TabularMDP, pairs, critiques, beta, theta, *, epsilon=0.0, xi=DE
         without = C.copy()
         without[s] = row
         tables.append((s, without))
-    refits = np.array([fit_table(mdp, without, beta, theta, restarts=0, l2=l2, warm=warm).theta
+    local = dict(local or {}, l2=l2)
+    refits = np.array([fit_table(mdp, without, beta, theta, restarts=0, warm=warm, **local).theta
                        for _, without in tables])
     sets = optimal_sets(mdp, np.vstack([theta, refits]), start=hard_q(mdp, mdp.reward(theta))[1])
     picked = [i for i, (s, _) in enumerate(tables) if not np.any(sets[1 + i, s] & sets[0, s])]
@@ -506,6 +547,8 @@ class QueryTable:
             raise ValueError(f"discount: must be in [0, 1), got {discount}")
         if not 0.0 <= bad_weight <= 1.0:
             raise ValueError(f"bad_weight: must be in [0, 1], got {bad_weight}")
+        if doubt is not None and not 0.0 < epsilon < 1.0:
+            raise ValueError(f"doubt: needs a feedback error 0 < ε < 1 (the teacher may err), got ε = {epsilon}")
         self.mdp = mdp
         self.posterior = posterior
         self.epsilon = float(epsilon)
@@ -528,12 +571,12 @@ class QueryTable:
         self.share = np.einsum("j,jsa->sa", self.weights, self.optimal)
         if self.doubt is not None:                       # step 6: the chance the critiques there mislead
             d = self.doubt
-            delta = 1.0 / (1.0 + np.exp(-d.log_odds))[:, None]
+            delta = expit(d.log_odds)[:, None]
             self.share[d.states] = (1.0 - delta) * self.share[d.states] + delta * d.alternative
         self.info = information_gain(self.share, self.epsilon, self.bad_weight)
         if self.doubt is not None:                       # step 6: the answer decides the other states too
             d = self.doubt
-            delta = 1.0 / (1.0 + np.exp(-d.log_odds))
+            delta = expit(d.log_odds)
             both = information_gain(np.column_stack([1.0 - delta, delta]), self.epsilon, self.bad_weight)
             side = np.where(d.estimate & ~d.alternative, both[:, :1], np.where(d.alternative & ~d.estimate, both[:, 1:], 0.0))
             self.info[d.states] += d.reach[:, None] * side
@@ -542,9 +585,9 @@ class QueryTable:
     def observe(self, critiques):
         """Reweight the draws by the critiques ``(M, 3)`` received since the estimate (those
         already seen are skipped: pass the whole running list) and return :attr:`table`."""
-        c = np.asarray(critiques, dtype=np.int64).reshape(-1, 3)
+        c = np.asarray(critiques).reshape(-1, 3)
         if len(c) > self._seen:
-            new = c[self._seen:]
+            new = validate_critiques(c[self._seen:], self.mdp.n_states, self.mdp.n_actions)
             agree = self.optimal[:, new[:, 0], new[:, 1]] == (new[:, 2] > 0)[None, :]   # (J, M')
             self._log_w += np.where(agree, np.log1p(-self.noise), np.log(self.noise)).sum(axis=1)
             if self.doubt is not None:
@@ -565,14 +608,23 @@ def query_table(mdp: TabularMDP, C, beta, theta, *, epsilon=0.0, l2=DEFAULT_L2, 
 
 
 def for_data(mdp: TabularMDP, pairs, critiques, beta, theta, *, epsilon=0.0, xi=DEFAULT_XI, enhance=True,
-             l2=DEFAULT_L2, warm=None, leverage=LEVERAGE, **options) -> QueryTable:
+             l2=DEFAULT_L2, warm=None, leverage=LEVERAGE, refits=DOUBT_REFITS, local=None, **options) -> QueryTable:
     """The :class:`QueryTable` of an MLIRLDC estimate ``theta`` of ``D_T ∪ D_L`` (``pairs``) and
     ``F`` (``critiques``): the §5 weight table rebuilt as the fit built it, with the doubts of
-    step 6 (``leverage=None``: none, an ablation)."""
+    step 6 (``leverage=None``: none, an ablation; ``refits``, ``local``: :func:`doubts`)."""
     C, _ = dc_weight_table(pairs, critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance)
     doubt = None if leverage is None else doubts(mdp, pairs, critiques, beta, theta, epsilon=epsilon, xi=xi,
-                                                 enhance=enhance, l2=l2, warm=warm, leverage=leverage, table=C)
+                                                 enhance=enhance, l2=l2, warm=warm, leverage=leverage,
+                                                 refits=refits, table=C, local=local)
     return query_table(mdp, C, beta, theta, epsilon=epsilon, l2=l2, warm=warm, doubt=doubt, **options)
+
+
+def local_fit_options(options) -> dict:
+    """The options of ``options`` that the single-start optimiser
+    :func:`irldc_core.likelihood.fit_from` takes (``method``, ``max_iter``, ``tol``, …), without
+    ``l2`` (passed on its own) and without those of the restarts, which a refit of step 6 does not run."""
+    own = {name for name, p in inspect.signature(fit_from).parameters.items() if p.kind is p.KEYWORD_ONLY}
+    return {key: value for key, value in dict(options).items() if key in own - {"l2", "warm"}}
 
 
 def for_learner(learner, demos, experience, critiques, **options) -> QueryTable:
@@ -584,10 +636,11 @@ def for_learner(learner, demos, experience, critiques, **options) -> QueryTable:
         raise ValueError(f"exploration 'active' needs an IRLDC learner (θ, β, ε), not {type(learner).__name__}") from None
     use_experience = getattr(learner, "use_experience", True)
     pairs = np.concatenate([demos, experience]) if use_experience and len(experience) else demos
+    fit_options = getattr(learner, "fit_options", {})
+    options.setdefault("local", local_fit_options(fit_options))
     return for_data(mdp, pairs, critiques, beta, theta, epsilon=float(getattr(learner, "epsilon", 0.0)),
                     xi=getattr(learner, "xi", DEFAULT_XI), enhance=getattr(learner, "enhance", True),
-                    l2=getattr(learner, "fit_options", {}).get("l2", DEFAULT_L2), warm=getattr(learner, "_sol", None),
-                    **options)
+                    l2=fit_options.get("l2", DEFAULT_L2), warm=getattr(learner, "_sol", None), **options)
 
 
 def for_estimator(estimator, **options) -> QueryTable:
@@ -597,6 +650,7 @@ def for_estimator(estimator, **options) -> QueryTable:
     pairs, critiques = estimator.data()
     fit = estimator.last_fit
     options.setdefault("rng", np.random.default_rng([int(p["seed"]), int(estimator.updates)]))
+    options.setdefault("local", local_fit_options({"max_iter": p["max_iter"]}))
     return for_data(estimator.mdp, pairs, critiques, p["beta"], estimator.theta, epsilon=p["epsilon"], xi=p["xi"],
                     warm=None if fit is None else fit.solution, **options)
 
