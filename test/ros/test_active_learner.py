@@ -272,13 +272,12 @@ def test_the_whole_loop_in_budget_mode_critiques_only_the_requested_decisions(no
     answers only those that ask, so none of its critiques is refused."""
     ns = "/aw"
     diag = probe.listen_topic(topics.DIAGNOSTICS, ns)
-    nodes.start("reward_estimator", {"log_dir": tmp_path / "logs", "resume": False, "batch": 5, "seed": 2,
-                                     "epsilon": epsilon}, namespace=ns)
+    nodes.start("reward_estimator", {"log_dir": tmp_path / "logs", "resume": False, "batch": 5, "seed": 2},
+                namespace=ns)
     nodes.start("learner", {"exploration": "active", "ask_threshold": 0.3, "critique_window": 5.0,
                             "step_period": 0.0, "seed": 4}, namespace=ns)
     nodes.start("simulated_teacher", {"demo_steps": 60, "demo_optimality": 1.0, "critique_budget": 50,
-                                      "satisfied_score": 2.0, "seed": 6, "start_delay": 3.0, "epsilon": epsilon},
-                namespace=ns)
+                                      "satisfied_score": 2.0, "seed": 6, "start_delay": 3.0}, namespace=ns)
 
     def asked_and_not():
         v = probe.diag(diag, f"{ns}/learner") or {}
