@@ -95,6 +95,7 @@ def test_the_estimator_serves_query_tables_and_the_learner_follows_them(nodes, p
     # A table after every fit, and a reweighted one after every critique between fits (every
     # critique after the first fit publishes one: at least the 10 after the first batch of 5).
     assert updates >= 3 and published >= 10, est
+    assert "doubted states" in est, est          # step 6's count of the last table (0 unless ε > 0 doubts)
     assert int(values("learner").get("query tables received", 0)) >= updates
 
     # Each decision follows one of the last two tables the probe had seen before it (the learner may

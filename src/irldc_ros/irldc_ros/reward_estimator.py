@@ -259,6 +259,12 @@ class RewardEstimator(Node):
             t0 = time.perf_counter()
             self.queries = active.for_estimator(self.est)
             self.diag.set("query table seconds", round(time.perf_counter() - t0, 4))
+            doubt = self.queries.doubt             # step 6 of irldc_core.active (only with epsilon > 0)
+            self.diag.set("doubted states", 0 if doubt is None else len(doubt.states))
+            if doubt is not None:
+                self.get_logger().info("doubting the critiques at state(s) " + ", ".join(
+                    f"{s} (they decide {r} other states)" for s, r in zip(doubt.states.tolist(), doubt.reach.tolist()))
+                    + ": the learner will ask there again")
         since_fit = self.est.data()[1][self.est.fitted_data[1]:]
         self.pub_query.publish(m.pack_query(self.queries.observe(since_fit)))
         self.diag.count("query tables published")
