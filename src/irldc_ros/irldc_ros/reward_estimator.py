@@ -264,7 +264,7 @@ class RewardEstimator(Node):
             if doubt is not None:
                 self.get_logger().info("doubting the critiques at state(s) " + ", ".join(
                     f"{s} (they decide {r} other states)" for s, r in zip(doubt.states.tolist(), doubt.reach.tolist()))
-                    + ": the learner will ask there again")
+                    + ": a critique there again is now worth more to an active learner")
         since_fit = self.est.data()[1][self.est.fitted_data[1]:]
         self.pub_query.publish(m.pack_query(self.queries.observe(since_fit)))
         self.diag.count("query tables published")
