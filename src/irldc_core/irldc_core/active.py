@@ -202,7 +202,9 @@ ASK_THRESHOLD = 0.0           # bits; 0: every decision asks for a critique (ste
 FD_STEP = 1e-4
 BATCHED_MAX_STATES = 200      # policy iteration batched over the draws (dense n × n) up to this size
 LEVERAGE = 2.0                # pairs of §5 weight a state's critiques must move to be doubted (step 6)
-DOUBT_REFITS = 4              # refits per estimate at most, the states of largest leverage first (step 6)
+DOUBT_REFITS = 4              # refits per estimate at most, the states of largest leverage first (step 6);
+# 8 measured on the feedback-error study's active arms (100 repetitions, seed 0): ε = 0.1 within 0.002 of 4,
+# ε = 0.3 up to 0.038 below it from 50 to 260 critiques and 0.013 above at 300 — no gain for twice the refits
 
 
 class Objective(NamedTuple):
