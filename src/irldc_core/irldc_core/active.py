@@ -130,7 +130,9 @@ are refreshed after every critique of the batch.
    feedback-error study's active arms (100 repetitions, seed 0). It gave the
    same curve at ε = 0.1 (within 0.0012) and a worse one at ε = 0.3 (0.935
    against 0.960 at 300 critiques, up to 0.056 below), so the weight moved
-   stays. A one-step (influence-function) estimate ``θ̂ + H⁻¹∇J₋ₛ(θ̂)`` is not
+   stays. Counting the decided states by their occupancy under the two
+   policies (from ``μ0``) instead of one each was no better either: ε = 0.1
+   up to 0.0075 below, ε = 0.3 up to 0.043 below from 130 to 260 critiques. A one-step (influence-function) estimate ``θ̂ + H⁻¹∇J₋ₛ(θ̂)`` is not
    enough: in the case above it stays at the collapsed action, while the
    refit returns to the demonstrated one and to a score of 1.000.
 
