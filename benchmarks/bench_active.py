@@ -110,22 +110,12 @@ def bench_study(reps):
 
 
 def bench_doubts(repeats):
+    from bound_optimum import recorded_run          # this folder's: each fit of a study run, recorded
     from irldc_core.experiments import STUDIES
-    from irldc_core.experiments.grid import grid_context, run_grid_task
-    from irldc_core.framework import IRLDCLearner
+    from irldc_core.experiments.grid import grid_context
 
     task = [t for t in STUDIES["feedback-error"].tasks(61, 0, 150) if t.method == "IRLDC, active, ε = 0.1"][60]
-    states = []
-    update = IRLDCLearner.update
-
-    def recording(self, demos, experience, critiques):
-        update(self, demos, experience, critiques)
-        states.append((np.concatenate([demos, experience]), critiques.copy(), self.theta.copy(), self.last_fit))
-    IRLDCLearner.update = recording
-    try:
-        run_grid_task(task)
-    finally:
-        IRLDCLearner.update = update
+    states = [(pairs, crit, theta, fit) for pairs, crit, theta, fit, _, _ in recorded_run(task)[1]]
     mdp = grid_context(task.domain).world.mdp
     with_d, without, doubted = [], [], []
     for r in range(max(1, repeats // 10)):

@@ -29,27 +29,36 @@ from tqdm import tqdm
 STARTS = ((5000, 8), (5001, 8), (5002, 8))      # (seed, random starts) of the full refits
 
 
-def bound_one(job):
-    """(budget, arm's score, bound's score) for each budget of one repetition."""
-    study, method, seed, reps, rep, budgets = job
-    from irldc_core.experiments import STUDIES, grid
-    from irldc_core.feedback import dc_weight_table
+def recorded_run(task):
+    """Run one grid task, recording each MLIRLDC fit of its IRLDC learner: ``(curve {critiques: normalised},
+    [(pairs D_T ∪ D_L, critiques, θ, FitResult, ε, β), ...])``."""
+    from irldc_core.experiments import grid
     from irldc_core.framework import IRLDCLearner
-    from irldc_core.likelihood import fit_table
 
-    task = [t for t in STUDIES[study].tasks(reps, seed, max(budgets)) if t.method == method][rep]
     fitted = []
     update = IRLDCLearner.update
 
     def recording(self, demos, experience, critiques):
         update(self, demos, experience, critiques)
-        fitted.append((np.concatenate([demos, experience]), critiques.copy(), self.theta.copy(), self.last_fit,
-                       self.epsilon, self.beta))
+        pairs = np.concatenate([demos, experience]) if self.use_experience else demos
+        fitted.append((pairs, critiques.copy(), self.theta.copy(), self.last_fit, self.epsilon, self.beta))
     IRLDCLearner.update = recording
     try:
         curve = {r.critiques: r.normalised for r in grid.run_grid_task(task)}
     finally:
         IRLDCLearner.update = update
+    return curve, fitted
+
+
+def bound_one(job):
+    """(budget, arm's score, bound's score) for each budget of one repetition."""
+    study, method, seed, reps, rep, budgets = job
+    from irldc_core.experiments import STUDIES, grid
+    from irldc_core.feedback import dc_weight_table
+    from irldc_core.likelihood import fit_table
+
+    task = [t for t in STUDIES[study].tasks(reps, seed, max(budgets)) if t.method == method][rep]
+    curve, fitted = recorded_run(task)
     ctx = grid.grid_context(task.domain)
     mdp = ctx.world.mdp
     out = []

@@ -573,17 +573,17 @@ class QueryTable:
         w = np.exp(self._log_w - self._log_w.max())
         self.weights = w / w.sum()
         self.share = np.einsum("j,jsa->sa", self.weights, self.optimal)
-        if self.doubt is not None:                       # step 6: the chance the critiques there mislead
-            d = self.doubt
-            delta = expit(d.log_odds)[:, None]
-            self.share[d.states] = (1.0 - delta) * self.share[d.states] + delta * d.alternative
-        self.info = information_gain(self.share, self.epsilon, self.bad_weight)
-        if self.doubt is not None:                       # step 6: the answer decides the other states too
-            d = self.doubt
-            delta = expit(d.log_odds)
+        d = self.doubt
+        if d is None:
+            self.info = information_gain(self.share, self.epsilon, self.bad_weight)
+        else:                                            # step 6
+            delta = expit(d.log_odds)                    # the chance the critiques there mislead
+            self.share[d.states] = (1.0 - delta[:, None]) * self.share[d.states] + delta[:, None] * d.alternative
+            self.info = information_gain(self.share, self.epsilon, self.bad_weight)
             both = information_gain(np.column_stack([1.0 - delta, delta]), self.epsilon, self.bad_weight)
-            side = np.where(d.estimate & ~d.alternative, both[:, :1], np.where(d.alternative & ~d.estimate, both[:, 1:], 0.0))
-            self.info[d.states] += d.reach[:, None] * side
+            side = np.where(d.estimate & ~d.alternative, both[:, :1],
+                            np.where(d.alternative & ~d.estimate, both[:, 1:], 0.0))
+            self.info[d.states] += d.reach[:, None] * side     # the answer decides the other states too
         self.table, self._V = steer(self.mdp, self.info, self.discount, restart=self.restart, warm=self._V)
 
     def observe(self, critiques):
