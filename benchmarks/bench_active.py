@@ -16,7 +16,8 @@
    that decides a state, on only when ε > 0): the table build after a fit with
    and without the doubts (``leverage=None``), interleaved, on the data of every
    update of one repetition of the feedback-error study's active ε = 0.1 arm
-   (repetition 60, seed 0, 150 critiques: the run whose collapse step 6 fixed).
+   (repetition 60, seed 0, 150 critiques: the run whose collapse step 6 fixed, at the paper's
+   weighting of the demonstrations, ``demo_weight`` 1, where that collapse happens).
 
 The teaching states are A5 demonstrations plus 0, 30 and 100 critiques of the
 error-free teacher, fitted as the learner would fit them.
@@ -114,18 +115,20 @@ def bench_doubts(repeats):
     from irldc_core.experiments import STUDIES
     from irldc_core.experiments.grid import grid_context
 
+    # the run whose collapse step 6 undoes (test_active.py), at the paper's weighting where it happens
     task = [t for t in STUDIES["feedback-error"].tasks(61, 0, 150) if t.method == "IRLDC, active, ε = 0.1"][60]
-    states = [(pairs, crit, theta, fit) for pairs, crit, theta, fit, _, _ in recorded_run(task)[1]]
+    task = task._replace(options=tuple(sorted(dict(task.options, demo_weight=1.0).items())))
+    states = [(pairs, weights, crit, theta, fit) for pairs, weights, crit, theta, fit, _, _ in recorded_run(task)[1]]
     mdp = grid_context(task.domain).world.mdp
     with_d, without, doubted = [], [], []
     for r in range(max(1, repeats // 10)):
-        for pairs, crit, theta, fit in states:
+        for pairs, weights, crit, theta, fit in states:
             if not len(crit):
                 continue
             for leverage, out in ((active.LEVERAGE, with_d), (None, without)):
                 t0 = time.perf_counter()
                 q = active.for_data(mdp, pairs, crit, BETA, theta, epsilon=0.1, warm=fit.solution, rng=r,
-                                    leverage=leverage)
+                                    leverage=leverage, weights=weights)
                 out.append(time.perf_counter() - t0)
                 if leverage is not None and r == 0:
                     doubted.append(0 if q.doubt is None else len(q.doubt.states))

@@ -31,7 +31,7 @@ STARTS = ((5000, 8), (5001, 8), (5002, 8))      # (seed, random starts) of the f
 
 def recorded_run(task):
     """Run one grid task, recording each MLIRLDC fit of its IRLDC learner: ``(curve {critiques: normalised},
-    [(pairs D_T ∪ D_L, critiques, θ, FitResult, ε, β), ...])``."""
+    [(pairs D_T ∪ D_L, their own weights, critiques, θ, FitResult, ε, β), ...])``."""
     from irldc_core.experiments import grid
     from irldc_core.framework import IRLDCLearner
 
@@ -40,8 +40,8 @@ def recorded_run(task):
 
     def recording(self, demos, experience, critiques):
         update(self, demos, experience, critiques)
-        pairs = np.concatenate([demos, experience]) if self.use_experience else demos
-        fitted.append((pairs, critiques.copy(), self.theta.copy(), self.last_fit, self.epsilon, self.beta))
+        pairs, weights = self.weighted_pairs(demos, experience)
+        fitted.append((pairs, weights, critiques.copy(), self.theta.copy(), self.last_fit, self.epsilon, self.beta))
     IRLDCLearner.update = recording
     try:
         curve = {r.critiques: r.normalised for r in grid.run_grid_task(task)}
@@ -63,12 +63,12 @@ def bound_one(job):
     mdp = ctx.world.mdp
     out = []
     for b in budgets:
-        before = [f for f in fitted if len(f[1]) <= b]
+        before = [f for f in fitted if len(f[2]) <= b]
         if not before:
             out.append((b, curve.get(b), curve.get(b)))
             continue
-        pairs, critiques, theta, fit, eps, beta = before[-1]
-        C, _ = dc_weight_table(pairs, critiques, mdp.n_states, mdp.n_actions, eps)
+        pairs, weights, critiques, theta, fit, eps, beta = before[-1]
+        C, _ = dc_weight_table(pairs, critiques, mdp.n_states, mdp.n_actions, eps, weights=weights)
         best = (fit.objective, theta)
         for start_seed, count in STARTS:
             r = fit_table(mdp, C, beta, restarts=count, seed=start_seed, screen_iter=0)

@@ -321,10 +321,13 @@ def test_a_mistaken_good_that_collapsed_an_active_run_is_asked_again_at_once():
     """The feedback-error study's active ε = 0.1 arm, seed 0, repetition 60: after 80 critiques one
     flipped "good" at a state with 24 demonstration pairs has taken the fit to about 0 (the draws
     all agree with it). Without step 6 the run stayed there until past 180 critiques; with it the
-    learner asks there again in the next batch and is back at teacher level after 90."""
+    learner asks there again in the next batch and is back at teacher level after 90. The run is the
+    paper's weighting (``demo_weight`` 1): with the default demonstration weight of ¼ the 24 pairs
+    carry 6 and the flipped "good" no longer takes the fit there."""
     from irldc_core.experiments import STUDIES
     from irldc_core.experiments.grid import run_grid_task
     task = [t for t in STUDIES["feedback-error"].tasks(61, 0, 100) if t.method == "IRLDC, active, ε = 0.1"][60]
+    task = task._replace(options=tuple(sorted(dict(task.options, demo_weight=1.0).items())))
     curve = {r.critiques: r.normalised for r in run_grid_task(task)}
     assert curve[70] > 0.98 and curve[80] < 0.1          # the collapse this test is about still happens
     assert curve[90] > 0.98 and curve[100] > 0.98
@@ -350,13 +353,14 @@ def test_bad_options_are_refused(grid_problem):
 
 
 def test_a_seeded_exploration_study_reaches_0_9_sooner_actively():
-    """The exploration study's probabilistic and active arms (A5, seed 1, 6 repetitions, 50
+    """The exploration study's probabilistic and active arms (A5, seed 1, 20 repetitions, 50
     critiques): the critiques each run needs to a normalised score of 0.9 (a run that never
-    gets there counts 60), on average. Measured: probabilistic 30, active 21.7."""
+    gets there counts 60), on average. Measured: probabilistic 14, active 11 (with the paper's
+    weighting of the demonstrations, over 6 repetitions: 30 and 21.7)."""
     from irldc_core.experiments import STUDIES
     from irldc_core.experiments.grid import run_grid_task
 
-    reps, budget = 6, 50
+    reps, budget = 20, 50
     tasks = STUDIES["exploration"].tasks(reps, 1, budget)
     needed = {}
     for method in ("IRLDC, probabilistic", "IRLDC, active"):

@@ -195,8 +195,9 @@ def test_the_fit_keeps_the_best_start_and_never_a_worse_one(world):
 
 
 def test_a_grid_fit_that_sticks_warm_started_is_freed_by_the_default(world):
-    """A5 data where the plain warm-started fit of the shipped learner stays at a poor optimum (found with
-    `irldc-experiment compare-a5 --seed 515151`, repetition 6: 0.205 after 150 critiques)."""
+    """A5 data where the plain warm-started fit of the paper's weighting stays at a poor optimum (found with
+    `irldc-experiment compare-a5 --seed 515151`, repetition 6: 0.205 after 150 critiques). The restarts
+    free it, and so does the default learner (restarts and the demonstration weight of ¼)."""
     from irldc_core.experiments.grid import GridTask, demo_seed, grid_context, interaction_seed
     from irldc_core.framework import IRLDCLearner, run_teaching
     from irldc_core.teachers import SimulatedTeacher, demonstrations
@@ -204,13 +205,14 @@ def test_a_grid_fit_that_sticks_warm_started_is_freed_by_the_default(world):
     task = GridTask("compare-a5", "IRLDC", "irldc", "A5", 100, 0.6, 6, 515151, (0,), ())
     demos = demonstrations(ctx.world, ctx.optimal, 100, 0.6, np.random.default_rng(demo_seed(task))).pairs
     scores = {}
-    for restarts in (0, 1):
+    for name, options in (("plain", dict(restarts=0, demo_weight=1.0)), ("restarted", dict(restarts=1, demo_weight=1.0)),
+                          ("default", {})):
         teacher_seq, loop_seq, _ = interaction_seed(task).spawn(3)
-        run = run_teaching(ctx.world, IRLDCLearner(ctx.world.mdp, restarts=restarts),
+        run = run_teaching(ctx.world, IRLDCLearner(ctx.world.mdp, **options),
                            SimulatedTeacher(ctx.optimal, 0.0, rng=np.random.default_rng(teacher_seq)), demos,
                            budget=150, batch=10, scorer=ctx.scorer, rng=np.random.default_rng(loop_seq))
-        scores[restarts] = run.records[-1].score
-    assert scores[0] < 0.5 < 0.98 <= scores[1], scores
+        scores[name] = run.records[-1].score
+    assert scores["plain"] < 0.5 < 0.98 <= min(scores["restarted"], scores["default"]), scores
 
 
 def test_mlirldc_defaults_to_the_restarted_fit(world):
@@ -223,21 +225,24 @@ def test_mlirldc_defaults_to_the_restarted_fit(world):
 
 def test_the_arena_a_run_that_stuck_at_0_07_reaches_teacher_level():
     """``teach_in_a`` seed 2 of test/epuck_study (20 demonstration steps at 60 %, critiques on A's §7 model):
-    the plain warm-started fit ended at θ ≈ 0, a normalised 0.067, after 150 critiques."""
+    the plain warm-started fit of the paper's weighting ended at θ ≈ 0, a normalised 0.067, after 150
+    critiques; restarted, and with the default learner, the teacher is satisfied."""
     from irldc_core.experiments.epuck import (BATCH, BETA, DEMO_OPTIMALITY, DEMO_STEPS, SATISFIED_AT, ModelEnv,
                                               mdp_context)
     from irldc_core.framework import IRLDCLearner, run_teaching
     from irldc_core.teachers import SimulatedTeacher, demonstrations
     A, _ = mdp_context()
     scores = {}
-    for restarts in (0, 1):
+    for name, options in (("plain", dict(restarts=0, demo_weight=1.0)), ("restarted", dict(restarts=1, demo_weight=1.0)),
+                          ("default", {})):
         rng = np.random.default_rng(2)
         env = ModelEnv(A.world, A.mdp)
         demos = demonstrations(env, A.optimal, DEMO_STEPS, DEMO_OPTIMALITY, rng).pairs
-        run = run_teaching(env, IRLDCLearner(A.mdp, beta=BETA, restarts=restarts), SimulatedTeacher(A.optimal, rng=rng),
+        run = run_teaching(env, IRLDCLearner(A.mdp, beta=BETA, **options), SimulatedTeacher(A.optimal, rng=rng),
                            demos, budget=150, batch=BATCH, satisfied_at=SATISFIED_AT, scorer=A.scorer, rng=rng)
-        scores[restarts] = (run.records[-1].score, run.satisfied)
-    assert scores[0][0] < 0.5 and scores[1][1] and scores[1][0] >= SATISFIED_AT, scores
+        scores[name] = (run.records[-1].score, run.satisfied)
+    assert scores["plain"][0] < 0.5, scores
+    assert all(scores[n][1] and scores[n][0] >= SATISFIED_AT for n in ("restarted", "default")), scores
 
 
 # ---------------------------------------------------------------- restarts only where the warm fit contradicts a critique
@@ -269,3 +274,30 @@ def test_restarts_run_only_when_the_warm_optimum_contradicts_more_critiques_than
     assert mlirldc(world.mdp, demos, against, 5.0, 0.97, theta0, restart="contradicted").starts == 1
     with pytest.raises(ValueError, match="restart"):
         mlirldc(world.mdp, demos, agree, 5.0, 0.0, restart="sometimes")
+
+
+# ---------------------------------------------------------------- the demonstration weight
+def test_the_estimator_weighs_every_demonstration_and_fits_as_mlirldc_with_those_weights(world):
+    """A demonstration weighs ``demo_weight`` wherever it comes in the stream (also after learning
+    began), a critiqued step 1; uncritiqued steps are no pairs (§6). The fit is MLIRLDC's."""
+    from irldc_core.feedback import DEMO_WEIGHT, pair_weights
+    est = Estimator(world.mdp, {"batch": 100, "restarts": 0})
+    events = [demo(0, s=1), demo(1, s=2), ModeChange(2, "learn"), own(3, GOOD, s=2, a=3), own(4, NO_CRITIQUE),
+              own(5, BAD, s=7, a=0), ModeChange(6, "demonstrate"), demo(7, s=12, a=1)]
+    thetas = []
+    for ev in events:
+        (est.mode if isinstance(ev, ModeChange) else est.add)(ev)
+        thetas.append(est.theta.copy())
+    np.testing.assert_array_equal(est.pair_weights(), [DEMO_WEIGHT, DEMO_WEIGHT, 1.0, 1.0, DEMO_WEIGHT])
+    est.update()
+    pairs, critiques = est.data()
+    assert len(pairs) == 5 and len(critiques) == 2 and est.updates == 2       # at "learn", and now
+    expected = mlirldc(world.mdp, pairs, critiques, 5.0, 0.0, thetas[-1], restarts=0,
+                       weights=pair_weights([True, True, False, False, True]))
+    np.testing.assert_allclose(est.theta, expected.theta, atol=1e-6)          # the estimator's planning warm-starts
+    unweighted = mlirldc(world.mdp, pairs, critiques, 5.0, 0.0, thetas[-1], restarts=0)
+    assert not np.allclose(est.theta, unweighted.theta)
+    paper = Estimator(world.mdp, {"demo_weight": 1.0})
+    for ev in events:
+        (paper.mode if isinstance(ev, ModeChange) else paper.add)(ev)
+    np.testing.assert_array_equal(paper.pair_weights(), np.ones(5))

@@ -186,7 +186,7 @@ import numpy as np
 from scipy.special import expit
 
 from .feedback import DEFAULT_XI, dc_weight_table, validate_critiques
-from .likelihood import DEFAULT_L2, fit_from, fit_table, table_log_likelihood
+from .likelihood import DEFAULT_L2, fit_from, fit_table, table_log_likelihood, validate_weights
 from .mdp import TabularMDP
 from .planning import hard_q, soft_solve
 
@@ -492,9 +492,10 @@ def doubt_log_odds(critiques, states, alternative, estimate, epsilon):
 
 
 def doubts(mdp: TabularMDP, pairs, critiques, beta, theta, *, epsilon=0.0, xi=DEFAULT_XI, enhance=True,
-           l2=DEFAULT_L2, warm=None, leverage=LEVERAGE, refits=DOUBT_REFITS, table=None, local=None):
+           l2=DEFAULT_L2, warm=None, leverage=LEVERAGE, refits=DOUBT_REFITS, table=None, local=None, weights=None):
     """The :class:`Doubt` of an MLIRLDC estimate ``theta`` of ``pairs`` and ``critiques`` (step 6),
     or ``None`` when nothing is doubted (always with ``epsilon = 0``: the teacher does not err).
+    ``weights``: the pairs' own weights (:func:`irldc_core.feedback.pair_weights`; default 1 each);
     ``table``: their §5 weight table when the caller has it; ``local``: the estimate's own options
     of the single-start optimiser (:func:`local_fit_options`), so a refit climbs as its fit did."""
     crit = np.asarray(critiques).reshape(-1, 3).astype(np.int64)
@@ -502,10 +503,13 @@ def doubts(mdp: TabularMDP, pairs, critiques, beta, theta, *, epsilon=0.0, xi=DE
         return None
     pairs = np.asarray(pairs).reshape(-1, 2)
     n, k = mdp.n_states, mdp.n_actions
-    C = dc_weight_table(pairs, crit, n, k, epsilon, xi, enhanced=enhance)[0] if table is None else table
+    weights = validate_weights(weights, len(pairs))
+    C = (dc_weight_table(pairs, crit, n, k, epsilon, xi, enhanced=enhance, weights=weights)[0] if table is None
+         else table)
     moved = []
     for s in np.unique(crit[:, 0]):
-        row = dc_weight_table(pairs[pairs[:, 0] == s], crit[:0], n, k, epsilon, xi, enhanced=enhance)[0][s]
+        at = pairs[:, 0] == s
+        row = dc_weight_table(pairs[at], crit[:0], n, k, epsilon, xi, enhanced=enhance, weights=weights[at])[0][s]
         lev = float(np.abs(row - C[s]).sum())
         if lev >= float(leverage):
             moved.append((-lev, int(s), row))
@@ -612,14 +616,17 @@ def query_table(mdp: TabularMDP, C, beta, theta, *, epsilon=0.0, l2=DEFAULT_L2, 
 
 
 def for_data(mdp: TabularMDP, pairs, critiques, beta, theta, *, epsilon=0.0, xi=DEFAULT_XI, enhance=True,
-             l2=DEFAULT_L2, warm=None, leverage=LEVERAGE, refits=DOUBT_REFITS, local=None, **options) -> QueryTable:
-    """The :class:`QueryTable` of an MLIRLDC estimate ``theta`` of ``D_T ∪ D_L`` (``pairs``) and
-    ``F`` (``critiques``): the §5 weight table rebuilt as the fit built it, with the doubts of
-    step 6 (``leverage=None``: none, an ablation; ``refits``, ``local``: :func:`doubts`)."""
-    C, _ = dc_weight_table(pairs, critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance)
+             l2=DEFAULT_L2, warm=None, leverage=LEVERAGE, refits=DOUBT_REFITS, local=None, weights=None,
+             **options) -> QueryTable:
+    """The :class:`QueryTable` of an MLIRLDC estimate ``theta`` of ``D_T ∪ D_L`` (``pairs``, their
+    own ``weights``: :func:`irldc_core.feedback.pair_weights`) and ``F`` (``critiques``): the §5
+    weight table rebuilt as the fit built it, with the doubts of step 6 (``leverage=None``: none,
+    an ablation; ``refits``, ``local``: :func:`doubts`)."""
+    C, _ = dc_weight_table(pairs, critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance,
+                           weights=weights)
     doubt = None if leverage is None else doubts(mdp, pairs, critiques, beta, theta, epsilon=epsilon, xi=xi,
                                                  enhance=enhance, l2=l2, warm=warm, leverage=leverage,
-                                                 refits=refits, table=C, local=local)
+                                                 refits=refits, table=C, local=local, weights=weights)
     return query_table(mdp, C, beta, theta, epsilon=epsilon, l2=l2, warm=warm, doubt=doubt, **options)
 
 
@@ -638,13 +645,19 @@ def for_learner(learner, demos, experience, critiques, **options) -> QueryTable:
         mdp, beta, theta = learner.mdp, learner.beta, learner.theta
     except AttributeError:
         raise ValueError(f"exploration 'active' needs an IRLDC learner (θ, β, ε), not {type(learner).__name__}") from None
-    use_experience = getattr(learner, "use_experience", True)
-    pairs = np.concatenate([demos, experience]) if use_experience and len(experience) else demos
+    weighted = getattr(learner, "weighted_pairs", None)
+    if weighted is not None:
+        pairs, weights = weighted(demos, experience)
+    else:
+        use_experience = getattr(learner, "use_experience", True)
+        pairs = np.concatenate([demos, experience]) if use_experience and len(experience) else demos
+        weights = None
     fit_options = getattr(learner, "fit_options", {})
     options.setdefault("local", local_fit_options(fit_options))
     return for_data(mdp, pairs, critiques, beta, theta, epsilon=float(getattr(learner, "epsilon", 0.0)),
                     xi=getattr(learner, "xi", DEFAULT_XI), enhance=getattr(learner, "enhance", True),
-                    l2=fit_options.get("l2", DEFAULT_L2), warm=getattr(learner, "_sol", None), **options)
+                    l2=fit_options.get("l2", DEFAULT_L2), warm=getattr(learner, "_sol", None), weights=weights,
+                    **options)
 
 
 def for_estimator(estimator, **options) -> QueryTable:
@@ -656,7 +669,7 @@ def for_estimator(estimator, **options) -> QueryTable:
     options.setdefault("rng", np.random.default_rng([int(p["seed"]), int(estimator.updates)]))
     options.setdefault("local", local_fit_options({"max_iter": p["max_iter"]}))
     return for_data(estimator.mdp, pairs, critiques, p["beta"], estimator.theta, epsilon=p["epsilon"], xi=p["xi"],
-                    warm=None if fit is None else fit.solution, **options)
+                    warm=None if fit is None else fit.solution, weights=estimator.pair_weights(), **options)
 
 
 def worth_asking(information, threshold=ASK_THRESHOLD):

@@ -41,7 +41,7 @@ from typing import Iterable, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from .feedback import DEFAULT_RESTART, DEFAULT_XI, RESTART_WHEN, mlirldc
+from .feedback import DEFAULT_RESTART, DEFAULT_XI, DEMO_WEIGHT, RESTART_WHEN, mlirldc, pair_weights
 from .likelihood import DEFAULT_BETA, DEFAULT_RESTARTS, SCREEN_ITER, FitResult
 
 # ---------------------------------------------------------------- the records (ARCHITECTURE.md, "Topics")
@@ -91,6 +91,9 @@ PARAMETERS = (
     Parameter("beta", DEFAULT_BETA, "Boltzmann inverse temperature β (ALGORITHM.md §2)", 1e-3, 1e3),
     Parameter("epsilon", 0.0, "assumed feedback error ε of the teacher (§4)", 0.0, 0.99),
     Parameter("xi", DEFAULT_XI, "ξ of the teacher model (§4)", 1e-9, 1.0),
+    Parameter("demo_weight", DEMO_WEIGHT,
+              "weight of a demonstration pair in the MLIRLDC objective against a critiqued learner step's 1 "
+              "(§5; irldc_core.feedback; 1: the paper's weighting)", 1e-3, 1e3),
     Parameter("batch_mode", "steps", "update after a batch of learner steps or of critiques (§6)",
               choices=BATCH_MODES),
     Parameter("batch", 10, "steps or critiques per MLIRLDC update (§6)", 1, 100000),
@@ -191,6 +194,7 @@ class Estimator:
         self.counts = dict.fromkeys(("records", "demonstrations", "learner steps", "critiques", "critiques good",
                                      "critiques bad"), 0)
         self._pairs, self._critiques = _Rows(2), _Rows(3)
+        self._demonstrated: List[bool] = []      # per pair of _pairs: a demonstration (else a critiqued step)
         self.last_step = -1
         self.updates = 0
         self.updated_at = 0           # records at the last update
@@ -225,6 +229,7 @@ class Estimator:
             c["critiques good" if e.critique == GOOD else "critiques bad"] += 1
         if e.source == DEMONSTRATION or critiqued:
             self._pairs.append((e.state, e.action))
+            self._demonstrated.append(e.source == DEMONSTRATION)
         if critiqued:
             self._critiques.append((e.state, e.action, e.critique))
         due = self.schedule.add(e.source == OWN, critiqued)
@@ -262,6 +267,11 @@ class Estimator:
         """``(pairs (N, 2), critiques (M, 3))``: ``D_T ∪ D_L`` and ``F`` (§6)."""
         return self._pairs.view(), self._critiques.view()
 
+    def pair_weights(self):
+        """``(N,)``: the own weight of every pair of :meth:`data` in ``L_DC``
+        (:func:`irldc_core.feedback.pair_weights`: ``demo_weight`` for a demonstration)."""
+        return pair_weights(self._demonstrated, self.params["demo_weight"])
+
     def update(self, reason="request") -> Optional[Update]:
         """MLIRLDC (§5) on everything buffered, warm-started from the last θ; ``None`` when the data
         are those of this estimator's last fit (θ is already their fit: a second request, a batch of
@@ -276,7 +286,7 @@ class Estimator:
         hook = self.on_warm_fit
         on_warm = None if hook is None else (lambda first: hook(Update(reason, len(self.experience), first)))
         fit = mlirldc(self.mdp, pairs, critiques, p["beta"], p["epsilon"], self.theta, xi=p["xi"],
-                      max_iter=p["max_iter"], restarts=p["restarts"], restart=p["restart"], seed=p["seed"], screen_iter=p["screen_iter"],
+                      weights=self.pair_weights(), max_iter=p["max_iter"], restarts=p["restarts"], restart=p["restart"], seed=p["seed"], screen_iter=p["screen_iter"],
                       warm=self._warm, on_warm=on_warm)
         self.theta = np.asarray(fit.theta, dtype=float)
         self._warm = fit.solution

@@ -7,17 +7,45 @@
 
 §5: every pair of ``D_T ∪ D_L`` is enhanced to the teacher's preferred action
 (tie rule below) and the likelihood is weighted by ``w · π_T(a*|s)``.
+
+**Demonstration weight (project rule).** ``w`` of §5 step 3 is the pair's share of
+step 2 times the pair's own weight: :data:`DEMO_WEIGHT` for a demonstration of
+``D_T``, 1 for a critiqued step of the learner's ``D_L`` (:func:`pair_weights`). The
+demonstrations are "often not optimal" (ALGORITHM.md §11: at A5 the teacher has wrong
+habits in 40 % of the states, and every visit of such a state repeats the same wrong
+pair), while a critique judges the action in front of the teacher; with equal weights
+100 habitual demonstration pairs outvote the critiques for longer than they should.
+Measured on the runs' own data and then along their own paths (docs/RESULTS.md,
+"Demonstration weight"): ¼ brings the A5 mean to teacher level after 50 critiques
+instead of 80. It changes nothing without critiques (a uniform weight only scales the
+objective, and its prior scales with it), so stage 1 is MLIRL as before; ``1`` is the
+paper's weighting, kept as an ablation.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .likelihood import DEFAULT_BETA, FitResult, fit_table, validate_pairs
+from .likelihood import DEFAULT_BETA, FitResult, fit_table, validate_pairs, validate_weights
 from .mdp import TabularMDP
 from .planning import hard_q, optimal_action_sets
 
 DEFAULT_XI = 1e-3
+DEMO_WEIGHT = 0.25      # a demonstration pair's weight in L_DC against a critiqued learner pair's 1 (module docstring)
+
+
+def pair_weights(demonstrated, demo_weight=DEMO_WEIGHT):
+    """The pairs' own weights in ``L_DC`` (module docstring): ``demo_weight`` where
+    ``demonstrated`` (a demonstration of ``D_T``), 1 elsewhere (a critiqued step of ``D_L``)."""
+    demo_weight = float(demo_weight)
+    if not (np.isfinite(demo_weight) and demo_weight > 0):
+        raise ValueError(f"demo_weight: must be a positive finite number, got {demo_weight}")
+    return np.where(np.asarray(demonstrated, dtype=bool).ravel(), demo_weight, 1.0)
+
+
+def split_weights(n_demos, n_experience, demo_weight=DEMO_WEIGHT):
+    """:func:`pair_weights` of ``D_T`` (``n_demos`` pairs) followed by ``D_L`` (``n_experience``)."""
+    return pair_weights(np.arange(int(n_demos) + int(n_experience)) < int(n_demos), demo_weight)
 
 
 def validate_critiques(critiques, n_states, n_actions, name="critiques"):
@@ -65,15 +93,17 @@ def teacher_model(critiques, n_states, n_actions, epsilon, xi=DEFAULT_XI):
     return shifted / shifted.sum(axis=1, keepdims=True)
 
 
-def enhance(pairs, pi_T, rtol=1e-9):
+def enhance(pairs, pi_T, rtol=1e-9, weights=None):
     """Enhanced demonstrations (§5 step 2): ``(pairs (N', 2), shares (N',))``.
 
     Each ``(s, a)`` becomes ``(s, a*)``, ``a* = argmax_b π_T(b|s)``. **(project rule)**
     If ``a`` is among the maximisers it is kept; otherwise the pair is split evenly
-    over the tied maximisers, each part carrying ``1/#ties``.
+    over the tied maximisers, each part carrying ``1/#ties``. ``weights (N,)``: the
+    pairs' own weights (default 1), carried into their parts' shares.
     """
     n, k = pi_T.shape
     pairs = validate_pairs(pairs, n, k)
+    weights = validate_weights(weights, len(pairs))
     if len(pairs) == 0:
         return pairs, np.zeros(0)
     rows = pi_T[pairs[:, 0]]
@@ -85,21 +115,23 @@ def enhance(pairs, pi_T, rtol=1e-9):
     moved_states = pairs[~keep][split_idx, 0]
     ties = is_max[~keep].sum(axis=1)[split_idx]
     out = np.concatenate([kept, np.column_stack([moved_states, split_act])]).astype(np.int64)
-    shares = np.concatenate([np.ones(len(kept)), 1.0 / ties])
+    shares = np.concatenate([weights[keep], weights[~keep][split_idx] / ties])
     return out, shares
 
 
-def dc_weight_table(demos, critiques, n_states, n_actions, epsilon, xi=DEFAULT_XI, *, enhanced=True):
+def dc_weight_table(demos, critiques, n_states, n_actions, epsilon, xi=DEFAULT_XI, *, enhanced=True,
+                    weights=None):
     """``C[s, a] = Σ w · π_T(a|s)`` over the enhanced pairs: the weights of ``L_DC`` (§5 step 3).
 
+    ``weights (N,)``: the pairs' own weights (:func:`pair_weights`; default 1 each).
     ``enhanced=False`` (an ablation) skips step 2 and weights the pairs as demonstrated.
     """
     pi_T = teacher_model(critiques, n_states, n_actions, epsilon, xi)
     if enhanced:
-        pairs, shares = enhance(demos, pi_T)
+        pairs, shares = enhance(demos, pi_T, weights=weights)
     else:
         pairs = validate_pairs(demos, n_states, n_actions, "demos")
-        shares = np.ones(len(pairs))
+        shares = validate_weights(weights, len(pairs))
     w = shares * pi_T[pairs[:, 0], pairs[:, 1]] if len(pairs) else shares
     flat = np.bincount(pairs[:, 0] * n_actions + pairs[:, 1], weights=w, minlength=n_states * n_actions)
     return flat.reshape(n_states, n_actions), pi_T
@@ -138,11 +170,13 @@ def contradiction(optimal, critiques) -> float:
 
 
 def mlirldc(mdp: TabularMDP, demos, critiques, beta=DEFAULT_BETA, epsilon=0.0, theta0=None, *,
-            xi=DEFAULT_XI, enhance=True, restart=DEFAULT_RESTART, **options) -> FitResult:
+            xi=DEFAULT_XI, enhance=True, restart=DEFAULT_RESTART, weights=None, **options) -> FitResult:
     """MLIRLDC (§5): the fit from demonstrations ``D_T ∪ D_L`` (``demos (N, 2)``) and
     ``critiques (M, 3)`` with assumed feedback error ``epsilon``, warm-started at ``theta0``;
     θ̂ is ``.theta`` of the :class:`~irldc_core.likelihood.FitResult`.
 
+    ``weights (N,)``: the pairs' own weights (:func:`pair_weights`: ``demo_weight`` for the
+    demonstrations of ``D_T``; default 1 each, the paper's weighting).
     ``enhance=False`` is the no-enhancement ablation. ``restart``: ``"always"`` runs the
     restarts of every fit; ``"contradicted"`` (:data:`DEFAULT_RESTART`) only when the warm
     start's optimum contradicts a share of the critiques above ``epsilon + RESTART_MARGIN``
@@ -151,7 +185,8 @@ def mlirldc(mdp: TabularMDP, demos, critiques, beta=DEFAULT_BETA, epsilon=0.0, t
     """
     if restart not in RESTART_WHEN:
         raise ValueError(f"restart: expected one of {', '.join(RESTART_WHEN)}, got {restart!r}")
-    C, _ = dc_weight_table(demos, critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance)
+    C, _ = dc_weight_table(demos, critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance,
+                           weights=weights)
     if restart == "contradicted":
         crit = validate_critiques(critiques, mdp.n_states, mdp.n_actions)
         limit = float(epsilon) + RESTART_MARGIN

@@ -34,7 +34,7 @@ import numpy as np
 from . import active
 from .estimator import BATCH_MODES
 from .evaluation import greedy_policy
-from .feedback import DEFAULT_XI, mlirldc
+from .feedback import DEFAULT_XI, DEMO_WEIGHT, mlirldc, pair_weights, split_weights
 from .likelihood import DEFAULT_BETA, mlirl
 from .planning import soft_solve
 
@@ -44,6 +44,8 @@ EXPLORATION = ("probabilistic", "greedy", "random", "active")
 class IRLDCLearner:
     """IRLDC: MLIRL on ``D_T`` first, then MLIRLDC on ``D_T ∪ D_L`` and ``F`` (§5).
 
+    ``demo_weight``: a demonstration pair's weight in ``L_DC`` against a critiqued learner
+    pair's 1 (:data:`irldc_core.feedback.DEMO_WEIGHT`; 1 is the paper's weighting).
     Ablations: ``enhance=False`` keeps the demonstrated actions (weights ``π_T(a|s)``
     only); ``use_experience=False`` drops ``D_L`` (the critiques still shape ``π_T``).
     """
@@ -51,8 +53,9 @@ class IRLDCLearner:
     name = "IRLDC"
 
     def __init__(self, mdp, *, beta=DEFAULT_BETA, epsilon=0.0, xi=DEFAULT_XI, enhance=True,
-                 use_experience=True, **fit_options):
+                 use_experience=True, demo_weight=DEMO_WEIGHT, **fit_options):
         self.mdp, self.beta, self.epsilon, self.xi = mdp, beta, epsilon, xi
+        self.demo_weight = float(pair_weights([True], demo_weight)[0])
         self.enhance, self.use_experience = enhance, use_experience
         self.fit_options = fit_options
         self.theta = np.zeros(mdp.n_features)
@@ -64,11 +67,18 @@ class IRLDCLearner:
         self._plan()
 
     def update(self, demos, experience, critiques):
-        pairs = np.concatenate([demos, experience]) if self.use_experience else demos
+        pairs, weights = self.weighted_pairs(demos, experience)
         fit = mlirldc(self.mdp, pairs, critiques, self.beta, self.epsilon, self.theta, xi=self.xi,
-                      enhance=self.enhance, warm=self._sol, **self.fit_options)
+                      enhance=self.enhance, weights=weights, warm=self._sol, **self.fit_options)
         self.theta, self.last_fit = fit.theta, fit
         self._sol = fit.solution
+
+    def weighted_pairs(self, demos, experience):
+        """``(pairs, weights)`` of ``L_DC``: ``D_T ∪ D_L`` (``D_T`` alone without experience) and
+        the pairs' own weights (:func:`irldc_core.feedback.split_weights`)."""
+        demos = np.asarray(demos, dtype=np.int64).reshape(-1, 2)
+        experience = np.asarray(experience, dtype=np.int64).reshape(-1, 2)[:len(experience) if self.use_experience else 0]
+        return np.concatenate([demos, experience]), split_weights(len(demos), len(experience), self.demo_weight)
 
     def _plan(self):
         self._sol = soft_solve(self.mdp, self.theta, self.beta, warm=self._sol)

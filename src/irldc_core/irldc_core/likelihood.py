@@ -97,16 +97,22 @@ def _check_range(col, limit, name, what):
         raise ValueError(f"{name}: row {bad[0]} has {what} {col[bad[0]]}, outside 0..{limit - 1}")
 
 
+def validate_weights(weights, n):
+    """Per-pair ``weights`` as ``n`` finite non-negative floats (``None``: 1 each), or ValueError."""
+    if weights is None:
+        return np.ones(int(n))
+    w = np.asarray(weights, dtype=float)
+    if w.shape != (int(n),):
+        raise ValueError(f"weights: expected shape ({int(n)},), got {w.shape}")
+    if not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise ValueError("weights: must be finite and non-negative")
+    return w
+
+
 def weight_table(pairs, weights, n_states, n_actions):
     """``C (n, k)``: the summed weight of every (state, action) pair."""
     pairs = validate_pairs(pairs, n_states, n_actions)
-    if weights is None:
-        weights = np.ones(len(pairs))
-    weights = np.asarray(weights, dtype=float)
-    if weights.shape != (len(pairs),):
-        raise ValueError(f"weights: expected shape ({len(pairs)},), got {weights.shape}")
-    if not np.all(np.isfinite(weights)) or np.any(weights < 0):
-        raise ValueError("weights: must be finite and non-negative")
+    weights = validate_weights(weights, len(pairs))
     flat = np.bincount(pairs[:, 0] * n_actions + pairs[:, 1], weights=weights, minlength=n_states * n_actions)
     return flat.reshape(n_states, n_actions)
 

@@ -5,6 +5,7 @@
     beta: 5.0                      # Boltzmann inverse temperature β (ALGORITHM.md §2)
     epsilon: 0.0                   # assumed feedback error ε of the teacher (§4)
     xi: 0.001                      # ξ of the teacher model (§4)
+    demo_weight: 0.25              # a demonstration pair's weight in MLIRLDC against a critiqued step's 1 (1: the paper's)
     batch_mode: steps              # steps | critiques: what a batch counts (§6)
     batch: 10                      # learner steps (or critiques) per MLIRLDC update
     log_dir: ~/.ros/irldc/sessions # one JSON-lines log per session

@@ -56,8 +56,9 @@ from .worlds import DomainNotSupported, file_sha256, load_world
 SCHEDULES = ("estimator", "final")
 # What a session record of an older estimator leaves out meant this: no `restarts` was the plain
 # warm-started fit, no `screen_iter` every restart fitted to the end, no `restart` the restarts at every
-# fit; no `settle` an update at once on a mode change (legacy mode-topic bags only).
-LEGACY_DEFAULTS = {"restarts": 0, "screen_iter": 0, "restart": "always", "settle": 0.0}
+# fit; no `settle` an update at once on a mode change (legacy mode-topic bags only); no `demo_weight` the
+# paper's weighting, a demonstration pair as much as a critiqued step.
+LEGACY_DEFAULTS = {"restarts": 0, "screen_iter": 0, "restart": "always", "settle": 0.0, "demo_weight": 1.0}
 
 
 class Session(NamedTuple):

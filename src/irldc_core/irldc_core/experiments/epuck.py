@@ -55,7 +55,7 @@ from ..domains.arena import ArenaWorld, planning_mdp
 from ..domains.shipped_models import shipped_model
 from ..estimator import DEMONSTRATION, NO_CRITIQUE, OWN
 from ..evaluation import Scorer
-from ..feedback import DEFAULT_XI, dc_weight_table
+from ..feedback import DEFAULT_XI, DEMO_WEIGHT, dc_weight_table, pair_weights
 from ..framework import IRLDCLearner, run_teaching
 from ..likelihood import (DEFAULT_BETA, DEFAULT_L2, DEFAULT_RESTARTS, FitResult, best_of_starts, mlirl,
                           restart_starts, table_log_likelihood, weight_table)
@@ -135,14 +135,17 @@ def cross_arena_fit(parts, beta=BETA, theta0=None, *, restarts=DEFAULT_RESTARTS,
     return best_of_starts(fit, theta0, restart_starts(data, m, restarts, seed)).theta
 
 
-def cross_arena_parts(mdp_demo, demos, mdp_teach, experience, critiques, epsilon=0.0, xi=DEFAULT_XI):
+def cross_arena_parts(mdp_demo, demos, mdp_teach, experience, critiques, epsilon=0.0, xi=DEFAULT_XI,
+                      demo_weight=DEMO_WEIGHT):
     """The weight tables of (b): A's demonstrations, B's critiqued experience ``D_L`` and critiques ``F``.
 
     B's pairs get the §5 weights (enhanced, ``π_T`` from B's critiques). No critique is ever given in
-    A, so ``π_T`` is uniform there and every demonstration pair carries ``1/k`` (§5 with ``U ≡ 0``).
+    A, so ``π_T`` is uniform there and every demonstration pair carries ``demo_weight / k`` (§5 with
+    ``U ≡ 0``, and the demonstration weight of :mod:`irldc_core.feedback`).
     """
     k = mdp_demo.n_actions
-    C_demo = weight_table(demos, None, mdp_demo.n_states, k) / k
+    demos = np.asarray(demos, dtype=np.int64).reshape(-1, 2)
+    C_demo = weight_table(demos, pair_weights(np.ones(len(demos), bool), demo_weight), mdp_demo.n_states, k) / k
     C_teach, _ = dc_weight_table(experience, critiques, mdp_teach.n_states, mdp_teach.n_actions, epsilon, xi)
     return [(mdp_demo, C_demo), (mdp_teach, C_teach)]
 
@@ -169,7 +172,7 @@ class CrossArenaLearner(IRLDCLearner):
 
     def update(self, demos, experience, critiques):
         parts = cross_arena_parts(self.demo_mdp, self.foreign_demos, self.mdp, experience, critiques,
-                                  self.epsilon, self.xi)
+                                  self.epsilon, self.xi, self.demo_weight)
         self.theta = cross_arena_fit(parts, self.beta, self.theta, **self.fit_options)
         self._plan()
 

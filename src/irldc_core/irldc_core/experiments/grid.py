@@ -25,6 +25,7 @@ import numpy as np
 from ..baselines import FilteringLearner, PolicyCombinationLearner, mlirl_extra_optimal
 from ..domains.gridworld import GridWorld
 from ..evaluation import Scorer
+from ..feedback import DEMO_WEIGHT
 from ..framework import IRLDCLearner, run_teaching
 from ..likelihood import DEFAULT_RESTARTS, mlirl
 from ..teachers import SimulatedTeacher, demonstrations, optimal_actions
@@ -132,7 +133,8 @@ def _learner(kind, mdp, opts, fit):
         # The learner's assumed feedback error ε (§4) defaults to the teacher's true one.
         assumed = float(opts.get("assumed_epsilon", opts.get("epsilon", 0.0)))
         return IRLDCLearner(mdp, beta=beta, epsilon=assumed, enhance=bool(opts.get("enhance", True)),
-                            use_experience=bool(opts.get("use_experience", True)), **fit)
+                            use_experience=bool(opts.get("use_experience", True)),
+                            demo_weight=float(opts.get("demo_weight", DEMO_WEIGHT)), **fit)
     if kind == "policy_combination":
         return PolicyCombinationLearner(mdp, beta=beta, consistency=float(opts.get("consistency", 0.95)))
     if kind == "filtering":

@@ -29,6 +29,7 @@ POLICY_COMBINATION = "policy combination"
 FILTERING = "demonstration filtering"
 MLIRL_EXTRA = "MLIRL + extra optimal demos"
 PLAIN_FIT = "IRLDC, plain warm-started fit"
+PAPER_WEIGHT = "IRLDC, demonstrations weighted as critiqued steps"   # the paper's weighting: demo_weight 1
 RESTART_ALWAYS = "IRLDC, restarts at every fit"    # the default restarts only a fit that contradicts a critique
 ACTIVE = "IRLDC, active critiques"
 
@@ -56,6 +57,8 @@ COMPARISON_ARMS = (
     irldc(),
     # the ablation of the core's restarted fits: every update only from the last θ (RESULTS.md, "levers")
     irldc(PLAIN_FIT, restarts=0),
+    # the ablation of the demonstration weight (irldc_core.feedback.DEMO_WEIGHT): §5 as the paper weights it
+    irldc(PAPER_WEIGHT, demo_weight=1.0),
     irldc(NO_ENHANCE, enhance=False),
     irldc(NO_EXPERIENCE, use_experience=False),
     arm(POLICY_COMBINATION, "policy_combination", batch=10, consistency=0.95),
