@@ -90,8 +90,8 @@ class Probe:
         self.lock = threading.Lock()
         self.received = defaultdict(list)
         self._subs = []
-        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self._thread.start()
+        from irldc_ros_base.node_main import BackgroundSpin
+        self._spin = BackgroundSpin(self.executor).start()
 
     def listen(self, topic_name, msg_type, qos):
         def cb(msg, name=topic_name):
@@ -163,7 +163,7 @@ class Probe:
         return json.loads(reply.message)
 
     def close(self):
-        self.executor.shutdown()
+        self._spin.stop()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 

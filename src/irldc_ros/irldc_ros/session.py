@@ -44,7 +44,6 @@ import os
 import signal
 import socket
 import sys
-import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -63,7 +62,7 @@ from irldc_core.domains.arena import ModelFileError, planning_mdp
 from irldc_core.estimator import LEARN, SATISFIED
 from irldc_core.failures import CONFIG_ERROR_STATUS, FAILED, ConfigError, argument_in_range, command
 from irldc_core.framework import EXPLORATION
-from irldc_ros_base.node_main import Stop, raise_stop
+from irldc_ros_base.node_main import BackgroundSpin, Stop, raise_stop
 
 from .domain_ids import claim_domain_id
 from .packages import config_dir, executable
@@ -266,8 +265,7 @@ def run(args, world, plan, mdp):
             print(f"{PROG}: teach at {page_url(args.web_host, args.web_port)}"
                   + (f"?token={args.web_token}" if args.web_token else "")
                   + " — demonstrate, then learn; 'satisfied' on the page ends the session", flush=True)
-        spinner = threading.Thread(target=executor.spin, daemon=True)
-        spinner.start()
+        spinner = BackgroundSpin(executor).start()
         final = teach(args, plan, monitor, children, bars)
         write_results(args, world, plan, mdp, scorer, monitor, final, time.monotonic() - t0)
         return 0
@@ -276,10 +274,10 @@ def run(args, world, plan, mdp):
     finally:
         for bar in bars:
             bar.close()
-        if executor is not None:
-            executor.shutdown(timeout_sec=2.0)
         if spinner is not None:
-            spinner.join(timeout=2.0)
+            spinner.stop(timeout=2.0)
+        elif executor is not None:
+            executor.shutdown(timeout_sec=2.0)
         children.stop()
         for node in nodes:
             hook = getattr(node, "shutdown", None)

@@ -42,7 +42,7 @@ from irldc_core.domains.highway_view import render_road
 from irldc_core.failures import command
 from irldc_ros_base import topics
 from irldc_ros_base.diagnostics import Diagnostics
-from irldc_ros_base.node_main import Stop, build_node, raise_stop
+from irldc_ros_base.node_main import BackgroundSpin, Stop, build_node, raise_stop
 from irldc_ros_base.params import declare
 
 from . import messages as m
@@ -271,8 +271,7 @@ def main(args=None):
         return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+    spinner = BackgroundSpin(executor).start()
     saved = termios.tcgetattr(fd)
     try:
         tty.setcbreak(fd)
@@ -286,8 +285,7 @@ def main(args=None):
         finally:
             termios.tcsetattr(fd, termios.TCSADRAIN, saved)
             signal.signal(signal.SIGTERM, previous)
-            executor.shutdown(timeout_sec=2.0)
-            spinner.join(timeout=2.0)
+            spinner.stop(timeout=2.0)
             node.destroy_node()
             rclpy.try_shutdown()
     return 0

@@ -18,18 +18,68 @@ What a node class may define for :func:`run_node`:
   still publish (the learner and the keyboard teacher send a zero ``cmd_vel``);
 - ``close()``: called at the end in every case, after ``shutdown()`` and before the
   node is destroyed (a simulation disconnects, a collector writes its model).
+
+:class:`BackgroundSpin` spins an executor in a thread for a program that does its own work
+in the main thread (``irldc-session``, ``teleop_key``) and stops it without rclpy's race at
+shutdown.
 """
 
 from __future__ import annotations
 
 import signal
 import sys
+import threading
+import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from irldc_core.failures import CONFIG_ERROR_STATUS, ConfigError, command
+
+
+class BackgroundSpin:
+    """Spin ``executor`` in a daemon thread from :meth:`start` until :meth:`stop`.
+
+    rclpy's (Jazzy) ``Executor.shutdown`` does not wait for the callbacks that are running (its
+    wait is skipped once the shutdown flag is set) and destroys the executor's guard condition
+    under them, and a ``MultiThreadedExecutor`` never joins its worker threads. A callback still
+    queued behind a busy one then triggers the destroyed guard, and at exit rclpy prints "The
+    following exception was never retrieved: cannot use Destroyable because destruction was
+    requested" (seen after 1 in 2 grid sessions of ``irldc-session``). :meth:`stop` ends the spin
+    loop first, then waits (up to ``timeout``) for the callbacks already handed to the worker
+    threads, and only then shuts the executor down.
+    """
+
+    def __init__(self, executor, period=0.1):
+        self.executor, self.period = executor, float(period)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True, name="spin")
+
+    def start(self):
+        self._thread.start()
+        return self
+
+    def _spin(self):
+        try:
+            while not self._stop.is_set() and self.executor.context.ok():
+                self.executor.spin_once(timeout_sec=self.period)
+        except ExternalShutdownException:
+            pass
+
+    def stop(self, timeout=2.0) -> bool:
+        """Stop spinning and shut the executor down; False when a callback outlived ``timeout`` s."""
+        deadline = time.monotonic() + float(timeout)
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout)
+        # MultiThreadedExecutor keeps the handlers it gave its workers in ``_futures`` (no public view).
+        running = [f for f in list(getattr(self.executor, "_futures", ())) if not f.done()]
+        while running and time.monotonic() < deadline:
+            time.sleep(0.01)
+            running = [f for f in running if not f.done()]
+        self.executor.shutdown(timeout_sec=max(0.0, deadline - time.monotonic()))
+        return not running and not self._thread.is_alive()
 
 
 class Stop(Exception):
