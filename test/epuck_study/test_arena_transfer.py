@@ -84,10 +84,25 @@ def test_the_two_arena_gradient_matches_finite_differences(arenas):
         assert grad[i] == pytest.approx(fd, rel=1e-5, abs=1e-6)
 
 
-def test_demonstrations_in_a_carry_one_over_k_of_a_critiqued_pair_in_b(arenas):
-    # No critique is ever given in A, so π_T is uniform there (§4): each demo pair weighs 1/k (§5).
+def test_demonstrations_in_a_carry_demo_weight_over_k_of_a_critiqued_pair_in_b(arenas):
+    # No critique is ever given in A, so π_T is uniform there (§4): each demo pair weighs 1/k (§5),
+    # times the demonstration weight (irldc_core.feedback.DEMO_WEIGHT; 1 is the paper's weighting).
+    from irldc_core.feedback import DEMO_WEIGHT
     A, B = arenas
-    parts = cross_arena_parts(A.mdp, np.array([[7, 0], [7, 0]]), B.mdp, np.array([[3, 1]]), np.array([[3, 1, 1]]))
-    (_, C_a), (_, C_b) = parts
-    assert C_a[7, 0] == pytest.approx(2 / 5) and C_a.sum() == pytest.approx(2 / 5)
-    assert C_b[3, 1] == pytest.approx(1.0, abs=1e-2) and C_b.sum() == pytest.approx(C_b[3, 1])
+    for weight, args in ((DEMO_WEIGHT, ()), (1.0, (0.0, 1e-3, 1.0))):
+        parts = cross_arena_parts(A.mdp, np.array([[7, 0], [7, 0]]), B.mdp, np.array([[3, 1]]), np.array([[3, 1, 1]]),
+                                  *args)
+        (_, C_a), (_, C_b) = parts
+        assert C_a[7, 0] == pytest.approx(2 * weight / 5) and C_a.sum() == pytest.approx(2 * weight / 5)
+        assert C_b[3, 1] == pytest.approx(1.0, abs=1e-2) and C_b.sum() == pytest.approx(C_b[3, 1])
+
+
+def test_a_graph_session_is_reused_only_under_the_same_estimator_defaults(monkeypatch):
+    """The graph study keeps finished sessions for a re-run; their folder names a fingerprint of the
+    estimator's defaults, so changing one (here the demonstration weight) runs the sessions anew."""
+    from irldc_core import estimator
+    from irldc_core.experiments.epuck import estimator_fingerprint
+    before = estimator_fingerprint()
+    assert len(before) == 8 and int(before, 16) >= 0
+    monkeypatch.setitem(estimator.DEFAULTS, "demo_weight", 1.0)
+    assert estimator_fingerprint() != before

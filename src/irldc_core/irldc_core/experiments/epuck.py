@@ -33,16 +33,20 @@ Rows: ``method`` is the learner, ``point`` the condition ``"<taught> → <evalua
 The graph sessions are kept under ``$IRLDC_EPUCK_STUDY_DIR`` (default
 ``out/epuck-sessions``), one folder per seed, settings and repetition; a
 re-run reuses every finished session (its ``run.json`` and log) and scores it again.
+The settings name the session's demonstrations and budget and a fingerprint of the
+estimator's defaults (:func:`estimator_fingerprint`), so a session fitted under other
+defaults (another ``demo_weight``, ``restarts``, ...) is never reused.
 """
 
 from __future__ import annotations
 
 import fcntl
-import math
 import json
+import math
 import os
 import subprocess
 import sys
+import zlib
 from functools import lru_cache
 from pathlib import Path
 from typing import NamedTuple
@@ -53,6 +57,7 @@ import scipy.optimize as so
 from .. import experience_log
 from ..domains.arena import ArenaWorld, planning_mdp
 from ..domains.shipped_models import shipped_model
+from ..estimator import DEFAULTS as ESTIMATOR_DEFAULTS
 from ..estimator import DEMONSTRATION, NO_CRITIQUE, OWN
 from ..evaluation import Scorer
 from ..feedback import DEFAULT_XI, DEMO_WEIGHT, dc_weight_table, pair_weights
@@ -256,6 +261,12 @@ def run_mdp_task(task: EpuckTask):
 
 
 # ------------------------------------------------------------------ engine "graph": irldc-session
+def estimator_fingerprint() -> str:
+    """8 hex digits of the estimator's defaults (:data:`irldc_core.estimator.DEFAULTS`), which every
+    session of the study fits with: part of the folder a finished session is reused from."""
+    return f"{zlib.crc32(json.dumps(ESTIMATOR_DEFAULTS, sort_keys=True, default=str).encode()):08x}"
+
+
 def _session(args, out, timeout):
     """Run one ``irldc-session`` (its own free ROS_DOMAIN_ID); its ``run.json`` and session log."""
     out.mkdir(parents=True, exist_ok=True)
@@ -302,7 +313,8 @@ def run_graph_task(task: EpuckTask):
     path_b = model_b(task)
     A, B = arena("arena_a", shipped_model_a()), arena("arena_b", path_b)
     # A finished session is reused only by a task of the same settings (the folder names them).
-    settings = f"demos{task.demo_steps}at{round(100 * task.demo_optimality)}_budget{task.budget}"
+    settings = (f"demos{task.demo_steps}at{round(100 * task.demo_optimality)}_budget{task.budget}"
+                f"_estimator{estimator_fingerprint()}")
     folder = Path(task.work_dir) / f"seed{task.seed}" / settings / f"rep{task.repetition}"
     seed = str(task.seed * 1000 + task.repetition)
     common = ["--budget", str(task.budget), "--satisfied-at", str(SATISFIED_AT), "--batch", str(BATCH),
