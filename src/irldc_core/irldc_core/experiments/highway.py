@@ -32,6 +32,7 @@ import numpy as np
 
 from ..domains.highway import HighwayWorld, perceive
 from ..evaluation import Scorer
+from ..feedback import DEMO_WEIGHT
 from ..framework import IRLDCLearner, run_teaching
 from ..likelihood import mlirl
 from ..teachers import SimulatedTeacher, demonstrations, optimal_actions
@@ -50,6 +51,12 @@ BATCH = 10                  # interaction steps per MLIRLDC update (Algorithm 1'
 BETA = 5.0
 REPS = 5                    # the paper's Table 3 averages 5 runs
 CONTRAST_SETS = ("D20", "D100@70%")
+# The demonstration weight (irldc_core.feedback.DEMO_WEIGHT) against a teacher who only says "bad": the
+# paper's weighting, 1. A "bad" names no action: §5 splits its pair over the k − 1 others, and at ¼ those
+# split pairs outweigh the demonstrations and pull θ toward the uniform policy sooner (docs/RESULTS.md,
+# "Highway driving": style 1 from D100, 0.916 against 0.992 after 100 "bad"s). With good and bad
+# critiques (the contrast arm) the default ¼ stays.
+NEGATIVE_ONLY_DEMO_WEIGHT = 1.0
 IRLDC, BOTH_SIGNS, REFERENCE = "IRLDC", "IRLDC, good and bad critiques", "MLIRL, teacher's optimal demos"
 VS_DESIGNED = " vs designed θ"
 DESIGNED = IRLDC + VS_DESIGNED
@@ -115,7 +122,9 @@ def run_highway_task(task: HighwayTask):
     teacher_seq, loop_seq = _seed(task, STUDY, method, task.style, task.demo_set).spawn(2)
     teacher = SimulatedTeacher(ctx.optimal, 0.0, negative_only=task.negative_only,
                                rng=np.random.default_rng(teacher_seq))
-    run = run_teaching(ctx.world, IRLDCLearner(mdp, beta=task.beta), teacher, demos, budget=max(task.budgets),
+    learner = IRLDCLearner(mdp, beta=task.beta,
+                           demo_weight=NEGATIVE_ONLY_DEMO_WEIGHT if task.negative_only else DEMO_WEIGHT)
+    run = run_teaching(ctx.world, learner, teacher, demos, budget=max(task.budgets),
                        batch=task.batch, rng=np.random.default_rng(loop_seq))
     crit = np.array([r.critiques for r in run.records])
     idx = np.searchsorted(crit, np.asarray(task.budgets), side="right") - 1
