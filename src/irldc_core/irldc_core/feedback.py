@@ -19,7 +19,11 @@ Measured on the runs' own data and then along their own paths (docs/RESULTS.md,
 "Demonstration weight"): ¼ brings the A5 mean to teacher level after 50 critiques
 instead of 80. It changes nothing without critiques (a uniform weight only scales the
 objective, and its prior scales with it), so stage 1 is MLIRL as before; ``1`` is the
-paper's weighting, kept as an ablation.
+paper's weighting, kept as an ablation. Against a teacher who only says "bad", use 1: a
+"bad" names no action, its pair is split over the others, and at ¼ those split pairs
+pull θ toward the uniform policy sooner (the highway study, docs/RESULTS.md). ``mlirldc``
+itself weighs every pair 1 unless given ``weights``: it does not know which pairs were
+demonstrated (``IRLDCLearner`` and the ``Estimator`` do).
 """
 
 from __future__ import annotations
