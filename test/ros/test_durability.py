@@ -34,8 +34,9 @@ def session_records(n_demos=20, n_own=40, seed=3):
 class Estimator:
     """One reward_estimator process on ``log_dir``, fed through the probe."""
 
-    def __init__(self, nodes, probe, log_dir, tag):
+    def __init__(self, nodes, probe, log_dir, tag, params=None):
         self.nodes, self.probe, self.log_dir, self.tag = nodes, probe, log_dir, tag
+        self.params = dict(params or {})
         self.diag = probe.listen_topic(topics.DIAGNOSTICS)
         self.pub = probe.publisher(topics.EXPERIENCE)
         self.start()
@@ -47,7 +48,8 @@ class Estimator:
     def start(self):
         # A SIGKILLed reader stays on the graph until its DDS lease runs out: wait for a new one.
         old = self.readers()
-        self.proc = self.nodes.start("reward_estimator", {"log_dir": self.log_dir, "batch": 10, "resume": True},
+        self.proc = self.nodes.start("reward_estimator", {"log_dir": self.log_dir, "batch": 10, "resume": True,
+                                                          **self.params},
                                      tag=f"{self.tag}-{len(self.nodes.procs)}")
         self.probe.wait_for(lambda: self.readers() - old, 60, "the estimator's experience subscription")
         self.probe.wait_for(lambda: self.pub.get_subscription_count() >= 1, 60, "a matched estimator")
@@ -101,6 +103,42 @@ def test_sigkill_mid_session_loses_no_record_and_gives_the_same_theta(nodes, pro
     loaded = xlog.load(log)
     assert [e.step for e in loaded.experience] == list(range(len(records)))
     assert loaded.warnings == []
+
+
+def stop(est, probe):
+    est.proc.send_signal(signal.SIGINT)
+    est.proc.wait(timeout=30)
+    probe.wait_for(lambda: est.pub.get_subscription_count() == 0, 60, "the estimator gone")
+    probe.received.clear()
+
+
+def test_a_session_resumed_under_other_defaults_keeps_its_own_parameters(nodes, probe, tmp_path):
+    """A session recorded at ``demo_weight`` 1 (as is every session recorded before the demonstration
+    weight: its record has none, which replays as 1) and resumed by an estimator at the default ¼ goes
+    on fitting at 1, so that its replay still gives its live θ; the node says so."""
+    records = session_records()
+    a = Estimator(nodes, probe, tmp_path / "paper", "p", params={"demo_weight": 1.0})
+    a.feed(records)
+    expected = a.update()
+    stop(a, probe)
+
+    b = Estimator(nodes, probe, tmp_path / "resumed", "q", params={"demo_weight": 1.0})
+    b.feed(records[:35])
+    stop(b, probe)
+    b.params = {}                                    # the node's own default, ¼
+    b.start()
+    probe.wait_for(lambda: b.records() == 35, 60, "35 records reloaded")
+    b.feed(records[35:])
+    got = b.update()
+    np.testing.assert_allclose(got["theta"], expected["theta"], rtol=0, atol=1e-12)
+    assert "demo_weight 1.0 (this node: 0.25)" in nodes.log(b.proc)
+    # ... and the default ¼ would have given another θ on these records
+    from irldc_core.estimator import Estimator as CoreEstimator
+    core = CoreEstimator(GridWorld().mdp, {"batch": 10})
+    for r in records:
+        core.add(r)
+    core.update()
+    assert not np.allclose(core.theta, expected["theta"], atol=1e-3)
 
 
 def test_reset_rotates_to_a_new_session_log_and_keeps_the_old_one(nodes, probe, tmp_path):

@@ -202,6 +202,19 @@ HEX64 = frozenset("0123456789abcdef")
 SESSION_PARAMETERS = dict({p.name: (type(p.default), p.lo, p.hi) for p in ESTIMATOR_PARAMETERS if p.lo is not None},
                           settle=(float, 0.0, 60.0))
 MAX_TEXT = 4096                     # a path or name in a session record
+# What a session record of an older estimator leaves out meant this: no `restarts` was the plain
+# warm-started fit, no `screen_iter` every restart fitted to the end, no `restart` the restarts at every
+# fit; no `settle` an update at once on a mode change (legacy mode-topic bags only); no `demo_weight` the
+# paper's weighting, a demonstration pair as much as a critiqued step. irldc-replay and a resumed
+# session both read a record so.
+LEGACY_DEFAULTS = {"restarts": 0, "screen_iter": 0, "restart": "always", "settle": 0.0, "demo_weight": 1.0}
+
+
+def recorded_parameters(header) -> dict:
+    """The parameters a session record's estimator fitted with: its ``parameters``, with
+    :data:`LEGACY_DEFAULTS` for those an older estimator did not record."""
+    recorded = header.get("parameters") if isinstance(header.get("parameters"), dict) else {}
+    return {**LEGACY_DEFAULTS, **recorded}
 
 
 def validate_session_record(header) -> dict:

@@ -54,11 +54,6 @@ from .packages import shipped_model
 from .worlds import DomainNotSupported, file_sha256, load_world
 
 SCHEDULES = ("estimator", "final")
-# What a session record of an older estimator leaves out meant this: no `restarts` was the plain
-# warm-started fit, no `screen_iter` every restart fitted to the end, no `restart` the restarts at every
-# fit; no `settle` an update at once on a mode change (legacy mode-topic bags only); no `demo_weight` the
-# paper's weighting, a demonstration pair as much as a critiqued step.
-LEGACY_DEFAULTS = {"restarts": 0, "screen_iter": 0, "restart": "always", "settle": 0.0, "demo_weight": 1.0}
 
 
 class Session(NamedTuple):
@@ -265,9 +260,9 @@ def estimate(world, events, params, schedule="estimator", progress=None, mdp=Non
 
 
 def session_parameters(header, args):
-    recorded = header.get("parameters") if isinstance(header.get("parameters"), dict) else {}
-    params = parameters({**LEGACY_DEFAULTS, **recorded})
-    params["settle"] = recorded.get("settle", LEGACY_DEFAULTS["settle"])
+    recorded = m.recorded_parameters(header)
+    params = parameters(recorded)
+    params["settle"] = recorded["settle"]
     for key in ("beta", "epsilon"):
         if getattr(args, key) is not None:
             params[key] = getattr(args, key)

@@ -135,6 +135,15 @@ class RewardEstimator(Node):
         if loaded is not None:
             self.log = xlog.ExperienceLog(path)
             self.header = loaded.header
+            own = {spec.name: m.recorded_parameters(loaded.header).get(spec.name, self.estimator_params[spec.name])
+                   for spec in PARAMETERS}
+            differ = {k: v for k, v in own.items() if v != self.estimator_params[k]}
+            if differ:        # the session continues as it was fitted, so that its replay gives its live θ
+                self.get_logger().warning(
+                    f"{path}: resuming a session recorded with "
+                    + ", ".join(f"{k} {v!r} (this node: {self.estimator_params[k]!r})" for k, v in differ.items())
+                    + "; the session keeps its own values (irldc/reset starts a new one with this node's)")
+                self.est = Estimator(self.mdp, own, on_warm_fit=self.est.on_warm_fit)
             for problem in self.est.restore(_stream(loaded.events), [(u.records, u.theta) for u in loaded.updates]):
                 self.get_logger().warning(f"{path}: {problem}: skipped")
             self.get_logger().info(f"resumed {path}: {len(self.est.experience)} records, {self.est.updates} updates, "
