@@ -135,8 +135,8 @@ class RewardEstimator(Node):
         if loaded is not None:
             self.log = xlog.ExperienceLog(path)
             self.header = loaded.header
-            own = {spec.name: m.recorded_parameters(loaded.header).get(spec.name, self.estimator_params[spec.name])
-                   for spec in PARAMETERS}
+            recorded = m.recorded_parameters(loaded.header)
+            own = {spec.name: recorded.get(spec.name, self.estimator_params[spec.name]) for spec in PARAMETERS}
             differ = {k: v for k, v in own.items() if v != self.estimator_params[k]}
             if differ:        # the session continues as it was fitted, so that its replay gives its live θ
                 self.get_logger().warning(
