@@ -13,4 +13,5 @@
     transition_model: ""           # §7 model (.npz from collect_transitions); empty: the nominal model
     frame_id: arena                # frame of irldc/reward_map
     publish_warm: true             # publish the warm fit's θ before the restarts run (false: final θ only)
+    gap_wait: 2.0                  # s a record after a gap waits for the missing ones, asked for again
     max_iter: 200                  # optimiser iterations per update

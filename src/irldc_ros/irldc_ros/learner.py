@@ -26,7 +26,10 @@ all in" where it happens in the stream, with no timer. Steps continue the
 estimator's session (``next_step`` of ``irldc/session``), so a learner started
 again never sends steps an old session already holds. A record that DDS
 refuses to take (a full history under back-pressure) is kept and sent again,
-in order, on the next tick; nothing is dropped.
+in order, on the next tick; nothing is dropped. The records of the session are kept:
+an estimator that lacks some (restarted mid-session, or started after they went out)
+says so on ``irldc/session`` (``next_step``), and they go again, in order, on
+``irldc/experience_again`` (README, "The estimator restarted mid-session").
 
 After each step it publishes ``irldc/state`` (the state the next action starts
 from); an episode restarts at a goal or after ``episode_length`` steps. The
@@ -47,6 +50,7 @@ from __future__ import annotations
 
 import json
 import sys
+from collections import deque
 from typing import Optional
 
 import numpy as np
@@ -63,6 +67,10 @@ from irldc_ros_base.params import declare, guard_choices
 from . import messages as m
 from .bodies import DOMAIN_MODES, make_body
 from .worlds import load_world
+
+# Records of the session kept (as tuples of their six fields) to be sent again when the estimator asks:
+# an estimator down for longer than this many records gets the rest counted as missed.
+KEPT_RECORDS = 100_000
 
 
 class Pending:
@@ -187,13 +195,18 @@ class Learner(Node):
         self.diag_warned_publish = False
         self.outbox = []                 # experience records DDS refused, in order
         self.warned_no_reader = False
-        self.estimator_reads = not self.wait_for_estimator      # known once true (topics.read_by_publisher_of)
+        self.estimator_reads = not self.wait_for_estimator      # checked anew at each irldc/session
+        self.sent = deque(maxlen=KEPT_RECORDS)   # (step, message) published in this session, asked for again
+        self.again = []                  # records asked for again, still to send on irldc/experience_again
+        self.session_id = None           # irldc/session's id, once read
+        self.asked = None                # (first, last) steps of the records last sent again
 
         self.diag = Diagnostics(self, hardware_id=self.world.name)
         self.pub_state = topics.publisher(self, topics.STATE)
         self.pub_decision = topics.publisher(self, topics.DECISION)
         self.pub_request = topics.publisher(self, topics.CRITIQUE_REQUEST)
         self.pub_experience = topics.publisher(self, topics.EXPERIENCE)
+        self.pub_again = topics.publisher(self, topics.EXPERIENCE_AGAIN)
         self.pub_cmd_vel = topics.publisher(self, topics.CMD_VEL)
         topics.subscription(self, topics.MODE, self.on_mode)
         topics.subscription(self, topics.TEACHER_ACTION, self.on_teacher_action)
@@ -273,10 +286,31 @@ class Learner(Node):
             self.diag.reject(topics.SESSION.name, m.MessageError("bad_value", f"{topics.SESSION.name}: {exc}"))
             return
         step = header.get("next_step")
-        if isinstance(step, int) and not isinstance(step, bool) and self.next_step < step <= m.INT32_MAX:
-            self.get_logger().info(f"continuing session {header.get('id')} at step {step}")
+        step = step if isinstance(step, int) and not isinstance(step, bool) else None
+        sid = header.get("id")
+        known = sid == self.session_id   # the first one read is not known: it asks only when it sees a gap
+        if not known and self.session_id is not None:
+            self.sent.clear()            # another session: the old one's records are in the old one's log
+            self.again.clear()
+        self.session_id = sid
+        if self.wait_for_estimator:
+            self.estimator_reads = False  # a (re)started estimator: send once its reader is matched, checked anew
+        if known and step is not None and self.sent and step <= self.sent[-1][0]:
+            # the estimator lacks what it was sent from ``step`` on (it was down, or restarted from its log):
+            # those records go again, in order (README, "The estimator restarted mid-session")
+            again = [m.pack_experience_fields(r) for r in self.sent if r[0] >= step]
+            if self.asked is None or not self.asked[0] <= step <= self.asked[1]:     # one line per gap
+                self.get_logger().warning(f"the estimator of session {sid} lacks the records from step {step}: "
+                                          f"sending {len(again)} again on {topics.EXPERIENCE_AGAIN.name}"
+                                          + ("" if len(self.sent) < KEPT_RECORDS or self.sent[0][0] <= step else
+                                             f" (steps before {self.sent[0][0]} are no longer kept)"))
+                self.asked = (step, self.sent[-1][0])
+            self.again = again
+            self.send_again()
+        if step is not None and self.next_step < step <= m.INT32_MAX:
+            self.get_logger().info(f"continuing session {sid} at step {step}")
             self.next_step = step
-        self.diag.set("session", header.get("id"))
+        self.diag.set("session", sid)
 
     def on_policy(self, msg):
         try:
@@ -332,6 +366,7 @@ class Learner(Node):
     # ------------------------------------------------------------ the step machine
     def on_tick(self):
         self.flush()
+        self.send_again()
         p = self.pending
         if p is not None:
             if p.next_state is None:
@@ -457,14 +492,30 @@ class Learner(Node):
                                               "keeping the record and retrying")
                     self.diag_warned_publish = True
                 return
-            self.outbox.pop(0)
+            msg = self.outbox.pop(0)
+            self.sent.append(tuple(msg.data))
         if self.warned_no_reader:
             self.diag.set("records kept for a reader", 0)     # a reader matched: nothing is held now
 
+    def send_again(self):
+        """The records the estimator asked for again, in order, once its reader of irldc/experience_again is
+        matched (DDS would drop them before)."""
+        if not self.again or not topics.read_by_publisher_of(self, self.pub_again, topics.EXPERIENCE_AGAIN,
+                                                             topics.POLICY):
+            return
+        while self.again:
+            try:
+                self.pub_again.publish(self.again[0])
+            except RuntimeError:                 # back-pressure: the rest on the next tick
+                self.diag.count("publish retries")
+                return
+            self.again.pop(0)
+            self.diag.count("records sent again")
+
     def estimator_reading(self):
-        """wait_for_estimator: whether the estimator's reader of irldc/experience is matched (once it is, it
-        stays so for this learner: an estimator restarted later reloads its log; records it misses while
-        down are its log's gap, as before)."""
+        """wait_for_estimator: whether the estimator's reader of irldc/experience is matched. Once it is,
+        it stays so until the next irldc/session (a restarted estimator, or one asking for records it
+        lacks: :meth:`on_session`), after which it is checked again before anything more is sent."""
         if not self.estimator_reads and topics.read_by_publisher_of(self, self.pub_experience, topics.EXPERIENCE,
                                                                       topics.POLICY):
             self.estimator_reads = True

@@ -95,6 +95,11 @@ def pack_experience(e: Experience) -> Int32MultiArray:
     return _int_array(e, EXPERIENCE_FIELDS)
 
 
+def pack_experience_fields(values) -> Int32MultiArray:
+    """An ``irldc/experience`` message from its six fields as kept (a record or a mode change)."""
+    return _int_array(values, EXPERIENCE_FIELDS)
+
+
 def pack_mode_change(c: ModeChange) -> Int32MultiArray:
     """A mode change as an ``irldc/experience`` record (source 2, README "Additions to the contract"):
     ``[step, -1, mode index in MODES, -1, 0, 2]``, ordered with the records around it."""

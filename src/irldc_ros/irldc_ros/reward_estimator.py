@@ -32,7 +32,10 @@ Sessions: on start the latest session log in ``log_dir`` is reloaded
 the session and its ``next_step``, the first step a record of it may carry, so
 a learner started later continues the session instead of colliding with it
 (README, "Additions to the contract"). ``irldc/reset`` starts a new session (a
-new log, θ = 0).
+new log, θ = 0). A record after a gap in the step numbering waits in memory
+(``gap_wait``) while ``irldc/session`` is published again with the first
+missing step; the learner sends those records again on ``irldc/experience_again``
+(README, "The estimator restarted mid-session"), so the log stays in step order.
 
 It plans on the domain's nominal transition model, or — ``transition_model``,
 the ``.npz`` that ``collect_transitions`` saved — on the model estimated from
@@ -48,6 +51,7 @@ import sys
 import time
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -64,6 +68,9 @@ from irldc_ros_base.params import declare
 from . import messages as m
 from .reward_map import reward_map
 from .worlds import file_sha256, load_world
+
+
+RESUME_ASKS = 10.0      # s a resumed session keeps asking for the records after its log's end (0.5 s apart)
 
 
 class RewardEstimator(Node):
@@ -91,6 +98,11 @@ class RewardEstimator(Node):
                                     "run (a person sees the robot answer at the plain fit's cost), and again if a "
                                     "restart wins; false: each update's final θ only (a simulated teacher, which "
                                     "judges every estimate it receives)", read_only=True)
+        p["gap_wait"] = declare(self, "gap_wait", 2.0,
+                                "seconds a record that follows a gap in the step numbering waits for the missing "
+                                "ones: the estimator asks for them again (irldc/session next_step) and the "
+                                "learner sends them on irldc/experience_again; then it is taken and the rest "
+                                "counted as records missed. 0: take it at once", lo=0.0, hi=600.0, read_only=True)
         self.p = p
         self.world = load_world(p["domain_file"])
         self.spec = self.world.spec
@@ -109,8 +121,16 @@ class RewardEstimator(Node):
         self.pub_query = topics.publisher(self, topics.QUERY)
         self.queries = None
         self._warm_published = None     # θ of the warm fit published during the running update
+        self.held = {}                  # step -> record that came after a gap, until the missing ones come
+        self.gap_since = None           # monotonic time (s) of the open gap's last progress, None: no gap
+        self.gap_asked = None           # monotonic time (s) the missing records were last asked for
+        self.asking = False             # irldc/experience_again is read: this session has asked for records
+        self.again_upto = -1            # the last step taken from irldc/experience_again
         topics.subscription(self, topics.EXPERIENCE, self.on_experience)
+        topics.subscription(self, topics.EXPERIENCE_AGAIN, lambda msg: self.on_experience(msg, again=True))
         topics.subscription(self, topics.MODE, self.on_mode)
+        # wall time, not the node's clock: the wait is for DDS, and a paused /clock must not hold records
+        self.create_timer(0.1, self.on_gap_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_service(Trigger, topics.UPDATE_REWARD, self.on_update_service)
         self.create_service(Trigger, topics.RESET, self.on_reset_service)
 
@@ -159,10 +179,22 @@ class RewardEstimator(Node):
             self.get_logger().info(f"new session log {self.log.path}")
         self.header = dict(self.header, id=self.log.path.stem, log=str(self.log.path))
         self.header.pop("kind", None)
-        self.pub_session.publish(String(data=json.dumps(dict(self.header, next_step=self.est.next_step))))
+        # a resumed session asks for what its log lacks by saying where it ends; a new one asks only at a gap
+        # (so records sent again to the session before a reset stay out of the new one)
+        self.asking, self.again_upto = loaded is not None, -1
+        # a resumed session asks again every 0.5 s for RESUME_ASKS s, until a record at its next step comes:
+        # the learner may not have matched this estimator's readers when it read the first ask
+        self.resume_asks_until = time.monotonic() + RESUME_ASKS if loaded is not None else None
+        self.publish_session()
+        self.gap_asked = time.monotonic()
         self.publish_counts()
         if not self.publish_update(self.est.catch_up()):     # the crash came between a record and its update
             self.publish_estimate(soft_solve(self.mdp, self.est.theta, self.p["beta"], jacobian=False).pi)
+
+    def publish_session(self):
+        """``irldc/session`` with the first step this session still lacks: on start, and again to ask a
+        learner for records after a gap (README, "The estimator restarted mid-session")."""
+        self.pub_session.publish(String(data=json.dumps(dict(self.header, next_step=self.est.next_step))))
 
     def publish_counts(self):
         self.diag.set("session", self.header["id"])
@@ -173,16 +205,90 @@ class RewardEstimator(Node):
         self.diag.set("theta", ",".join(f"{v:.6g}" for v in self.est.theta))
 
     # ------------------------------------------------------------ callbacks
-    def on_experience(self, msg):
+    def on_experience(self, msg, again=False):
+        name = (topics.EXPERIENCE_AGAIN if again else topics.EXPERIENCE).name
         try:
-            e = m.unpack_experience(msg, self.n, self.k, mode_changes=True)
+            e = m.unpack_experience(msg, self.n, self.k, mode_changes=True, topic=name)
+            if again and (not self.asking or e.step < self.est.next_step or e.step in self.held):
+                self.diag.count("records repeated")       # asked for twice, came live after all, or not asked for
+                return
+            if not again and e.step <= self.again_upto and e.step < self.est.next_step:
+                self.diag.count("records repeated")       # sent again and taken, then the live copy came
+                return
+            if e.step in self.held:
+                raise StepOrderError(f"step {e.step} again (it is held, waiting for the steps before it)")
             self.est.check_step(e.step)
         except m.MessageError as exc:
-            self.diag.reject(topics.EXPERIENCE.name, exc)
+            self.diag.reject(name, exc)
             return
         except StepOrderError as exc:
-            self.diag.reject(topics.EXPERIENCE.name, m.MessageError("unknown_step", f"{topics.EXPERIENCE.name}: {exc}"))
+            self.diag.reject(name, m.MessageError("unknown_step", f"{name}: {exc}"))
             return
+        if e.step > self.est.next_step and (self.held or self.p["gap_wait"] > 0):
+            self.hold(e)
+            return
+        self.admit(e)
+        self.resume_asks_until = None
+        if again:
+            self.again_upto = e.step
+        self.release()
+
+    def hold(self, e):
+        """A record after a gap: kept in memory (not yet logged) while the missing ones are asked for."""
+        self.held[e.step] = e
+        self.diag.set("records held", len(self.held))
+        if self.gap_since is None:
+            self.gap_since = time.monotonic()
+            missing = min(self.held) - self.est.next_step
+            self.get_logger().warning(
+                f"{topics.EXPERIENCE.name}: step {min(self.held)} follows step {self.est.next_step - 1}: holding it "
+                f"up to {self.p['gap_wait']:g} s and asking for the {missing} missing record(s) again "
+                f"({topics.SESSION.name} next_step {self.est.next_step})")
+            self.ask_again()
+
+    def ask_again(self):
+        self.gap_asked = time.monotonic()
+        self.asking = True
+        self.diag.count("requests for missing records")
+        self.publish_session()
+
+    def release(self):
+        """Take the held records that now follow on (after a record was taken: progress, so an open gap's
+        wait starts again)."""
+        if self.gap_since is not None:
+            self.gap_since = self.gap_asked = time.monotonic()
+        while self.held and min(self.held) == self.est.next_step:
+            self.admit(self.held.pop(min(self.held)))
+        if self.gap_since is not None:
+            self.gap_since = self.gap_asked = time.monotonic()     # the fits above may have taken a while
+        if self.gap_since is not None and not self.held:
+            self.get_logger().info(f"{topics.EXPERIENCE.name}: the missing records came; the session's log has "
+                                   f"every step to {self.est.next_step - 1}")
+            self.gap_since = None
+        self.diag.set("records held", len(self.held))
+
+    def on_gap_timer(self):
+        """Give a gap up after ``gap_wait`` s without progress; ask again after 0.5 s without it."""
+        now = time.monotonic()
+        if self.gap_since is None:
+            if self.resume_asks_until is not None and now - self.gap_asked >= 0.5:
+                if now < self.resume_asks_until:
+                    self.ask_again()
+                else:
+                    self.resume_asks_until = None
+            return
+        if now - self.gap_since >= self.p["gap_wait"]:
+            self.admit(self.held.pop(min(self.held)))     # the gap is given up: counted as records missed
+            self.gap_since = None
+            self.release()
+            if self.held:                                 # another gap behind it: its own wait
+                self.gap_since = time.monotonic()
+                self.ask_again()
+        elif now - self.gap_asked >= 0.5:                 # the learner's reader may not have been matched yet
+            self.ask_again()
+
+    def admit(self, e):
+        """Log a record or mode change, hand it to the Estimator and publish what it gives."""
         if e.step > self.est.next_step:
             # the learner numbers every record, one after another: a jump is records this estimator never
             # received (sent before it read irldc/experience, or while it was down); they are not in its log
@@ -218,6 +324,9 @@ class RewardEstimator(Node):
         return response
 
     def on_reset_service(self, request, response):
+        while self.held:                              # records sent before the reset end the old session
+            self.admit(self.held.pop(min(self.held)))
+        self.gap_since = None             # records asked for and still coming are the old session's: dropped
         old = self.log.path
         self.log.close()
         self.open_session(resume=False)
@@ -299,6 +408,9 @@ class RewardEstimator(Node):
         return out
 
     def shutdown(self):
+        if self.held:         # not logged: the log ends before the gap, and the learner sends them again
+            self.get_logger().warning(f"{len(self.held)} record(s) after a gap not logged (steps {min(self.held)}–"
+                                      f"{max(self.held)}): a resumed session asks the learner for them again")
         if self.log is not None:
             self.log.close()
 

@@ -6,7 +6,7 @@ Every node and tool takes its names and QoS from here, so that a late joiner
 - ``irldc/mode``, ``irldc/state``, ``irldc/reward``, ``irldc/policy``,
   ``irldc/reward_map``, ``irldc/session``, ``irldc/query``: reliable, transient
   local, depth 1 (a late joiner gets the latest value);
-- ``irldc/critique``, ``irldc/experience``: reliable, keep all (nothing a
+- ``irldc/critique``, ``irldc/experience``, ``irldc/experience_again``: reliable, keep all (nothing a
   teacher said or a robot did is dropped by the middleware);
 - ``irldc/decision``, ``irldc/critique_request``, ``irldc/teacher_action``,
   ``cmd_vel``: reliable, depth 10;
@@ -63,6 +63,11 @@ QUERY = Topic("irldc/query", Float64MultiArray, LATCHED)
 # mode), [step, requested], published by the learner before the decision. Not in ALL (not recorded):
 # replay does not read it.
 CRITIQUE_REQUEST = Topic("irldc/critique_request", Int32MultiArray, RELIABLE_10)
+# Addition to the contract (README, "The estimator restarted mid-session"): records the learner sends
+# again because the estimator asked for them (irldc/session's next_step below what the learner sent),
+# in the layout of irldc/experience, read by the estimator only. Not in ALL (not recorded): irldc/experience
+# already carries every record once, in order.
+EXPERIENCE_AGAIN = Topic("irldc/experience_again", Int32MultiArray, KEEP_ALL)
 REWARD_MAP = Topic("irldc/reward_map", MarkerArray, LATCHED)
 SESSION = Topic("irldc/session", String, LATCHED)
 
