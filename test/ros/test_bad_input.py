@@ -129,6 +129,24 @@ def test_the_estimator_rejects_bad_experience_and_records_every_valid_one(nodes,
     assert estimator.poll() is None
 
 
+def test_the_estimator_rejects_bad_records_sent_again_and_takes_none_it_did_not_ask_for(nodes, probe, tmp_path):
+    estimator = nodes.start("reward_estimator", {"log_dir": tmp_path / "logs", "batch": 1000, "resume": False},
+                            namespace="/b")
+    diag = probe.listen_topic(topics.DIAGNOSTICS, "/b")
+    again = probe.publisher(topics.EXPERIENCE_AGAIN, "/b")
+    probe.wait_matched(again)
+    probe.wait_for(lambda: probe.diag(diag, "/b/reward_estimator"), 30, "estimator diagnostics")
+    bad = [ints([0, 1, 2, 3, 1]), ints([1, N, 0, 1, 1, 1]), ints([2, 1, 0, 1, 1, 3]), ints(list(range(10_000)))]
+    for msg in bad:
+        again.publish(msg)
+    again.publish(m.pack_experience(m.Experience(0, 1, 0, 2, m.GOOD, m.OWN)))    # valid, but never asked for
+    values = probe.wait_for(lambda: (v := probe.diag(diag, "/b/reward_estimator") or {}).get("records repeated")
+                            == "1" and rejected(probe, diag, "/b/reward_estimator") == len(bad) and v, 30,
+                            "the bad ones rejected, the unasked one dropped")
+    assert int(values["rejected irldc/experience_again out_of_range"]) == 1
+    assert values["records"] == "0" and estimator.poll() is None
+
+
 def test_the_simulated_teacher_rejects_bad_input(nodes, probe):
     teacher = nodes.start("simulated_teacher", {"start_delay": 600.0}, namespace="/c")
     diag = probe.listen_topic(topics.DIAGNOSTICS, "/c")
