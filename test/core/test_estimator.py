@@ -81,6 +81,15 @@ def test_steps_strictly_increase_and_a_mode_change_takes_a_step(world):
     assert est.next_step == 5
 
 
+def test_a_session_after_a_reset_begins_where_the_old_one_ended(world):
+    est = Estimator(world.mdp, first_step=5)
+    assert est.next_step == 5
+    with pytest.raises(StepOrderError, match="not after the last recorded step 4"):
+        est.add(demo(4))
+    est.add(demo(5))
+    assert est.next_step == 6 and est.counts["records"] == 1
+
+
 def test_counts_follow_the_records(world):
     est = Estimator(world.mdp, {"batch": 100})
     for e in (demo(0), own(1, GOOD), own(2, BAD), own(3, NO_CRITIQUE)):

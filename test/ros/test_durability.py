@@ -150,3 +150,16 @@ def test_reset_rotates_to_a_new_session_log_and_keeps_the_old_one(nodes, probe, 
     probe.wait_for(lambda: est.records() == 0, 30, "an empty new session")
     assert len(xlog.load(first).experience) == 5
     assert xlog.load(reply["log"]).experience == []
+    assert xlog.load(reply["log"]).header["first_step"] == 5
+
+    # resumed while still empty, the new session knows where it begins
+    stop(est, probe)
+    est.start()
+    probe.wait_for(lambda: (probe.diag(est.diag, "/reward_estimator") or {}).get("next step") == "5", 60,
+                   "the new session resumed at step 5")
+
+    # the learner's numbering goes on in the new session: no gap, nothing held or missed
+    est.feed(session_records()[5:10])
+    values = probe.diag(est.diag, "/reward_estimator")
+    assert values["next step"] == "10" and "records missed" not in values and values.get("records held", "0") == "0"
+    assert [e.step for e in xlog.load(reply["log"]).experience] == list(range(5, 10))

@@ -46,6 +46,8 @@ def param(key, value):
     (lambda h: h.update(domain_file=5), "domain_file: expected a string, got 5"),
     (lambda h: h.update(domain_sha256="zz"), "domain_sha256: expected 64 hexadecimal digits"),
     (lambda h: h.update(id=[1]), "id: expected a string or a non-negative integer"),
+    (lambda h: h.update(first_step=-1), "first_step: expected an integer in 0..2147483647, got -1"),
+    (lambda h: h.update(next_step="5"), "next_step: expected an integer in 0..2147483647"),
     (lambda h: h.update(parameters=[1]), "parameters: expected a JSON object"),
     ("[1, 2]", "expected a JSON object, got list"),
     ("[" * 100000 + "]" * 100000, "nested too deeply"),

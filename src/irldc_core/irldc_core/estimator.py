@@ -183,7 +183,7 @@ class Estimator:
     anytime θ, for a node to publish at once); the update's result does not depend on it.
     """
 
-    def __init__(self, mdp, params=None, theta=None, on_warm_fit=None):
+    def __init__(self, mdp, params=None, theta=None, on_warm_fit=None, first_step=0):
         self.mdp = mdp
         self.on_warm_fit = on_warm_fit
         self.params = parameters(params)
@@ -195,7 +195,7 @@ class Estimator:
                                      "critiques bad"), 0)
         self._pairs, self._critiques = _Rows(2), _Rows(3)
         self._demonstrated: List[bool] = []      # per pair of _pairs: a demonstration (else a critiqued step)
-        self.last_step = -1
+        self.last_step = int(first_step) - 1      # a session after a reset continues the numbering
         self.updates = 0
         self.updated_at = 0           # records at the last update
         self.fitted_data = (0, 0)     # (pairs, critiques) at the last fit

@@ -244,9 +244,10 @@ def validate_session_record(header) -> dict:
         value = header.get(key)
         if value is not None and not (isinstance(value, str) and len(value) == 64 and set(value) <= HEX64):
             raise bad(key, f"expected 64 hexadecimal digits, got {_shown(value)}")
-    step = header.get("next_step")
-    if step is not None and not (type(step) is int and 0 <= step <= INT32_MAX):
-        raise bad("next_step", f"expected an integer in 0..{INT32_MAX}, got {_shown(step)}")
+    for key in ("next_step", "first_step"):
+        step = header.get(key)
+        if step is not None and not (type(step) is int and 0 <= step <= INT32_MAX):
+            raise bad(key, f"expected an integer in 0..{INT32_MAX}, got {_shown(step)}")
     params = header.get("parameters")
     if params is None:
         return out

@@ -139,9 +139,12 @@ class RewardEstimator(Node):
         self.open_session(resume=p["resume"])
 
     # ------------------------------------------------------------ session and log
-    def open_session(self, resume):
+    def open_session(self, resume, first_step=0):
+        """Resume the latest log (``resume``) or start a new session whose steps begin at ``first_step``
+        (after a reset: where the old one ended, so a learner's numbering goes on without a gap)."""
         self.est = Estimator(self.mdp, self.estimator_params,
-                             on_warm_fit=self.publish_warm if self.p["publish_warm"] else None)
+                             on_warm_fit=self.publish_warm if self.p["publish_warm"] else None,
+                             first_step=first_step)
         path = xlog.latest_session(self.p["log_dir"]) if resume else None
         loaded = None
         if path is not None:
@@ -164,6 +167,11 @@ class RewardEstimator(Node):
                     + ", ".join(f"{k} {v!r} (this node: {self.estimator_params[k]!r})" for k, v in differ.items())
                     + "; the session keeps its own values (irldc/reset starts a new one with this node's)")
                 self.est = Estimator(self.mdp, own, on_warm_fit=self.est.on_warm_fit)
+            first = loaded.header.get("first_step", 0)
+            if type(first) is int and 0 <= first <= m.INT32_MAX:
+                self.est.last_step = first - 1
+            else:
+                self.get_logger().warning(f"{path}: first_step {first!r} is not a step number: ignored")
             for problem in self.est.restore(_stream(loaded.events), [(u.records, u.theta) for u in loaded.updates]):
                 self.get_logger().warning(f"{path}: {problem}: skipped")
             self.get_logger().info(f"resumed {path}: {len(self.est.experience)} records, {self.est.updates} updates, "
@@ -172,6 +180,8 @@ class RewardEstimator(Node):
             self.header = {"id": None, "domain": self.world.name, "domain_file": self.spec.source,
                            "domain_sha256": self.spec.sha256, "parameters": dict(self.p),
                            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+            if first_step:
+                self.header["first_step"] = int(first_step)
             if self.p["transition_model"]:
                 # irldc-replay plans on the same §7 model: it checks the file by this hash
                 self.header["transition_model_sha256"] = file_sha256(self.p["transition_model"])
@@ -327,9 +337,9 @@ class RewardEstimator(Node):
         while self.held:                              # records sent before the reset end the old session
             self.admit(self.held.pop(min(self.held)))
         self.gap_since = None             # records asked for and still coming are the old session's: dropped
-        old = self.log.path
+        old, first = self.log.path, self.est.next_step
         self.log.close()
-        self.open_session(resume=False)
+        self.open_session(resume=False, first_step=first)
         response.success = True
         response.message = json.dumps({"closed": str(old), "session": self.header["id"], "log": str(self.log.path)})
         self.get_logger().info(f"reset: {old} closed, new session {self.log.path}")
