@@ -1,5 +1,6 @@
 """Hostile domain files (issue 12): every one is a DomainError naming file and field, fast, no traceback."""
 
+import json
 import os
 import subprocess
 import sys
@@ -137,3 +138,25 @@ def test_the_shipped_domains_still_load():
     for name in ("grid_10x10", "arena_a", "arena_b", "highway"):
         assert load_domain(name).name == name
     assert HighwayWorld().n_states == 3 * 2 * 4 ** 3
+
+
+@pytest.mark.parametrize("prog, module", [("irldc-teach", "irldc_core.cli"),
+                                          ("irldc-highway", "irldc_core.domains.highway_cli")])
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "5000"])
+def test_a_bad_demo_weight_is_one_line(prog, module, value):
+    argv = [sys.executable, "-c", f"import sys; from {module} import {'teach_main' if prog == 'irldc-teach' else 'main'}"
+            f" as main; sys.exit(main(sys.argv[1:]))", f"--demo-weight={value}"]
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [f"{prog}: --demo-weight: expected a number in 0.001..1000, "
+                                                f"got {float(value)!r}"]
+
+
+def test_irldc_teach_fits_at_the_demo_weight_it_is_given(tmp_path):
+    from irldc_core.cli import teach_main
+    for weight in ("1", "0.25"):
+        out = tmp_path / weight
+        assert teach_main(["--budget", "20", "--out", str(out), "--no-progress", "--demo-weight", weight]) == 0
+        assert json.loads((out / "run.json").read_text())["demo_weight"] == float(weight)
+    curves = [json.loads((tmp_path / w / "run.json").read_text())["curve"] for w in ("1", "0.25")]
+    assert curves[0][0] == curves[1][0] and curves[0] != curves[1]    # stage 1 alike, then the weight tells

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .domains.gridworld import GridWorld
+from .estimator import parameter
 from .domains.spec import DomainError
 from .evaluation import Scorer
 from .framework import EXPLORATION, IRLDCLearner, run_teaching
@@ -36,6 +37,8 @@ def teach_parser():
     p.add_argument("--exploration", choices=EXPLORATION, default="probabilistic", help="learner policy (default: %(default)s)")
     p.add_argument("--epsilon", type=float, default=0.0, help="the teacher's feedback error (default: %(default)s)")
     p.add_argument("--beta", type=float, default=5.0, help="Boltzmann inverse temperature β (default: %(default)s)")
+    p.add_argument("--demo-weight", type=float, default=parameter("demo_weight").default,
+                   help=parameter("demo_weight").description + " (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
     p.add_argument("--out", default="out/teach", help="output folder for curve.png and run.json (default: %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -61,6 +64,10 @@ def teach_main(argv=None):
     if not 0.0 <= args.epsilon < 1.0:
         print("irldc-teach: --epsilon must be in [0, 1)", file=sys.stderr)
         return 2
+    problem = parameter("demo_weight").problem(args.demo_weight)
+    if problem:
+        print(f"irldc-teach: --demo-weight: {problem}", file=sys.stderr)
+        return 2
 
     mdp = world.mdp
     scorer = Scorer(mdp, world.true_theta)
@@ -68,7 +75,7 @@ def teach_main(argv=None):
     rng = np.random.default_rng(args.seed)
     demos = demonstrations(world, optimal, point.steps, point.optimality, rng)
     teacher = SimulatedTeacher(optimal, args.epsilon, rng=rng.integers(2**32))
-    learner = IRLDCLearner(mdp, beta=args.beta, epsilon=args.epsilon)
+    learner = IRLDCLearner(mdp, beta=args.beta, epsilon=args.epsilon, demo_weight=args.demo_weight)
 
     print(f"domain {world.name}: {mdp.n_states} states, {mdp.n_actions} actions, features {', '.join(world.feature_names)}")
     print(f"stage 1: {len(demos.pairs)} demonstration steps at point {point.name} "
@@ -101,6 +108,7 @@ def teach_main(argv=None):
     summary = {
         "domain": world.name, "domain_file": world.spec.source, "domain_sha256": world.spec.sha256,
         "point": point.name, "seed": args.seed, "epsilon": args.epsilon, "beta": args.beta,
+        "demo_weight": args.demo_weight,
         "exploration": args.exploration, "batch": args.batch, "budget": args.budget,
         "teacher_score": base.teacher, "random_score": base.random,
         "curve": [{"critiques": int(c), "normalised_score": float(s)} for c, s in zip(crit, score)],

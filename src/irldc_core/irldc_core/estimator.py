@@ -86,6 +86,20 @@ class Parameter:
     hi: Optional[float] = None
     choices: Tuple[str, ...] = ()
 
+    def problem(self, value) -> Optional[str]:
+        """What is wrong with ``value`` for this parameter (None if nothing): the one range and choice rule
+        a command-line flag of it uses (the nodes declare the same range, irldc_ros_base.params)."""
+        if self.choices:
+            return None if value in self.choices else f"expected one of {', '.join(self.choices)}, got {value!r}"
+        if not (isinstance(value, (int, float)) and self.lo <= value <= self.hi):   # NaN fails too
+            return f"expected a number in {self.lo:g}..{self.hi:g}, got {value!r}"
+        return None
+
+
+def parameter(name) -> Parameter:
+    """The :class:`Parameter` called ``name``."""
+    return next(p for p in PARAMETERS if p.name == name)
+
 
 PARAMETERS = (
     Parameter("beta", DEFAULT_BETA, "Boltzmann inverse temperature β (ALGORITHM.md §2)", 1e-3, 1e3),

@@ -26,7 +26,8 @@ from typing import List, Optional
 
 import numpy as np
 
-from ..estimator import BAD, DEMONSTRATE, GOOD, LEARN
+from ..estimator import BAD, DEMONSTRATE, GOOD, LEARN, parameter
+from ..feedback import DEMO_WEIGHT
 from ..evaluation import Scorer
 from ..failures import command
 from ..framework import IRLDCLearner, choose_action
@@ -102,12 +103,12 @@ class HighwayTeaching:
     """The teaching loop over a terminal: ``run()`` until the person quits."""
 
     def __init__(self, world, keys, out, *, beta=5.0, epsilon=0.0, batch=10, pace=0.0, episode_len=50,
-                 colour=True, seed=0, scorer=None):
+                 colour=True, seed=0, scorer=None, demo_weight=DEMO_WEIGHT):
         self.world, self.keys, self.out = world, keys, out
         self.batch, self.pace, self.episode_len, self.colour = batch, pace, episode_len, colour
         self.scorer = scorer
         self.rng = np.random.default_rng(seed)
-        self.learner = IRLDCLearner(world.mdp, beta=beta, epsilon=epsilon)
+        self.learner = IRLDCLearner(world.mdp, beta=beta, epsilon=epsilon, demo_weight=demo_weight)
         self.learner_ready = False
         self.session = Session()
         self.mode = DEMONSTRATE
@@ -217,6 +218,7 @@ class HighwayTeaching:
             "demos": demos.tolist(), "experience": experience.tolist(), "critiques": critiques.tolist(),
             "theta": self.learner.theta.tolist() if self.learner_ready else None,
             "updates": self.session.updates, "decisions": self.decision,
+            "beta": self.learner.beta, "epsilon": self.learner.epsilon, "demo_weight": self.learner.demo_weight,
         }
         if self.scorer is not None and self.learner_ready:
             record["style"] = self.world.style
@@ -241,6 +243,8 @@ def parser():
                    help="seconds the learner waits for your judgement per decision; 0 = until a key (default: %(default)s)")
     p.add_argument("--beta", type=float, default=5.0, help="Boltzmann inverse temperature β (default: %(default)s)")
     p.add_argument("--epsilon", type=float, default=0.0, help="assumed feedback error ε (default: %(default)s)")
+    p.add_argument("--demo-weight", type=float, default=parameter("demo_weight").default,
+                   help=parameter("demo_weight").description + "; 1 if you will only say 'bad' (default: %(default)s)")
     p.add_argument("--episode-len", type=int, default=50, help="decisions per drive (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the traffic (default: %(default)s)")
     p.add_argument("--out", default="out/highway_session.json", help="session record (default: %(default)s)")
@@ -258,6 +262,10 @@ def main(argv=None):
     if args.pace < 0 or not 0.0 <= args.epsilon < 1.0 or not args.beta > 0:
         print("irldc-highway: --pace must be ≥ 0, --epsilon in [0, 1), --beta > 0", file=sys.stderr)
         return 2
+    problem = parameter("demo_weight").problem(args.demo_weight)
+    if problem:
+        print(f"irldc-highway: --demo-weight: {problem}", file=sys.stderr)
+        return 2
     try:
         world = HighwayWorld(args.domain, style=args.style)
     except (DomainError, ValueError) as exc:
@@ -270,7 +278,8 @@ def main(argv=None):
         return 2
     teaching = HighwayTeaching(world, KeyReader(fd), Path(args.out), beta=args.beta, epsilon=args.epsilon,
                                batch=args.batch, pace=args.pace, episode_len=args.episode_len,
-                               colour=not args.no_colour, seed=args.seed, scorer=scorer)
+                               colour=not args.no_colour, seed=args.seed, scorer=scorer,
+                               demo_weight=args.demo_weight)
     saved = termios.tcgetattr(fd)
     interrupted, record, save_error = False, None, None
     try:
