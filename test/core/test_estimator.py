@@ -310,3 +310,12 @@ def test_the_estimator_weighs_every_demonstration_and_fits_as_mlirldc_with_those
     for ev in events:
         (paper.mode if isinstance(ev, ModeChange) else paper.add)(ev)
     np.testing.assert_array_equal(paper.pair_weights(), np.ones(5))
+
+
+def test_a_parameter_value_is_checked_by_its_kind_and_range():
+    from irldc_core.estimator import parameter
+    assert parameter("demo_weight").problem(1) is None and parameter("demo_weight").problem(0.25) is None
+    assert parameter("demo_weight").problem(True) == "expected a number in 0.001..1000, got True"
+    assert parameter("demo_weight").problem(float("nan")).startswith("expected a number")
+    assert parameter("batch").problem(1.5) == "expected an integer in 1..100000, got 1.5"
+    assert parameter("batch_mode").problem("hours") == "expected one of steps, critiques, got 'hours'"

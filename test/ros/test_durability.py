@@ -163,3 +163,18 @@ def test_reset_rotates_to_a_new_session_log_and_keeps_the_old_one(nodes, probe, 
     values = probe.diag(est.diag, "/reward_estimator")
     assert values["next step"] == "10" and "records missed" not in values and values.get("records held", "0") == "0"
     assert [e.step for e in xlog.load(reply["log"]).experience] == list(range(5, 10))
+
+
+def test_a_log_whose_first_step_is_not_a_step_number_resumes_without_it(nodes, probe, tmp_path):
+    import json
+
+    world = GridWorld()
+    header = {"id": None, "domain": world.name, "domain_file": world.spec.source,
+              "domain_sha256": world.spec.sha256, "first_step": "five"}
+    xlog.ExperienceLog.create(tmp_path / "logs", header).close()
+    session = probe.listen_topic(topics.SESSION)
+    est = Estimator(nodes, probe, tmp_path / "logs", "f")
+    record = json.loads(probe.wait_for(lambda: probe.messages(session), 60, "the session")[-1].data)
+    assert "first_step" not in record and record["next_step"] == 0
+    assert "first_step 'five' is not a step number: ignored" in nodes.log(est.proc)
+    est.feed(session_records()[:3])                  # and it goes on as a session from step 0

@@ -91,8 +91,11 @@ class Parameter:
         a command-line flag of it uses (the nodes declare the same range, irldc_ros_base.params)."""
         if self.choices:
             return None if value in self.choices else f"expected one of {', '.join(self.choices)}, got {value!r}"
-        if not (isinstance(value, (int, float)) and self.lo <= value <= self.hi):   # NaN fails too
-            return f"expected a number in {self.lo:g}..{self.hi:g}, got {value!r}"
+        integer = isinstance(self.default, int)
+        kind_ok = type(value) is int if integer else type(value) in (int, float)   # a bool is neither
+        if not (kind_ok and self.lo <= value <= self.hi):   # NaN fails too
+            return (f"expected {'an integer' if integer else 'a number'} in {self.lo:g}..{self.hi:g}, "
+                    f"got {value!r}")
         return None
 
 

@@ -172,6 +172,7 @@ class RewardEstimator(Node):
                 self.est.last_step = first - 1
             else:
                 self.get_logger().warning(f"{path}: first_step {first!r} is not a step number: ignored")
+                self.header = {k: v for k, v in self.header.items() if k != "first_step"}   # nor published
             for problem in self.est.restore(_stream(loaded.events), [(u.records, u.theta) for u in loaded.updates]):
                 self.get_logger().warning(f"{path}: {problem}: skipped")
             self.get_logger().info(f"resumed {path}: {len(self.est.experience)} records, {self.est.updates} updates, "
