@@ -196,8 +196,8 @@ class Learner(Node):
         self.outbox = []                 # experience records DDS refused, in order
         self.warned_no_reader = False
         self.estimator_reads = not self.wait_for_estimator      # checked anew at each irldc/session
-        self.sent = deque(maxlen=KEPT_RECORDS)   # (step, message) published in this session, asked for again
-        self.again = []                  # records asked for again, still to send on irldc/experience_again
+        self.sent = deque(maxlen=KEPT_RECORDS)   # the six fields of each record published in this session
+        self.again = deque()             # records asked for again, still to send on irldc/experience_again
         self.session_id = None           # irldc/session's id, once read
         self.asked = None                # (first, last) steps of the records last sent again
 
@@ -305,7 +305,7 @@ class Learner(Node):
                                           + ("" if len(self.sent) < KEPT_RECORDS or self.sent[0][0] <= step else
                                              f" (steps before {self.sent[0][0]} are no longer kept)"))
                 self.asked = (step, self.sent[-1][0])
-            self.again = again
+            self.again = deque(again)
             self.send_again()
         if step is not None and self.next_step < step <= m.INT32_MAX:
             self.get_logger().info(f"continuing session {sid} at step {step}")
@@ -509,7 +509,7 @@ class Learner(Node):
             except RuntimeError:                 # back-pressure: the rest on the next tick
                 self.diag.count("publish retries")
                 return
-            self.again.pop(0)
+            self.again.popleft()
             self.diag.count("records sent again")
 
     def estimator_reading(self):

@@ -166,13 +166,12 @@ class RewardEstimator(Node):
                     f"{path}: resuming a session recorded with "
                     + ", ".join(f"{k} {v!r} (this node: {self.estimator_params[k]!r})" for k, v in differ.items())
                     + "; the session keeps its own values (irldc/reset starts a new one with this node's)")
-                self.est = Estimator(self.mdp, own, on_warm_fit=self.est.on_warm_fit)
             first = loaded.header.get("first_step", 0)
-            if type(first) is int and 0 <= first <= m.INT32_MAX:
-                self.est.last_step = first - 1
-            else:
+            if not (type(first) is int and 0 <= first <= m.INT32_MAX):
                 self.get_logger().warning(f"{path}: first_step {first!r} is not a step number: ignored")
                 self.header = {k: v for k, v in self.header.items() if k != "first_step"}   # nor published
+                first = 0
+            self.est = Estimator(self.mdp, own, on_warm_fit=self.est.on_warm_fit, first_step=first)
             for problem in self.est.restore(_stream(loaded.events), [(u.records, u.theta) for u in loaded.updates]):
                 self.get_logger().warning(f"{path}: {problem}: skipped")
             self.get_logger().info(f"resumed {path}: {len(self.est.experience)} records, {self.est.updates} updates, "
@@ -266,8 +265,6 @@ class RewardEstimator(Node):
     def release(self):
         """Take the held records that now follow on (after a record was taken: progress, so an open gap's
         wait starts again)."""
-        if self.gap_since is not None:
-            self.gap_since = self.gap_asked = time.monotonic()
         while self.held and min(self.held) == self.est.next_step:
             self.admit(self.held.pop(min(self.held)))
         if self.gap_since is not None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import secrets
 from pathlib import Path
 
-from irldc_core.estimator import PARAMETERS
+from irldc_core.estimator import parameter
 from irldc_core.limits import INT32_MAX
 from irldc_core.points import parse_point
 
@@ -27,7 +27,7 @@ GRID_DEFAULTS = {"point": "A5", "budget": 150, "satisfied_at": None}
 # --teacher: the simulated teacher (headless, as fast as possible) or a person at the web page or the keyboard,
 # who needs the robot at real time and time to answer each decision (the learner moves on once answered).
 TEACHERS = {"simulated": "simulated_teacher", "web": "teach_web", "keyboard": "teleop_key"}
-BATCH = next(spec for spec in PARAMETERS if spec.name == "batch")      # the estimator's own range
+BATCH = parameter("batch")      # the estimator's own range
 
 PACE = {"simulated": {"real_time_factor": 0.0, "critique_window": 0.3, "step_period": 0.02, "timeout": 600.0},
         "person": {"real_time_factor": 1.0, "critique_window": 5.0, "step_period": 1.0, "timeout": 0.0}}
