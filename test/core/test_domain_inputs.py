@@ -142,14 +142,26 @@ def test_the_shipped_domains_still_load():
 
 @pytest.mark.parametrize("prog, module", [("irldc-teach", "irldc_core.cli"),
                                           ("irldc-highway", "irldc_core.domains.highway_cli")])
-@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "5000"])
-def test_a_bad_demo_weight_is_one_line(prog, module, value):
+@pytest.mark.parametrize("flag, value, expected", [
+    ("--demo-weight", "0", "a number in 0.001..1000"), ("--demo-weight", "-1", "a number in 0.001..1000"),
+    ("--demo-weight", "nan", "a number in 0.001..1000"), ("--demo-weight", "inf", "a number in 0.001..1000"),
+    ("--demo-weight", "5000", "a number in 0.001..1000"),
+    ("--beta", "0", "a number in 0.001..1000"), ("--beta", "-inf", "a number in 0.001..1000"),
+    ("--beta", "nan", "a number in 0.001..1000"), ("--beta", "1e6", "a number in 0.001..1000"),
+    ("--epsilon", "0.995", "a number in 0..0.99"), ("--epsilon", "-0.1", "a number in 0..0.99"),
+    ("--epsilon", "1", "a number in 0..0.99"),
+    ("--batch", "0", "an integer in 1..100000"), ("--batch", "100001", "an integer in 1..100000"),
+])
+def test_a_flag_of_the_estimator_out_of_its_range_is_one_line(prog, module, flag, value, expected):
+    """The flags share the estimator's parameter ranges (irldc_core.estimator.PARAMETERS, as the nodes declare them):
+    one line naming the flag, exit 2, before anything is built."""
     argv = [sys.executable, "-c", f"import sys; from {module} import {'teach_main' if prog == 'irldc-teach' else 'main'}"
-            f" as main; sys.exit(main(sys.argv[1:]))", f"--demo-weight={value}"]
+            f" as main; sys.exit(main(sys.argv[1:]))", f"{flag}={value}"]
     proc = subprocess.run(argv, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
-    assert proc.stderr.strip().splitlines() == [f"{prog}: --demo-weight: expected a number in 0.001..1000, "
-                                                f"got {float(value)!r}"]
+    parsed = int(value) if flag == "--batch" else float(value)
+    assert proc.stderr.strip().splitlines() == [f"{prog}: {flag}: expected {expected}, got {parsed!r}"]
+    assert proc.stdout == ""                    # refused before the domain is loaded or a fit runs
 
 
 def test_irldc_teach_fits_at_the_demo_weight_it_is_given(tmp_path):

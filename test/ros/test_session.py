@@ -124,9 +124,10 @@ def test_budget_mode_through_the_graph_requests_fewer_critiques_than_it_makes_de
     (["--teacher", "web", "--web-port", "99999"], "'99999' is outside 0..65535 (a TCP port)"),
     (["--budget", "-5"], "--budget -5: must be 1 or more critiques"),
     (["--timeout", "-1"], "--timeout -1: must be 0 (never) or more seconds"),
-    (["--epsilon", "nan"], "--epsilon nan: must be 0 ≤ ε < 1"),
+    (["--epsilon", "nan"], "--epsilon: expected a number in 0..0.99, got nan"),
+    (["--epsilon", "0.995"], "--epsilon: expected a number in 0..0.99, got 0.995"),
     (["--seed", "-1"], "--seed -1: must be 0..2147483646"),
-    (["--batch", "100001"], "--batch 100001: must be 1..100000 steps"),
+    (["--batch", "100001"], "--batch: expected an integer in 1..100000, got 100001"),
 ])
 def test_arguments_the_graph_cannot_run_are_refused_in_one_line(tmp_path, args, problem):
     result = subprocess.run([exe("irldc-session"), "--out", str(tmp_path / "s"), "--no-progress", *args],

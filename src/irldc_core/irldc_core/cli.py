@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .domains.gridworld import GridWorld
-from .estimator import parameter
+from .estimator import add_flag, flag_problem
 from .domains.spec import DomainError
 from .evaluation import Scorer
 from .framework import EXPLORATION, IRLDCLearner, run_teaching
@@ -33,12 +33,11 @@ def teach_parser():
     p.add_argument("--domain", default="grid_10x10", help="domain YAML file or shipped name (default: %(default)s)")
     p.add_argument("--point", default="A5", help="demonstrations: A1..A8, B1..B10 or C (default: %(default)s)")
     p.add_argument("--budget", type=int, default=300, help="critiques the teacher will give (default: %(default)s)")
-    p.add_argument("--batch", type=int, default=10, help="interaction steps per MLIRLDC update (default: %(default)s)")
+    add_flag(p, "batch", "interaction steps per MLIRLDC update")
     p.add_argument("--exploration", choices=EXPLORATION, default="probabilistic", help="learner policy (default: %(default)s)")
-    p.add_argument("--epsilon", type=float, default=0.0, help="the teacher's feedback error (default: %(default)s)")
-    p.add_argument("--beta", type=float, default=5.0, help="Boltzmann inverse temperature β (default: %(default)s)")
-    p.add_argument("--demo-weight", type=float, default=parameter("demo_weight").default,
-                   help=parameter("demo_weight").description + " (default: %(default)s)")
+    add_flag(p, "epsilon", "the teacher's feedback error ε, assumed by the learner too (§4)")
+    add_flag(p, "beta")
+    add_flag(p, "demo_weight")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
     p.add_argument("--out", default="out/teach", help="output folder for curve.png and run.json (default: %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -57,16 +56,10 @@ def teach_main(argv=None):
     if world.true_theta is None:
         print(f"irldc-teach: {world.spec.source}: true_theta: missing (the simulated teacher needs it)", file=sys.stderr)
         return 2
-    for name in ("budget", "batch"):
-        if getattr(args, name) < 1:
-            print(f"irldc-teach: --{name} must be ≥ 1", file=sys.stderr)
-            return 2
-    if not 0.0 <= args.epsilon < 1.0:
-        print("irldc-teach: --epsilon must be in [0, 1)", file=sys.stderr)
-        return 2
-    problem = parameter("demo_weight").problem(args.demo_weight)
+    problem = "--budget: must be ≥ 1" if args.budget < 1 else \
+        flag_problem(args, ("batch", "epsilon", "beta", "demo_weight"))
     if problem:
-        print(f"irldc-teach: --demo-weight: {problem}", file=sys.stderr)
+        print(f"irldc-teach: {problem}", file=sys.stderr)
         return 2
 
     mdp = world.mdp

@@ -104,6 +104,24 @@ def parameter(name) -> Parameter:
     return next(p for p in PARAMETERS if p.name == name)
 
 
+def add_flag(parser, name, help=None):
+    """Add ``--name`` (``_`` as ``-``) to an argparse ``parser`` for the estimator's parameter ``name``: its kind and
+    default, and ``help`` (default: its description). :func:`flag_problem` checks the value's range after parsing."""
+    spec = parameter(name)
+    parser.add_argument("--" + name.replace("_", "-"), type=type(spec.default), default=spec.default,
+                        help=(help or spec.description) + " (default: %(default)s)")
+
+
+def flag_problem(args, names) -> Optional[str]:
+    """The first of the estimator's parameters ``names`` whose command-line value (an attribute of ``args``) breaks
+    its range, as ``"--flag: what is wrong"``, or None: a command's flags and the nodes' parameters share one rule."""
+    for name in names:
+        problem = parameter(name).problem(getattr(args, name))
+        if problem:
+            return f"--{name.replace('_', '-')}: {problem}"
+    return None
+
+
 PARAMETERS = (
     Parameter("beta", DEFAULT_BETA, "Boltzmann inverse temperature β (ALGORITHM.md §2)", 1e-3, 1e3),
     Parameter("epsilon", 0.0, "assumed feedback error ε of the teacher (§4)", 0.0, 0.99),

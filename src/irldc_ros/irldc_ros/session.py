@@ -59,7 +59,7 @@ from tqdm import tqdm
 from irldc_core import Scorer
 from irldc_core.cli import score_table
 from irldc_core.domains.arena import ModelFileError, planning_mdp
-from irldc_core.estimator import LEARN, SATISFIED
+from irldc_core.estimator import LEARN, SATISFIED, add_flag
 from irldc_core.failures import CONFIG_ERROR_STATUS, FAILED, ConfigError, argument_in_range, command
 from irldc_core.framework import EXPLORATION
 from irldc_ros_base.node_main import BackgroundSpin, Stop, raise_stop
@@ -132,12 +132,12 @@ def parser():
     p.add_argument("--real-time-factor", type=float, default=None,
                    help="arena: simulated seconds per wall second, 0 = as fast as possible (default: 0 with the "
                         "simulated teacher, 1 with a person)")
-    p.add_argument("--epsilon", type=float, default=0.0, help="the teacher's feedback error ε (default: %(default)s)")
+    add_flag(p, "epsilon", "the teacher's feedback error ε, assumed by the estimator too (§4)")
     p.add_argument("--exploration", choices=EXPLORATION, default="probabilistic", help="learner policy (default: %(default)s)")
     p.add_argument("--ask-threshold", type=_bits, default=0.0, metavar="BITS",
                    help="budget mode (with --exploration active): ask for a critique only where its expected "
                         "information is at least this many bits, act on elsewhere (default: 0, always ask)")
-    p.add_argument("--batch", type=int, default=10, help="learner steps per MLIRLDC update (default: %(default)s)")
+    add_flag(p, "batch", "learner steps per MLIRLDC update")
     p.add_argument("--critique-window", type=float, default=None,
                    help="seconds the learner waits for a critique (default: 0.3 with the simulated teacher, "
                         "5 with a person)")

@@ -12,7 +12,7 @@ from __future__ import annotations
 import secrets
 from pathlib import Path
 
-from irldc_core.estimator import parameter
+from irldc_core.estimator import flag_problem
 from irldc_core.limits import INT32_MAX
 from irldc_core.points import parse_point
 
@@ -27,7 +27,6 @@ GRID_DEFAULTS = {"point": "A5", "budget": 150, "satisfied_at": None}
 # --teacher: the simulated teacher (headless, as fast as possible) or a person at the web page or the keyboard,
 # who needs the robot at real time and time to answer each decision (the learner moves on once answered).
 TEACHERS = {"simulated": "simulated_teacher", "web": "teach_web", "keyboard": "teleop_key"}
-BATCH = parameter("batch")      # the estimator's own range
 
 PACE = {"simulated": {"real_time_factor": 0.0, "critique_window": 0.3, "step_period": 0.02, "timeout": 600.0},
         "person": {"real_time_factor": 1.0, "critique_window": 5.0, "step_period": 1.0, "timeout": 0.0}}
@@ -70,8 +69,6 @@ class Plan:
         """The first argument out of range, as ``"--name VALUE: must be RANGE"``, or None."""
         for name, value, ok, allowed in (
                 ("budget", self.budget, self.budget >= 1, "1 or more critiques"),
-                ("batch", args.batch, BATCH.lo <= args.batch <= BATCH.hi, f"{BATCH.lo:g}..{BATCH.hi:g} steps"),
-                ("epsilon", args.epsilon, 0.0 <= args.epsilon < 1.0, "0 ≤ ε < 1"),
                 ("critique-window", args.critique_window, args.critique_window >= 0, "0 or more seconds"),
                 ("demo-steps", self.demo_steps, self.demo_steps >= 0, "0 or more steps"),
                 ("demo-optimality", self.demo_optimality, 0.0 <= self.demo_optimality <= 1.0, "0..1"),
@@ -84,7 +81,7 @@ class Plan:
             if not ok:                              # NaN fails every comparison, so it lands here too
                 return f"--{name} {value:g}: must be {allowed}" if isinstance(value, float) else \
                     f"--{name} {value}: must be {allowed}"
-        return None
+        return flag_problem(args, ("batch", "epsilon"))        # the estimator's own ranges
 
 
 def node_parameters(args, plan, log_dir):

@@ -26,7 +26,7 @@ from typing import List, Optional
 
 import numpy as np
 
-from ..estimator import BAD, DEMONSTRATE, GOOD, LEARN, parameter
+from ..estimator import BAD, DEMONSTRATE, GOOD, LEARN, add_flag, flag_problem, parameter
 from ..feedback import DEMO_WEIGHT
 from ..evaluation import Scorer
 from ..failures import command
@@ -238,13 +238,12 @@ def parser():
     p.add_argument("--domain", default="highway", help="highway domain YAML or shipped name (default: %(default)s)")
     p.add_argument("--style", default=None,
                    help="a style of the domain to score the learner against (e.g. style1); default: none")
-    p.add_argument("--batch", type=int, default=10, help="decisions per MLIRLDC update (default: %(default)s)")
+    add_flag(p, "batch", "decisions per MLIRLDC update")
     p.add_argument("--pace", type=float, default=1.5,
                    help="seconds the learner waits for your judgement per decision; 0 = until a key (default: %(default)s)")
-    p.add_argument("--beta", type=float, default=5.0, help="Boltzmann inverse temperature β (default: %(default)s)")
-    p.add_argument("--epsilon", type=float, default=0.0, help="assumed feedback error ε (default: %(default)s)")
-    p.add_argument("--demo-weight", type=float, default=parameter("demo_weight").default,
-                   help=parameter("demo_weight").description + "; 1 if you will only say 'bad' (default: %(default)s)")
+    add_flag(p, "beta")
+    add_flag(p, "epsilon")
+    add_flag(p, "demo_weight", parameter("demo_weight").description + "; 1 if you will only say 'bad'")
     p.add_argument("--episode-len", type=int, default=50, help="decisions per drive (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the traffic (default: %(default)s)")
     p.add_argument("--out", default="out/highway_session.json", help="session record (default: %(default)s)")
@@ -255,16 +254,11 @@ def parser():
 @command("irldc-highway")
 def main(argv=None):
     args = parser().parse_args(argv)
-    for name in ("batch", "episode_len"):
-        if getattr(args, name) < 1:
-            print(f"irldc-highway: --{name.replace('_', '-')} must be ≥ 1", file=sys.stderr)
-            return 2
-    if args.pace < 0 or not 0.0 <= args.epsilon < 1.0 or not args.beta > 0:
-        print("irldc-highway: --pace must be ≥ 0, --epsilon in [0, 1), --beta > 0", file=sys.stderr)
-        return 2
-    problem = parameter("demo_weight").problem(args.demo_weight)
+    problem = ("--episode-len: must be ≥ 1" if args.episode_len < 1 else
+               "--pace: must be 0..3600 seconds" if not 0 <= args.pace <= 3600 else      # NaN too
+               flag_problem(args, ("batch", "beta", "epsilon", "demo_weight")))
     if problem:
-        print(f"irldc-highway: --demo-weight: {problem}", file=sys.stderr)
+        print(f"irldc-highway: {problem}", file=sys.stderr)
         return 2
     try:
         world = HighwayWorld(args.domain, style=args.style)
