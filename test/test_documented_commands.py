@@ -150,3 +150,14 @@ def test_the_model_collection_commands_start_and_take_every_documented_parameter
                 codes[name] = proc.wait()
     assert codes == {name: 0 for name in ROBOT}, f"{codes}; logs in {tmp_path}"
     load_transition_model(moved["model"], ArenaWorld("arena_a"))       # Ctrl-C: the model of what it logged
+
+
+def test_project_run_runs_the_command_where_it_is_called_from(tmp_path):
+    """``./project run CMD`` sets up in the checkout but runs CMD in the caller's directory, so a user's
+    relative paths (``irldc-replay bags/monday``, ``--out out/x``) are theirs, not the checkout's."""
+    (tmp_path / "mine.txt").write_text("here")
+    result = subprocess.run([str(ROOT / "project"), "run", "python", "-c",
+                             "import os; print(os.getcwd()); print(open('mine.txt').read())"],
+                            cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == [str(tmp_path), "here"]

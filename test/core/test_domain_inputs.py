@@ -164,6 +164,20 @@ def test_a_flag_of_the_estimator_out_of_its_range_is_one_line(prog, module, flag
     assert proc.stdout == ""                    # refused before the domain is loaded or a fit runs
 
 
+def test_irldc_teach_refuses_a_seed_or_an_out_folder_it_cannot_use_before_it_runs(tmp_path, capsys):
+    from irldc_core.cli import teach_main
+
+    afile = tmp_path / "afile"
+    afile.write_text("kept")
+    for argv, problem in ((["--seed", "-1"], "irldc-teach: --seed -1: must be 0..4294967295"),
+                          (["--out", str(afile)], f"irldc-teach: --out {afile}: a file, not a folder"),
+                          (["--out", str(afile / "x")], f"irldc-teach: --out {afile / 'x'}: cannot be made a folder")):
+        assert teach_main(argv + ["--no-progress"]) == 2
+        captured = capsys.readouterr()
+        assert captured.err.startswith(problem) and len(captured.err.splitlines()) == 1 and captured.out == ""
+    assert afile.read_text() == "kept"
+
+
 def test_irldc_teach_fits_at_the_demo_weight_it_is_given(tmp_path):
     from irldc_core.cli import teach_main
     for weight in ("1", "0.25"):

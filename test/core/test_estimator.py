@@ -126,6 +126,40 @@ def test_a_restart_from_the_log_continues_exactly_where_the_live_estimator_was(w
     assert (again.updates, again.next_step, again.counts) == (full.updates, full.next_step, full.counts)
 
 
+def test_a_restored_estimator_asked_to_update_with_nothing_new_fits_nothing(world):
+    """θ is the log's, already the fit of its data: a request (irldc/update_reward after a restart) keeps it
+    and logs no update line, as the live estimator that wrote the log would have."""
+    params = {"batch": 4}
+    events = stream()[:-1]                      # ends with a batch's update
+    full, updates = live(world, events, params)
+    again = Estimator(world.mdp, params)
+    again.restore(events, updates)
+    assert again.update("service request") is None and full.update("service request") is None
+    np.testing.assert_array_equal(again.theta, full.theta)
+    assert again.updates == full.updates
+
+
+@pytest.mark.parametrize("cut", [8, 11, 14])
+def test_an_estimator_restored_mid_session_fits_on_bit_for_bit_as_one_that_never_stopped(world, cut):
+    """A crash after ``cut`` events: rebuilt from the log's prefix, then fed the rest, every later θ equals
+    the uninterrupted estimator's exactly (a fit depends on the data, θ and the parameters only)."""
+    params = {"batch": 2}
+    events = stream()
+    full, updates = live(world, events, params)
+    _, prefix_updates = live(world, events[:cut], params)
+    again = Estimator(world.mdp, params)
+    again.restore(events[:cut], prefix_updates)
+    rest = [again.catch_up()]
+    for ev in events[cut:]:
+        u = again.mode(ev) if isinstance(ev, ModeChange) else again.add(ev)
+        if u is not None:
+            rest.append(u)
+    thetas = [t for _, t in updates[len(prefix_updates):]]
+    assert len(thetas) >= 1
+    np.testing.assert_array_equal(again.theta, full.theta)
+    assert again.updates == full.updates
+
+
 def test_a_restart_owes_the_update_a_crash_skipped(world):
     params = {"batch": 4}
     events = stream()

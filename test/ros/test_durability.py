@@ -178,3 +178,51 @@ def test_a_log_whose_first_step_is_not_a_step_number_resumes_without_it(nodes, p
     assert "first_step" not in record and record["next_step"] == 0
     assert "first_step 'five' is not a step number: ignored" in nodes.log(est.proc)
     est.feed(session_records()[:3])                  # and it goes on as a session from step 0
+
+
+def grid_header(**extra):
+    world = GridWorld()
+    return dict({"id": None, "domain": world.name, "domain_file": world.spec.source,
+                 "domain_sha256": world.spec.sha256}, **extra)
+
+
+def test_an_estimator_resumes_only_its_own_sessions_and_never_a_log_another_one_writes(nodes, probe, tmp_path):
+    """Two robots' estimators on one log_dir: each resumes the newest log its own node name wrote (the header's
+    ``node``); a log another process holds open (its lock) is left alone and a new session begins."""
+    logs = tmp_path / "logs"
+    own = xlog.ExperienceLog.create(logs, grid_header(node="/robot2/reward_estimator"))
+    own.append_experience(m.Experience(0, 1, 0, 2, m.NO_CRITIQUE, m.DEMONSTRATION))
+    own.close()
+    other = xlog.ExperienceLog.create(logs, grid_header(node="/robot1/reward_estimator"))   # newer
+    other.close()
+    before = other.path.read_bytes()
+    robot2 = nodes.start("reward_estimator", {"log_dir": str(logs), "resume": True}, namespace="/robot2", tag="r2")
+    probe.wait_for(lambda: f"resumed {own.path}: 1 records" in nodes.log(robot2), 60, "robot2 resuming its own log")
+    assert other.path.read_bytes() == before
+
+    held = xlog.ExperienceLog.create(tmp_path / "shared", grid_header())        # a root estimator's, kept open
+    held_bytes = held.path.read_bytes()
+    root = nodes.start("reward_estimator", {"log_dir": str(tmp_path / "shared"), "resume": True}, tag="root")
+    probe.wait_for(lambda: "new session log" in nodes.log(root), 60, "a new session")
+    assert f"{held.path}: in use by another estimator" in nodes.log(root)
+    assert held.path.read_bytes() == held_bytes
+    held.close()
+    assert len(list((tmp_path / "shared").glob("session-*.jsonl"))) == 2
+
+
+@pytest.mark.parametrize("parameters, problem", [
+    ({"batch": 0}, "parameters.batch: expected an integer in 1..100000, got 0"),
+    ({"beta": "5"}, "parameters.beta: expected a number in 0.001..1000, got '5'"),
+    ({"batch_mode": "hours"}, "parameters.batch_mode: expected one of steps, critiques, got 'hours'"),
+])
+def test_a_log_whose_header_parameters_cannot_be_fitted_with_is_left_and_a_new_session_begins(
+        nodes, probe, tmp_path, parameters, problem):
+    logs = tmp_path / "logs"
+    bad = xlog.ExperienceLog.create(logs, grid_header(parameters=parameters))
+    bad.append_experience(m.Experience(0, 1, 0, 2, m.NO_CRITIQUE, m.DEMONSTRATION))
+    bad.close()
+    before = bad.path.read_bytes()
+    est = nodes.start("reward_estimator", {"log_dir": str(logs), "resume": True}, tag="h")
+    probe.wait_for(lambda: "new session log" in nodes.log(est), 60, "a new session")
+    assert f"{bad.path}: header not usable: {problem}: starting a new session" in nodes.log(est)
+    assert est.poll() is None and bad.path.read_bytes() == before

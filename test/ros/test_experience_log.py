@@ -84,7 +84,7 @@ BAD_LINES = [
     dict(kind="experience", **dict(E2._asdict(), step="3")),
     dict(kind="experience", **dict(E2._asdict(), step=True)),
     dict(kind="update", records=10 ** 30, theta=[0.0, 0.0], log_likelihood=-1.0, seconds=0.1),
-    dict(kind="update", records=5, theta=[0.0, 0.0], log_likelihood=-1.0, seconds=0.1),   # only 1 record before
+    dict(kind="update", records=50, theta=[0.0, 0.0], log_likelihood=-1.0, seconds=0.1),  # fewer lines before
     dict(kind="update", records=1, theta=[0.0], log_likelihood=-1.0, seconds=0.1),
     dict(kind="update", records=1, theta=[1e308, 0.0], log_likelihood=-1.0, seconds=0.1),
     dict(kind="update", records=1, theta="00", log_likelihood=-1.0, seconds=0.1),
@@ -157,6 +157,31 @@ def test_a_fifo_is_not_read(tmp_path):
     assert xlog.latest_session(tmp_path) is None
 
 
+def test_a_damaged_record_costs_that_record_not_the_updates_after_it(tmp_path):
+    """One experience line damaged on disk after it was written: the update lines after it still count, so a
+    resumed estimator starts from the log's last θ, not from θ = 0."""
+    log = xlog.ExperienceLog.create(tmp_path, {"domain_sha256": "abc"})
+    records = [xlog.Experience(i, i, 0, i + 1, 1, 1) for i in range(6)]
+    for e in records[:3]:
+        log.append_experience(e)
+    log.append_update(xlog.Update(3, [0.5, 0.5], -2.0, 0.1))
+    for e in records[3:]:
+        log.append_experience(e)
+    log.append_update(xlog.Update(6, [1.0, -1.0], -3.0, 0.2))
+    log.close()
+    lines = log.path.read_bytes().split(b"\n")
+    lines[2] = lines[2].replace(b'"state"', b'"stat\xc3\xa9"')          # record 1's key misspelt
+    log.path.write_bytes(b"\n".join(lines))
+    loaded = xlog.load(log.path, **SIZES)
+    assert loaded.experience == records[:1] + records[2:] and loaded.skipped == 1
+    assert [(u.records, u.theta) for u in loaded.updates] == [(2, [0.5, 0.5]), (5, [1.0, -1.0])]
+    # a bad line of another kind is no record lost: an update claiming one more than was read is refused
+    lines[2] = b'{"kind": "mode", "step": "x"}'
+    log.path.write_bytes(b"\n".join(lines))
+    loaded = xlog.load(log.path, **SIZES)
+    assert loaded.updates == [] and loaded.skipped == 3
+
+
 def test_each_session_gets_its_own_file_and_the_latest_is_found(tmp_path):
     first = xlog.ExperienceLog.create(tmp_path, {})
     second = xlog.ExperienceLog.create(tmp_path, {})
@@ -172,3 +197,65 @@ def test_lines_written_otherwise_read_the_same_as_the_logs_own(tmp_path):
     path.write_bytes(own + b"\n" + other + b"\r\n" + own.replace(b'"step": 1', b'"step": 01') + b"\n")
     loaded = xlog.load(path, **SIZES)
     assert loaded.experience == [E2, E2] and loaded.skipped == 1          # 01 is not JSON
+
+
+def _create_at_barrier(directory, barrier, queue):
+    barrier.wait()
+    log = xlog.ExperienceLog.create(directory, {})
+    queue.put(str(log.path))
+    log.close()
+
+
+def test_two_estimators_starting_together_never_get_one_log(tmp_path):
+    """The log is created exclusively (O_EXCL): two processes creating a session in the same second in one
+    directory get two files (before, they shared one in most tries)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    for i in range(20):
+        barrier, queue = ctx.Barrier(2), ctx.Queue()
+        procs = [ctx.Process(target=_create_at_barrier, args=(tmp_path / str(i), barrier, queue)) for _ in range(2)]
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join(30)
+        assert [p.exitcode for p in procs] == [0, 0]
+        assert len({queue.get(timeout=5), queue.get(timeout=5)}) == 2
+
+
+def test_a_log_open_for_appending_is_not_opened_by_a_second_writer(tmp_path):
+    log = xlog.ExperienceLog.create(tmp_path, {})
+    with pytest.raises(xlog.LogInUse, match="in use by another estimator"):
+        xlog.ExperienceLog(log.path)
+    log.close()
+    xlog.ExperienceLog(log.path).close()                      # closed (or its process gone): free again
+
+
+def test_the_latest_session_of_a_node_is_its_own(tmp_path):
+    mine = xlog.ExperienceLog.create(tmp_path, {"node": "/robot2/reward_estimator"})
+    old = xlog.ExperienceLog.create(tmp_path, {})                           # no node: the root estimator's
+    theirs = xlog.ExperienceLog.create(tmp_path, {"node": "/robot1/reward_estimator"})
+    for log in (mine, old, theirs):
+        log.close()
+    assert xlog.latest_session(tmp_path) == theirs.path
+    assert xlog.latest_session(tmp_path, node="/robot2/reward_estimator") == mine.path
+    assert xlog.latest_session(tmp_path, node="/reward_estimator") == old.path
+    assert xlog.latest_session(tmp_path, node="/robot3/reward_estimator") is None
+    unreadable = tmp_path / "session-99999999T999999-000.jsonl"               # newest, header unreadable
+    unreadable.write_bytes(b"\xff\n")
+    assert xlog.latest_session(tmp_path, node="/robot2/reward_estimator") == unreadable   # reported, not skipped
+
+
+@pytest.mark.parametrize("make, problem", [(lambda p: p.write_text("x"), "not a directory"),
+                                           (lambda p: None, None)])
+def test_a_log_dir_that_cannot_be_one_is_a_configuration_error(tmp_path, make, problem):
+    from irldc_core.failures import ConfigError
+
+    target = tmp_path / "logs"
+    make(target)
+    if problem is None:                                  # under a file: cannot be created
+        target = tmp_path / "file"
+        target.write_text("x")
+        target, problem = target / "logs", "cannot be created"
+    with pytest.raises(ConfigError, match=f"log_dir {target}: {problem}"):
+        xlog.ExperienceLog.create(target, {})

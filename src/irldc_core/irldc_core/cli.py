@@ -56,8 +56,17 @@ def teach_main(argv=None):
     if world.true_theta is None:
         print(f"irldc-teach: {world.spec.source}: true_theta: missing (the simulated teacher needs it)", file=sys.stderr)
         return 2
-    problem = "--budget: must be ≥ 1" if args.budget < 1 else \
-        flag_problem(args, ("batch", "epsilon", "beta", "demo_weight"))
+    out = Path(args.out)
+    problem = ("--budget: must be ≥ 1" if args.budget < 1 else
+               f"--seed {args.seed}: must be 0..{2**32 - 1}" if not 0 <= args.seed < 2**32 else
+               flag_problem(args, ("batch", "epsilon", "beta", "demo_weight")))
+    if problem is None:                 # the folder, before the run rather than after it
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except FileExistsError:
+            problem = f"--out {out}: a file, not a folder"
+        except OSError as exc:
+            problem = f"--out {out}: cannot be made a folder ({exc.strerror or exc})"
     if problem:
         print(f"irldc-teach: {problem}", file=sys.stderr)
         return 2
@@ -95,8 +104,6 @@ def teach_main(argv=None):
     print(f"\nteacher level (normalised ≥ 0.98) first reached after "
           f"{'%d critiques' % hit if hit is not None else 'never (within the budget)'}; "
           f"{len(crit) - 1} MLIRLDC updates in {seconds:.1f} s")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     plot_curve(out / "curve.png", crit, score, f"IRLDC on {world.name}, point {point.name}, ε = {args.epsilon}")
     summary = {
         "domain": world.name, "domain_file": world.spec.source, "domain_sha256": world.spec.sha256,

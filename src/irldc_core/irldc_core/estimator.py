@@ -235,8 +235,8 @@ class Estimator:
         self.updated_at = 0           # records at the last update
         self.fitted_data = (0, 0)     # (pairs, critiques) at the last fit
         self.last_fit: Optional[FitResult] = None
+        self.fitted = False           # θ is a fit of fitted_data (by an update, or restored from the log)
         self.mode_pending = False
-        self._warm = None
 
     # ------------------------------------------------------------ the stream
     @property
@@ -313,7 +313,7 @@ class Estimator:
         uncritiqued steps)."""
         self.schedule.reset()
         self.mode_pending = False
-        if self.data_sizes() == self.fitted_data and self.last_fit is not None:
+        if self.data_sizes() == self.fitted_data and self.fitted:
             self.updated_at = len(self.experience)
             return None
         p = self.params
@@ -321,11 +321,13 @@ class Estimator:
         hook = self.on_warm_fit
         on_warm = None if hook is None else (lambda first: hook(Update(reason, len(self.experience), first)))
         fit = mlirldc(self.mdp, pairs, critiques, p["beta"], p["epsilon"], self.theta, xi=p["xi"],
-                      weights=self.pair_weights(), max_iter=p["max_iter"], restarts=p["restarts"], restart=p["restart"], seed=p["seed"], screen_iter=p["screen_iter"],
-                      warm=self._warm, on_warm=on_warm)
+                      weights=self.pair_weights(), max_iter=p["max_iter"], restarts=p["restarts"],
+                      restart=p["restart"], seed=p["seed"], screen_iter=p["screen_iter"], on_warm=on_warm)
+        # no planning warm start across updates: a fit is a function of the data, θ and the parameters
+        # alone, so an estimator restored from its log fits on exactly as one that never stopped
         self.theta = np.asarray(fit.theta, dtype=float)
-        self._warm = fit.solution
         self.last_fit = fit
+        self.fitted = True
         self.updates += 1
         self.updated_at = len(self.experience)
         self.fitted_data = self.data_sizes()
@@ -358,4 +360,5 @@ class Estimator:
             self.updates = len(updates)
             self.updated_at = last_records
             self.fitted_data = fitted
+            self.fitted = True
         return skipped

@@ -38,6 +38,7 @@ the studies and benchmarks read it).
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import re
@@ -48,6 +49,7 @@ from pathlib import Path
 from typing import List, Optional
 
 from .estimator import BAD, DEMONSTRATION, GOOD, MODES, NO_CRITIQUE, OWN, Experience
+from .failures import ConfigError
 from .limits import INT32_MAX, MAX_WEIGHT, finite_number, open_regular, shown as _short
 
 
@@ -120,35 +122,87 @@ class Loaded:
     set_aside: List[str] = field(default_factory=list)  # the .torn-<n> copies the markers name
 
 
-def new_session_path(directory) -> Path:
+DEFAULT_NODE = "/reward_estimator"     # the writer a header without "node" names (logs before 18 Dec 2026)
+
+
+class LogInUse(OSError):
+    """The log is open for appending in another process (another estimator writes it)."""
+
+
+def _new_session_file(directory):
+    """``(path, file)`` of a new, empty log in ``directory`` (made if missing), created exclusively: two
+    estimators starting in the same second in one directory never get the same file."""
     directory = Path(directory).expanduser()
-    directory.mkdir(parents=True, exist_ok=True)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise ConfigError(f"log_dir {directory}: not a directory") from None
+    except OSError as exc:
+        raise ConfigError(f"log_dir {directory}: cannot be created ({exc.strerror or exc})") from None
     stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
-    i = 0
-    while (directory / f"{PREFIX}{stamp}-{i:03d}{SUFFIX}").exists():
-        i += 1
-    return directory / f"{PREFIX}{stamp}-{i:03d}{SUFFIX}"      # names sort in creation order
+    for i in range(100_000):                                       # names sort in creation order
+        path = directory / f"{PREFIX}{stamp}-{i:03d}{SUFFIX}"
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_APPEND | getattr(os, "O_CLOEXEC", 0),
+                         0o644)
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise ConfigError(f"log_dir {directory}: cannot write a session log ({exc.strerror or exc})") from None
+        return path, os.fdopen(fd, "ab")
+    raise ConfigError(f"log_dir {directory}: no free session log name for {stamp}")
 
 
-def latest_session(directory) -> Optional[Path]:
+def session_node(path) -> Optional[str]:
+    """The node that wrote the log ``path`` (its header's ``node``; :data:`DEFAULT_NODE` if it names none), or
+    None when the header cannot be read."""
+    try:
+        fd, _ = open_regular(path)
+        with os.fdopen(fd, "rb") as f:
+            first = f.readline(MAX_LINE_BYTES + 1)
+        header = json.loads(first)
+    except (OSError, ValueError, RecursionError):
+        return None
+    if not (isinstance(header, dict) and header.get("kind") == "session"):
+        return None
+    node = header.get("node", DEFAULT_NODE)
+    return node if isinstance(node, str) else None
+
+
+def latest_session(directory, node=None) -> Optional[Path]:
+    """The newest log in ``directory``; with ``node``, the newest that ``node`` wrote (a log whose header
+    cannot be read counts as anyone's, so that it is reported, never passed over for an older one)."""
     directory = Path(directory).expanduser()
     if not directory.is_dir():
         return None
-    logs = sorted(p for p in directory.glob(f"{PREFIX}*{SUFFIX}") if p.is_file())
-    return logs[-1] if logs else None
+    logs = sorted((p for p in directory.glob(f"{PREFIX}*{SUFFIX}") if p.is_file()), reverse=True)
+    for path in logs:
+        if node is None or session_node(path) in (node, None):
+            return path
+    return None
 
 
 class ExperienceLog:
-    """Append-only, fsync-ed JSON lines; a torn tail found on opening is set aside (see the module docstring)."""
+    """Append-only, fsync-ed JSON lines; a torn tail found on opening is set aside (see the module docstring).
 
-    def __init__(self, path):
+    The log is locked (``flock``) while it is open: a second writer gets :class:`LogInUse`, so two estimators
+    never append to one log (the lock goes with the process, also when it is killed)."""
+
+    def __init__(self, path, _file=None):
         self.path = Path(path)
-        self._file = open(self.path, "ab")
+        self._file = open(self.path, "ab") if _file is None else _file
+        try:
+            fcntl.flock(self._file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._file.close()
+            raise LogInUse(f"{self.path}: in use by another estimator") from None
         self.set_aside = self._seal_tail()
 
     @classmethod
     def create(cls, directory, header: dict):
-        log = cls(new_session_path(directory))
+        """A new session log in ``directory`` starting with ``header``; :class:`ConfigError` naming the
+        directory when it cannot be made or written."""
+        log = cls(*_new_session_file(directory))
         log._write(dict(header, kind="session"))
         return log
 
@@ -224,6 +278,10 @@ def _free_copy_path(path: Path) -> Path:
     return Path(f"{path}{TORN}{n}")
 
 
+_UNREAD = object()                                  # a bad line that is not JSON
+OTHER_KINDS = ("session", "mode", "update", "torn")  # a bad line of these was not an experience record
+
+
 def _is_json_object(raw: bytes) -> bool:
     try:
         return isinstance(json.loads(raw), dict)
@@ -236,12 +294,14 @@ class _Lines:
 
     def __init__(self, out: Loaded, n_states, n_actions, n_features):
         self.out, self.n_states, self.n_actions, self.n_features = out, n_states, n_actions, n_features
+        self.lost = 0           # bad lines so far that may have been experience records
 
     def update(self, obj):
         records, theta = obj.get("records"), obj.get("theta")
-        if type(records) is not int or not 0 <= records <= len(self.out.experience):
-            raise ValueError(f"records {_short(records)}: expected an integer in 0..{len(self.out.experience)} "
-                             "(the experience records before this line)")
+        most = len(self.out.experience) + self.lost
+        if type(records) is not int or not 0 <= records <= most:
+            raise ValueError(f"records {_short(records)}: expected an integer in 0..{most} "
+                             "(the experience lines before this line)")
         if not isinstance(theta, list) or (self.n_features is not None and len(theta) != self.n_features):
             want = "a list" if self.n_features is None else f"a list of {self.n_features} numbers"
             got = f"{len(theta)} values" if isinstance(theta, list) else type(theta).__name__
@@ -253,6 +313,8 @@ class _Lines:
             raise ValueError(f"log_likelihood {_short(ll)}: expected a finite number")
         if not finite_number(seconds) or seconds < 0:
             raise ValueError(f"seconds {_short(seconds)}: expected a finite number ≥ 0")
+        # one damaged record before it costs that record, not this update (θ stays the log's)
+        records = min(records, len(self.out.experience))
         self.out.updates.append(Update(records, [float(v) for v in theta], float(ll), float(seconds)))
 
     def mode(self, obj):
@@ -287,7 +349,7 @@ def load(path, *, n_states=None, n_actions=None, n_features=None) -> Loaded:
     fast = _EXPERIENCE_LINE.fullmatch
     ns = INT32_MAX + 1 if n_states is None else n_states
     na = INT32_MAX + 1 if n_actions is None else n_actions
-    last_bad, last = 0, len(pieces)
+    last_bad, last_lost, last = 0, 0, len(pieces)
     for number, raw in enumerate(pieces, start=1):
         match = fast(raw)
         if match is not None and (number != last or not torn_tail):
@@ -298,6 +360,7 @@ def load(path, *, n_states=None, n_actions=None, n_features=None) -> Loaded:
                 experience.append(e)
                 events.append(("experience", e))
                 continue                        # (else the full check below says what is wrong)
+        obj = _UNREAD
         try:
             if len(raw) > MAX_LINE_BYTES:
                 raise ValueError(f"{len(raw)} bytes, longer than any record ({MAX_LINE_BYTES})")
@@ -320,11 +383,14 @@ def load(path, *, n_states=None, n_actions=None, n_features=None) -> Loaded:
                 if last_bad == number - 1:
                     out.skipped -= 1
                     bad.pop(number - 1, None)
+                    lines.lost -= last_lost      # a torn write: the estimator never counted it
             else:
                 raise ValueError(f"unexpected kind {_short(kind)}")
         except (ValueError, TypeError, RecursionError) as exc:
             out.skipped += 1
             last_bad = number
+            last_lost = int(obj is _UNREAD or not (obj.__class__ is dict and obj.get("kind") in OTHER_KINDS))
+            lines.lost += last_lost
             if torn_tail and number == len(pieces):
                 problem = (f"torn last line ({len(raw)} bytes, the write was interrupted); set aside when the "
                            "log is next appended to")

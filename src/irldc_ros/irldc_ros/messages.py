@@ -236,7 +236,7 @@ def validate_session_record(header) -> dict:
     if sid is not None and not (isinstance(sid, str) and len(sid) <= MAX_TEXT
                                 or type(sid) is int and 0 <= sid <= 2 ** 63):
         raise bad("id", f"expected a string or a non-negative integer, got {_shown(sid)}")
-    for key in ("domain", "domain_file", "started"):
+    for key in ("domain", "domain_file", "started", "node"):
         value = header.get(key)
         if value is not None and not (isinstance(value, str) and len(value) <= MAX_TEXT and "\0" not in value):
             raise bad(key, f"expected a string, got {_shown(value)}")

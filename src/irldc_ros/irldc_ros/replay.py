@@ -26,14 +26,22 @@ machine is looked for among the models ``epuck_sim`` ships), or on the one
 ``--transition-model`` gives.
 
 Prints θ per feature and, when the domain gives a true θ, the §8 score
-(raw and normalised); writes the same as JSON. A bad bag is one line,
-``irldc-replay: <bag>: <problem>``, and exit status 1.
+(raw and normalised), with a note for the steps the bag lacks (records carry
+consecutive step numbers from the session record's ``first_step``); writes the
+same as JSON, atomically, to ``out/replay/<bag>-<session id>.json`` or
+``--json FILE``. It never writes into the bag nor over a file that is not an
+earlier irldc-replay result (:data:`RESULT_MARKER`). A bad bag is one line,
+``irldc-replay: <bag>: <problem>``, and exit status 1; so is a refused output,
+``irldc-replay: <file>: <problem>``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import re
+import stat
 import sys
 import time
 from pathlib import Path
@@ -54,6 +62,18 @@ from .packages import shipped_model
 from .worlds import DomainNotSupported, file_sha256, load_world
 
 SCHEDULES = ("estimator", "final")
+RESULT_MARKER = "irldc_replay"          # the key that marks a result of this program; its value, the format
+RESULT_FORMAT = 1
+LEGACY_RESULT_KEYS = {"bag", "storage", "session", "schedule", "features", "theta", "log_likelihood"}  # unmarked
+MAX_RESULT_BYTES = 64 << 20             # a larger file is not taken for an earlier result
+DEFAULT_DIR = Path("out/replay")
+
+
+class OutputError(ValueError):
+    """A result file irldc-replay will not write; said as ``<path>: <problem>``."""
+
+    def __init__(self, path, problem):
+        super().__init__(f"{path}: {problem}")
 
 
 class Session(NamedTuple):
@@ -115,10 +135,11 @@ def resolve_domain(bag_path, header, override=None):
     tried = []
     for candidate in candidates:
         path = Path(candidate)
+        special = not path.is_file() and path.exists()
         if not path.is_file():                  # recorded on another machine: the shipped file of that name
             path = builtin_domain_path(path.stem)
         if not path.is_file():
-            tried.append(f"{candidate} (not found)")
+            tried.append(f"{candidate} ({'not a regular file' if special else 'not found'})")
             continue
         sha = file_sha256(path)
         if want and sha != want:
@@ -148,7 +169,7 @@ def resolve_model(bag_path, header, world, override=None):
     tried = []
     for path in candidates:
         if not path.is_file():
-            tried.append(f"{path} (not found)")
+            tried.append(f"{path} ({'not a regular file' if path.exists() else 'not found'})")
             continue
         if want and file_sha256(path) != want:
             tried.append(f"{path} (sha256 differs from the session's {want[:12]}…)")
@@ -166,7 +187,8 @@ def resolve_model(bag_path, header, world, override=None):
 def read_events(bag, names, world, *, skip_invalid=False):
     """The experience stream — records and the learner's mode changes (:class:`irldc_core.estimator.ModeChange`),
     validated as the estimator validates them — and the teacher's ``irldc/mode`` messages, in bag order:
-    ``(kind, t_ns, value)`` with kind ``"experience"``, ``"mode_change"`` or ``"mode"``."""
+    ``(kind, t_ns, value)`` with kind ``"experience"``, ``"mode_change"`` or ``"mode"``; the problems of the
+    records skipped (``skip_invalid``) and the step numbers those records carry (they are in the bag)."""
     topic = names.get(topics.EXPERIENCE.name)
     if topic is None:
         raise bagio.BagError(bag.path, f"no {topics.EXPERIENCE.name} topic: not a teaching-session recording")
@@ -175,7 +197,7 @@ def read_events(bag, names, world, *, skip_invalid=False):
     if mode_topic is not None:
         _check_type(bag, mode_topic, topics.MODE.name)
     store = bagio.typestore()
-    events, rejected = [], []
+    events, rejected, rejected_steps = [], [], []
     last_step = -1
     index = 0
     for msg in bag.messages:
@@ -186,9 +208,9 @@ def read_events(bag, names, world, *, skip_invalid=False):
         if msg.topic != topic:
             continue
         index += 1
+        record = bagio.deserialize(bag.path, msg, store)
         try:
-            e = m.unpack_experience(bagio.deserialize(bag.path, msg, store), world.n_states, world.n_actions,
-                                    topic=topic, mode_changes=True)
+            e = m.unpack_experience(record, world.n_states, world.n_actions, topic=topic, mode_changes=True)
             if e.step <= last_step:
                 raise m.MessageError("unknown_step", f"{topic}: step {e.step} is not after the last recorded "
                                                      f"step {last_step} (steps strictly increase within a session)")
@@ -197,12 +219,54 @@ def read_events(bag, names, world, *, skip_invalid=False):
             if not skip_invalid:
                 raise bagio.BagError(bag.path, problem) from None
             rejected.append(problem)
+            if len(record.data):
+                rejected_steps.append(int(record.data[0]))
             continue
         last_step = e.step
         events.append(("mode_change" if isinstance(e, ModeChange) else "experience", msg.t_ns, e))
     if index == 0:
         raise bagio.BagError(bag.path, f"no experience: {topic} holds no messages")
-    return events, rejected
+    return events, rejected, rejected_steps
+
+
+def missing_steps(events, first=None, also_present=()):
+    """``[first, last]`` ranges of the step numbers the experience stream lacks: from ``first`` (the
+    session's first step; default: the first one recorded) to the last one recorded. ``also_present``: steps
+    of records in the bag that were skipped. Nothing can be said of steps after the last recorded one."""
+    steps = [value.step for kind, _, value in events if kind != "mode"]
+    if not steps:
+        return []
+    last = steps[-1]                                            # steps strictly increase in the stream
+    present = sorted(set(steps).union(s for s in also_present if 0 <= s <= last))
+    expected = present[0] if first is None else min(first, present[0])
+    gaps = []
+    for step in present:
+        if step > expected:
+            gaps.append([expected, step - 1])
+        expected = step + 1
+    return gaps
+
+
+def _steps(lo, hi):
+    return f"step {lo}" if lo == hi else f"steps {lo}–{hi}"
+
+
+def missing_note(result):
+    """The note for the steps the bag lacks (``result["missing_ranges"]``), as lines; none if it lacks none."""
+    gaps = list(result["missing_ranges"])
+    lines = []
+    if gaps and gaps[0][1] + 1 == result["first_recorded_step"]:    # before the first record: not recorded yet
+        lo, hi = gaps.pop(0)
+        why = (f"the session was resumed at step {hi + 1}; the earlier ones are in its session log"
+               if result["session_next_step"] == hi + 1 else "recorder started late?")
+        lines.append(f"  note: {_steps(lo, hi)} {'is' if lo == hi else 'are'} not in the bag ({why}): "
+                     "θ is fitted without them")
+    if gaps:
+        count = sum(hi - lo + 1 for lo, hi in gaps)
+        lines.append(f"  note: {count} step{'s' if count > 1 else ''} in {len(gaps)} gap{'s' if len(gaps) > 1 else ''} "
+                     f"{'are' if count > 1 else 'is'} not in the bag (first: {_steps(*gaps[0])}; recorder lost "
+                     "messages?): θ is fitted without them")
+    return lines
 
 
 def _check_type(bag, topic, relative):
@@ -290,7 +354,8 @@ def parser():
     p.add_argument("--namespace", default="/", help="namespace of the recorded robot (default: %(default)s)")
     p.add_argument("--skip-invalid", action="store_true",
                    help="skip records that break the contract (as the live estimator does) instead of failing")
-    p.add_argument("--json", metavar="FILE", help="where to write the result (default: out/replay/<bag>.json; "
+    p.add_argument("--json", metavar="FILE", help="where to write the result: a new file or an earlier result, "
+                                                  "not in the bag (default: out/replay/<bag>-<session id>.json; "
                                                   "'-' for stdout only)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -312,18 +377,25 @@ def run(args):
     except (DomainError, DomainNotSupported) as exc:
         raise bagio.BagError(bag.path, f"domain: {exc}") from None
     mdp, model = resolve_model(bag.path, header, world, args.transition_model)
-    events, rejected = read_events(bag, names, world, skip_invalid=args.skip_invalid)
+    events, rejected, rejected_steps = read_events(bag, names, world, skip_invalid=args.skip_invalid)
+    first_step = header.get("first_step", 0) if header else None
+    gaps = missing_steps(events, first_step, rejected_steps)
+    recorded = [value.step for kind, _, value in events if kind != "mode"]
     params = session_parameters(header, args)
     from tqdm import tqdm
     quiet = args.no_progress or not sys.stderr.isatty()
     with tqdm(total=len(events), unit="record", desc="re-estimating", disable=quiet, leave=False) as bar:
         est = estimate(world, events, params, args.schedule, progress=bar.update, mdp=mdp)
     result = {
-        "bag": bag.path, "storage": bag.storage, "finished": bag.finished,
+        RESULT_MARKER: RESULT_FORMAT,
+        "bag": bag.path, "bag_dir": str(Path(bag.path).resolve()), "storage": bag.storage, "finished": bag.finished,
         "session": header.get("id"), "domain": world.name, "domain_file": str(domain_path),
         "domain_sha256": load_domain(domain_path).sha256,
         "transition_model": None if model is None else str(model), "parameters": params, "schedule": args.schedule,
         "records": sum(k == "experience" for k, _, _ in events), "rejected": rejected,
+        "first_step": first_step, "first_recorded_step": recorded[0] if recorded else None,
+        "session_next_step": header.get("next_step"),
+        "missing_steps": sum(hi - lo + 1 for lo, hi in gaps), "missing_ranges": gaps,
         "pairs": est.pairs, "critiques": est.critiques, "updates": est.updates,
         "features": list(world.feature_names), "theta": est.theta.tolist(),
         "log_likelihood": est.log_likelihood, "seconds": est.seconds,
@@ -343,6 +415,7 @@ def report(result):
         lines.append(f"  planned and scored on the transition model {result['transition_model']} (§7)")
     if not result["finished"]:
         lines.append("  note: the recording was not closed (recorder killed?): read up to its last flush")
+    lines += missing_note(result)
     if result["rejected"]:
         lines.append(f"  skipped {len(result['rejected'])} records that break the contract; "
                      f"first: {result['rejected'][0]}")
@@ -357,21 +430,107 @@ def report(result):
 
 @command("irldc-replay")
 def main(argv=None):
-    """A bad bag, a failed write or Ctrl-C is one line and a non-zero exit (irldc_core.failures)."""
+    """A bad bag, a refused or failed write or Ctrl-C is one line and a non-zero exit (irldc_core.failures)."""
     args = parser().parse_args(argv)
+    if args.json and args.json != "-":
+        check_output(Path(args.json), args.bag)             # refused before the bag is read, and again at the end
     _write(args, run(args))
     return 0
+
+
+def earlier_result(path):
+    """The irldc-replay result (a dict) in the existing regular file ``path``, or None if it holds anything else."""
+    try:
+        if path.stat().st_size > MAX_RESULT_BYTES:
+            return None
+        doc = json.loads(path.read_bytes().decode("utf-8"))
+    except (ValueError, RecursionError):                       # not UTF-8, not JSON, nested too deeply
+        return None
+    if isinstance(doc, dict) and (isinstance(doc.get(RESULT_MARKER), int) or LEGACY_RESULT_KEYS <= doc.keys()):
+        return doc
+    return None
+
+
+def check_output(out, bag):
+    """The earlier result at ``out`` (None if there is no file): :class:`OutputError` if ``out`` is in the bag
+    ``bag`` (or in another rosbag2 directory), under a path that is not a directory, or holds anything but an
+    earlier irldc-replay result."""
+    parent = out.parent
+    while not parent.exists() and parent != parent.parent:    # the first existing folder on the way
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(out, f"cannot write: {parent} is not a directory")
+    if (out.parent.resolve() / out.name).is_relative_to(Path(bag).resolve()):
+        raise OutputError(out, f"is in the bag {bag}: irldc-replay never writes into a recording")
+    if (out.parent / "metadata.yaml").is_file():
+        raise OutputError(out, f"is in the bag {out.parent}: irldc-replay never writes into a recording")
+    try:
+        mode = out.lstat().st_mode
+    except FileNotFoundError:
+        return None
+    if stat.S_ISLNK(mode):
+        raise OutputError(out, "is a symbolic link: not writing through it (pass the file it names)")
+    if not stat.S_ISREG(mode):
+        raise OutputError(out, f"exists and is {'a directory' if stat.S_ISDIR(mode) else 'not a regular file'}: "
+                               "not writing there")
+    previous = earlier_result(out)
+    if previous is None:
+        raise OutputError(out, "exists and is not an irldc-replay result: not writing over it (pass another --json)")
+    return previous
+
+
+def default_output(result):
+    """``out/replay/<bag>-<session id>.json`` (``<bag>.json`` without a session id); ``-2``, ``-3``, … when that
+    holds another bag's result or another file. The same bag's earlier result is replaced."""
+    name = Path(result["bag_dir"]).name or "bag"
+    session = re.sub(r"[^A-Za-z0-9._-]+", "_", str(result["session"] or ""))[:120].strip("._")
+    stem = name if not session or session == name else f"{name}-{session}"
+    for n in range(1, 1000):
+        out = DEFAULT_DIR / (f"{stem}.json" if n == 1 else f"{stem}-{n}.json")
+        try:
+            previous = check_output(out, result["bag"])
+        except OutputError:
+            if not os.path.lexists(out):                       # not a taken name: a path that cannot be written
+                raise
+            continue
+        if previous is None or _same_bag(previous, result["bag_dir"]):
+            return out
+    raise OutputError(DEFAULT_DIR / f"{stem}.json", "taken, and so are its 998 numbered variants: pass --json FILE")
+
+
+def _same_bag(previous, bag_dir):
+    recorded = previous.get("bag_dir")
+    if not isinstance(recorded, str):                          # a result from before bag_dir
+        recorded = str(Path(str(previous.get("bag"))).resolve())
+    return recorded == bag_dir
+
+
+def write_result(out, result, bag):
+    """``result`` as JSON in ``out``, atomically (a temporary file beside it, then ``os.replace``), after
+    :func:`check_output`; an OSError is ``<out>: cannot write: ...``."""
+    check_output(out, bag)
+    tmp = out.parent / f".{out.name}.{os.getpid()}.tmp"
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(json.dumps(result, indent=2))
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, out)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+    except OSError as exc:                  # said by the one rule as "irldc-replay: <out>: cannot write: ..."
+        raise OSError(exc.errno, f"cannot write: {exc.strerror or exc}", str(out)) from None
 
 
 def _write(args, result):
     print(report(result))
     if args.json != "-":
-        out = Path(args.json) if args.json else Path("out/replay") / f"{Path(result['bag']).name}.json"
-        try:
-            out.parent.mkdir(parents=True, exist_ok=True)
-            out.write_text(json.dumps(result, indent=2))
-        except OSError as exc:                  # said by the one rule as "irldc-replay: <out>: cannot write: ..."
-            raise OSError(exc.errno, f"cannot write: {exc.strerror or exc}", str(out)) from None
+        out = Path(args.json) if args.json else default_output(result)
+        write_result(out, result, result["bag"])
         print(f"wrote {out}")
     else:
         print(json.dumps(result, indent=2))

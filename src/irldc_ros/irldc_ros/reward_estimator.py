@@ -49,6 +49,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from typing import Optional
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -145,18 +146,23 @@ class RewardEstimator(Node):
         self.est = Estimator(self.mdp, self.estimator_params,
                              on_warm_fit=self.publish_warm if self.p["publish_warm"] else None,
                              first_step=first_step)
-        path = xlog.latest_session(self.p["log_dir"]) if resume else None
+        node = self.get_fully_qualified_name()        # this estimator's own sessions (robots share a log_dir)
+        path = xlog.latest_session(self.p["log_dir"], node=node) if resume else None
         loaded = None
         if path is not None:
             loaded = xlog.load(path, n_states=self.n, n_actions=self.k, n_features=self.mdp.n_features)
             for w in loaded.warnings:
                 self.get_logger().warning(w)
-            if loaded.header.get("domain_sha256") != self.spec.sha256:
-                self.get_logger().warning(f"{path}: recorded for another domain file "
-                                          f"({loaded.header.get('domain_file')}): starting a new session")
+            refusal = self.resume_refusal(loaded.header)
+            if refusal is None:
+                try:
+                    self.log = xlog.ExperienceLog(path)
+                except xlog.LogInUse:
+                    refusal = "in use by another estimator (each estimator needs its own name or log_dir)"
+            if refusal is not None:
+                self.get_logger().warning(f"{path}: {refusal}: starting a new session")
                 loaded = None
         if loaded is not None:
-            self.log = xlog.ExperienceLog(path)
             self.header = loaded.header
             recorded = m.recorded_parameters(loaded.header)
             own = {spec.name: recorded.get(spec.name, self.estimator_params[spec.name]) for spec in PARAMETERS}
@@ -177,7 +183,7 @@ class RewardEstimator(Node):
             self.get_logger().info(f"resumed {path}: {len(self.est.experience)} records, {self.est.updates} updates, "
                                    f"next step {self.est.next_step}")
         else:
-            self.header = {"id": None, "domain": self.world.name, "domain_file": self.spec.source,
+            self.header = {"id": None, "node": node, "domain": self.world.name, "domain_file": self.spec.source,
                            "domain_sha256": self.spec.sha256, "parameters": dict(self.p),
                            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
             if first_step:
@@ -404,6 +410,17 @@ class RewardEstimator(Node):
         if hasattr(self.world, "rows"):        # a map of cells (grid, arena); the highway has none
             self.pub_map.publish(reward_map(self.world, theta, frame_id=self.p["frame_id"], cell=self.cell,
                                             stamp=self.get_clock().now().to_msg()))
+
+    def resume_refusal(self, header) -> Optional[str]:
+        """Why the session of a log with ``header`` cannot be resumed here (None if it can)."""
+        if header.get("domain_sha256") != self.spec.sha256:
+            return f"recorded for another domain file ({header.get('domain_file')})"
+        try:
+            # its parameters are fitted on: they must be in range (a bad first_step alone is ignored, below)
+            m.validate_session_record({k: v for k, v in header.items() if k != "first_step"})
+        except m.MessageError as exc:
+            return f"header not usable: {str(exc).split(': ', 1)[-1]}"
+        return None
 
     def summary(self):
         pairs, critiques = self.est.data_sizes()
