@@ -122,7 +122,7 @@ def test_budget_mode_through_the_graph_requests_fewer_critiques_than_it_makes_de
     (["--ask-threshold", "abc", "--exploration", "active"], "'abc' is not a number of bits"),
     (["--domain-id", "999"], "'999' is outside 0..232 (a ROS 2 domain id)"),
     (["--teacher", "web", "--web-port", "99999"], "'99999' is outside 0..65535 (a TCP port)"),
-    (["--budget", "-5"], "--budget -5: must be 1 or more critiques"),
+    (["--budget", "-5"], "--budget -5: must be 1..10000000 critiques"),
     (["--timeout", "-1"], "--timeout -1: must be 0 (never) or more seconds"),
     (["--epsilon", "nan"], "--epsilon: expected a number in 0..0.99, got nan"),
     (["--epsilon", "0.995"], "--epsilon: expected a number in 0..0.99, got 0.995"),

@@ -8,6 +8,7 @@ import shutil
 import sqlite3
 import struct
 import time
+import zlib
 
 import pytest
 import yaml
@@ -265,3 +266,33 @@ def test_the_player_refuses_a_bag_naming_this_msg_zen_in_one_line(tmp_path, ros_
     assert proc.stderr.strip().splitlines() == [
         f"player: {bag}: /irldc/mode: message type 'this/msg/Zen' is not a type of the installed ROS interface "
         "packages"]
+
+
+def first_chunk(data):
+    """``(start, end)`` of the first chunk record's uncompressed records (an uncompressed MCAP)."""
+    pos = 8
+    while data[pos] != 0x06:
+        pos += 9 + struct.unpack_from("<Q", data, pos + 1)[0]
+    (n,) = struct.unpack_from("<I", data, pos + 9 + 28)
+    assert data[pos + 9 + 32:pos + 9 + 32 + n] == b""          # no compression
+    begin = pos + 9 + 32 + 8
+    (size,) = struct.unpack_from("<Q", data, begin - 8)
+    return pos, begin, begin + size
+
+
+@pytest.mark.parametrize("finished", [True, False])
+def test_a_byte_flipped_in_a_recorded_chunk_is_refused_by_its_crc(tmp_path, finished):
+    """The writer computes every chunk's CRC-32 (as Jazzy's does; rosbags' own writes 0, "not computed"), so a
+    record damaged on disk is refused, not replayed as other experience: by rosbags' reader for a closed bag and
+    by the scan of an unfinished one."""
+    bag = copy(tmp_path)
+    path = storage_file(bag)
+    data = bytearray(path.read_bytes())
+    chunk, begin, end = first_chunk(data)
+    assert struct.unpack_from("<I", data, chunk + 9 + 24)[0] == zlib.crc32(data[begin:end]) != 0
+    if not finished:                                    # the recorder killed after this chunk
+        data = data[:end]
+        edit_metadata(bag, lambda info: info.update(message_count=0))
+    data[end - 3] ^= 0x01                               # inside the chunk's last message
+    path.write_bytes(bytes(data))
+    refused(bag, "checksum mismatch" if finished else "fails its CRC-32")

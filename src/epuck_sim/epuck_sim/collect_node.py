@@ -5,7 +5,8 @@ the robot through the arena body (:mod:`epuck_sim.arena_body`): at each
 state it tries the action it has tried least there (ties at random), so the
 log covers the arena evenly. Every triplet is appended to ``log`` (CSV,
 flushed line by line) the moment it is observed, so a crash loses nothing
-and ``resume:=true`` continues a log. At the end (``actions`` triplets, or
+and ``resume:=true`` continues a log; without it, a log that already holds
+triplets is refused (status 2), never truncated. At the end (``actions`` triplets, or
 Ctrl-C) it writes ``model``: the triplets and
 ``T̂ = (count + α·prior) / (count[s,a] + α)`` with the nominal motion as the
 prior (ALGORITHM.md §7; :func:`irldc_core.domains.arena.save_transition_model`),
@@ -24,9 +25,9 @@ from rclpy.node import Node
 
 from irldc_core.domains.arena import ArenaWorld, save_transition_model
 from irldc_core.failures import ConfigError
-from irldc_core.transitions import count_triplets
+from irldc_core.transitions import count_triplets, logged_lines
 from irldc_ros_base.node_main import run_node
-from irldc_ros_base.params import declare
+from irldc_ros_base.params import ParameterError, declare
 
 from .arena_body import ArenaBody
 
@@ -70,12 +71,17 @@ class Collector(Node):
                           read_only=True)
         self.world = ArenaWorld(domain)
         self.rng = np.random.default_rng(seed)
+        held = logged_lines(self.log_path)
+        if held and not resume:           # the robot's logged experience is never truncated
+            raise ParameterError(f"parameter log: {self.log_path} already holds {held} logged line(s): set "
+                                 "resume:=true to continue it, or choose another file")
         self.triplets = read_log(self.log_path, self.world) if resume and self.log_path.exists() else \
             np.zeros((0, 3), dtype=np.int64)
         self.counts = count_triplets(self.triplets, self.world.n_states, self.world.n_actions)
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        new_log = not resume or not self.log_path.exists() or self.log_path.stat().st_size == 0
         self.log = open(self.log_path, "a" if resume else "w", encoding="utf-8")
-        if not resume:
+        if new_log:                       # a new log (or a resumed one that was not there yet) starts with its header
             self.log.write(f"# {self.world.name} {self.world.spec.sha256}\n# state,action,next_state\n")
             self.log.flush()
         self.body = ArenaBody(self, self.world)

@@ -54,3 +54,13 @@ def count_triplets(triplets, n_states, n_actions):
     """``(n, k)`` how often each (state, action) was tried: for coverage reports."""
     trip = np.asarray(triplets, dtype=np.int64).reshape(-1, 3)
     return np.bincount(trip[:, 0] * n_actions + trip[:, 1], minlength=n_states * n_actions).reshape(n_states, n_actions)
+
+
+def logged_lines(path):
+    """The lines of a ``state,action,next_state`` log that are not comments or blank (triplets, or anything else the
+    file holds); 0 if there is no file: a log holding any is never started over (collect_transitions, irldc-session)."""
+    try:
+        with open(path, "rb") as f:
+            return sum(1 for line in f if line.strip() and not line.startswith(b"#"))
+    except FileNotFoundError:
+        return 0

@@ -38,6 +38,7 @@ import sqlite3
 import struct
 import tempfile
 import time
+from binascii import crc32
 from collections import defaultdict
 from io import BytesIO
 from pathlib import Path
@@ -150,7 +151,15 @@ class _JazzyMcapStorage(McapWriter):
 
     def close_chunk(self):
         if self.chunk.msgs:
+            # rosbags writes the chunk's CRC as 0 ("not computed"); Jazzy's writer computes it, and a reader then
+            # refuses a damaged chunk: the CRC-32 of the uncompressed records, after opcode, length and
+            # start, end and uncompressed size (MCAP spec, Chunk record)
+            crc, start = crc32(self.chunk.bio.getbuffer()), self.bio.tell()
             super().close_chunk()
+            end = self.bio.tell()
+            self.bio.seek(start + 1 + 8 + 3 * 8)
+            self.bio.write(struct.pack("<I", crc))
+            self.bio.seek(end)
             return
         # Only schema and channel records so far: write them as they are, outside any chunk.
         self.bio.write(self.chunk.bio.getbuffer())
@@ -471,6 +480,10 @@ def _scan_unfinished_mcap(bag, data_path):
                 (size,) = struct.unpack_from("<Q", buf, pos)
                 if compression:
                     raise BagError(bag, f"unfinished MCAP with {compression!r} chunks cannot be recovered here")
+                (crc,) = struct.unpack_from("<I", buf, start + 24)     # 0: not computed (rosbags' own writer)
+                if crc and crc32(buf[pos + 8:pos + 8 + size]) != crc:
+                    raise BagError(bag, f"{data_path.name} is corrupt: the chunk at byte {start - 9} fails its "
+                                        "CRC-32 (damaged on disk?)")
                 for inner in records(buf, pos + 8, pos + 8 + size):
                     handle(*inner)
             else:

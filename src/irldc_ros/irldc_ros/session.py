@@ -20,6 +20,13 @@ reward over the arena with the greedy policy's moves) and ``camera.png`` (an
 ``overhead_camera/image_raw`` frame with its tracked ``epuck/pose`` drawn).
 Every child process is stopped on exit, Ctrl-C included.
 
+Results are never overwritten: an ``--out`` that holds a finished session (its ``run.json`` or arena
+figures, or with ``--collect`` a triplet log or model in ``transitions/``) is refused before anything
+starts. An unfinished one (no ``run.json``: interrupted or failed) may be run into again; its session
+logs stay (each session writes a new one in ``logs/``) and the node logs are appended to. A refused
+session leaves no session log: the flags are checked against the nodes' ranges first, the estimator
+is built last, and a header-only log made before a refusal is removed.
+
 DDS: the session uses ``$ROS_DOMAIN_ID`` if set, otherwise claims a free
 domain id (a file lock, as the tests do) so that two sessions on one machine
 never hear each other; discovery is localhost-only unless ``--network``.
@@ -31,9 +38,10 @@ installed configs, executables and models are); this module holds the command li
 collection and teaching loops.
 
 Exit status: 0 when the session has ended and written ``run.json``; 2 when it is refused (an
-argument out of range, a bad domain or model file, a node refusing its configuration, a missing
-install); 1 when a node died or the time ran out (the message names its log); 130 on Ctrl-C or
-SIGTERM; anything else is ``irldc-session: problem`` and 1 (:mod:`irldc_core.failures`).
+argument out of range, a bad domain or model file, an ``--out`` holding a finished session or that
+cannot be made, a node refusing its configuration, a missing install); 1 when a node died or the
+time ran out (the message names its log); 130 on Ctrl-C or SIGTERM; anything else is
+``irldc-session: problem`` and 1 (:mod:`irldc_core.failures`).
 """
 
 from __future__ import annotations
@@ -62,13 +70,14 @@ from irldc_core.domains.arena import ModelFileError, planning_mdp
 from irldc_core.estimator import LEARN, SATISFIED, add_flag
 from irldc_core.failures import CONFIG_ERROR_STATUS, FAILED, ConfigError, argument_in_range, command
 from irldc_core.framework import EXPLORATION
+from irldc_core.transitions import logged_lines
 from irldc_ros_base.node_main import BackgroundSpin, Stop, raise_stop
 
 from .domain_ids import claim_domain_id
 from .packages import config_dir, executable
 from .session_monitor import Monitor
 from .session_plan import ARENA_DEFAULTS, GRID_DEFAULTS, NODES, ROBOT_NODES, TEACHERS, Plan, node_parameters, pace
-from .supervisor import Children, SessionFailed, log_tail, ros_argv
+from .supervisor import Children, SessionFailed, ros_argv
 from .web_server import page_url
 from .worlds import load_world
 
@@ -80,6 +89,9 @@ ESTIMATOR_SILENT_S = 10.0
 STALLED_REPLY_S = 120.0
 
 PROG = "irldc-session"
+SESSION_KINDS = ("grid", "arena")           # the domain kinds the session's learner body and teacher run
+# A finished session's results in --out: never overwritten (a second session there is refused).
+RESULT_FILES = ("run.json", "reward.png", "camera.png")
 
 
 class Refused(ConfigError):
@@ -148,7 +160,10 @@ def parser():
                    help="seconds (graph clock) the simulated teacher waits after seeing the learner before its "
                         "first demonstration; more gives a recorder started alongside time to match "
                         "(default: %(default)s)")
-    p.add_argument("--out", default="out/session", help="folder for run.json, the session log and node logs (default: %(default)s)")
+    p.add_argument("--out", default="out/session",
+                   help="folder for run.json, the session log and node logs; one that holds an earlier session's "
+                        "run.json (or, with --collect, its transitions) is refused, never overwritten "
+                        "(default: %(default)s)")
     p.add_argument("--timeout", type=float, default=None,
                    help="give up after this many seconds, 0 = never (default: 600 with the simulated teacher, "
                         "never with a person)")
@@ -184,6 +199,9 @@ def prepare(args):
         plan = Plan(args, world)
     except ValueError as exc:             # a DomainError, or a --point parse_point does not know
         raise Refused(exc) from None
+    if world.spec.kind not in SESSION_KINDS:
+        raise Refused(f"--domain {args.domain}: a {world.spec.kind} domain ({world.spec.source}); {PROG} runs grid "
+                      "and arena domains" + (" (the highway: irldc-highway)" if world.spec.kind == "highway" else ""))
     if world.true_theta is None:
         raise Refused(f"{world.spec.source}: true_theta: missing (the simulated teacher needs it)")
     bad = plan.check(args)
@@ -201,7 +219,48 @@ def prepare(args):
         # The shipped model was made for the shipped arena file: an edited file plans on the nominal model.
         print(f"{PROG}: note: {exc}; planning on the nominal model", file=sys.stderr)
         plan.model, plan.model_note, mdp = None, "nominal transition model", world.mdp
+    make_out(args, plan)
     return world, plan, mdp
+
+
+def earlier_results(out, plan):
+    """What in ``out`` an earlier session left that this one would overwrite ("" if nothing).
+
+    A finished session's ``run.json`` (and the arena figures written with it); with ``--collect``, the
+    robot's triplet log or model in ``transitions/``. An unfinished folder (no ``run.json``: a session
+    interrupted or failed) may be run into again: its session logs stay (each session writes a new one in
+    ``logs/``) and each node's log is appended to, never truncated (:class:`~.supervisor.Children`)."""
+    found = [name for name in RESULT_FILES if (out / name).exists()]
+    if plan.collect:
+        triplets = logged_lines(out / "transitions" / "triplets.csv")
+        if triplets:
+            found.append(f"transitions/triplets.csv, {triplets} triplets")
+        if (out / "transitions" / "model.npz").exists():
+            found.append("transitions/model.npz")
+    return "; ".join(found)
+
+
+def make_out(args, plan):
+    """Create ``--out`` and its ``logs``; :class:`Refused` if it holds an earlier session's results or cannot
+    be made."""
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise Refused(f"--out {out}: not a folder")
+    found = earlier_results(out, plan) if out.is_dir() else ""
+    if found:
+        raise Refused(f"--out {out}: holds an earlier session's results ({found}); choose another --out or "
+                      "remove it")
+    try:
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        files = [p for p in (out / "logs", out, *out.parents) if p.exists() and not p.is_dir()]
+        if files:
+            raise Refused(f"--out {out}: cannot create the folder: {files[-1]} is a file") from None
+        where = Path(exc.filename or out)
+        why = exc.strerror or str(exc)
+        if isinstance(exc, FileNotFoundError) and where.parent.is_dir():
+            why = f"{where.parent} does not take new folders"     # /proc, /sys: "no such file", yet the parent is there
+        raise Refused(f"--out {out}: cannot create the folder {where}: {why}") from None
 
 
 @contextmanager
@@ -249,6 +308,8 @@ def run(args, world, plan, mdp):
     rclpy.init(args=None if plan.processes else local_args, signal_handler_options=SignalHandlerOptions.NO)
     t0 = time.monotonic()
     children = Children(timeout=args.timeout, logs=args.out)
+    before = set(log_dir.glob("session-*.jsonl"))      # an unfinished session's logs in --out stay as they are
+    refused = False
     try:
         if plan.arena:
             mdp = start_robot(args, plan, world, mdp, children, out, log_dir, bars)
@@ -271,6 +332,9 @@ def run(args, world, plan, mdp):
         return 0
     except Stop:                # SIGTERM ends the session as Ctrl-C does: "interrupted", exit status 130
         raise KeyboardInterrupt from None
+    except REFUSALS:
+        refused = True
+        raise
     finally:
         for bar in bars:
             bar.close()
@@ -286,6 +350,18 @@ def run(args, world, plan, mdp):
             node.destroy_node()
         rclpy.try_shutdown()
         signal.signal(signal.SIGTERM, previous)
+        if refused:             # a refused session is no session: no log of it is left (every node has stopped)
+            remove_empty_session_logs(log_dir, before)
+
+
+def remove_empty_session_logs(log_dir, before):
+    """Remove the session logs in ``log_dir`` made since ``before`` (a set of paths) that hold only their header."""
+    for path in set(log_dir.glob("session-*.jsonl")) - before:
+        try:
+            if len([line for line in path.read_bytes().splitlines() if line.strip()]) <= 1:
+                path.unlink()
+        except OSError:
+            pass
 
 
 def start_robot(args, plan, world, mdp, children, out, log_dir, bars):
@@ -316,8 +392,11 @@ def start_nodes(args, plan, params, ros_args, children, out, nodes):
     from .learner import Learner
     from .reward_estimator import RewardEstimator
     from .simulated_teacher import SimulatedTeacherNode
-    local = ((RewardEstimator, "reward_estimator"), (Learner, "learner"), (SimulatedTeacherNode, "simulated_teacher"))
-    for cls, name in local[:3 if args.teacher == "simulated" else 2]:
+    # The estimator last: it opens its session log when built, so a node refusing its parameters comes first.
+    # (Nothing runs until every node is built; what the estimator publishes on start is latched.)
+    local = ((Learner, "learner"),) + (((SimulatedTeacherNode, "simulated_teacher"),) if args.teacher == "simulated"
+                                       else ()) + ((RewardEstimator, "reward_estimator"),)
+    for cls, name in local:
         nodes.append(cls(parameter_overrides=[Parameter(k, value=v) for k, v in params[name].items()]))
     return teacher
 
@@ -411,10 +490,12 @@ def collect_phase(args, plan, children, out, bars):
             bar.update(min(done, plan.collect) - shown)
             shown = min(done, plan.collect)
     bar.close()
+    if proc.returncode == CONFIG_ERROR_STATUS:
+        raise children.refused("collect_transitions")
     if proc.returncode != 0 or not model.is_file():
         path = out / "collect_transitions.log"
         raise SessionFailed(f"collect_transitions exited with status {proc.returncode}; its log is {path}\n"
-                            f"{log_tail(path)}")
+                            f"{children.tail('collect_transitions')}")
     return model
 
 

@@ -28,6 +28,14 @@ GRID_DEFAULTS = {"point": "A5", "budget": 150, "satisfied_at": None}
 # who needs the robot at real time and time to answer each decision (the learner moves on once answered).
 TEACHERS = {"simulated": "simulated_teacher", "web": "teach_web", "keyboard": "teleop_key"}
 
+# The nodes' ranges for what the flags set (their ``declare(..., lo=, hi=)``): simulated_teacher's critique_budget,
+# satisfied_score and demo_steps, the learner's critique_window and step_period, collect_transitions' actions.
+MAX_BUDGET = 10 ** 7
+MIN_SATISFIED, MAX_SATISFIED = -1e9, 2.0
+MAX_SECONDS = 60.0
+MAX_DEMO_STEPS = 100000
+MAX_COLLECT = 10 ** 7
+
 PACE = {"simulated": {"real_time_factor": 0.0, "critique_window": 0.3, "step_period": 0.02, "timeout": 600.0},
         "person": {"real_time_factor": 1.0, "critique_window": 5.0, "step_period": 1.0, "timeout": 0.0}}
 
@@ -66,13 +74,24 @@ class Plan:
         return self.point or f"{self.demo_steps} steps at {self.demo_optimality:.0%}"
 
     def check(self, args):
-        """The first argument out of range, as ``"--name VALUE: must be RANGE"``, or None."""
+        """The first argument out of range, as ``"--name VALUE: must be RANGE"``, or None.
+
+        The ranges are the nodes' own (their ``declare`` ranges, :data:`MAX_BUDGET` and the rest): a session these
+        accept is one every node accepts, so a refusal names the flag the user typed, before any node
+        is built (and before the estimator opens a session log)."""
+        satisfied = self.satisfied_at
         for name, value, ok, allowed in (
-                ("budget", self.budget, self.budget >= 1, "1 or more critiques"),
-                ("critique-window", args.critique_window, args.critique_window >= 0, "0 or more seconds"),
-                ("demo-steps", self.demo_steps, self.demo_steps >= 0, "0 or more steps"),
+                ("budget", self.budget, 1 <= self.budget <= MAX_BUDGET, f"1..{MAX_BUDGET} critiques"),
+                ("satisfied-at", satisfied, satisfied is None or MIN_SATISFIED <= satisfied <= MAX_SATISFIED,
+                 f"a normalised score of at most {MAX_SATISFIED:g} (above 1: never satisfied, the budget ends "
+                 "the session)"),
+                ("critique-window", args.critique_window, 0.0 <= args.critique_window <= MAX_SECONDS,
+                 f"0..{MAX_SECONDS:g} seconds"),
+                ("step-period", args.step_period, 0.0 <= args.step_period <= MAX_SECONDS,
+                 f"0..{MAX_SECONDS:g} seconds"),
+                ("demo-steps", self.demo_steps, 0 <= self.demo_steps <= MAX_DEMO_STEPS, f"0..{MAX_DEMO_STEPS} steps"),
                 ("demo-optimality", self.demo_optimality, 0.0 <= self.demo_optimality <= 1.0, "0..1"),
-                ("collect", args.collect, args.collect >= 0, "0 or more steps"),
+                ("collect", args.collect, 0 <= args.collect <= MAX_COLLECT, f"0..{MAX_COLLECT} actions"),
                 ("start-delay", args.start_delay, 0.0 <= args.start_delay <= 600.0, "0..600 seconds"),
                 ("real-time-factor", args.real_time_factor, 0.0 <= args.real_time_factor <= 100.0, "0..100"),
                 ("timeout", args.timeout, args.timeout >= 0, "0 (never) or more seconds"),

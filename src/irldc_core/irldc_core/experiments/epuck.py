@@ -46,6 +46,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 import zlib
 from functools import lru_cache
 from pathlib import Path
@@ -277,7 +278,7 @@ def _session(args, out, timeout):
     env.pop("ROS_DOMAIN_ID", None)              # every session claims its own domain: parallel jobs never mix
     cmd = [sys.executable, "-m", "irldc_ros.session", *args, "--out", str(out), "--no-progress",
            "--timeout", str(timeout)]
-    with open(out / "session.out", "w") as log:
+    with open(out / "session.out", "a") as log:            # a re-run of an unfinished session adds to it
         code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=env, timeout=timeout + 120).returncode
     if code != 0 or not run_json.is_file():
         tail = (out / "session.out").read_text(errors="replace").splitlines()[-15:]
@@ -298,11 +299,13 @@ def _session_result(out):
 def model_b(task: EpuckTask):
     """B's §7 model, collected through the graph once per seed (``irldc-session --collect``), under a lock."""
     folder = Path(task.work_dir) / f"seed{task.seed}" / f"arena_b_collect{task.collect}"
-    folder.mkdir(parents=True, exist_ok=True)
+    folder.parent.mkdir(parents=True, exist_ok=True)
     model = folder / "transitions" / "model.npz"
     with open(folder.parent / f"arena_b_collect{task.collect}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not model.is_file():
+            if folder.is_dir() and any(folder.iterdir()):      # a collection cut short: kept aside, never reused
+                folder.rename(folder.with_name(f"{folder.name}.unfinished-{time.strftime('%Y%m%dT%H%M%S')}"))
             _session(["--domain", "arena_b", "--collect", str(task.collect), "--demo-steps", "0", "--budget", "1",
                       "--seed", str(task.seed)], folder, SESSION_TIMEOUT)
     return str(model)

@@ -1,0 +1,141 @@
+"""``irldc-session --out``: an earlier session's results are never overwritten, and a refused session leaves
+no session log (README, "The main job"; review 5, D5, D11, D12)."""
+
+import json
+import subprocess
+
+import pytest
+
+from graph_helpers import exe
+
+pytestmark = [pytest.mark.ros]
+
+
+def session(out, *args, timeout=60):
+    return subprocess.run([exe("irldc-session"), "--out", str(out), "--no-progress", *args],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def session_logs(out):
+    return sorted((out / "logs").glob("session-*.jsonl"))
+
+
+def test_a_folder_holding_a_finished_session_is_refused_and_its_results_kept(tmp_path):
+    out = tmp_path / "s1"
+    (out / "logs").mkdir(parents=True)
+    earlier = {"run.json": b'{"final": {"normalised_score": 0.97}}\n', "learner.log": b"[INFO] [learner]: earlier\n",
+               "logs/session-20261201T000000-000.jsonl": b'{"kind": "session"}\n'}
+    for name, data in earlier.items():
+        (out / name).write_bytes(data)
+    result = session(out, "--processes", "--budget", "10")
+    assert result.returncode == 2, result.stdout + result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert lines == [f"irldc-session: --out {out}: holds an earlier session's results (run.json); "
+                     "choose another --out or remove it"], result.stderr
+    assert {name: (out / name).read_bytes() for name in earlier} == earlier      # nothing rewritten
+    assert sorted(p.name for p in out.iterdir()) == ["learner.log", "logs", "run.json"]   # no node was started
+
+
+def test_with_collect_a_folder_holding_the_robots_triplets_is_refused(tmp_path):
+    out = tmp_path / "b"
+    (out / "transitions").mkdir(parents=True)
+    triplets = b"# arena_b 0123\n# state,action,next_state\n3,1,4\n4,0,4\n"
+    (out / "transitions" / "triplets.csv").write_bytes(triplets)
+    result = session(out, "--domain", "arena_b", "--collect", "5", "--budget", "1")
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert f"--out {out}: holds an earlier session's results (transitions/triplets.csv, 2 triplets)" in result.stderr
+    assert (out / "transitions" / "triplets.csv").read_bytes() == triplets
+    assert not (out / "sim.log").exists() and not (out / "collect_transitions.log").exists()
+
+
+@pytest.mark.timeout(240)
+def test_an_unfinished_folder_is_run_into_again_and_its_node_logs_appended_to(ros_domain, tmp_path):
+    # No run.json: an earlier session there was interrupted. Its session log stays, its node log is kept.
+    out = tmp_path / "unfinished"
+    (out / "logs").mkdir(parents=True)
+    old_log = out / "logs" / "session-20261201T000000-000.jsonl"
+    old_log.write_bytes(b'{"kind": "session"}\n')
+    earlier = "[INFO] [0.0] [learner]: the interrupted session's line\n"
+    (out / "learner.log").write_text(earlier)
+    result = session(out, "--processes", "--budget", "10", timeout=200)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert json.loads((out / "run.json").read_text())["final"]["critiques"] == 10
+    text = (out / "learner.log").read_text()
+    assert text.startswith(earlier) and "learner started again" in text
+    assert "[learner]: learner on grid_10x10" in text[len(earlier):]          # this session's lines follow
+    assert old_log.read_bytes() == b'{"kind": "session"}\n' and len(session_logs(out)) == 2
+
+
+@pytest.mark.parametrize("args, problem", [
+    (["--satisfied-at", "nan"], "--satisfied-at nan: must be a normalised score of at most 2"),
+    (["--satisfied-at", "3"], "--satisfied-at 3: must be a normalised score of at most 2"),
+    (["--step-period", "-1"], "--step-period -1: must be 0..60 seconds"),
+    (["--critique-window", "inf"], "--critique-window inf: must be 0..60 seconds"),
+    (["--budget", "99999999999999999999"], "--budget 99999999999999999999: must be 1..10000000 critiques"),
+    (["--demo-steps", "100001"], "--demo-steps 100001: must be 0..100000 steps"),
+    (["--domain", "highway"], "--domain highway: a highway domain"),
+])
+def test_a_refused_session_names_the_flag_and_leaves_no_session_log(tmp_path, args, problem):
+    out = tmp_path / "sx"
+    result = session(out, *args)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert problem in result.stderr and "parameter" not in result.stderr and "domain_mode" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
+    assert not out.exists() or session_logs(out) == []
+
+
+def test_a_highway_domain_is_refused_saying_which_domains_the_session_runs(tmp_path):
+    result = session(tmp_path / "sx", "--domain", "highway")
+    assert result.returncode == 2 and "irldc-session runs grid and arena domains" in result.stderr
+
+
+@pytest.mark.parametrize("where, problem", [
+    ("/proc/irldc-x", "--out /proc/irldc-x: cannot create the folder /proc/irldc-x: /proc does not take new folders"),
+    ("FILE/x", "--out FILE/x: cannot create the folder: FILE is a file"),
+])
+def test_an_out_folder_that_cannot_be_made_says_why(tmp_path, where, problem):
+    (tmp_path / "afile").write_text("")
+    where, problem = (s.replace("FILE", str(tmp_path / "afile")) for s in (where, problem))
+    result = session(where)
+    assert result.returncode == 2 and result.stderr.strip() == f"irldc-session: {problem}", result.stderr
+    assert "Errno" not in result.stderr
+
+
+def bypass_the_flag_checks(monkeypatch):
+    """Let a flag out of a node's range reach the node (as one the plan did not know would)."""
+    from irldc_ros import session_plan
+    monkeypatch.setattr(session_plan.Plan, "check", lambda self, args: None)
+
+
+def test_a_node_refusing_its_parameters_in_one_process_comes_before_the_estimators_log(ros_domain, tmp_path,
+                                                                                       monkeypatch, capsys):
+    from irldc_ros import session
+    bypass_the_flag_checks(monkeypatch)
+    monkeypatch.setattr(session, "remove_empty_session_logs", lambda *a: None, raising=False)   # the order alone
+    out = tmp_path / "s"
+    assert session.main(["--out", str(out), "--no-progress", "--budget", "99999999999999999999"]) == 2
+    assert "parameter critique_budget" in capsys.readouterr().err
+    assert session_logs(out) == []
+
+
+@pytest.mark.timeout(120)
+def test_a_node_process_refusing_its_parameters_is_a_refusal_and_leaves_no_session_log(ros_domain, tmp_path,
+                                                                                      monkeypatch, capsys):
+    import time
+    from irldc_ros import session
+    from irldc_ros.supervisor import Children
+    bypass_the_flag_checks(monkeypatch)
+    # the refusal is read only once the estimator has made its log, as when the machine is slow
+    check = Children.check
+
+    def late_check(self, what):
+        deadline = time.monotonic() + 60
+        while not session_logs(out) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        check(self, what)
+    monkeypatch.setattr(Children, "check", late_check)
+    out = tmp_path / "s"
+    assert session.main(["--out", str(out), "--no-progress", "--processes", "--step-period", "-1"]) == 2
+    err = capsys.readouterr().err
+    assert "irldc-session: learner: parameter step_period" in err and str(out / "learner.log") in err
+    assert session_logs(out) == []
