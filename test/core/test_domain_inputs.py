@@ -178,6 +178,26 @@ def test_irldc_teach_refuses_a_seed_or_an_out_folder_it_cannot_use_before_it_run
     assert afile.read_text() == "kept"
 
 
+def test_irldc_highway_never_writes_over_a_record(tmp_path):
+    """A person's teaching record is never replaced: an existing --out is refused before the session starts,
+    and a file that appears at that name meanwhile is kept (the session goes to a free name beside it)."""
+    from irldc_core.domains.highway_cli import HighwayTeaching
+
+    earlier = tmp_path / "monday.json"
+    earlier.write_text('{"demos": [[1, 2]]}')
+    proc = subprocess.run([sys.executable, "-m", "irldc_core.domains.highway_cli", "--out", str(earlier)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [
+        f"irldc-highway: --out {earlier}: exists (another session's record?): not overwriting it; choose another --out"]
+    teaching = HighwayTeaching(HighwayWorld(), None, earlier)
+    first = teaching.save()
+    assert teaching.out == tmp_path / "monday-2.json" and earlier.read_text() == '{"demos": [[1, 2]]}'
+    teaching.session.demos.append((3, 4))
+    teaching.save()                                  # its own record, brought up to date
+    assert json.loads(teaching.out.read_text())["demos"] == [[3, 4]] and first["demos"] == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["monday-2.json", "monday.json"]
+
+
 def test_irldc_teach_fits_at_the_demo_weight_it_is_given(tmp_path):
     from irldc_core.cli import teach_main
     for weight in ("1", "0.25"):

@@ -140,23 +140,28 @@ def test_a_restored_estimator_asked_to_update_with_nothing_new_fits_nothing(worl
 
 
 @pytest.mark.parametrize("cut", [8, 11, 14])
-def test_an_estimator_restored_mid_session_fits_on_bit_for_bit_as_one_that_never_stopped(world, cut):
-    """A crash after ``cut`` events: rebuilt from the log's prefix, then fed the rest, every later θ equals
-    the uninterrupted estimator's exactly (a fit depends on the data, θ and the parameters only)."""
+def test_an_estimator_restored_mid_session_fits_on_as_one_that_never_stopped(world, cut):
+    """A crash after ``cut`` events: rebuilt from the log's prefix, then fed the rest, it makes the same
+    updates, each θ within the optimiser's tolerance of the uninterrupted estimator's: its first planning
+    solve starts cold, where the live one starts from the last fit's solution (seen here: up to 5e-10)."""
     params = {"batch": 2}
     events = stream()
     full, updates = live(world, events, params)
     _, prefix_updates = live(world, events[:cut], params)
     again = Estimator(world.mdp, params)
     again.restore(events[:cut], prefix_updates)
-    rest = [again.catch_up()]
+    later = []
+    owed = again.catch_up()
+    if owed is not None:
+        later.append((owed.records, again.theta.tolist()))
     for ev in events[cut:]:
         u = again.mode(ev) if isinstance(ev, ModeChange) else again.add(ev)
         if u is not None:
-            rest.append(u)
-    thetas = [t for _, t in updates[len(prefix_updates):]]
-    assert len(thetas) >= 1
-    np.testing.assert_array_equal(again.theta, full.theta)
+            later.append((u.records, again.theta.tolist()))
+    expected = updates[len(prefix_updates):]
+    assert len(expected) >= 1 and [r for r, _ in later] == [r for r, _ in expected]
+    for (_, got), (_, want) in zip(later, expected):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-7)
     assert again.updates == full.updates
 
 

@@ -50,3 +50,26 @@ def test_a_new_or_header_only_log_is_started_with_its_header(ros_domain, tmp_pat
     assert proc.returncode == 0, out
     lines = log.read_text().splitlines()
     assert lines[0].startswith("# arena_a ") and lines[1] == "# state,action,next_state" and len(lines) == 2, lines
+
+
+def test_a_model_that_exists_is_not_replaced_by_a_new_collection(ros_domain, tmp_path):
+    log, model = tmp_path / "triplets.csv", tmp_path / "model.npz"
+    model.write_bytes(b"an earlier model")
+    run = subprocess.run(collector(log, model), capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert run.stderr.strip().splitlines() == [
+        f"collect_transitions: parameter model: {model} exists (sessions may plan on it): choose another file, "
+        "or resume:=true to bring it up to date with its log"]
+    assert model.read_bytes() == b"an earlier model" and not log.exists()
+
+
+def test_a_fifo_or_folder_at_the_log_path_is_one_line_not_a_hang(ros_domain, tmp_path):
+    import os
+
+    fifo = tmp_path / "triplets.csv"
+    os.mkfifo(fifo)
+    for log in (fifo, tmp_path):
+        run = subprocess.run(collector(log, tmp_path / "model.npz"), capture_output=True, text=True, timeout=60)
+        assert run.returncode == 2, run.stdout + run.stderr
+        assert run.stderr.strip().splitlines() == [
+            f"collect_transitions: parameter log: {log}: not a regular file"], run.stderr

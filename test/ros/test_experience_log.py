@@ -200,7 +200,7 @@ def test_lines_written_otherwise_read_the_same_as_the_logs_own(tmp_path):
 
 
 def _create_at_barrier(directory, barrier, queue):
-    barrier.wait()
+    barrier.wait(30)
     log = xlog.ExperienceLog.create(directory, {})
     queue.put(str(log.path))
     log.close()
@@ -241,7 +241,10 @@ def test_the_latest_session_of_a_node_is_its_own(tmp_path):
     assert xlog.latest_session(tmp_path, node="/robot2/reward_estimator") == mine.path
     assert xlog.latest_session(tmp_path, node="/reward_estimator") == old.path
     assert xlog.latest_session(tmp_path, node="/robot3/reward_estimator") is None
-    unreadable = tmp_path / "session-99999999T999999-000.jsonl"               # newest, header unreadable
+    empty = tmp_path / "session-99999999T999999-000.jsonl"        # newest, no header yet (or killed before it)
+    empty.write_bytes(b"")
+    assert xlog.latest_session(tmp_path, node="/robot2/reward_estimator") == mine.path    # nobody's
+    unreadable = tmp_path / "session-99999999T999999-001.jsonl"               # newest, header unreadable
     unreadable.write_bytes(b"\xff\n")
     assert xlog.latest_session(tmp_path, node="/robot2/reward_estimator") == unreadable   # reported, not skipped
 

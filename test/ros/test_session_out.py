@@ -139,3 +139,19 @@ def test_a_node_process_refusing_its_parameters_is_a_refusal_and_leaves_no_sessi
     err = capsys.readouterr().err
     assert "irldc-session: learner: parameter step_period" in err and str(out / "learner.log") in err
     assert session_logs(out) == []
+
+
+def test_a_folder_a_running_session_holds_is_refused_to_a_second_one(tmp_path):
+    """Two sessions started together into one --out (two `./project demo` in the same second): the second is
+    refused while the first holds the folder's lock, so their logs and run.json never mix."""
+    import fcntl
+
+    out = tmp_path / "demo"
+    out.mkdir()
+    with open(out / ".irldc-session.lock", "a") as held:            # as a running irldc-session holds it
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        result = session(out, "--budget", "5")
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        f"irldc-session: --out {out}: in use by another irldc-session; choose another --out"]
+    assert not (out / "logs").exists() or session_logs(out) == []

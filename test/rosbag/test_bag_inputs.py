@@ -296,3 +296,12 @@ def test_a_byte_flipped_in_a_recorded_chunk_is_refused_by_its_crc(tmp_path, fini
     data[end - 3] ^= 0x01                               # inside the chunk's last message
     path.write_bytes(bytes(data))
     refused(bag, "checksum mismatch" if finished else "fails its CRC-32")
+
+
+def test_a_reader_error_without_words_says_the_file_looks_corrupt(tmp_path):
+    """A channel's QoS metadata with a key renamed (the record lengths intact): rosbags fails with a bare
+    KeyError, said as a likely corrupt file, not as a lone ``'deadline'``."""
+    bag = copy(tmp_path)
+    path = storage_file(bag)
+    path.write_bytes(path.read_bytes().replace(b"deadline", b"deadlinX"))
+    refused(bag, r"unreadable mcap storage: corrupt file\? \(KeyError: 'deadline'\)")

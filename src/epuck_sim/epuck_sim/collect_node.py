@@ -17,6 +17,7 @@ which the estimator loads with ``load_transition_model``.
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -27,7 +28,7 @@ from irldc_core.domains.arena import ArenaWorld, save_transition_model
 from irldc_core.failures import ConfigError
 from irldc_core.transitions import count_triplets, logged_lines
 from irldc_ros_base.node_main import run_node
-from irldc_ros_base.params import ParameterError, declare
+from irldc_ros_base.params import MAX_COLLECT, ParameterError, declare
 
 from .arena_body import ArenaBody
 
@@ -59,7 +60,7 @@ class Collector(Node):
         super().__init__("collect_transitions", **kwargs)
         domain = declare(self, "domain_file", "arena_a", "arena domain YAML or shipped name", read_only=True)
         self.target = declare(self, "actions", 200, "triplets to collect (this run plus a resumed log)",
-                                 lo=1, hi=10**7, read_only=True)
+                                 lo=1, hi=MAX_COLLECT, read_only=True)
         self.log_path = Path(declare(self, "log", "out/arena_transitions/triplets.csv",
                                         "CSV log of state,action,next_state (appended, flushed)", read_only=True))
         self.model_path = Path(declare(self, "model", "out/arena_transitions/model.npz",
@@ -71,10 +72,16 @@ class Collector(Node):
                           read_only=True)
         self.world = ArenaWorld(domain)
         self.rng = np.random.default_rng(seed)
-        held = logged_lines(self.log_path)
+        try:
+            held = logged_lines(self.log_path)
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f"parameter log: {self.log_path}: {getattr(exc, 'strerror', None) or exc}") from None
         if held and not resume:           # the robot's logged experience is never truncated
             raise ParameterError(f"parameter log: {self.log_path} already holds {held} logged line(s): set "
                                  "resume:=true to continue it, or choose another file")
+        if not resume and os.path.lexists(self.model_path):   # sessions name a model by its hash: never replaced
+            raise ParameterError(f"parameter model: {self.model_path} exists (sessions may plan on it): choose "
+                                 "another file, or resume:=true to bring it up to date with its log")
         self.triplets = read_log(self.log_path, self.world) if resume and self.log_path.exists() else \
             np.zeros((0, 3), dtype=np.int64)
         self.counts = count_triplets(self.triplets, self.world.n_states, self.world.n_actions)

@@ -237,6 +237,7 @@ class Estimator:
         self.last_fit: Optional[FitResult] = None
         self.fitted = False           # θ is a fit of fitted_data (by an update, or restored from the log)
         self.mode_pending = False
+        self._warm = None             # the last fit's planning solution: the next fit's first solve starts there
 
     # ------------------------------------------------------------ the stream
     @property
@@ -322,9 +323,12 @@ class Estimator:
         on_warm = None if hook is None else (lambda first: hook(Update(reason, len(self.experience), first)))
         fit = mlirldc(self.mdp, pairs, critiques, p["beta"], p["epsilon"], self.theta, xi=p["xi"],
                       weights=self.pair_weights(), max_iter=p["max_iter"], restarts=p["restarts"],
-                      restart=p["restart"], seed=p["seed"], screen_iter=p["screen_iter"], on_warm=on_warm)
-        # no planning warm start across updates: a fit is a function of the data, θ and the parameters
-        # alone, so an estimator restored from its log fits on exactly as one that never stopped
+                      restart=p["restart"], seed=p["seed"], screen_iter=p["screen_iter"], warm=self._warm,
+                      on_warm=on_warm)
+        # The planning warm start (a large map's cold solve costs seconds) moves θ within the optimiser's
+        # tolerance only: an estimator restored from its log, which starts cold, fits on to within that of one
+        # that never stopped, not bit for bit (README, "Each estimator its own log").
+        self._warm = fit.solution
         self.theta = np.asarray(fit.theta, dtype=float)
         self.last_fit = fit
         self.fitted = True

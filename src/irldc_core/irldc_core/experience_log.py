@@ -154,12 +154,15 @@ def _new_session_file(directory):
 
 
 def session_node(path) -> Optional[str]:
-    """The node that wrote the log ``path`` (its header's ``node``; :data:`DEFAULT_NODE` if it names none), or
-    None when the header cannot be read."""
+    """The node that wrote the log ``path`` (its header's ``node``; :data:`DEFAULT_NODE` if it names none),
+    ``""`` for an empty file (a log whose header is not written yet, or never was: nobody's), or None when the
+    header cannot be read."""
     try:
         fd, _ = open_regular(path)
         with os.fdopen(fd, "rb") as f:
             first = f.readline(MAX_LINE_BYTES + 1)
+        if not first:
+            return ""
         header = json.loads(first)
     except (OSError, ValueError, RecursionError):
         return None
@@ -171,7 +174,8 @@ def session_node(path) -> Optional[str]:
 
 def latest_session(directory, node=None) -> Optional[Path]:
     """The newest log in ``directory``; with ``node``, the newest that ``node`` wrote (a log whose header
-    cannot be read counts as anyone's, so that it is reported, never passed over for an older one)."""
+    cannot be read counts as anyone's, so that it is reported, never passed over for an older one; an empty
+    one as nobody's)."""
     directory = Path(directory).expanduser()
     if not directory.is_dir():
         return None
@@ -196,6 +200,8 @@ class ExperienceLog:
         except BlockingIOError:
             self._file.close()
             raise LogInUse(f"{self.path}: in use by another estimator") from None
+        except OSError:                 # a file system without locks (some network mounts): written unlocked
+            pass
         self.set_aside = self._seal_tail()
 
     @classmethod

@@ -9,6 +9,8 @@ nominal motion of the domain. The result is a CSR matrix ``(n*k, n)``, ready for
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -58,9 +60,12 @@ def count_triplets(triplets, n_states, n_actions):
 
 def logged_lines(path):
     """The lines of a ``state,action,next_state`` log that are not comments or blank (triplets, or anything else the
-    file holds); 0 if there is no file: a log holding any is never started over (collect_transitions, irldc-session)."""
+    file holds); 0 if there is no file, ValueError if it is not a regular one: a log holding any is never started
+    over (collect_transitions, irldc-session)."""
+    from .limits import open_regular
     try:
-        with open(path, "rb") as f:
-            return sum(1 for line in f if line.strip() and not line.startswith(b"#"))
+        fd, _ = open_regular(path)          # a FIFO is never waited on: ValueError "not a regular file"
     except FileNotFoundError:
         return 0
+    with os.fdopen(fd, "rb") as f:
+        return sum(1 for line in f if line.strip() and not line.startswith(b"#"))

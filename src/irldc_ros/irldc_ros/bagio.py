@@ -382,12 +382,12 @@ def _open_bag(path):
             raise
         except (ReaderError, OSError, ValueError, KeyError, IndexError, struct.error) as exc:
             if not (storage == "mcap" and isinstance(exc, ReaderError) and _unclosed_mcap(data_path)):
-                raise BagError(path, f"unreadable {storage} storage: {exc or type(exc).__name__}") from None
+                raise BagError(path, f"unreadable {storage} storage: {_why(exc)}") from None
             # An MCAP without summary and footer: its recorder never closed it. Read its complete records.
             topics, messages = _scan_unfinished_mcap(path, data_path)
             finished = False
         except Exception as exc:    # apsw and zstd have their own exception types for a corrupt file
-            raise BagError(path, f"unreadable {storage} storage: {type(exc).__name__}: {exc}") from None
+            raise BagError(path, f"unreadable {storage} storage: {_why(exc)}") from None
     if len(messages) < expected:
         raise BagError(path, f"truncated: metadata.yaml lists {expected} messages, the {storage} file holds "
                              f"{len(messages)} readable ones")
@@ -395,6 +395,15 @@ def _open_bag(path):
         topics.setdefault(topic, msgtype)
     messages.sort(key=lambda m: m.t_ns)
     return BagContents(str(path), storage, topics, qos, messages, finished, expected)
+
+
+def _why(exc):
+    """What a reader's exception says about the file: its message, or for a bare internal error (a KeyError
+    naming a field, a MemoryError from a length that lies) that the file is likely corrupt."""
+    text = str(exc)
+    if (type(exc) in (ReaderError, ValueError) or isinstance(exc, OSError)) and text:
+        return text
+    return f"corrupt file? ({type(exc).__name__}{': ' + text if text else ''})"
 
 
 def _read_with_rosbags(path):

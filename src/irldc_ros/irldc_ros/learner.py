@@ -62,7 +62,7 @@ from irldc_core.framework import EXPLORATION, choose_action
 from irldc_ros_base import topics
 from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
-from irldc_ros_base.params import declare, guard_choices
+from irldc_ros_base.params import MAX_SECONDS, declare, guard_choices
 
 from . import messages as m
 from .bodies import DOMAIN_MODES, make_body
@@ -137,9 +137,10 @@ class Learner(Node):
                 "information reaches this (irldc_core.active.worth_asking), elsewhere act on at once, uncritiqued; "
                 "0 asks at every decision", lo=0.0, hi=16.0)
         declare(self, "critique_window", 2.0, "seconds to wait for a critique after each decision",
-                lo=0.0, hi=60.0)
+                lo=0.0, hi=MAX_SECONDS)
         declare(self, "advance_on_critique", True, "end the critique window as soon as the critique arrives")
-        declare(self, "step_period", 0.5, "minimum seconds between the starts of two decisions", lo=0.0, hi=60.0)
+        declare(self, "step_period", 0.5, "minimum seconds between the starts of two decisions", lo=0.0,
+                hi=MAX_SECONDS)
         declare(self, "policy_timeout", 5.0,
                 "seconds to wait for a fresh policy on entering learn mode (or after a batch, sync_batch) "
                 "before acting on the last one", lo=0.0, hi=600.0)

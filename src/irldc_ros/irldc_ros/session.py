@@ -47,6 +47,7 @@ time ran out (the message names its log); 130 on Ctrl-C or SIGTERM; anything els
 from __future__ import annotations
 
 import argparse
+import fcntl
 import json
 import os
 import signal
@@ -232,7 +233,10 @@ def earlier_results(out, plan):
     ``logs/``) and each node's log is appended to, never truncated (:class:`~.supervisor.Children`)."""
     found = [name for name in RESULT_FILES if (out / name).exists()]
     if plan.collect:
-        triplets = logged_lines(out / "transitions" / "triplets.csv")
+        try:
+            triplets = logged_lines(out / "transitions" / "triplets.csv")
+        except (OSError, ValueError) as exc:          # a FIFO or folder there: not a log to collect into
+            raise Refused(f"--out {out}: transitions/triplets.csv: {getattr(exc, 'strerror', None) or exc}") from None
         if triplets:
             found.append(f"transitions/triplets.csv, {triplets} triplets")
         if (out / "transitions" / "model.npz").exists():
@@ -252,6 +256,7 @@ def make_out(args, plan):
                       "remove it")
     try:
         (out / "logs").mkdir(parents=True, exist_ok=True)
+        lock = open(out / ".irldc-session.lock", "a")
     except OSError as exc:
         files = [p for p in (out / "logs", out, *out.parents) if p.exists() and not p.is_dir()]
         if files:
@@ -261,6 +266,12 @@ def make_out(args, plan):
         if isinstance(exc, FileNotFoundError) and where.parent.is_dir():
             why = f"{where.parent} does not take new folders"     # /proc, /sys: "no such file", yet the parent is there
         raise Refused(f"--out {out}: cannot create the folder {where}: {why}") from None
+    try:                 # held while this session runs: two sessions started together never share a folder
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        lock.close()
+        raise Refused(f"--out {out}: in use by another irldc-session; choose another --out") from None
+    args.out_lock = lock
 
 
 @contextmanager
@@ -358,9 +369,11 @@ def remove_empty_session_logs(log_dir, before):
     """Remove the session logs in ``log_dir`` made since ``before`` (a set of paths) that hold only their header."""
     for path in set(log_dir.glob("session-*.jsonl")) - before:
         try:
-            if len([line for line in path.read_bytes().splitlines() if line.strip()]) <= 1:
-                path.unlink()
-        except OSError:
+            with open(path, "rb") as f:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)    # an estimator still writing it holds it: kept
+                if len([line for line in f.read().splitlines() if line.strip()]) <= 1:
+                    path.unlink()
+        except OSError:                                     # BlockingIOError included
             pass
 
 

@@ -15,6 +15,8 @@ from pathlib import Path
 from irldc_core.estimator import flag_problem
 from irldc_core.limits import INT32_MAX
 from irldc_core.points import parse_point
+from irldc_ros_base.params import (MAX_BUDGET, MAX_COLLECT, MAX_DEMO_STEPS, MAX_SATISFIED, MAX_SECONDS,
+                                     MIN_SATISFIED)
 
 from .packages import shipped_model
 from .web_server import is_loopback
@@ -28,13 +30,6 @@ GRID_DEFAULTS = {"point": "A5", "budget": 150, "satisfied_at": None}
 # who needs the robot at real time and time to answer each decision (the learner moves on once answered).
 TEACHERS = {"simulated": "simulated_teacher", "web": "teach_web", "keyboard": "teleop_key"}
 
-# The nodes' ranges for what the flags set (their ``declare(..., lo=, hi=)``): simulated_teacher's critique_budget,
-# satisfied_score and demo_steps, the learner's critique_window and step_period, collect_transitions' actions.
-MAX_BUDGET = 10 ** 7
-MIN_SATISFIED, MAX_SATISFIED = -1e9, 2.0
-MAX_SECONDS = 60.0
-MAX_DEMO_STEPS = 100000
-MAX_COLLECT = 10 ** 7
 
 PACE = {"simulated": {"real_time_factor": 0.0, "critique_window": 0.3, "step_period": 0.02, "timeout": 600.0},
         "person": {"real_time_factor": 1.0, "critique_window": 5.0, "step_period": 1.0, "timeout": 0.0}}

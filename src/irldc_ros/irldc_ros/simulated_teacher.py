@@ -35,7 +35,7 @@ from irldc_core.teachers import teacher_policy_table
 from irldc_ros_base import topics
 from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
-from irldc_ros_base.params import ParameterError, declare
+from irldc_ros_base.params import MAX_BUDGET, MAX_DEMO_STEPS, MAX_SATISFIED, MIN_SATISFIED, ParameterError, declare
 
 from . import messages as m
 from .worlds import load_world
@@ -54,7 +54,7 @@ class SimulatedTeacherNode(Node):
         point = declare(self, "point", "", "demonstration point A1..A8, B1..B10 or C (ALGORITHM.md §11); "
                         "overrides demo_steps and demo_optimality when set", read_only=True)
         self.demo_steps = declare(self, "demo_steps", 100, "demonstration steps before learning",
-                                  lo=0, hi=100000, read_only=True)
+                                  lo=0, hi=MAX_DEMO_STEPS, read_only=True)
         self.optimality = declare(self, "demo_optimality", 0.6, "optimality degree o of the demonstrations",
                                   lo=0.0, hi=1.0, read_only=True)
         self.demo_model = declare(self, "demo_model", "habitual", "demonstration error model",
@@ -67,9 +67,9 @@ class SimulatedTeacherNode(Node):
         self.satisfied_score = declare(self, "satisfied_score", 0.98,
                                        "normalised score (§8) at which the teacher is satisfied; "
                                        "above 1: never, only the critique budget ends the session",
-                                       lo=-1e9, hi=2.0, read_only=True)
+                                       lo=MIN_SATISFIED, hi=MAX_SATISFIED, read_only=True)
         self.budget = declare(self, "critique_budget", 300, "critiques before the teacher stops",
-                              lo=0, hi=10**7, read_only=True)
+                              lo=0, hi=MAX_BUDGET, read_only=True)
         seed = declare(self, "seed", -1, "random seed; -1 for a fresh one", lo=-1, hi=2**31 - 1, read_only=True)
         self.start_delay = declare(self, "start_delay", 1.0,
                                    "seconds between seeing the learner and the first demonstration",

@@ -19,6 +19,7 @@ import os
 import select
 import sys
 import termios
+import time
 import tty
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -105,6 +106,7 @@ class HighwayTeaching:
     def __init__(self, world, keys, out, *, beta=5.0, epsilon=0.0, batch=10, pace=0.0, episode_len=50,
                  colour=True, seed=0, scorer=None, demo_weight=DEMO_WEIGHT):
         self.world, self.keys, self.out = world, keys, out
+        self._saved = False                         # the record is written (then only this file is replaced)
         self.batch, self.pace, self.episode_len, self.colour = batch, pace, episode_len, colour
         self.scorer = scorer
         self.rng = np.random.default_rng(seed)
@@ -226,7 +228,19 @@ class HighwayTeaching:
         self.out.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.out.with_suffix(self.out.suffix + ".tmp")
         tmp.write_text(json.dumps(record))
-        tmp.replace(self.out)
+        if self._saved:
+            tmp.replace(self.out)                   # this session's own record, brought up to date
+        else:                                       # never over another session's: a free name if one appeared
+            base, n = self.out, 1
+            while True:
+                try:
+                    os.link(tmp, self.out)          # atomic, and fails where a file exists
+                    break
+                except FileExistsError:
+                    n += 1
+                    self.out = base.with_name(f"{base.stem}-{n}{base.suffix}")
+            tmp.unlink()
+            self._saved = True
         return record
 
 
@@ -246,7 +260,9 @@ def parser():
     add_flag(p, "demo_weight", parameter("demo_weight").description + "; 1 if you will only say 'bad'")
     p.add_argument("--episode-len", type=int, default=50, help="decisions per drive (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the traffic (default: %(default)s)")
-    p.add_argument("--out", default="out/highway_session.json", help="session record (default: %(default)s)")
+    p.add_argument("--out", default=None,
+                   help="session record, a new file: an existing one is refused, never overwritten "
+                        "(default: out/highway/session-<UTC time>.json)")
     p.add_argument("--no-colour", action="store_true", help="no ANSI colours")
     return p
 
@@ -254,7 +270,12 @@ def parser():
 @command("irldc-highway")
 def main(argv=None):
     args = parser().parse_args(argv)
-    problem = ("--episode-len: must be ≥ 1" if args.episode_len < 1 else
+    if args.out is None:
+        args.out = str(Path("out/highway") / f"session-{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}.json")
+    problem = (f"--out {args.out}: exists (another session's record?): not overwriting it; choose another --out"
+               if os.path.lexists(args.out) else
+               "--episode-len: must be ≥ 1" if args.episode_len < 1 else
+               f"--seed {args.seed}: must be 0..{2**32 - 1}" if not 0 <= args.seed < 2**32 else
                "--pace: must be 0..3600 seconds" if not 0 <= args.pace <= 3600 else      # NaN too
                flag_problem(args, ("batch", "beta", "epsilon", "demo_weight")))
     if problem:
@@ -291,12 +312,12 @@ def main(argv=None):
         except OSError as exc:
             save_error = exc
     if save_error is not None:
-        print(f"irldc-highway: {args.out}: cannot write the session: {save_error.strerror or save_error}",
+        print(f"irldc-highway: {teaching.out}: cannot write the session: {save_error.strerror or save_error}",
               file=sys.stderr)
         return 1
     demos, critiques = record["demos"], record["critiques"]
     print(f"irldc-highway: {'interrupted; ' if interrupted else ''}saved {len(demos)} demonstrations and "
-          f"{len(critiques)} critiques to {args.out}")
+          f"{len(critiques)} critiques to {teaching.out}")
     if record.get("normalised_score") is not None:
         print(f"irldc-highway: normalised score against {record['style']}: {record['normalised_score']:.3f}")
     return 0
