@@ -69,6 +69,8 @@ class Nodes:
             try:
                 proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
+                proc.send_signal(signal.SIGUSR1)        # its threads' stacks into its log (node_main)
+                time.sleep(1.0)
                 proc.kill()
                 proc.wait()
             log.close()

@@ -9,7 +9,7 @@
     batch_mode: steps              # steps | critiques: what a batch counts (§6)
     batch: 10                      # learner steps (or critiques) per MLIRLDC update
     log_dir: ~/.ros/irldc/sessions # one JSON-lines log per session
-    resume: true                   # on start, continue the latest session in log_dir
+    resume: true                   # on start, continue this node's latest session in log_dir
     transition_model: ""           # §7 model (.npz from collect_transitions); empty: the nominal model
     frame_id: arena                # frame of irldc/reward_map
     publish_warm: true             # publish the warm fit's θ before the restarts run (false: final θ only)

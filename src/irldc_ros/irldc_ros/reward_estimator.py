@@ -27,8 +27,9 @@ again only when a restart finds a better optimum (the log holds each update's fi
 ``publish_warm: false`` publishes each update's final θ only: a simulated teacher judges every
 estimate it receives, and would be satisfied by a warm answer that a restart then replaces.
 
-Sessions: on start the latest session log in ``log_dir`` is reloaded
-(``resume``) and the Estimator rebuilt from it; ``irldc/session`` (JSON) names
+Sessions: on start the latest session log in ``log_dir`` that this node (its fully qualified name, the
+header's ``node``) wrote is reloaded (``resume``) and the Estimator rebuilt from it, unless another estimator
+holds it or its header cannot be fitted with (then a new session; README, "Each estimator its own log"); ``irldc/session`` (JSON) names
 the session and its ``next_step``, the first step a record of it may carry, so
 a learner started later continues the session instead of colliding with it
 (README, "Additions to the contract"). ``irldc/reset`` starts a new session (a
@@ -88,7 +89,7 @@ class RewardEstimator(Node):
                                    choices=spec.choices or None, read_only=True)
         p["log_dir"] = declare(self, "log_dir", "~/.ros/irldc/sessions",
                                "directory of the session logs (one JSON-lines file per session)", read_only=True)
-        p["resume"] = declare(self, "resume", True, "on start, continue the latest session log in log_dir",
+        p["resume"] = declare(self, "resume", True, "on start, continue this node's latest session log in log_dir",
                               read_only=True)
         p["transition_model"] = declare(self, "transition_model", "",
                                         "§7 transition model (.npz from collect_transitions) to plan on; "
