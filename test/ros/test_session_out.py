@@ -67,8 +67,9 @@ def test_an_unfinished_folder_is_run_into_again_and_its_node_logs_appended_to(ro
 
 
 @pytest.mark.parametrize("args, problem", [
-    (["--satisfied-at", "nan"], "--satisfied-at nan: must be a normalised score of at most 2"),
-    (["--satisfied-at", "3"], "--satisfied-at 3: must be a normalised score of at most 2"),
+    (["--satisfied-at", "nan"], "--satisfied-at nan: must be a normalised score in -1e+09..2"),
+    (["--satisfied-at", "3"], "--satisfied-at 3: must be a normalised score in -1e+09..2"),
+    (["--satisfied-at=-2e9"], "--satisfied-at -2e+09: must be a normalised score in -1e+09..2"),
     (["--step-period", "-1"], "--step-period -1: must be 0..60 seconds"),
     (["--critique-window", "inf"], "--critique-window inf: must be 0..60 seconds"),
     (["--budget", "99999999999999999999"], "--budget 99999999999999999999: must be 1..10000000 critiques"),
@@ -155,3 +156,17 @@ def test_a_folder_a_running_session_holds_is_refused_to_a_second_one(tmp_path):
     assert result.stderr.strip().splitlines() == [
         f"irldc-session: --out {out}: in use by another irldc-session; choose another --out"]
     assert not (out / "logs").exists() or session_logs(out) == []
+
+
+def test_a_child_on_the_terminal_that_refuses_is_not_said_to_have_a_log(tmp_path):
+    """The keyboard teacher keeps the terminal: its refusal names no log file that was never written."""
+    import sys
+
+    from irldc_ros.supervisor import Children
+
+    children = Children(logs=tmp_path)
+    proc = children.start("teleop_key", [sys.executable, "-c", "raise SystemExit(2)"], tmp_path / "teleop_key.log",
+                          terminal=True)
+    proc.wait(timeout=30)
+    assert str(children.refused("teleop_key")) == "teleop_key refused its configuration (it wrote to the terminal)"
+    assert not (tmp_path / "teleop_key.log").exists()

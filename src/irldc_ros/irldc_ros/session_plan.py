@@ -78,8 +78,8 @@ class Plan:
         for name, value, ok, allowed in (
                 ("budget", self.budget, 1 <= self.budget <= MAX_BUDGET, f"1..{MAX_BUDGET} critiques"),
                 ("satisfied-at", satisfied, satisfied is None or MIN_SATISFIED <= satisfied <= MAX_SATISFIED,
-                 f"a normalised score of at most {MAX_SATISFIED:g} (above 1: never satisfied, the budget ends "
-                 "the session)"),
+                 f"a normalised score in {MIN_SATISFIED:g}..{MAX_SATISFIED:g} (above 1: never satisfied, the "
+                 "budget ends the session)"),
                 ("critique-window", args.critique_window, 0.0 <= args.critique_window <= MAX_SECONDS,
                  f"0..{MAX_SECONDS:g} seconds"),
                 ("step-period", args.step_period, 0.0 <= args.step_period <= MAX_SECONDS,

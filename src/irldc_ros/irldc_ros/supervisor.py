@@ -84,9 +84,9 @@ class Children:
 
     def refused(self, name):
         """:class:`NodeRefused` for child ``name``, which exited with status 2: its last line and its log."""
-        last = self.tail(name).strip().splitlines()
+        last = self.tail(name).strip().splitlines() if Path(self.procs[name][2]).is_file() else []
         return NodeRefused((last[-1] if last else f"{name} refused its configuration")
-                           + f" (its log is {self.procs[name][2]})")
+                           + (f" (its log is {self.procs[name][2]})" if last else " (it wrote to the terminal)"))
 
     def dead(self):
         """``(name, exit status, log path)`` of each child that has exited without being meant to."""
