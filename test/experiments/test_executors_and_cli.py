@@ -119,6 +119,24 @@ def test_method_runs_only_the_arms_named(tmp_path, capsys):
     assert "exploration.csv exists (an earlier run); choose another --out" in capsys.readouterr().err
 
 
+def test_a_run_with_other_settings_never_replaces_an_earlier_one(tmp_path, capsys):
+    """A quick try (fewer repetitions, another seed or --max-budget) into the folder of a long run is refused,
+    its files kept; the same settings again are a re-run, which replaces its own."""
+    quick = ["feedback-only", "--max-budget", "10", "--no-progress", "--out", str(tmp_path)]
+    assert main(quick + ["--reps", "2"]) == 0
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    for other, said in ((["--reps", "1"], "reps 2"), (["--reps", "2", "--seed", "5"], "seed 0")):
+        assert main(quick + other) == 2
+        err = capsys.readouterr().err
+        assert (f"--out: {tmp_path / 'feedback-only.json'} holds a run with other settings ({said}); this run would "
+                "replace it: choose another --out") in err and len(err.strip().splitlines()) == 1
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+    assert main(quick + ["--reps", "2"]) == 0                  # a re-run
+    (tmp_path / "feedback-only.json").write_text("[1, 2]")
+    assert main(quick + ["--reps", "2"]) == 2
+    assert "is not a summary this program wrote" in capsys.readouterr().err
+
+
 def test_run_studies_refuses_an_arm_of_none_of_its_studies():
     with open_executor(1) as pool, pytest.raises(ValueError, match="'IRLDC, bogus' is an arm of none of exploration"):
         run_studies([STUDIES["exploration"]], reps=1, seed=0, executor=pool, max_budget=10,

@@ -11,6 +11,7 @@ PDF) into ``--out``.
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 import time
@@ -60,6 +61,26 @@ def _fail(message):
     return 2
 
 
+def _replaces_other_settings(studies, out, args):
+    """Why writing these studies into ``out`` would replace a run made with other settings (repetitions, seed,
+    --max-budget), or "" if it would not: a run with the same settings is a re-run, and replaces its own."""
+    for study in studies:
+        path = out / f"{study.name}.json"
+        if not path.exists():
+            continue
+        try:
+            earlier = json.loads(path.read_text())
+            settings = {key: earlier[key] for key in ("reps", "seed", "max_budget")}
+        except (OSError, ValueError, KeyError, TypeError):
+            return f"--out: {path} exists and is not a summary this program wrote; choose another --out"
+        ours = {"reps": args.reps, "seed": args.seed, "max_budget": args.max_budget}
+        if settings != ours:
+            said = ", ".join(f"{k} {settings[k]}" for k in ours if settings[k] != ours[k])
+            return (f"--out: {path} holds a run with other settings ({said}); this run would replace it: "
+                    "choose another --out")
+    return ""
+
+
 @command("irldc-experiment")
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -105,6 +126,10 @@ def main(argv=None):
         # a quick run of some arms must not replace a long run of all of them
         return _fail(f"--method: {out / (studies[0].name + '.csv')} exists (an earlier run); "
                      "choose another --out for a run of some arms")
+    replaced = _replaces_other_settings(studies, out, args)
+    if replaced:
+        # a quick try (--reps 5, --max-budget 30, another seed) must not replace a long run's results
+        return _fail(replaced)
     command = "irldc-experiment " + " ".join(shlex.quote(a) for a in argv)
     print(f"{len(studies)} stud{'y' if len(studies) == 1 else 'ies'} ({', '.join(s.name for s in studies)}), "
           f"{args.reps} repetitions each, seed {args.seed}, "
