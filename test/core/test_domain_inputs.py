@@ -198,6 +198,21 @@ def test_irldc_highway_never_writes_over_a_record(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["monday-2.json", "monday.json"]
 
 
+def test_irldc_teach_never_replaces_a_run_with_other_settings(tmp_path, capsys):
+    from irldc_core.cli import teach_main
+
+    run = ["--budget", "10", "--no-progress", "--out", str(tmp_path)]
+    assert teach_main(run) == 0
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    capsys.readouterr()
+    assert teach_main(run[:1] + ["20"] + run[2:]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"irldc-teach: --out: {tmp_path / 'run.json'} holds a run with other settings (budget 10); this run would "
+        "replace it: choose another --out"]
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+    assert teach_main(run) == 0                                    # the same settings: a re-run
+
+
 def test_irldc_teach_fits_at_the_demo_weight_it_is_given(tmp_path):
     from irldc_core.cli import teach_main
     for weight in ("1", "0.25"):
