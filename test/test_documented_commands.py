@@ -146,9 +146,13 @@ def test_the_model_collection_commands_start_and_take_every_documented_parameter
             try:
                 codes[name] = proc.wait(timeout=30)
             except subprocess.TimeoutExpired:
+                proc.send_signal(signal.SIGUSR1)            # its threads' stacks into its log (node_main)
+                time.sleep(1.0)
                 proc.kill()
                 codes[name] = proc.wait()
-    assert codes == {name: 0 for name in ROBOT}, f"{codes}; logs in {tmp_path}"
+    assert codes == {name: 0 for name in ROBOT}, f"{codes}; " + " | ".join(
+        f"{n}'s log ends: " + " / ".join((tmp_path / f"{n}.log").read_text(errors="replace").splitlines()[-15:])
+        for n, c in codes.items() if c != 0)
     load_transition_model(moved["model"], ArenaWorld("arena_a"))       # Ctrl-C: the model of what it logged
 
 

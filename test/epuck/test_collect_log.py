@@ -73,3 +73,10 @@ def test_a_fifo_or_folder_at_the_log_path_is_one_line_not_a_hang(ros_domain, tmp
         assert run.returncode == 2, run.stdout + run.stderr
         assert run.stderr.strip().splitlines() == [
             f"collect_transitions: parameter log: {log}: not a regular file"], run.stderr
+
+
+def test_a_model_path_numpy_would_rename_is_refused(ros_domain, tmp_path):
+    run = subprocess.run(collector(tmp_path / "triplets.csv", tmp_path / "model"), capture_output=True, text=True,
+                         timeout=60)
+    assert run.returncode == 2 and run.stderr.strip().splitlines() == [
+        f"collect_transitions: parameter model: {tmp_path / 'model'}: must end in .npz"], run.stderr

@@ -79,6 +79,8 @@ class Collector(Node):
         if held and not resume:           # the robot's logged experience is never truncated
             raise ParameterError(f"parameter log: {self.log_path} already holds {held} logged line(s): set "
                                  "resume:=true to continue it, or choose another file")
+        if self.model_path.suffix != ".npz":          # numpy would add it: the file checked here must be the one written
+            raise ParameterError(f"parameter model: {self.model_path}: must end in .npz")
         if not resume and os.path.lexists(self.model_path):   # sessions name a model by its hash: never replaced
             raise ParameterError(f"parameter model: {self.model_path} exists (sessions may plan on it): choose "
                                  "another file, or resume:=true to bring it up to date with its log")
@@ -131,7 +133,10 @@ class Collector(Node):
         """Write the model from what was logged (at the end, also after Ctrl-C)."""
         self.log.close()
         self.model_path.parent.mkdir(parents=True, exist_ok=True)
-        save_transition_model(self.model_path, self.world, self.triplets, alpha=self.alpha)
+        # beside it, then renamed: a reader (or a kill mid-write) never sees half a model
+        tmp = self.model_path.with_name(f".{self.model_path.stem}.{os.getpid()}.tmp.npz")
+        save_transition_model(tmp, self.world, self.triplets, alpha=self.alpha)
+        os.replace(tmp, self.model_path)
         tried = int((self.counts > 0).sum())
         self.get_logger().info(f"wrote {self.model_path}: {len(self.triplets)} triplets, {tried} of "
                                f"{self.counts.size} (state, action) pairs tried")

@@ -201,7 +201,9 @@ class ExperienceLog:
             self._file.close()
             raise LogInUse(f"{self.path}: in use by another estimator") from None
         except OSError:                 # a file system without locks (some network mounts): written unlocked
-            pass
+            self.locked = False
+        else:
+            self.locked = True
         self.set_aside = self._seal_tail()
 
     @classmethod

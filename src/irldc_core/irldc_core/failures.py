@@ -17,8 +17,10 @@ variable, so the processes a program starts show theirs too).
 
 from __future__ import annotations
 
+import faulthandler
 import functools
 import os
+import signal
 import sys
 import traceback
 
@@ -116,6 +118,10 @@ def command(prog: str, *, own_verbose=False):
                     sys.argv[:] = strip_verbose(sys.argv)
                 else:
                     argv = strip_verbose(list(argv))
+            try:        # SIGUSR1 prints every thread's stack to stderr: what a program that hangs is doing
+                faulthandler.register(signal.SIGUSR1, all_threads=True)
+            except (ValueError, RuntimeError, OSError):
+                pass
             try:
                 return main(argv, *args, **kwargs)
             except SystemExit:

@@ -22,7 +22,8 @@ points ``θ0 ~ N(0, σ² I)`` (``σ = RESTART_SCALE``), each screened for
 objective (:func:`fit_table`). The random starts are drawn from a
 generator keyed by ``seed`` and the weight table ``C`` itself, so a fit is a
 pure function of its data, its warm start and its seed: a replay of a session
-reproduces the live θ bit for bit. MLIRLDC runs the restarts only when the
+reproduces the live θ bit for bit (the planning warm start moves it only within
+the optimiser's tolerance, where a restarted estimator starts cold). MLIRLDC runs the restarts only when the
 warm start's optimum contradicts more of the critiques than the teacher's
 error ε explains (``restart="contradicted"``,
 :func:`irldc_core.feedback.contradiction`; docs/RESULTS.md, "Restarted fits"). Four screened starts free 20 of 30 stuck

@@ -14,7 +14,8 @@ an update after every ``batch`` learner steps (or critiques), one at each of
 the learner's mode changes to ``learn`` or ``satisfied`` in the experience
 stream, each warm-started and restarted as live (``restarts``, ``seed`` of the
 session record) — and ends with one on the full buffer, as
-``irldc/update_reward`` does: the θ of the live session, bit for bit.
+``irldc/update_reward`` does: the θ of the live session, bit for bit (to the optimiser's tolerance when its
+estimator restarted mid-session: a restored estimator plans its first fit from cold).
 ``--schedule final`` fits once, from θ = 0. A bag from an estimator before the
 ordered mode changes (no ``source 2`` records) gets them where that estimator
 acted: at the first record at least its ``settle`` seconds (bag time) after

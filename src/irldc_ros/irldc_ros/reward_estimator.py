@@ -194,6 +194,9 @@ class RewardEstimator(Node):
                 self.header["transition_model_sha256"] = file_sha256(self.p["transition_model"])
             self.log = xlog.ExperienceLog.create(self.p["log_dir"], self.header)
             self.get_logger().info(f"new session log {self.log.path}")
+        if not self.log.locked:
+            self.get_logger().warning(f"{self.log.path}: its file system takes no locks: another estimator on "
+                                      "this log_dir would not be kept out of it")
         self.header = dict(self.header, id=self.log.path.stem, log=str(self.log.path))
         self.header.pop("kind", None)
         # a resumed session asks for what its log lacks by saying where it ends; a new one asks only at a gap

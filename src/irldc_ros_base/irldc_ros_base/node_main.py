@@ -26,7 +26,6 @@ shutdown.
 
 from __future__ import annotations
 
-import faulthandler
 import signal
 import sys
 import threading
@@ -112,8 +111,6 @@ def run_node(cls, args=None):
 
 
 def _run_node(args, cls):
-    # SIGUSR1 prints every thread's stack to stderr (the node's log): what a node that does not stop is doing
-    faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stopping = []                     # the stop signals received
 

@@ -18,6 +18,7 @@ import json
 import os
 import select
 import sys
+import tempfile
 import termios
 import time
 import tty
@@ -226,20 +227,27 @@ class HighwayTeaching:
             record["style"] = self.world.style
             record["normalised_score"] = self.scorer.normalised(self.learner.theta)
         self.out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.out.with_suffix(self.out.suffix + ".tmp")
-        tmp.write_text(json.dumps(record))
-        if self._saved:
-            tmp.replace(self.out)                   # this session's own record, brought up to date
+        data = json.dumps(record).encode("utf-8")
+        if self._saved:                             # this session's own record, brought up to date atomically
+            fd, tmp = tempfile.mkstemp(dir=self.out.parent, prefix=f".{self.out.name}.", suffix=".tmp")
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.out)
         else:                                       # never over another session's: a free name if one appeared
             base, n = self.out, 1
             while True:
                 try:
-                    os.link(tmp, self.out)          # atomic, and fails where a file exists
+                    fd = os.open(self.out, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
                     break
                 except FileExistsError:
                     n += 1
                     self.out = base.with_name(f"{base.stem}-{n}{base.suffix}")
-            tmp.unlink()
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
             self._saved = True
         return record
 

@@ -303,7 +303,8 @@ def model_b(task: EpuckTask):
     model = folder / "transitions" / "model.npz"
     with open(folder.parent / f"arena_b_collect{task.collect}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        if not model.is_file():
+        # the collector writes a model on every exit: only a finished collection session's (its run.json) is B's
+        if not (model.is_file() and (folder / "run.json").is_file()):
             if folder.is_dir() and any(folder.iterdir()):      # a collection cut short: kept aside, never reused
                 folder.rename(folder.with_name(f"{folder.name}.unfinished-{time.strftime('%Y%m%dT%H%M%S')}"))
             _session(["--domain", "arena_b", "--collect", str(task.collect), "--demo-steps", "0", "--budget", "1",
