@@ -143,7 +143,7 @@ def test_a_restored_estimator_asked_to_update_with_nothing_new_fits_nothing(worl
 def test_an_estimator_restored_mid_session_fits_on_as_one_that_never_stopped(world, cut):
     """A crash after ``cut`` events: rebuilt from the log's prefix, then fed the rest, it makes the same
     updates, each θ within the optimiser's tolerance of the uninterrupted estimator's: its first planning
-    solve starts cold, where the live one starts from the last fit's solution (seen here: up to 5e-10)."""
+    solve starts cold, where the live one starts from the last fit's solution (seen here: 7e-10)."""
     params = {"batch": 2}
     events = stream()
     full, updates = live(world, events, params)

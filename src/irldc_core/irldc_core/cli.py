@@ -21,7 +21,7 @@ from .estimator import add_flag, flag_problem
 from .domains.spec import DomainError
 from .evaluation import Scorer
 from .framework import EXPLORATION, IRLDCLearner, run_teaching
-from .failures import command
+from .failures import command, replaces_other_run
 from .points import parse_point
 from .teachers import SimulatedTeacher, demonstrations, optimal_actions
 
@@ -68,7 +68,7 @@ def teach_main(argv=None):
         except OSError as exc:
             problem = f"--out {out}: cannot be made a folder ({exc.strerror or exc})"
     if problem is None:
-        problem = _replaces_other_run(out / "run.json", {
+        problem = replaces_other_run(out / "run.json", "a run.json", {
             "domain_sha256": world.spec.sha256, "point": point.name, "seed": args.seed, "epsilon": args.epsilon,
             "beta": args.beta, "demo_weight": args.demo_weight, "exploration": args.exploration,
             "batch": args.batch, "budget": args.budget})
@@ -123,23 +123,6 @@ def teach_main(argv=None):
     (out / "run.json").write_text(json.dumps(summary, indent=2))
     print(f"wrote {out / 'curve.png'} and {out / 'run.json'}")
     return 0
-
-
-def _replaces_other_run(path, ours):
-    """Why writing ``path`` would replace a run made with settings other than ``ours`` (None if it would not: the
-    same settings again are a re-run, and give the same curve)."""
-    if not path.exists():
-        return None
-    try:
-        earlier = json.loads(path.read_text())
-        settings = {key: earlier[key] for key in ours}
-    except (OSError, ValueError, KeyError, TypeError):
-        return f"--out: {path} exists and is not a run.json this program wrote; choose another --out"
-    differ = [k for k in ours if settings[k] != ours[k]]
-    if differ:
-        return (f"--out: {path} holds a run with other settings ({', '.join(f'{k} {settings[k]}' for k in differ)}); "
-                "this run would replace it: choose another --out")
-    return None
 
 
 def score_table(crit, score, base, scorer, rows=10):

@@ -23,6 +23,7 @@ import os
 import signal
 import sys
 import traceback
+from typing import Optional
 
 VERBOSE_FLAG = "--verbose"
 FAILED, INTERRUPTED = 1, 130
@@ -52,6 +53,27 @@ def argument_in_range(kind, low, high, what):
             raise argparse.ArgumentTypeError(f"{text!r} is outside {low:g}..{high:g} ({what})")
         return value
     return parse
+
+
+def replaces_other_run(path, what, ours) -> Optional[str]:
+    """Why writing the results file ``path`` (``what`` it is, "a run.json") would replace those of a run made with
+    settings other than ``ours`` (a dict of the keys it records), or None: the same settings again are a re-run,
+    which replaces its own. For an ``--out`` (irldc-teach, irldc-experiment)."""
+    import json
+
+    if not os.path.exists(path):
+        return None
+    try:
+        with open(path, encoding="utf-8") as f:
+            earlier = json.load(f)
+        settings = {key: earlier[key] for key in ours}
+    except (OSError, ValueError, KeyError, TypeError):
+        return f"--out: {path} exists and is not {what} this program wrote; choose another --out"
+    differ = [key for key in ours if settings[key] != ours[key]]
+    if differ:
+        return (f"--out: {path} holds a run with other settings ({', '.join(f'{k} {settings[k]}' for k in differ)}); "
+                "this run would replace it: choose another --out")
+    return None
 
 
 def verbose_requested(argv=None) -> bool:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import os
 import stat
+from pathlib import Path
 
 MAX_ELEMENTS = 1_000_000
 MAX_WEIGHT = 1e6
@@ -59,6 +60,24 @@ def read_regular_file(path, limit: int) -> bytes:
     if len(data) > limit:                       # grew while being read
         raise TooLarge(f"more than the {limit} bytes accepted")
     return data
+
+
+def write_replacing(path, data: bytes) -> None:
+    """``data`` into ``path`` atomically: a uniquely named temporary file beside it, fsync-ed, then renamed over
+    it, so a reader or a kill mid-write never sees half a file (the temporary file is removed on failure)."""
+    import tempfile
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def finite_number(value) -> bool:

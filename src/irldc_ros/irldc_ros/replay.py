@@ -55,6 +55,7 @@ from irldc_core.domains.arena import ModelFileError, planning_mdp
 from irldc_core.domains.spec import builtin_domain_path
 from irldc_core.estimator import PARAMETERS, UPDATE_MODES, Estimator, ModeChange, parameters
 from irldc_core.failures import argument_in_range, command
+from irldc_core.limits import write_replacing
 from irldc_ros_base import topics
 
 from . import bagio
@@ -510,19 +511,9 @@ def write_result(out, result, bag):
     """``result`` as JSON in ``out``, atomically (a temporary file beside it, then ``os.replace``), after
     :func:`check_output`; an OSError is ``<out>: cannot write: ...``."""
     check_output(out, bag)
-    tmp = out.parent / f".{out.name}.{os.getpid()}.tmp"
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(json.dumps(result, indent=2))
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, out)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+        write_replacing(out, json.dumps(result, indent=2).encode("utf-8"))
     except OSError as exc:                  # said by the one rule as "irldc-replay: <out>: cannot write: ..."
         raise OSError(exc.errno, f"cannot write: {exc.strerror or exc}", str(out)) from None
 

@@ -18,7 +18,6 @@ import json
 import os
 import select
 import sys
-import tempfile
 import termios
 import time
 import tty
@@ -32,6 +31,7 @@ from ..estimator import BAD, DEMONSTRATE, GOOD, LEARN, add_flag, flag_problem, p
 from ..feedback import DEMO_WEIGHT
 from ..evaluation import Scorer
 from ..failures import command
+from ..limits import write_replacing
 from ..framework import IRLDCLearner, choose_action
 from .highway import LEFT, NO_OP, RIGHT, SLOW_DOWN, SPEED_UP, HighwayWorld
 from .highway_view import render_road
@@ -229,12 +229,7 @@ class HighwayTeaching:
         self.out.parent.mkdir(parents=True, exist_ok=True)
         data = json.dumps(record).encode("utf-8")
         if self._saved:                             # this session's own record, brought up to date atomically
-            fd, tmp = tempfile.mkstemp(dir=self.out.parent, prefix=f".{self.out.name}.", suffix=".tmp")
-            with os.fdopen(fd, "wb") as f:
-                f.write(data)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self.out)
+            write_replacing(self.out, data)
         else:                                       # never over another session's: a free name if one appeared
             base, n = self.out, 1
             while True:

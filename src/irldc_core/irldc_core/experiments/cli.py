@@ -11,7 +11,6 @@ PDF) into ``--out``.
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
 import time
@@ -19,7 +18,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..failures import command
+from ..failures import command, replaces_other_run
 from . import STUDIES
 from .execution import SchedulerError, now, open_executor, run_studies, study_methods, write_outputs
 
@@ -63,22 +62,10 @@ def _fail(message):
 
 def _replaces_other_settings(studies, out, args):
     """Why writing these studies into ``out`` would replace a run made with other settings (repetitions, seed,
-    --max-budget), or "" if it would not: a run with the same settings is a re-run, and replaces its own."""
-    for study in studies:
-        path = out / f"{study.name}.json"
-        if not path.exists():
-            continue
-        try:
-            earlier = json.loads(path.read_text())
-            settings = {key: earlier[key] for key in ("reps", "seed", "max_budget")}
-        except (OSError, ValueError, KeyError, TypeError):
-            return f"--out: {path} exists and is not a summary this program wrote; choose another --out"
-        ours = {"reps": args.reps, "seed": args.seed, "max_budget": args.max_budget}
-        if settings != ours:
-            said = ", ".join(f"{k} {settings[k]}" for k in ours if settings[k] != ours[k])
-            return (f"--out: {path} holds a run with other settings ({said}); this run would replace it: "
-                    "choose another --out")
-    return ""
+    --max-budget), or None (:func:`irldc_core.failures.replaces_other_run`)."""
+    ours = {"reps": args.reps, "seed": args.seed, "max_budget": args.max_budget}
+    return next(filter(None, (replaces_other_run(out / f"{study.name}.json", "a summary", ours)
+                              for study in studies)), None)
 
 
 @command("irldc-experiment")
