@@ -3,6 +3,7 @@
 import os
 import subprocess
 import termios
+import time
 
 import pytest
 from std_msgs.msg import Int32MultiArray
@@ -31,21 +32,53 @@ def test_keys_become_messages_and_the_terminal_is_restored(probe, tmp_path):
         probe.wait_matched(decisions)
         probe.wait_heard_from("/teleop_key")     # the teleop's publishers match the probe's subscriptions
 
+        term.press("g")                  # paused (no mode yet): a critique is not sent, and it says why
+        term.wait_for_text("not sent: pause mode: paused; press 2 (learn) to critique")
         term.press("1")
         probe.wait_for(lambda: [x.data for x in probe.messages(mode)] == ["demonstrate"], 30, "mode demonstrate")
+        term.wait_for_text("mode: demonstrate")
         term.press("i,jlk")
         probe.wait_for(lambda: len(probe.messages(action)) == 5, 30, "five demonstrations")
         assert [x.data for x in probe.messages(action)] == [0, 1, 2, 3, 4]    # up, down, left, right, stay
+        term.press("g")
+        term.wait_for_text("not sent: demonstrate mode: the robot is not deciding; press 2 (learn)")
 
         term.press("2")
         probe.wait_for(lambda: probe.messages(mode)[-1].data == "learn", 30, "mode learn")
+        term.wait_for_text("mode: learn")
+        term.press("i")                  # a move in learn mode: not sent, in words
+        term.wait_for_text("not sent: learn mode: the robot is deciding; press 1 (demonstrate)")
+        term.press("g")
+        term.wait_for_text("not sent: no decision to critique yet")
         decisions.publish(m.pack_decision(m.Decision(7, 23, 3)))   # state 23 = row 2, col 3
         term.wait_for_text("step 7: cell (2, 3) on ground: right")    # row 2 of the map: ".xx.g.xx.p"
         term.press("g")
-        term.press("b")
-        probe.wait_for(lambda: len(probe.messages(critique)) == 2, 30, "two critiques")
-        got = [m.unpack_critique(x) for x in probe.messages(critique)]
-        assert got == [m.Critique(7, m.GOOD), m.Critique(7, m.BAD)]
+        term.press("b")                  # a second answer for step 7: not sent
+        term.wait_for_text("not sent: step 7 already has your answer")
+        probe.wait_for(lambda: len(probe.messages(critique)) == 1, 30, "one critique")
+        assert [m.unpack_critique(x) for x in probe.messages(critique)] == [m.Critique(7, m.GOOD)]
+        assert len(probe.messages(action)) == 5, "a move key in learn mode was sent"
+
+        # a key pressed just after the next decision appeared answers the one the person read
+        decisions.publish(m.pack_decision(m.Decision(8, 23, 1)))
+        term.wait_for_text("step 8: cell (2, 3) on ground: down")
+        time.sleep(0.6)
+        decisions.publish(m.pack_decision(m.Decision(9, 23, 2)))
+        term.wait_for_text("step 9: cell (2, 3) on ground: left")
+        term.press("b")                  # well within a reaction time of step 9's words
+        probe.wait_for(lambda: len(probe.messages(critique)) == 2, 30, "the critique meant for step 8")
+        assert m.unpack_critique(probe.messages(critique)[-1]) == m.Critique(8, m.BAD)
+
+        # the learner's verdicts, an episode's end and a slip are said in words
+        events = probe.publisher(topics.LEARNER_EVENTS)
+        probe.wait_matched(events)
+        events.publish(m.pack_learner_event("verdict", input="critique", step=8, value=-1, reason="late",
+                                            words="too late for step 8: its window had closed"))
+        term.wait_for_text("refused: too late for step 8")
+        events.publish(m.pack_learner_event("episode", step=9, why="goal", steps=12))
+        term.wait_for_text("episode over (reached the goal): the robot starts again")
+        events.publish(m.pack_learner_event("window", step=9, window=3.0, grace=1.0))
+        term.wait_for_text("step 9: time is up, no answer recorded", timeout=10)
 
         # budget mode: a decision says whether it asks (its request first, or after its words)
         requests = probe.publisher(topics.CRITIQUE_REQUEST)
@@ -61,11 +94,11 @@ def test_keys_become_messages_and_the_terminal_is_restored(probe, tmp_path):
 
         # a malformed decision is refused and counted; the teleop keeps going
         diag = probe.listen_topic(topics.DIAGNOSTICS)
-        decisions.publish(Int32MultiArray(data=[8, 23]))
-        decisions.publish(m.pack_decision(m.Decision(9, 100, 0)))         # state out of range
+        decisions.publish(Int32MultiArray(data=[12, 23]))
+        decisions.publish(m.pack_decision(m.Decision(12, 100, 0)))        # state out of range
         probe.wait_for(lambda: (probe.diag(diag, "/teleop_key") or {}).get("rejected total") == "2", 30,
                        "two rejections in the teleop's diagnostics")
-        assert "step 8" not in term.read(0.2) and "step 9" not in term.output
+        assert "step 12" not in term.read(0.2) and "step 12" not in term.plain
 
         term.press("s")
         probe.wait_for(lambda: probe.messages(mode)[-1].data == "satisfied", 30, "mode satisfied")

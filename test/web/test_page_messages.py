@@ -24,6 +24,15 @@ def test_actions_and_modes_within_the_contract_are_accepted():
     assert parse({"type": "mode", "mode": "satisfied"}) == {"type": "mode", "mode": "satisfied"}
 
 
+def test_an_answer_begun_within_a_reaction_time_of_a_new_decision_names_the_one_before():
+    from irldc_core.teaching import REACTION
+    steps = (6, 7)
+    just = {"type": "critique", "value": "good", "step": 7, "shown_ms": 1000 * REACTION - 1}
+    assert parse(just, steps)["step"] == 6
+    assert parse(dict(just, shown_ms=1000 * REACTION), steps)["step"] == 7
+    assert parse(dict(just, step=6, shown_ms=0), steps)["step"] == 6      # nothing before 6 was shown
+
+
 def test_a_critique_of_a_decision_that_did_not_ask_is_refused_as_the_learner_would():
     """Budget mode: ``requests`` as :func:`messages.remember_request` fills it from irldc/critique_request."""
     requests = {}
@@ -63,6 +72,10 @@ def test_a_critique_of_a_decision_that_did_not_ask_is_refused_as_the_learner_wou
     ({"type": "critique", "value": "good", "step": "7"}, "bad_step"),
     ({"type": "critique", "value": "good", "step": True}, "bad_step"),
     ({"type": "critique", "value": "good", "step": 8}, "unknown_step"),
+    ({"type": "critique", "value": "good", "step": 7, "shown_ms": -1}, "bad_value"),
+    ({"type": "critique", "value": "good", "step": 7, "shown_ms": "300"}, "bad_value"),
+    ({"type": "critique", "value": "good", "step": 7, "shown_ms": float("nan")}, "bad_value"),
+    ({"type": "critique", "value": "good", "step": 7, "shown_ms": True}, "bad_value"),
     ({"type": "action", "action": 5}, "out_of_range"),
     ({"type": "action", "action": -1}, "out_of_range"),
     ({"type": "action", "action": 1.0}, "bad_value"),

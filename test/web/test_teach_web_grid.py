@@ -24,6 +24,12 @@ pytestmark = pytest.mark.ros
 LEARNER = {"mode": "pause", "critique_window": 60.0, "step_period": 0.05, "seed": 0, "exploration": "greedy"}
 
 
+def read(page):
+    """A person reads the decision before answering: past the reaction time (irldc_core.teaching.REACTION),
+    an answer names the decision on screen, not the one before it."""
+    page.wait_for_function("performance.now() - teach.shownAt > teach.config.reaction_ms", timeout=30_000)
+
+
 def estimator_diag(probe):
     return probe.diag(topics.DIAGNOSTICS.name, "/reward_estimator") or {}
 
@@ -44,7 +50,10 @@ def test_clicks_and_keys_on_the_page_are_the_critiques_the_estimator_records(nod
     page.wait_for_function("teach.mode === 'demonstrate'", timeout=30_000)
     start = page.evaluate("teach.state.state")
     page.keyboard.press("ArrowRight")
-    probe.wait_for(lambda: estimator_diag(probe).get("demonstrations") == "1", 30, "the demonstration recorded")
+    try:
+        probe.wait_for(lambda: estimator_diag(probe).get("demonstrations") == "1", 30, "the demonstration recorded")
+    except AssertionError:
+        raise AssertionError(str(page.evaluate("[teach.notices, teach.events, teach.listening, teach.mode]")))
     draws = page.evaluate("teach.mapDraws")
 
     # learn: the estimator refits on the demonstration and the page redraws the map with that θ
@@ -58,6 +67,7 @@ def test_clicks_and_keys_on_the_page_are_the_critiques_the_estimator_records(nod
     page.wait_for_function(f"teach.critiqued[{first['step']}] === 1", timeout=30_000)
     page.wait_for_function(f"teach.decision.step > {first['step']}", timeout=30_000)
     second = page.evaluate("teach.decision")
+    read(page)
     page.keyboard.press("b")
     page.wait_for_function(f"teach.critiqued[{second['step']}] === -1", timeout=30_000)
     probe.wait_for(lambda: estimator_diag(probe).get("critiques") == "2", 30, "both critiques at the estimator")
@@ -137,8 +147,8 @@ def test_budget_mode_the_page_says_whether_a_decision_asks_and_takes_no_critique
     page.evaluate("text => teach.ws.send(text)", step5)          # sent anyway: refused by teach_web
     probe.wait_for(lambda: web_diag(probe).get("rejected websocket not_requested") == "1", 30,
                    "the critique of a decision that did not ask refused")
-    page.wait_for_function("teach.errors.length === 1", timeout=30_000)
-    assert "did not ask" in page.evaluate("teach.errors[0]")
+    page.wait_for_function("teach.notices.some((t) => t.includes('did not ask'))", timeout=30_000)
+    assert "step 5 did not ask for a critique" in page.inner_text("#notice")
 
     decisions.publish(m.pack_decision(m.Decision(6, 23, 4)))    # its request after it: wait, then the label follows
     page.wait_for_function("teach.decision.step === 6", timeout=30_000)
@@ -148,6 +158,7 @@ def test_budget_mode_the_page_says_whether_a_decision_asks_and_takes_no_critique
     page.wait_for_function("document.getElementById('asking').textContent === 'asking: Good / Bad'",
                            timeout=30_000)
     assert not page.is_disabled("#good")
+    read(page)
     page.click("#good")
     page.wait_for_function("teach.critiqued[6] === 1", timeout=30_000)
 
@@ -162,6 +173,7 @@ def test_budget_mode_the_page_says_whether_a_decision_asks_and_takes_no_critique
     decisions.publish(m.pack_decision(m.Decision(0, 23, 0)))
     page.wait_for_function("teach.decision.step === 0", timeout=30_000)
     assert page.inner_text("#asking") == ""
+    read(page)
     page.keyboard.press("b")
     page.wait_for_function("teach.critiqued[0] === -1", timeout=30_000)
     probe.wait_for(lambda: len(probe.messages(critique)) == 2, 30, "two critiques")

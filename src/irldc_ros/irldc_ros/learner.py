@@ -57,7 +57,7 @@ import numpy as np
 from geometry_msgs.msg import Twist
 from rclpy.node import Node
 
-from irldc_core import active
+from irldc_core import active, teaching
 from irldc_core.framework import EXPLORATION, choose_action
 from irldc_ros_base import topics
 from irldc_ros_base.diagnostics import Diagnostics
@@ -74,14 +74,13 @@ KEPT_RECORDS = 100_000
 
 
 class Pending:
-    """The decision or demonstration being executed and its critique."""
+    """The decision or demonstration being executed (its critique is in the learner's CritiqueWindows)."""
 
     def __init__(self, step, state, action, source, started, requested=True):
         self.step, self.state, self.action, self.source = step, state, action, source
         self.started = started
         self.requested = requested       # a decision waits for its critique only when it asked for one
         self.next_state: Optional[int] = None
-        self.critique = m.NO_CRITIQUE
 
 
 class BatchSync:
@@ -139,6 +138,10 @@ class Learner(Node):
         declare(self, "critique_window", 2.0, "seconds to wait for a critique after each decision",
                 lo=0.0, hi=MAX_SECONDS)
         declare(self, "advance_on_critique", True, "end the critique window as soon as the critique arrives")
+        declare(self, "critique_grace", teaching.GRACE,
+                "seconds after a decision's window closed that a critique naming its step is still taken (a "
+                "person's answer begun just before the next decision appeared; irldc_core.teaching); the "
+                "decision's record waits that long", lo=0.0, hi=MAX_SECONDS)
         declare(self, "step_period", 0.5, "minimum seconds between the starts of two decisions", lo=0.0,
                 hi=MAX_SECONDS)
         declare(self, "policy_timeout", 5.0,
@@ -182,6 +185,7 @@ class Learner(Node):
         self.policies = 0                # irldc/policy messages received
         self.batch = BatchSync()         # sync_batch: the batch being acted on
         self.pending: Optional[Pending] = None
+        self.windows = self.critique_windows()   # the decisions that may still take a critique (irldc_core.teaching)
         self.next_step = self.first_step
         self.last_start = None
         self.t = 0
@@ -209,6 +213,7 @@ class Learner(Node):
         self.pub_experience = topics.publisher(self, topics.EXPERIENCE)
         self.pub_again = topics.publisher(self, topics.EXPERIENCE_AGAIN)
         self.pub_cmd_vel = topics.publisher(self, topics.CMD_VEL)
+        self.pub_events = topics.publisher(self, topics.LEARNER_EVENTS)
         topics.subscription(self, topics.MODE, self.on_mode)
         topics.subscription(self, topics.TEACHER_ACTION, self.on_teacher_action)
         topics.subscription(self, topics.POLICY, self.on_policy)
@@ -243,6 +248,8 @@ class Learner(Node):
         if mode == m.LEARN:
             self.awaiting_policy_since = self.now()
             self.batch = BatchSync()     # the estimator's batches count from its update at this change
+        if mode != m.LEARN:
+            self.windows.close_all(self.now())     # a critique now is refused (wrong_mode): none is in a window
         if mode in (m.PAUSE, m.SATISFIED):
             self.body.stop()
             self.try_publish(self.pub_cmd_vel, Twist())
@@ -256,28 +263,32 @@ class Learner(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.TEACHER_ACTION.name, exc)
             return
-        if self.mode != m.DEMONSTRATE:
-            self.diag.reject(topics.TEACHER_ACTION.name,
-                             m.MessageError("wrong_mode", f"{topics.TEACHER_ACTION.name}: action {action} "
-                                            f"ignored in mode {self.mode} (demonstrate mode only)"))
+        if teaching.mode_refusal("action", self.mode):
+            self.refuse_action(action, m.MessageError("wrong_mode", f"{topics.TEACHER_ACTION.name}: action {action} "
+                                                      f"ignored in mode {self.mode} (demonstrate mode only)"))
             return
         if self.pending is not None:
-            self.diag.reject(topics.TEACHER_ACTION.name,
-                             m.MessageError("busy", f"{topics.TEACHER_ACTION.name}: action {action} ignored, "
-                                            "the previous action is still executing"))
+            self.refuse_action(action, m.MessageError("busy", f"{topics.TEACHER_ACTION.name}: action {action} "
+                                                      "ignored, the previous action is still executing"))
             return
         if self.body.state() is None:
-            self.diag.reject(topics.TEACHER_ACTION.name,
-                             m.MessageError("no_state", f"{topics.TEACHER_ACTION.name}: action {action} ignored, "
-                                            "the robot is not localised"))
+            self.refuse_action(action, m.MessageError("no_state", f"{topics.TEACHER_ACTION.name}: action {action} "
+                                                      "ignored, the robot is not localised"))
             return
         if not self.estimator_reading():
             # the record of this step could not reach the estimator: the teacher sends it again (its resend)
-            self.diag.reject(topics.TEACHER_ACTION.name,
-                             m.MessageError("no_estimator", f"{topics.TEACHER_ACTION.name}: action {action} ignored, "
-                                            f"the estimator does not read {topics.EXPERIENCE.name} yet"))
+            self.refuse_action(action, m.MessageError("no_estimator", f"{topics.TEACHER_ACTION.name}: action "
+                                                      f"{action} ignored, the estimator does not read "
+                                                      f"{topics.EXPERIENCE.name} yet"))
             return
+        self.event("verdict", input="action", action=action, reason="accepted",
+                   words=f"demonstrating: {self.world.spec.actions[action].replace('_', ' ')}")
         self.start(action, m.DEMONSTRATION)
+
+    def refuse_action(self, action, exc):
+        self.diag.reject(topics.TEACHER_ACTION.name, exc)
+        self.event("verdict", input="action", action=action, reason=exc.reason,
+                   words=teaching.refusal_words(exc.reason, mode=self.mode, what="action"))
 
     def on_session(self, msg):
         """The estimator's session: continue at its ``next_step`` (README, "Additions to the contract")."""
@@ -341,33 +352,42 @@ class Learner(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.CRITIQUE.name, exc)
             return
-        p = self.pending
-        if p is None or p.source != m.OWN:
+        if teaching.mode_refusal("critique", self.mode):
+            verdict = teaching.Verdict(c.step, c.value, "wrong_mode")
+        else:
+            self.tune_windows()
+            verdict = self.windows.answer(c.step, c.value, self.now())
+        words = (verdict.words() if verdict.reason != "wrong_mode"
+                 else teaching.refusal_words("wrong_mode", mode=self.mode, what="critique"))
+        self.event("verdict", input="critique", step=verdict.step, value=c.value, reason=verdict.reason, words=words)
+        if not verdict.accepted:
             self.diag.reject(topics.CRITIQUE.name, m.MessageError(
-                "unknown_step", f"{topics.CRITIQUE.name}: step {c.step} but no decision is awaiting a critique"))
+                verdict.reason, f"{topics.CRITIQUE.name}: step {c.step}: {words}"))
             return
-        if c.step not in (m.LATEST, p.step):
-            reason = "late" if c.step < p.step else "unknown_step"
-            self.diag.reject(topics.CRITIQUE.name, m.MessageError(
-                reason, f"{topics.CRITIQUE.name}: step {c.step}, the decision awaiting a critique is step {p.step}"))
-            return
-        if not p.requested:
-            self.diag.reject(topics.CRITIQUE.name, m.MessageError(
-                "not_requested", f"{topics.CRITIQUE.name}: step {p.step} did not ask for a critique (budget mode)"))
-            return
-        if p.critique != m.NO_CRITIQUE:
-            self.diag.reject(topics.CRITIQUE.name, m.MessageError(
-                "duplicate", f"{topics.CRITIQUE.name}: step {p.step} was already critiqued"))
-            return
-        p.critique = c.value
         self.diag.count("critiques good" if c.value == m.GOOD else "critiques bad")
-        if self.get_parameter("advance_on_critique").value:
-            self.on_tick()
+        self.on_tick()
+
+    def critique_windows(self):
+        return teaching.CritiqueWindows(window=self.get_parameter("critique_window").value,
+                                        grace=self.get_parameter("critique_grace").value,
+                                        advance=self.get_parameter("advance_on_critique").value)
+
+    def tune_windows(self):
+        """The window parameters as set now (they may change at run time; the open decisions keep theirs)."""
+        w = self.windows
+        w.window = self.get_parameter("critique_window").value
+        w.grace = self.get_parameter("critique_grace").value
+        w.advance = self.get_parameter("advance_on_critique").value
+
+    def event(self, kind, **fields):
+        """A word for the teachers on irldc/learner_events (README, "Additions to the contract")."""
+        self.try_publish(self.pub_events, m.pack_learner_event(kind, **fields))
 
     # ------------------------------------------------------------ the step machine
     def on_tick(self):
         self.flush()
         self.send_again()
+        self.release()
         p = self.pending
         if p is not None:
             if p.next_state is None:
@@ -375,8 +395,7 @@ class Learner(Node):
                 if p.next_state is None:
                     return
             # the window stays open until it ends, or — advance_on_critique — until the critique came
-            if p.source == m.OWN and p.requested and not self.window_over(p) and (
-                    p.critique == m.NO_CRITIQUE or not self.get_parameter("advance_on_critique").value):
+            if p.source == m.OWN and self.windows.waiting(p.step, self.now()):
                 return
             self.finish(p)
             return
@@ -387,9 +406,15 @@ class Learner(Node):
         if self.mode == m.LEARN:
             self.maybe_decide()
 
-    def window_over(self, p):
-        window = self.get_parameter("critique_window").value
-        return self.now() - p.started >= window
+    def release(self):
+        """Send the records of the decisions whose critique can no longer change, in step order."""
+        for step, critique, e in self.windows.due(self.now()):
+            self.send(m.pack_experience(e._replace(critique=critique)))
+            self.diag.count("experience published")
+            self.event("closed", step=step, critique=critique)
+            if self.batch.step(critique != m.NO_CRITIQUE, self.get_parameter("sync_batch").value,
+                               self.policies, self.now()):
+                self.diag.count("batch waits")
 
     def maybe_decide(self):
         now = self.now()
@@ -458,7 +483,8 @@ class Learner(Node):
 
     def tell_mode_change(self):
         """The pending mode change as a record of the experience stream, after every record before it."""
-        if self.mode_change is None:
+        self.release()
+        if self.mode_change is None or self.windows.pending():
             return
         change = m.ModeChange(self.next_step, self.mode_change)
         self.next_step += 1
@@ -541,7 +567,11 @@ class Learner(Node):
         if source == m.OWN:
             if self.budget_mode():           # said before the decision it is about
                 self.try_publish(self.pub_request, m.pack_critique_request(m.CritiqueRequest(step, requested)))
+            self.tune_windows()
+            self.windows.open(step, self.pending.started, asks=requested)
             self.try_publish(self.pub_decision, m.pack_decision(m.Decision(step, s, int(action))))
+            if requested:
+                self.event("window", step=step, window=self.windows.window, grace=self.windows.grace)
             self.diag.count("decisions")
             if requested:
                 self.diag.count("critiques requested")
@@ -563,20 +593,38 @@ class Learner(Node):
         self.diag.count("actions interrupted")
 
     def finish(self, p):
+        """The action is done: a demonstration's record goes out; a decision's waits in its window."""
         self.pending = None
-        e = m.Experience(p.step, p.state, p.action, p.next_state, p.critique, p.source)
-        self.send(m.pack_experience(e))
-        self.diag.count("experience published")
-        if p.source == m.OWN and self.batch.step(p.critique != m.NO_CRITIQUE, self.get_parameter("sync_batch").value,
-                                                 self.policies, self.now()):
-            self.diag.count("batch waits")
+        e = m.Experience(p.step, p.state, p.action, p.next_state, m.NO_CRITIQUE, p.source)
+        if p.source == m.OWN:
+            self.windows.finish(p.step, e)
+            self.release()
+        else:
+            self.send(m.pack_experience(e))
+            self.diag.count("experience published")
+        self.say_slip(p)
         self.t += 1
-        if self.body.is_terminal(p.next_state) or self.t >= self.episode_length:
+        terminal = self.body.is_terminal(p.next_state)
+        if terminal or self.t >= self.episode_length:
+            self.event("episode", step=p.step, why="goal" if terminal else "length", steps=self.t)
             self.body.reset()
             self.published_state = None      # say the start state, even if it is where the last episode ended
             self.t = 0
             self.diag.count("episodes")
         self.publish_state()
+
+    def say_slip(self, p):
+        """A grid move that ended elsewhere than its action leads (the domain's ``failure``), in words."""
+        intended = getattr(self.world, "next_cell", None)
+        if intended is None or p.next_state is None or p.source != m.OWN:
+            return
+        meant = int(intended[p.state, p.action])
+        if meant != p.next_state:
+            action = self.world.spec.actions[p.action].replace("_", " ")
+            self.event("slip", step=p.step, action=p.action, state=p.state, next_state=int(p.next_state),
+                       words=f"step {p.step}: {action} slipped: the robot went to cell "
+                             f"{self.world.row_col(p.next_state)}, not {self.world.row_col(meant)} "
+                             f"(moves fail {self.world.failure:.0%} of the time)")
 
     def publish_state(self):
         s = self.body.state()

@@ -29,6 +29,7 @@ The same ranges hold for the records read back from files:
 
 from __future__ import annotations
 
+import json
 from typing import NamedTuple, Sequence
 
 import numpy as np
@@ -413,6 +414,59 @@ def take_request(requests: dict, msg, diag, topic="irldc/critique_request"):
     rejected (a warning and the diagnostics counters of ``diag``; the node keeps running)."""
     try:
         return remember_request(requests, msg, topic)
+    except MessageError as exc:
+        diag.reject(topic, exc)
+        return None
+
+
+# ---------------------------------------------------------------- irldc/learner_events (README, "A person's timing")
+# event -> its required fields and their types; a verdict names its step and value (a critique) or its action
+LEARNER_EVENTS = {
+    "window": {"step": int, "window": float, "grace": float},
+    "verdict": {"input": str, "reason": str, "words": str},
+    "closed": {"step": int, "critique": int},
+    "episode": {"step": int, "why": str, "steps": int},
+    "slip": {"step": int, "action": int, "state": int, "next_state": int, "words": str},
+}
+VERDICT_FIELDS = {"critique": {"step": int, "value": int}, "action": {"action": int}}
+MAX_EVENT_TEXT = 500
+
+
+def pack_learner_event(event: str, **fields) -> String:
+    return String(data=json.dumps(dict(event=event, **fields)))
+
+
+def unpack_learner_event(msg, topic="irldc/learner_events") -> dict:
+    """The event as a dict, its fields checked against :data:`LEARNER_EVENTS`, or :class:`MessageError`."""
+    if len(msg.data) > 8 * MAX_EVENT_TEXT:
+        raise MessageError("oversized", f"{topic}: {len(msg.data)} characters")
+    try:
+        obj = json.loads(msg.data)
+    except (ValueError, RecursionError):
+        raise MessageError("not_json", f"{topic}: not JSON: {_shown(msg.data)}") from None
+    if not isinstance(obj, dict) or obj.get("event") not in LEARNER_EVENTS:
+        raise MessageError("bad_layout", f"{topic}: expected an object whose 'event' is one of "
+                                         f"{', '.join(LEARNER_EVENTS)}")
+    want = dict(LEARNER_EVENTS[obj["event"]])
+    if obj["event"] == "verdict":
+        want.update(VERDICT_FIELDS.get(obj.get("input"), {}))
+        if obj.get("input") not in VERDICT_FIELDS:
+            raise MessageError("bad_value", f"{topic}: verdict input {_shown(obj.get('input'))}")
+    for key, kind in want.items():
+        value = obj.get(key)
+        ok = (isinstance(value, str) and len(value) <= MAX_EVENT_TEXT if kind is str else
+              isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
+              if kind is float else isinstance(value, int) and not isinstance(value, bool))
+        if not ok:
+            raise MessageError("bad_value", f"{topic}: {obj['event']} field {key!r} is {_shown(value)}")
+    return obj
+
+
+def take_learner_event(msg, diag, topic="irldc/learner_events"):
+    """A teacher's :func:`unpack_learner_event`: the event, or ``None`` after a malformed one was rejected
+    (a warning and the diagnostics counters of ``diag``; the node keeps running)."""
+    try:
+        return unpack_learner_event(msg, topic)
     except MessageError as exc:
         diag.reject(topic, exc)
         return None

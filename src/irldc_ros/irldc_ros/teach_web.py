@@ -63,7 +63,7 @@ from geometry_msgs.msg import Twist
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from irldc_core import Scorer
+from irldc_core import Scorer, teaching
 from irldc_core.domains.arena import planning_mdp
 from irldc_ros_base import topics
 from irldc_ros_base.conversions import quaternion_yaw
@@ -132,12 +132,21 @@ def parse_command(raw, n_actions, *, max_bytes, known_steps, requests=None):
         if isinstance(step, bool) or not isinstance(step, int):
             raise m.MessageError("bad_step", f"{WS_TOPIC}: critique step {step!r} is not an integer")
         if step != m.LATEST and step not in known_steps:
-            raise m.MessageError("unknown_step", f"{WS_TOPIC}: critique of step {step}, which is not a recent decision")
+            raise _refusal("unknown_step", "critique", f"{WS_TOPIC}: critique of step {step}, which is not a recent "
+                                                       f"decision", step)
+        shown_ms = obj.get("shown_ms")
+        if shown_ms is not None and (isinstance(shown_ms, bool) or not isinstance(shown_ms, (int, float))
+                                     or not 0 <= shown_ms < 1e9):
+            raise m.MessageError("bad_value", f"{WS_TOPIC}: shown_ms {shown_ms!r} is not a duration in ms")
+        if step != m.LATEST and shown_ms is not None:
+            # the person answers what they had read: the decision before, if this one had just appeared
+            at = list(known_steps).index(step)
+            step = teaching.meant_step(step, shown_ms / 1000.0, known_steps[at - 1] if at > 0 else None)
         target = known_steps[-1] if step == m.LATEST and known_steps else step
         asks = m.decision_asks(requests or {}, target)
         if asks is False:
-            raise m.MessageError("not_requested", f"{WS_TOPIC}: critique of step {target}, which did not ask "
-                                                  f"for one (budget mode: the learner acts on)")
+            raise _refusal("not_requested", "critique", f"{WS_TOPIC}: critique of step {target}, which did not ask "
+                                                        f"for one (budget mode: the learner acts on)", target)
         if asks is None:
             raise m.MessageError("request_pending", f"{WS_TOPIC}: critique of step {target}, whose critique "
                                                     f"request has not arrived yet (budget mode)")
@@ -182,6 +191,8 @@ class TeachWeb(Node):
         self.max_message_bytes = declare(self, "max_message_bytes", 4096,
                                          "longest websocket message accepted from the page", lo=64, hi=1 << 20,
                                          read_only=True)
+        self.results_dir = declare(self, "results_dir", "", "where the session writes its results (irldc-session "
+                                   "sets it): the page says so when the session ends", read_only=True)
         self.world = load_world(domain_file)
         self.spec = self.world.spec
         if self.spec.kind not in ACTION_KEYS:
@@ -211,6 +222,9 @@ class TeachWeb(Node):
         self.recent_steps = deque(maxlen=64)
         self.requests = {}               # step → asks for a critique (irldc/critique_request, budget mode)
         self.critiqued = set()
+        self.mode = None                 # irldc/mode as last heard
+        self.listening = None            # whether a learner reads irldc/critique (said to the page when it changes)
+        self.pages = 0                   # pages connected, as last counted
         self.state = None
         self.pi = None
         self.theta = None
@@ -225,6 +239,8 @@ class TeachWeb(Node):
         topics.subscription(self, topics.REWARD, self.on_reward)
         topics.subscription(self, topics.POLICY, self.on_policy)
         topics.subscription(self, topics.DIAGNOSTICS, self.on_diagnostics)
+        topics.subscription(self, topics.LEARNER_EVENTS, self.on_event)
+        self.create_timer(1.0, self.check_learner)
         if self.spec.kind == "arena":
             self.camera = CameraFeed(self)
         self.web.start()
@@ -240,6 +256,10 @@ class TeachWeb(Node):
         out = {"domain": spec.name, "kind": spec.kind, "features": list(self.world.feature_names),
                "actions": [a.replace("_", " ") for a in spec.actions], "modes": list(m.MODES),
                "keys": key_map(spec.kind), "camera": spec.kind == "arena",
+               "refusals": {what: {mode: teaching.refusal_words("wrong_mode", mode=mode, what=what)
+                                   for mode in m.MODES if teaching.mode_refusal(what, mode)}
+                            for what in teaching.ALLOWED},
+               "reaction_ms": 1000 * teaching.REACTION,
                "curve": "normalised score" if self.scorer is not None else "log-likelihood"}
         if self.hw is not None:
             out.update(lanes=list(self.hw.lanes), speeds=list(self.hw.speed_names), window=self.hw.window)
@@ -305,7 +325,24 @@ class TeachWeb(Node):
             self.diag.reject(topics.MODE.name, exc)
             return
         self.diag.set("mode", mode)
+        self.mode = mode
         self.web.send("mode", {"mode": mode})
+
+    def on_event(self, msg):
+        """The learner's word (a window, a verdict, a closed step, an episode's end, a slip), for the page."""
+        e = m.take_learner_event(msg, self.diag, topics.LEARNER_EVENTS.name)
+        if e is None:
+            return
+        if e["event"] == "verdict" and e["input"] == "critique" and e["reason"] != "accepted":
+            self.diag.count(f"critiques refused by the learner {e['reason']}")
+        self.web.send("event", e, keep=False)
+
+    def check_learner(self):
+        """Tell the page whether a learner reads the critiques (none: what it sends goes nowhere)."""
+        listening = self.pub_critique.get_subscription_count() > 0
+        if listening != self.listening:
+            self.listening = listening
+            self.web.send("learner", {"listening": listening})
 
     def on_reward(self, msg):
         try:
@@ -378,6 +415,7 @@ class TeachWeb(Node):
             except queue.Empty:
                 break
             if item[0] == "pages":
+                self.pages_changed()
                 continue
             if item[0] == "refused":
                 self.diag.count("websocket refused")
@@ -391,19 +429,49 @@ class TeachWeb(Node):
                 self.apply(cmd)
             except m.MessageError as exc:
                 self.diag.reject(WS_TOPIC, exc)
-                self.web.send("error", {"text": str(exc)}, keep=False)
+                if exc.reason in teaching.REFUSALS or exc.reason == "request_pending":
+                    self.web.send("refused", {"reason": exc.reason, "words": self.refusal_words(exc)}, keep=False)
+                else:
+                    self.web.send("error", {"text": str(exc)}, keep=False)
         self.diag.set("pages connected", self.web.n_clients)
 
+    def refusal_words(self, exc):
+        if exc.reason == "request_pending":
+            return "the learner has not said yet whether this decision asks: try again in a moment"
+        return teaching.refusal_words(exc.reason, step=getattr(exc, "step", None), mode=self.mode or m.PAUSE,
+                                      what=getattr(exc, "what", "critique"))
+
+    def pages_changed(self):
+        """The last page closed: the robot pauses (nobody is watching it); the page says so when one is back."""
+        pages, self.pages = self.pages, self.web.n_clients
+        if pages > 0 and self.pages == 0 and self.mode in (m.LEARN, m.DEMONSTRATE):
+            self.get_logger().info(f"no page is open: pausing the robot (it was in {self.mode} mode)")
+            self.pub_mode.publish(m.pack_mode(m.PAUSE))
+            self.pub_cmd_vel.publish(Twist())
+            self.diag.count("paused with no page open")
+            self.web.send("notice", {"text": f"paused while no page was open (it was in {self.mode} mode): "
+                                             f"press {'2' if self.mode == m.LEARN else '1'} to go on",
+                                     "scope": "mode"})
+
     def apply(self, cmd):
+        """Publish what the page asked for, or refuse it as its greyed-out button would (in words)."""
+        what = cmd["type"]
+        if what in teaching.ALLOWED:
+            reason = teaching.mode_refusal(what, self.mode or m.PAUSE)
+            publisher = self.pub_critique if what == "critique" else self.pub_action
+            reason = reason or (None if publisher.get_subscription_count() else "no_learner")
+            if reason:
+                raise _refusal(reason, what, f"{WS_TOPIC}: {what} refused in mode {self.mode}: {reason}")
         if cmd["type"] == "critique":
             step = cmd["step"]
             if step == m.LATEST and self.recent_steps:
                 step = self.recent_steps[-1]
-            if step != m.LATEST and step in self.critiqued:
-                raise m.MessageError("duplicate", f"{WS_TOPIC}: step {step} was already critiqued")
+            if step == m.LATEST:
+                raise _refusal("no_decision", "critique", f"{WS_TOPIC}: a critique before any decision")
+            if step in self.critiqued:
+                raise _refusal("duplicate", "critique", f"{WS_TOPIC}: step {step} was already critiqued", step)
             self.pub_critique.publish(m.pack_critique(m.Critique(step, cmd["value"])))
-            if step != m.LATEST:
-                self.critiqued.add(step)
+            self.critiqued.add(step)
             self.diag.count("critiques")
             self.web.send("critiqued", {"step": step, "value": cmd["value"]})
         elif cmd["type"] == "action":
@@ -416,7 +484,8 @@ class TeachWeb(Node):
 
     # ------------------------------------------------------------ exit
     def shutdown(self):
-        """Pause and stop the robot (as teleop_key does), then close the page's connections."""
+        """Pause and stop the robot (as teleop_key does), say the session ended, close the page's connections."""
+        self.web.send("ended", {"results": self.results_dir})
         self.pub_mode.publish(m.pack_mode(m.PAUSE))
         self.pub_cmd_vel.publish(Twist())
         for pub in (self.pub_mode, self.pub_cmd_vel):
@@ -487,6 +556,13 @@ class CameraFeed:
         if ok:
             self.node.web.send_frame(jpeg.tobytes())
             self.node.diag.count("camera frames sent")
+
+
+def _refusal(reason, what, text, step=None):
+    """A :class:`messages.MessageError` the page shows in words (:func:`irldc_core.teaching.refusal_words`)."""
+    exc = m.MessageError(reason, text)
+    exc.what, exc.step = what, step
+    return exc
 
 
 def _float(text):

@@ -5,10 +5,21 @@ bindings as data, reads single keys from a raw (cbreak) terminal, and on exit
 — ``q``, Ctrl-C or SIGTERM — always publishes mode ``pause`` and a zero
 ``cmd_vel`` and restores the terminal. For each ``irldc/decision`` it says in
 words what the robot did (``step 7: cell (2, 3) on grass: up``), so the
-person can answer ``g`` (good) or ``b`` (bad); the critique names that
-decision's step (``-1``, "the latest", before any decision was seen). In
-budget mode (active critiques asked only where they matter, ``irldc/critique_request``)
-the words end in "asking: g good / b bad" or "not asking, acting on".
+person can answer ``g`` (good) or ``b`` (bad) while its window counts down.
+The critique names the decision printed when the key was pressed — or the one
+before it when that one appeared less than a reaction time earlier
+(:func:`irldc_core.teaching.meant_step`): the person was answering what they
+had read. In budget mode (active critiques asked only where they matter,
+``irldc/critique_request``) the words end in "asking: g good / b bad" or "not
+asking, acting on".
+
+A key does exactly what it would do on the web page in that mode: a critique
+outside learn mode, a move outside demonstrate mode, a second answer for one
+decision or any key with no learner listening is not sent, and the terminal
+says why in words (:func:`irldc_core.teaching.refusal_words`). The learner's
+verdict on every critique and move (``irldc/learner_events``: taken, too late,
+busy, …), an episode's end and a move that slipped are printed the same way.
+ROS log lines go to the log file, not to this terminal.
 
 On a highway domain (paper §5.2; ``domain_mode: highway`` on the learner) every
 decision is drawn as the road — :func:`irldc_core.domains.highway_view.render_road`,
@@ -25,6 +36,7 @@ import signal
 import sys
 import termios
 import threading
+import time
 import tty
 
 import rclpy
@@ -34,7 +46,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from irldc_core import load_domain
+from irldc_core import load_domain, teaching
 from irldc_core.domains import arena, gridworld
 from irldc_core.domains.highway import HighwayWorld
 from irldc_core.domains.spec import state_count
@@ -58,6 +70,11 @@ CRITIQUE_KEYS = {"g": (m.GOOD, "good"), "b": (m.BAD, "bad")}
 MODE_KEYS = {"1": m.DEMONSTRATE, "2": m.LEARN, " ": m.PAUSE, "s": m.SATISFIED}
 QUIT_KEYS = ("q", "\x03")
 CLEAR = "\x1b[H\x1b[J"           # cursor home, clear to the end: the road is redrawn in place
+REMEMBERED = 1000               # answers remembered, in steps back (a second answer is not sent)
+MODE_WORDS = {m.DEMONSTRATE: "show the robot your way: the move keys drive it",
+              m.LEARN: "the robot decides; answer g good or b bad for each decision",
+              m.PAUSE: "the robot stands still; 1 demonstrate, 2 learn",
+              m.SATISFIED: "done teaching; q quits and saves"}
 HEADINGS = ("east (+x)", "north (+y)", "west (-x)", "south (-y)")
 
 
@@ -120,6 +137,11 @@ class TeleopKey(Node):
         self.lock = threading.Lock()
         self.write_lock = threading.Lock()
         self.last_decision = None
+        self.shown_at = None             # time.monotonic() when the last decision was printed
+        self.previous_step = None        # the decision printed before it
+        self.answered = {}               # step → value sent (a second answer is not sent)
+        self.window = None               # (step, closes at in time.monotonic()) of the decision counting down
+        self.status = ""                 # the countdown line, redrawn in place on a terminal
         self.mode = None
         self.diag = Diagnostics(self, hardware_id=self.spec.name)
         self.pub_mode = topics.publisher(self, topics.MODE)
@@ -131,11 +153,44 @@ class TeleopKey(Node):
         topics.subscription(self, topics.CRITIQUE_REQUEST, self.on_critique_request)
         topics.subscription(self, topics.STATE, self.on_state)
         topics.subscription(self, topics.MODE, self.on_mode)
+        topics.subscription(self, topics.LEARNER_EVENTS, self.on_event)
+        self.create_timer(0.25, self.count_down)
+
+    def in_place(self):
+        return hasattr(self.out, "isatty") and self.out.isatty()
 
     def say(self, text):
         with self.write_lock:
-            self.out.write(text + "\n")
+            clear = "\r\x1b[K" if self.status and self.in_place() else ""
+            self.out.write(clear + text + "\n" + (self.status if clear else ""))
             self.out.flush()
+
+    def set_status(self, text):
+        """The countdown line, rewritten in place on a terminal (elsewhere not shown)."""
+        with self.write_lock:
+            if text == self.status:
+                return
+            self.status = text
+            if self.in_place():
+                self.out.write("\r\x1b[K" + text)
+                self.out.flush()
+
+    def count_down(self):
+        with self.lock:
+            w = self.window
+        if w is None:
+            return
+        step, closes = w
+        left = closes - time.monotonic()
+        if step in self.answered or self.mode != m.LEARN:
+            self.window = None
+            self.set_status("")
+        elif left <= 0:
+            self.window = None
+            self.set_status("")
+            self.say(f"step {step}: time is up, no answer recorded")
+        else:
+            self.set_status(f"step {step}: {left:.0f} s left to answer (g good / b bad)")
 
     def show_road(self, state, action=None, *, step=None, critique=None, words=""):
         """The highway view: the road, then ``words``, redrawn in place on a terminal."""
@@ -158,8 +213,13 @@ class TeleopKey(Node):
             self.diag.reject(topics.DECISION.name, exc)
             return
         with self.lock:
-            m.new_numbering(self.requests, d.step, None if self.last_decision is None else self.last_decision.step)
-            self.last_decision = d
+            last = None if self.last_decision is None else self.last_decision.step
+            if m.new_numbering(self.requests, d.step, last):
+                self.answered.clear()
+                last = None
+            self.previous_step, self.last_decision, self.shown_at = last, d, time.monotonic()
+            for old in [s for s in self.answered if s < d.step - REMEMBERED]:
+                del self.answered[old]
         words = f"step {d.step}: {self.describe(d.state, d.action)}   {self.asking_words(d.step)}"
         if self.world is not None:
             self.show_road(d.state, d.action, step=d.step, words=words)
@@ -203,7 +263,26 @@ class TeleopKey(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.MODE.name, exc)
             return
-        self.say(f"mode: {self.mode}")
+        self.say(f"mode: {self.mode} — {MODE_WORDS[self.mode]}")
+
+    def on_event(self, msg):
+        """The learner's word: a decision's window (the countdown), a verdict, an episode's end, a slip."""
+        e = m.take_learner_event(msg, self.diag, topics.LEARNER_EVENTS.name)
+        if e is None:
+            return
+        kind = e["event"]
+        if kind == "window":
+            with self.lock:
+                self.window = (e["step"], time.monotonic() + e["window"])
+            self.count_down()
+        elif kind == "verdict":
+            if e["reason"] != "accepted" or e["input"] == "critique":
+                self.say(("  " if e["reason"] == "accepted" else "  refused: ") + e["words"])
+        elif kind == "episode":
+            why = "reached the goal" if e["why"] == "goal" else f"{e['steps']} steps"
+            self.say(f"episode over ({why}): the robot starts again")
+        elif kind == "slip":
+            self.say("  " + e["words"])
 
     # ------------------------------------------------------------ keys
     def handle_key(self, key):
@@ -212,19 +291,31 @@ class TeleopKey(Node):
             return False
         actions = ACTION_KEYS[self.spec.kind]
         if key in actions:
+            refused = teaching.mode_refusal("action", self.mode or m.PAUSE) or self.no_learner(self.pub_action)
+            if refused:
+                return self.refuse(refused, what="action")
             self.pub_action.publish(m.pack_action(actions[key]))
             self.diag.count("demonstrations")
             self.say(f"demonstrate: {self.spec.actions[actions[key]].replace('_', ' ')}")
         elif key in CRITIQUE_KEYS:
             value, word = CRITIQUE_KEYS[key]
+            now = time.monotonic()
             with self.lock:
-                d = self.last_decision
-            step = d.step if d is not None else m.LATEST
-            if d is not None and m.decision_asks(self.requests, d.step) is not True:
+                d, shown_at, previous = self.last_decision, self.shown_at, self.previous_step
+            refused = teaching.mode_refusal("critique", self.mode or m.PAUSE) or self.no_learner(self.pub_critique)
+            if refused:
+                return self.refuse(refused, what="critique")
+            if d is None:
+                return self.refuse("no_decision")
+            step = teaching.meant_step(d.step, now - shown_at, previous)
+            if step in self.answered:
+                return self.refuse("duplicate", step=step)
+            if m.decision_asks(self.requests, step) is not True:
                 # budget mode: the learner would refuse it (not_requested), or its request is not here yet
                 self.diag.count("critiques held back (not asking)")
-                self.say(f"step {d.step}: {self.asking_words(d.step)}; critique not sent")
+                self.say(f"step {step}: {self.asking_words(step)}; critique not sent")
                 return True
+            self.answered[step] = value
             self.pub_critique.publish(m.pack_critique(m.Critique(step, value)))
             self.diag.count("critiques")
             if self.world is not None and d is not None:
@@ -235,6 +326,16 @@ class TeleopKey(Node):
         elif key in MODE_KEYS:
             self.pub_mode.publish(m.pack_mode(MODE_KEYS[key]))
             self.say(f"set mode {MODE_KEYS[key]}")
+        return True
+
+    def no_learner(self, publisher):
+        """``"no_learner"`` when nobody reads what ``publisher`` would send."""
+        return None if publisher.get_subscription_count() else "no_learner"
+
+    def refuse(self, reason, *, what="critique", step=None):
+        """Say in words why a key sent nothing; True (go on reading keys)."""
+        self.diag.count(f"keys refused {reason}")
+        self.say("  not sent: " + teaching.refusal_words(reason, step=step, mode=self.mode or m.PAUSE, what=what))
         return True
 
     def stop_robot(self):
@@ -263,7 +364,9 @@ def main(args=None):
     if not os.isatty(fd):
         print("teleop_key: needs an interactive terminal (stdin is not a tty)", file=sys.stderr)
         return 2
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    # ROS log lines go to the log file: this terminal is the person's (refusals are said in words)
+    rclpy.init(args=list(sys.argv if args is None else args) + ["--ros-args", "--disable-stdout-logs"],
+               signal_handler_options=SignalHandlerOptions.NO)
     previous = signal.signal(signal.SIGTERM, raise_stop)
     node = build_node(TeleopKey, "teleop_key")
     if node is None:

@@ -68,6 +68,13 @@ CRITIQUE_REQUEST = Topic("irldc/critique_request", Int32MultiArray, RELIABLE_10)
 # in the layout of irldc/experience, read by the estimator only. Not in ALL (not recorded): irldc/experience
 # already carries every record once, in order.
 EXPERIENCE_AGAIN = Topic("irldc/experience_again", Int32MultiArray, KEEP_ALL)
+# Addition to the contract (README, "A person's timing"): the learner's word to its teachers, JSON: each
+# decision's critique window, the verdict on every critique and teacher action (taken, or refused with a
+# reason and words for the person), a decision's record closed, an episode's end, a move that slipped.
+# Not in ALL (not recorded): the experience stream holds what was taken.
+LEARNER_EVENTS = Topic("irldc/learner_events", String, QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE))
 REWARD_MAP = Topic("irldc/reward_map", MarkerArray, LATCHED)
 SESSION = Topic("irldc/session", String, LATCHED)
 

@@ -6,7 +6,12 @@ const teach = window.teach = {
   config: null, mode: null, state: null, decision: null, estimate: null, progress: null, pose: null,
   connected: false, frames: 0, frameTimes: [], frameSize: null, mapDraws: 0, errors: [], clicks: [],
   critiqued: {}, requests: {}, budget: false, ws: null,
+  shownAt: 0, window: null, notice: null, notices: [], listening: null, ended: null, events: [],
 };
+// teach.shownAt: performance.now() when the shown decision appeared (an answer names it, or the one
+// before when it appeared less than a reaction time earlier: teach_web applies irldc_core.teaching);
+// teach.window: {step, closes} of the decision counting down (the learner's irldc/learner_events);
+// teach.notice: the word shown to the person {text, scope, step, at}; it clears when it no longer applies.
 // teach.requests: the shown decision's step → whether it asks for a critique (budget mode). No entry:
 // without budget mode (teach.budget false) it asks; in budget mode its request has not arrived yet,
 // and it waits (irldc_ros.messages.decision_asks).
@@ -33,7 +38,7 @@ function connect() {
   ws.binaryType = "blob";
   teach.ws = ws;
   ws.onopen = () => { teach.connected = true; link(true); };
-  ws.onclose = () => { teach.connected = false; link(false); setTimeout(connect, 1000); };
+  ws.onclose = () => { teach.connected = false; link(false); setTimeout(connect, teach.ended ? 5000 : 1000); };
   ws.onmessage = (event) => {
     if (typeof event.data === "string") receive(JSON.parse(event.data));
     else frame(event.data);
@@ -43,7 +48,9 @@ function connect() {
 function link(up) {
   const el = $("link");
   el.className = "link " + (up ? "up" : "down");
-  el.textContent = up ? "connected" : "not connected (retrying)";
+  el.textContent = up ? (teach.listening === false ? "connected — no learner is listening" : "connected")
+                 : teach.ended ? "session ended" + (teach.ended.results ? ` — results in ${teach.ended.results}` : "")
+                 : "not connected (retrying)";
 }
 
 function send(obj) {
@@ -53,12 +60,18 @@ function send(obj) {
 function receive(msg) {
   switch (msg.type) {
     case "config": setup(msg); break;
-    case "mode": teach.mode = msg.mode; showMode(); break;
-    case "state": teach.state = msg; drawWorld(); drawMap(false); showWhere(); break;
+    case "mode": teach.mode = msg.mode; clearNotice("mode"); showMode(); break;
+    case "state": teach.state = msg; clearNotice("action"); drawWorld(); drawMap(false); showWhere(); break;
     case "decision": decided(msg); showDecision(); drawWorld(); break;
     case "request": requested(msg); break;
-    case "critiqued": teach.critiqued[msg.step] = msg.value; showDecision(); break;
-    case "demonstrated": $("error").textContent = ""; break;
+    case "critiqued": critiqued(msg); break;
+    case "demonstrated": $("error").textContent = ""; clearNotice("action"); break;
+    case "refused": notify(msg.words, msg.reason === "wrong_mode" ? "mode" : "decision"); break;
+    case "notice": notify(msg.text, msg.scope || "decision"); break;
+    case "event": learnerEvent(msg); break;
+    case "learner": teach.listening = msg.listening; link(teach.connected); showDecision(); break;
+    case "ended": teach.ended = msg; notify("session ended" + (msg.results ? ` — results in ${msg.results}` : ""),
+                                           "ended"); break;
     case "estimate": teach.estimate = msg; drawMap(true); break;
     case "progress": teach.progress = msg; drawCurve(); break;
     case "pose": teach.pose = msg; showWhere(); break;
@@ -99,13 +112,14 @@ function setup(config) {
     const kbd = document.createElement("kbd");
     kbd.textContent = (keysOf[a] || []).join(" ");
     b.append(kbd);
-    b.onclick = () => send({type: "action", action: a});
+    b.onclick = () => demonstrate(a);
     actions.append(b);
   });
   $("hint").textContent = "In demonstrate mode the buttons or keys move the robot; in learn mode say " +
                           "Good (g) or Bad (b) about each decision (in budget mode, each one that asks).";
   $("good").onclick = (e) => critique("good", e);
   $("bad").onclick = (e) => critique("bad", e);
+  setInterval(countDown, 200);
   if (config.camera) {
     $("world-title").textContent = "Overhead camera";
   } else if (config.kind === "highway") {
@@ -126,7 +140,11 @@ const ARROWS = {ArrowUp: "↑", ArrowDown: "↓", ArrowLeft: "←", ArrowRight: 
 // the page holds only the shown decision's answer, and a request that comes after its decision.
 function decided(msg) {
   if (teach.decision && msg.step < teach.decision.step) teach.critiqued = {};   // the learner restarted
+  teach.previous = teach.decision && msg.step > teach.decision.step ? teach.decision.step : undefined;
   teach.decision = msg;
+  teach.shownAt = performance.now();
+  if (teach.notice && teach.notice.scope === "decision" && teach.notice.step !== undefined &&
+      teach.notice.step < msg.step - 1) clearNotice("decision");
   teach.budget = msg.budget;
   teach.requests = msg.asking === null || msg.asking === undefined ? {} : {[msg.step]: msg.asking};
 }
@@ -144,12 +162,36 @@ function asks(step) {
   return said === true || (said === undefined && !teach.budget);
 }
 
+// why an input does nothing now, in words (the same words teach_web and the learner use), or null
+function refusal(type) {
+  const words = teach.config.refusals[type] || {};
+  const mode = teach.mode || "pause";
+  if (words[mode]) return words[mode];
+  if (teach.listening === false) return "no learner is listening: nothing was sent";
+  if (type !== "critique") return null;
+  const d = teach.decision;
+  if (!d) return "no decision to critique yet";
+  if (!asks(d.step)) return `step ${d.step} did not ask for a critique (acting on)`;
+  return null;
+}
+
 function critique(word, event) {
   const d = teach.decision;
-  // a decision that did not ask (budget mode) takes no critique: the learner would refuse it
-  if (!d || teach.critiqued[d.step] !== undefined || !asks(d.step)) return;
-  teach.clicks.push({step: d.step, value: word, t: performance.timeOrigin + event.timeStamp});
-  send({type: "critique", value: word, step: d.step});
+  const t = event.timeStamp || performance.now();          // when the answer began (click or key down)
+  const why = refusal("critique");
+  if (why) { notify(why, "mode"); return; }
+  const shown = t - teach.shownAt;
+  // the step the person was answering: this decision, or the one before if it had only just appeared
+  const meant = shown < teach.config.reaction_ms && teach.previous !== undefined ? teach.previous : d.step;
+  if (teach.critiqued[meant] !== undefined) { notify(`step ${meant} already has your answer`, "decision", meant); return; }
+  teach.clicks.push({step: d.step, meant, value: word, t: performance.timeOrigin + t, shown_ms: shown});
+  send({type: "critique", value: word, step: d.step, shown_ms: Math.max(0, shown)});
+}
+
+function demonstrate(action) {
+  const why = refusal("action");
+  if (why) { notify(why, "mode"); return; }
+  send({type: "action", action});
 }
 
 document.addEventListener("keydown", (event) => {
@@ -157,14 +199,84 @@ document.addEventListener("keydown", (event) => {
   const k = teach.config.keys[event.key];
   if (!k) return;
   event.preventDefault();
+  if (event.repeat) return;                    // a held key is one press
   if (k.type === "critique") critique(k.value, event);
-  else if (k.type === "action") send({type: "action", action: k.action});
+  else if (k.type === "action") demonstrate(k.action);
   else if (k.type === "mode") send({type: "mode", mode: k.mode});
 });
 
+function critiqued(msg) {
+  teach.critiqued[msg.step] = msg.value;
+  const d = teach.decision;
+  if (d && msg.step !== d.step) notify(`your ${msg.value > 0 ? "good" : "bad"} went to step ${msg.step}, ` +
+                                        "the decision you were answering", "decision", msg.step);
+  showDecision();
+}
+
+// the learner's word: a decision's window, its verdict on an answer or a move, an episode's end, a slip
+function learnerEvent(e) {
+  teach.events.push(e);
+  if (teach.events.length > 200) teach.events.shift();
+  if (e.event === "window") {
+    teach.window = {step: e.step, closes: performance.now() + 1000 * e.window};
+    countDown();
+  } else if (e.event === "verdict") {
+    if (e.reason !== "accepted") notify(e.words, e.input === "action" ? "action" : "decision", e.step);
+    else if (e.input === "critique") { teach.critiqued[e.step] = e.value; teach.taken = e.step; showDecision(); }
+  } else if (e.event === "episode") {
+    notify(e.why === "goal" ? "episode over: the robot reached the goal and starts again"
+                            : `episode over after ${e.steps} steps: the robot starts again`, "decision", e.step);
+  } else if (e.event === "slip") {
+    notify(e.words, "decision", e.step);
+  }
+}
+
+function countDown() {
+  const w = teach.window, el = $("countdown");
+  if (!el) return;
+  const d = teach.decision;
+  if (!w || !d || w.step !== d.step || teach.mode !== "learn") { el.textContent = ""; el.className = ""; return; }
+  const left = (w.closes - performance.now()) / 1000;
+  if (teach.critiqued[w.step] !== undefined) { el.textContent = ""; el.className = ""; }
+  else if (left > 0) { el.textContent = `${Math.ceil(left)} s left to answer step ${w.step}`; el.className = left < 1.5 ? "soon" : ""; }
+  else { el.textContent = `time is up for step ${w.step}`; el.className = "over"; }
+}
+
+// one word at a time, where the person looks (under the buttons); scope says when it stops applying:
+// "mode" at the next mode change, "action" when the robot's state or a move comes, "decision" two
+// decisions on (or 8 s), "ended" never
+function notify(text, scope, step) {
+  teach.notice = {text, scope, step: step === undefined && teach.decision ? teach.decision.step : step,
+                  at: performance.now()};
+  teach.notices.push(text);
+  $("notice").textContent = text;
+  $("notice").className = "notice " + scope;
+}
+
+function clearNotice(scope) {
+  const n = teach.notice;
+  if (!n || (scope && n.scope !== scope) || n.scope === "ended") return;
+  teach.notice = null;
+  $("notice").textContent = "";
+}
+setInterval(() => {
+  const n = teach.notice;
+  if (n && n.scope !== "ended" && performance.now() - n.at > 8000) clearNotice();
+}, 500);
+
+// what to do next, for the mode the robot is in
+const NEXT = {
+  null: "Press 1 (demonstrate) to show the robot your way, or 2 (learn) to let it try and judge it.",
+  pause: "Paused. Press 1 (demonstrate) to show the robot your way, or 2 (learn) to let it try and judge it.",
+  demonstrate: "Demonstrate: move the robot with the buttons, the arrow keys or i , j l k. Press 2 (learn) when done.",
+  learn: "Learn: say Good (g) or Bad (b) about each decision before its countdown ends.",
+  satisfied: "You said you are satisfied: the session saves its results. Press 2 to teach on.",
+};
+
 function showMode() {
   for (const b of document.querySelectorAll("#modes button")) b.classList.toggle("on", b.dataset.mode === teach.mode);
-  for (const b of document.querySelectorAll("button.action")) b.disabled = teach.mode !== "demonstrate";
+  for (const b of document.querySelectorAll("button.action")) b.disabled = refusal("action") !== null;
+  $("next").textContent = NEXT[teach.mode] || NEXT.null;
   showDecision();
 }
 
@@ -179,11 +291,12 @@ function showDecision() {
   asking.className = "asking" + (said === true ? " yes" : said === false ? " no" : teach.budget ? " no" : "");
   asking.textContent = said === true ? "asking: Good / Bad" : said === false ? "not asking — acting on"
                      : teach.budget ? "waiting for the learner: asking or not" : "";
-  const open = given === undefined && teach.mode === "learn" && asks(d.step);
+  const open = given === undefined && refusal("critique") === null;
   $("good").disabled = !open;
   $("bad").disabled = !open;
   verdict.className = given === 1 ? "good" : given === -1 ? "bad" : "";
-  verdict.textContent = given === 1 ? "you said: good" : given === -1 ? "you said: bad" : "";
+  const taken = teach.taken === d.step ? " (taken)" : "";
+  verdict.textContent = given === 1 ? "you said: good" + taken : given === -1 ? "you said: bad" + taken : "";
 }
 
 function showWhere() {
