@@ -84,9 +84,11 @@ def judge(policy, decision):
 
 
 def answer(page, policy, last_step, timeout=30):
-    """Wait for a decision after ``last_step`` and click its verdict; its step, or None on timeout."""
+    """Wait for a decision after ``last_step``, read it for a reaction time (an answer sooner is meant for
+    the one before: irldc_core.teaching.meant_step) and click its verdict; its step, or None on timeout."""
     try:
-        wait(page, f"teach.decision && teach.decision.step > {last_step} && teach.mode === 'learn'", timeout)
+        wait(page, f"teach.decision && teach.decision.step > {last_step} && teach.mode === 'learn' && "
+                   "performance.now() - teach.shownAt >= teach.config.reaction_ms", timeout)
     except Exception:                    # playwright's TimeoutError: no new decision came
         return None
     d = page.evaluate("teach.decision")

@@ -129,6 +129,11 @@ def test_sigterm_also_restores_the_terminal_and_pauses(probe):
         term.wait_for_text("quit")
         assert termios.tcgetattr(term.slave) != before        # raw (cbreak) while it runs
         probe.wait_heard_from("/teleop_key")     # its mode publisher matches the probe: the pause arrives
+        term.press("1")                          # nobody reads irldc/teacher_action: a move is not sent, in words
+        term.wait_for_text("mode: demonstrate")
+        term.press("i")
+        term.wait_for_text("not sent: no learner is listening: nothing was sent")
+        assert "[WARN]" not in term.plain and "[INFO]" not in term.plain     # no raw ROS log lines here
         proc.terminate()
         assert proc.wait(timeout=30) == 0
     finally:

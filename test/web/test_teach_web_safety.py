@@ -83,7 +83,9 @@ def test_garbage_over_the_websocket_is_rejected_counted_and_the_node_runs_on(nod
     values = web_diag(probe)
     for reason, count in expected.items():
         assert values.get(f"rejected websocket {reason}") == str(count), reason
-    page.wait_for_function(f"teach.errors.length === {sum(expected.values())}", timeout=30_000)
+    # the page shows each: a critique of a step never decided in a person's words, the rest as errors
+    page.wait_for_function(f"teach.errors.length === {sum(expected.values()) - 1}", timeout=30_000)
+    assert "step 12345 is not a decision waiting for a critique" in page.evaluate("teach.notices")
 
     # still alive, same connection: a good message is published
     assert web.poll() is None and page.evaluate("teach.connected")

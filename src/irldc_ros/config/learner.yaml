@@ -7,6 +7,7 @@
     exploration: probabilistic     # probabilistic | greedy | random (ALGORITHM.md §6)
     critique_window: 2.0           # seconds to wait for a critique after each decision
     advance_on_critique: true      # end the window as soon as the critique arrives
+    critique_grace: 1.0            # seconds after the window that a critique naming its step is still taken
     step_period: 0.5               # minimum seconds between two decisions
     policy_timeout: 5.0            # seconds to wait for a fresh policy on entering learn mode (or after a batch)
     sync_batch: 0                  # wait for the estimator's policy after every this many own steps; 0: never

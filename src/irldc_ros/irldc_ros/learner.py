@@ -641,6 +641,8 @@ class Learner(Node):
     def shutdown(self):
         self.body.stop()
         self.pub_cmd_vel.publish(Twist())
+        self.windows.close_all(self.now())     # decisions done but in their grace: their records go now
+        self.release()
 
 
 def main(args=None):

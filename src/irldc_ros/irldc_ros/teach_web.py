@@ -429,10 +429,10 @@ class TeachWeb(Node):
                 self.apply(cmd)
             except m.MessageError as exc:
                 self.diag.reject(WS_TOPIC, exc)
-                if exc.reason in teaching.REFUSALS or exc.reason == "request_pending":
-                    self.web.send("refused", {"reason": exc.reason, "words": self.refusal_words(exc)}, keep=False)
+                if exc.reason in teaching.REFUSALS or exc.reason == "request_pending":     # to the page that sent it
+                    self.web.send_to(client, "refused", {"reason": exc.reason, "words": self.refusal_words(exc)})
                 else:
-                    self.web.send("error", {"text": str(exc)}, keep=False)
+                    self.web.send_to(client, "error", {"text": str(exc)})
         self.diag.set("pages connected", self.web.n_clients)
 
     def refusal_words(self, exc):

@@ -192,6 +192,12 @@ class WebServer:
         if self.loop is not None:
             self.loop.add_callback(self._send_all, text)
 
+    def send_to(self, client, kind, payload):
+        """Send one JSON message to the page ``client`` only (the answer to what it sent)."""
+        text = json.dumps(dict(payload, type=kind), separators=(",", ":"))
+        if self.loop is not None:
+            self.loop.add_callback(self._send_one, client, text)
+
     def send_frame(self, jpeg: bytes):
         if self.loop is not None:
             self.loop.add_callback(self._frame_all, jpeg)
@@ -202,12 +208,16 @@ class WebServer:
             self.thread.join(timeout=3.0)
 
     # ---- loop thread
-    def _send_all(self, text):
-        for client in list(self.clients):
+    def _send_all(self, text, clients=None):
+        for client in list(self.clients if clients is None else clients):
             try:
                 client.write_message(text).add_done_callback(_retrieve)
             except Exception:          # tornado.websocket.WebSocketClosedError: it is going away
                 self.clients.discard(client)
+
+    def _send_one(self, client, text):
+        if client in self.clients:
+            self._send_all(text, (client,))
 
     def _frame_all(self, jpeg):
         for client in list(self.clients):

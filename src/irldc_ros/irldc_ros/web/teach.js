@@ -65,7 +65,7 @@ function receive(msg) {
     case "decision": decided(msg); showDecision(); drawWorld(); break;
     case "request": requested(msg); break;
     case "critiqued": critiqued(msg); break;
-    case "demonstrated": $("error").textContent = ""; clearNotice("action"); break;
+    case "demonstrated": clearNotice("action"); break;
     case "refused": notify(msg.words, msg.reason === "wrong_mode" ? "mode" : "decision"); break;
     case "notice": notify(msg.text, msg.scope || "decision"); break;
     case "event": learnerEvent(msg); break;
@@ -75,7 +75,7 @@ function receive(msg) {
     case "estimate": teach.estimate = msg; drawMap(true); break;
     case "progress": teach.progress = msg; drawCurve(); break;
     case "pose": teach.pose = msg; showWhere(); break;
-    case "error": teach.errors.push(msg.text); $("error").textContent = msg.text; break;
+    case "error": teach.errors.push(msg.text); notify(msg.text, "decision"); break;
   }
 }
 
