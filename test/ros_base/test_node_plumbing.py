@@ -1,5 +1,7 @@
 """The node plumbing every node shares (irldc_ros_base): rejection counts, parameters, the node main's error rule."""
 
+import time
+
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -145,3 +147,16 @@ def test_a_stop_signal_that_surfaces_as_another_error_is_still_a_clean_stop(ros_
     assert run.returncode == status, run.stderr
     assert ("a bug in a callback" in run.stderr) == (case == "bug")
     assert "Traceback" not in run.stderr
+
+
+def test_a_flood_of_rejections_is_counted_whole_but_warned_about_once_a_second(node, capfd):
+    diag = Diagnostics(node, period=3600.0)
+    for i in range(1000):
+        diag.reject("irldc/critique", _Problem(f"irldc/critique: value {i} is not +1 or -1"))
+    diag.reject("cmd_vel", "cmd_vel: NaN", "not_finite")        # another topic and reason: its own warning
+    assert diag.values["rejected total"] == 1001 and diag.values["rejected irldc/critique bad_value"] == 1000
+    err = capfd.readouterr().err
+    assert err.count("rejected (bad_value)") == 1 and err.count("rejected (not_finite)") == 1, err[-500:]
+    time.sleep(1.05)
+    diag.reject("irldc/critique", _Problem("irldc/critique: value 5 is not +1 or -1"))
+    assert "(999 more like it not logged)" in capfd.readouterr().err

@@ -111,6 +111,8 @@ def test_a_non_local_host_needs_the_token_the_printed_url_carries(nodes, probe, 
                           30, "the URL with its token in the log")
     token = line.split("?token=")[1].strip()
     assert len(token) >= 16
+    # the token is printed for the person once, never logged (the log and /rosout are the domain's to read)
+    assert [x for x in nodes.log(web).splitlines() if token in x] == [line]
     base = f"http://127.0.0.1:{port}/"
     assert fetch(base) == 403
     assert fetch(base + "?token=wrong") == 403

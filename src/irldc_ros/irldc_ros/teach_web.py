@@ -191,6 +191,8 @@ class TeachWeb(Node):
         self.max_message_bytes = declare(self, "max_message_bytes", 4096,
                                          "longest websocket message accepted from the page", lo=64, hi=1 << 20,
                                          read_only=True)
+        idle_timeout = declare(self, "idle_timeout", 10.0, "seconds a connection may stay idle (headers, body, an "
+                               "unanswered websocket ping) before it is closed", lo=1.0, hi=3600.0, read_only=True)
         self.results_dir = declare(self, "results_dir", "", "where the session writes its results (irldc-session "
                                    "sets it): the page says so when the session ends", read_only=True)
         self.world = load_world(domain_file)
@@ -218,7 +220,7 @@ class TeachWeb(Node):
         self.inbound = queue.SimpleQueue()
         self.guard = self.create_guard_condition(self.on_inbound)
         self.web = WebServer(host=host, port=port, token=token, inbound=self.inbound, wake=self.guard.trigger,
-                             max_message_bytes=self.max_message_bytes)
+                             max_message_bytes=self.max_message_bytes, idle_timeout=idle_timeout)
         self.recent_steps = deque(maxlen=64)
         self.requests = {}               # step → asks for a critique (irldc/critique_request, budget mode)
         self.critiqued = set()
@@ -247,7 +249,9 @@ class TeachWeb(Node):
         self.diag.set("url", self.web.url)
         self.diag.set("token required", bool(token))
         shown = self.web.url + (f"?token={token}" if token else "")
-        self.get_logger().info(f"teaching page on {shown}")
+        # the token goes to this terminal only: the log and /rosout are readable by anyone on the domain
+        self.get_logger().info(f"teaching page on {self.web.url}" + (" (the token is in the URL printed on the "
+                                                                      "terminal)" if token else ""))
         print(f"teach_web: open {shown}", flush=True)
         self.diag.publish()            # where the page is, at once (tools and tests look here)
 
@@ -417,6 +421,9 @@ class TeachWeb(Node):
             if item[0] == "pages":
                 self.pages_changed()
                 continue
+            if item[0] == "dropped":
+                self.flooded(*item[1:])
+                continue
             if item[0] == "refused":
                 self.diag.count("websocket refused")
                 self.diag.count(f"websocket refused {item[1]}")
@@ -434,6 +441,15 @@ class TeachWeb(Node):
                 else:
                     self.web.send_to(client, "error", {"text": str(exc)})
         self.diag.set("pages connected", self.web.n_clients)
+
+    def flooded(self, dropped, refused):
+        """The web server's once-a-second report: messages over a connection's rate, connections refused."""
+        if dropped:
+            self.diag.count("websocket dropped (rate limit)", dropped)
+        if refused:
+            self.diag.count("connections refused (too many, or no file descriptors)", refused)
+        self.get_logger().warning(f"{dropped} websocket message(s) over the rate limit dropped, {refused} "
+                                  "connection(s) refused in the last second", throttle_duration_sec=10.0)
 
     def refusal_words(self, exc):
         if exc.reason == "request_pending":

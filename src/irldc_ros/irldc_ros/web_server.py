@@ -6,21 +6,37 @@ and :meth:`send_frame` (``IOLoop.add_callback``), and what arrives from a page
 is put, with the refusals, on the ``inbound`` queue followed by ``wake()``
 (the node's guard condition), so nothing here publishes or counts.
 
-The checks: a page or websocket without the right ``token`` (when there is
-one) gets 403; a websocket whose ``Origin`` is not the page's own is refused
-(tornado's ``check_origin``); bound to a loopback address without a token, a
-``Host`` that is not a loopback name is refused too (DNS rebinding). Camera
-frames go out the latest only: while a page is still receiving one frame the
-next replaces any waiting one, so a slow page skips frames instead of queueing.
+The checks, on every handler and on the websocket before its upgrade: a page
+or websocket without the right ``token`` (when there is one) gets 403; bound to
+a loopback address without a token, a ``Host`` that is not a loopback name is
+refused (DNS rebinding: a rebound page is same-origin to the browser, so only
+the Host tells it apart); a websocket whose ``Origin`` is not the page's own is
+refused. Tornado's own cross-origin check is not relied on: it accepts an
+Origin equal to the Host without asking ``check_origin``.
+
+Under load: each connection may send :data:`RATE` messages a second (a burst of
+:data:`BURST`); more are dropped in the loop thread before they are queued, counted
+and reported once a second (``("dropped", n)`` on ``inbound``), and a connection
+that keeps flooding is closed (1008), so one page cannot delay another's click.
+At most :data:`MAX_CONNECTIONS` connections are open at once (more are closed on
+accept); a connection idle for ``idle_timeout`` seconds (headers, body, or a
+websocket that stops answering pings) is closed; running out of file descriptors
+(EMFILE) pauses accepting for a second with one warning, instead of a traceback
+per attempt. Camera frames go out the latest only: while a page is still
+receiving one frame the next replaces any waiting one, so a slow page skips
+frames instead of queueing.
 """
 
 from __future__ import annotations
 
 import asyncio
+import errno
 import hmac
 import ipaddress
 import json
+import logging
 import threading
+import time
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -28,6 +44,11 @@ from irldc_ros_base.params import ParameterError
 
 WEB_DIR = Path(__file__).resolve().parent / "web"
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "[::1]", "::1")
+RATE = 20.0                 # messages a second one connection may send (a person clicks a few a second)
+BURST = 40.0                # ... in a burst
+FLOOD_CLOSE = 200           # messages dropped from one connection within a second: it is cut off (1008)
+MAX_CONNECTIONS = 64        # open connections (pages, websockets, anything) at once
+log = logging.getLogger("irldc_ros.teach_web")
 
 
 def page_url(host, port):
@@ -50,10 +71,14 @@ def is_loopback(host):
 class WebServer:
     """The HTTP server and the websocket clients; every method but the thread-safe ones runs on its loop."""
 
-    def __init__(self, *, host, port, token, inbound, wake, max_message_bytes):
+    def __init__(self, *, host, port, token, inbound, wake, max_message_bytes, idle_timeout=10.0):
         import tornado.netutil
         self.host, self.token, self.inbound, self.wake = host, token, inbound, wake
         self.max_message_bytes = max_message_bytes
+        self.idle_timeout = idle_timeout
+        self.dropped = 0               # messages dropped by the rate limit since the last report (loop thread)
+        self.refused_connections = 0   # connections closed on accept (too many open, or no descriptors)
+        self.accept_paused_until = 0.0
         self.check_host = is_loopback(host) and not token
         self.clients = set()
         self.n_clients = 0
@@ -99,6 +124,7 @@ class WebServer:
             def set_default_headers(self):
                 self.set_header("Cache-Control", "no-store")
                 self.set_header("X-Frame-Options", "DENY")
+                self.set_header("Referrer-Policy", "no-referrer")     # the token in the URL never leaves
                 self.set_header("Content-Security-Policy",
                                 "default-src 'self'; img-src 'self' blob: data:; connect-src 'self' ws: wss:; "
                                 "style-src 'self'; script-src 'self'; frame-ancestors 'none'")
@@ -122,17 +148,28 @@ class WebServer:
                 return ok
 
             def get(self, *args, **kwargs):
+                # every check before the upgrade: tornado's cross-origin check alone lets a rebound page in
+                reason = None
                 if not server_self.token_ok(self.get_query_argument("token", "")):
-                    server_self.inbound.put(("refused", "token"))
+                    reason = "token"
+                elif server_self.check_host and not server_self.host_ok(self.request.host):
+                    reason = "host"
+                elif "Origin" in self.request.headers:
+                    ok, why = server_self.origin_ok(self.request.headers["Origin"], self.request.host)
+                    reason = None if ok else why
+                if reason is not None:
+                    server_self.inbound.put(("refused", reason))
                     server_self.wake()
                     self.set_status(403)
-                    self.finish("403: token\n")
+                    self.finish(f"403: {reason}\n")
                     return None
                 return super().get(*args, **kwargs)
 
             def open(self):
                 self.set_nodelay(True)
                 self.frame_busy, self.frame_next = False, None
+                self.credit, self.credit_at = BURST, time.monotonic()
+                self.flood, self.flood_since = 0, time.monotonic()     # messages dropped in this second
                 server_self.clients.add(self)
                 server_self.n_clients = len(server_self.clients)
                 server_self.inbound.put(("pages",))
@@ -143,8 +180,27 @@ class WebServer:
                     self.write_message(text).add_done_callback(_retrieve)
 
             def on_message(self, message):
+                now = time.monotonic()
+                self.credit = min(BURST, self.credit + (now - self.credit_at) * RATE)
+                self.credit_at = now
+                if self.credit < 1.0:          # over its rate: dropped here, counted once a second
+                    server_self.dropped += 1
+                    if now - self.flood_since >= 1.0:
+                        self.flood, self.flood_since = 0, now
+                    self.flood += 1
+                    if self.flood >= FLOOD_CLOSE:
+                        self.cut_off()
+                    return
+                self.credit -= 1.0
                 server_self.inbound.put(("message", self, message))
                 server_self.wake()
+
+            def cut_off(self):
+                """A flooding connection: say why (1008), then drop it at once, unread (no closing handshake)."""
+                conn = self.ws_connection
+                self.close(1008, "too many messages")
+                if conn is not None and conn.stream is not None:
+                    conn.stream.close()
 
             def on_close(self):
                 server_self.clients.discard(self)
@@ -152,19 +208,68 @@ class WebServer:
                 server_self.inbound.put(("pages",))
                 server_self.wake()
 
+        class Server(tornado.httpserver.HTTPServer):
+            def handle_stream(self, stream, address):
+                if len(self._connections) >= MAX_CONNECTIONS:      # tornado's set of open HTTP connections
+                    server_self.refused_connections += 1
+                    stream.close()
+                    return None
+                return super().handle_stream(stream, address)
+
+        ping = min(10.0, self.idle_timeout)
         app = tornado.web.Application(
             [(r"/", Page), (r"/(teach\.js|teach\.css)", Page), (r"/ws", Socket), (r"/favicon\.ico", NoIcon)],
-            websocket_max_message_size=64 * self.max_message_bytes, websocket_ping_interval=10)
-        self.http = tornado.httpserver.HTTPServer(app)
-        self.http.add_sockets(self.sockets)
+            websocket_max_message_size=64 * self.max_message_bytes, websocket_ping_interval=ping,
+            websocket_ping_timeout=max(ping, self.idle_timeout))
+        self.http = Server(app, idle_connection_timeout=self.idle_timeout, body_timeout=self.idle_timeout,
+                           max_header_size=16384, max_body_size=65536)
         self.loop = tornado.ioloop.IOLoop.current()
+        for sock in self.sockets:
+            sock.setblocking(False)
+            self.loop.add_handler(sock, self._accept, tornado.ioloop.IOLoop.READ)
+        reporter = tornado.ioloop.PeriodicCallback(self._report, 1000)
+        reporter.start()
         self.stopping = asyncio.Event()
         self.started.set()
         await self.stopping.wait()
         self.http.stop()
+        for sock in self.sockets:
+            try:
+                self.loop.remove_handler(sock)
+            except (KeyError, ValueError):       # paused after an EMFILE
+                pass
+            sock.close()
         for client in list(self.clients):
             client.close(1001, "teach_web stopped")
         await asyncio.sleep(0.05)
+
+    # ---- accepting (loop thread)
+    def _accept(self, sock, events):
+        """Accept what is waiting (tornado's own accept loop logs a traceback per EMFILE, in a busy loop)."""
+        for _ in range(128):
+            try:
+                conn, address = sock.accept()
+            except (BlockingIOError, InterruptedError, ConnectionAbortedError):
+                return
+            except OSError as exc:
+                if exc.errno not in (errno.EMFILE, errno.ENFILE, errno.ENOBUFS, errno.ENOMEM):
+                    raise
+                # out of descriptors: stop accepting for a second, one warning (the report says how often)
+                self.refused_connections += 1
+                self.loop.remove_handler(sock)
+                self.loop.call_later(1.0, self.loop.add_handler, sock, self._accept, self.loop.READ)
+                if time.monotonic() >= self.accept_paused_until:
+                    log.warning("teach_web: out of file descriptors (%s); not accepting for a second", exc.strerror)
+                    self.accept_paused_until = time.monotonic() + 1.0
+                return
+            self.http._handle_connection(conn, address)     # TCPServer's per-connection entry (tornado 6.6)
+
+    def _report(self):
+        """Once a second: the messages dropped by the rate limit and the connections refused, as counts."""
+        if self.dropped or self.refused_connections:
+            self.inbound.put(("dropped", self.dropped, self.refused_connections))
+            self.dropped = self.refused_connections = 0
+            self.wake()
 
     # ---- checks (loop thread)
     def token_ok(self, given):

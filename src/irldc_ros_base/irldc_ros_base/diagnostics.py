@@ -11,10 +11,16 @@ scheme of every node: ``rejected total``, ``rejected <topic>`` and
 ``irldc_ros.messages.MessageError``, or the one given). The level is the
 node's own (:meth:`Diagnostics.status`, OK by default), raised to WARN while
 rejections keep coming (any in the last period).
+
+A flood of bad input costs little: each one is counted, but a warning is logged
+at most once a second per topic and reason (the next one says how many were not
+logged), and the "at once" publish happens at most every :data:`MIN_PUBLISH_GAP`
+seconds (one held back goes out when the gap has passed).
 """
 
 from __future__ import annotations
 
+import time
 from collections import OrderedDict
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -23,6 +29,8 @@ from . import topics
 
 REJECTED_TOTAL = "rejected total"
 UNSPECIFIED_REASON = "invalid"
+WARN_EVERY = 1.0            # s (wall clock): one warning per topic and reason at most this often
+MIN_PUBLISH_GAP = 0.1       # s (wall clock) between two publishes made at once by a rejection
 
 
 def rejection_keys(topic, reason):
@@ -37,6 +45,9 @@ class Diagnostics:
         self.values = OrderedDict()
         self.values[REJECTED_TOTAL] = 0
         self._rejected_at_last_publish = 0
+        self._warned = {}                  # (topic, reason) -> [last warning time, rejections not logged since]
+        self._published_at = 0.0
+        self._later = None                 # the one-shot timer of a publish held back by MIN_PUBLISH_GAP
         self.level, self.message = DiagnosticStatus.OK, ""
         self._pub = topics.publisher(node, topics.DIAGNOSTICS)
         self._timer = node.create_timer(period, self.publish, clock=clock)
@@ -60,10 +71,26 @@ class Diagnostics:
         reason = reason or getattr(problem, "reason", None) or UNSPECIFIED_REASON
         for key in rejection_keys(topic, reason):
             self.count(key)
-        self.node.get_logger().warning(f"rejected ({reason}): {problem}")
+        now = time.monotonic()
+        warned = self._warned.setdefault((topic, reason), [-WARN_EVERY, 0])
+        if now - warned[0] >= WARN_EVERY:
+            more = f" ({warned[1]} more like it not logged)" if warned[1] else ""
+            self.node.get_logger().warning(f"rejected ({reason}): {problem}{more}")
+            warned[:] = [now, 0]
+        else:
+            warned[1] += 1
+        if now - self._published_at >= MIN_PUBLISH_GAP:
+            self.publish()
+        elif self._later is None:          # soon, with whatever else comes meanwhile
+            self._later = self.node.create_timer(MIN_PUBLISH_GAP, self._publish_later)
+
+    def _publish_later(self):
+        self.node.destroy_timer(self._later)
+        self._later = None
         self.publish()
 
     def publish(self):
+        self._published_at = time.monotonic()
         total = self.values[REJECTED_TOTAL]
         fresh = total - self._rejected_at_last_publish
         self._rejected_at_last_publish = total
