@@ -174,3 +174,32 @@ def test_an_estimator_restarted_mid_session_gets_every_record_it_was_sent_while_
     assert sorted(steps) == list(range(len(steps))) == sent()      # each step once, none missing
     assert [ev[1].step if ev[0] == "experience" else ev[1] for ev in loaded.events] == sorted(steps)   # in order
     assert "never received" not in nodes.log(second) + nodes.log(third)
+
+
+def test_a_learner_started_again_continues_after_the_session_instead_of_having_its_records_refused(
+        nodes, probe, tmp_path):
+    """The estimator keeps its latched irldc/session current (``refresh``), so a learner killed and started
+    again mid-session numbers on from the session's next step: every demonstration after it is kept."""
+    est = nodes.start("reward_estimator", {"log_dir": tmp_path / "logs", "resume": False, "batch": 1000})
+    diag, experience, action = start_learner(nodes, probe, {"mode": "demonstrate", "seed": 1})
+
+    def estimator(key):
+        return int((probe.diag(diag, "/reward_estimator") or {}).get(key, 0))
+
+    def demonstrate_until(records):
+        def sent():
+            if estimator("records") < records:
+                action.publish(m.pack_action(RIGHT))
+            return estimator("records") >= records
+        probe.wait_for(sent, 60, f"{records} records at the estimator")
+
+    demonstrate_until(3)
+    first = [proc for proc, _ in nodes.procs if proc is not est][0]
+    first.kill()
+    first.wait()
+    import time
+    time.sleep(1.5)                                # the refresh of the latched session follows the records
+    nodes.start("learner", {"mode": "demonstrate", "seed": 2})
+    demonstrate_until(estimator("records") + 3)
+    assert estimator("rejected total") == 0, probe.diag(diag, "/reward_estimator")
+    assert est.poll() is None

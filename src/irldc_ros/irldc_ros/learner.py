@@ -190,6 +190,7 @@ class Learner(Node):
         self.last_start = None
         self.t = 0
         self.warned_no_policy = False
+        self.waiting_said = None         # when the teachers were last told the learner waits for a policy
         self.query = None                # the latest irldc/query table (active exploration)
         self.query_info = None           # its information table I_w, recovered when budget mode needs it
         self.query_sub = None            # subscribed once exploration is active
@@ -301,6 +302,13 @@ class Learner(Node):
         step = step if isinstance(step, int) and not isinstance(step, bool) else None
         sid = header.get("id")
         known = sid == self.session_id   # the first one read is not known: it asks only when it sees a gap
+        if header.get("refresh") is True and known:
+            # the latched session kept current: continue after it, ask nothing (README, "A learner restarted")
+            if step is not None and self.next_step < step <= m.INT32_MAX and not (self.sent and step <= self.sent[-1][0]):
+                self.get_logger().warning(f"the estimator's session {sid} is at step {step}: continuing there "
+                                          f"(steps {self.next_step}..{step - 1} are taken by an earlier learner)")
+                self.next_step = step
+            return
         if not known and self.session_id is not None:
             self.sent.clear()            # another session: the old one's records are in the old one's log
             self.again.clear()
@@ -424,6 +432,10 @@ class Learner(Node):
             if not self.warned_no_policy:
                 self.get_logger().warning(f"learn mode but no {topics.POLICY.name} yet: waiting for the estimator")
                 self.warned_no_policy = True
+            if self.waiting_said is None or now - self.waiting_said >= 5.0:       # the teachers are told too
+                self.waiting_said = now
+                self.event("waiting", words="waiting for the reward estimator's policy before deciding "
+                                            "(is reward_estimator running?)")
             return
         if self.awaiting_policy_since is not None:
             # Entering learn mode, the estimator refits on the demonstrations: act on that policy.
@@ -543,8 +555,9 @@ class Learner(Node):
         """wait_for_estimator: whether the estimator's reader of irldc/experience is matched. Once it is,
         it stays so until the next irldc/session (a restarted estimator, or one asking for records it
         lacks: :meth:`on_session`), after which it is checked again before anything more is sent."""
-        if not self.estimator_reads and topics.read_by_publisher_of(self, self.pub_experience, topics.EXPERIENCE,
-                                                                      topics.POLICY):
+        # and its session heard: a learner started mid-session numbers on from the session's next step
+        if not self.estimator_reads and self.session_id is not None and topics.read_by_publisher_of(
+                self, self.pub_experience, topics.EXPERIENCE, topics.POLICY):
             self.estimator_reads = True
             self.get_logger().info(f"the estimator reads {topics.EXPERIENCE.name}"
                                    + (f"; sending the {len(self.outbox)} record(s) kept" if self.outbox else ""))

@@ -427,6 +427,7 @@ LEARNER_EVENTS = {
     "closed": {"step": int, "critique": int},
     "episode": {"step": int, "why": str, "steps": int},
     "slip": {"step": int, "action": int, "state": int, "next_state": int, "words": str},
+    "waiting": {"words": str},
 }
 VERDICT_FIELDS = {"critique": {"step": int, "value": int}, "action": {"action": int}}
 MAX_EVENT_TEXT = 500

@@ -120,6 +120,8 @@ def read_session_header(bag, names):
                                      f"{'nested too deeply' if isinstance(exc, RecursionError) else exc}") from None
             except ValueError:
                 raise bagio.BagError(bag.path, f"{topic} at t={msg.t_ns} ns is not JSON") from None
+            if header.get("refresh") is True and header.get("id") in headers:
+                continue                   # the latched record kept current: the session's own says where it began
             headers[header.get("id")] = header
     if len(headers) > 1:
         raise bagio.BagError(bag.path, f"holds {len(headers)} sessions ({', '.join(map(str, headers))}); "

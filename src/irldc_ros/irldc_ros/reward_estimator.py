@@ -133,6 +133,8 @@ class RewardEstimator(Node):
         topics.subscription(self, topics.MODE, self.on_mode)
         # wall time, not the node's clock: the wait is for DDS, and a paused /clock must not hold records
         self.create_timer(0.1, self.on_gap_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.session_said = None        # next_step of the last irldc/session published
+        self.create_timer(1.0, self.on_refresh_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_service(Trigger, topics.UPDATE_REWARD, self.on_update_service)
         self.create_service(Trigger, topics.RESET, self.on_reset_service)
 
@@ -211,10 +213,21 @@ class RewardEstimator(Node):
         if not self.publish_update(self.est.catch_up()):     # the crash came between a record and its update
             self.publish_estimate(soft_solve(self.mdp, self.est.theta, self.p["beta"], jacobian=False).pi)
 
-    def publish_session(self):
+    def publish_session(self, refresh=False):
         """``irldc/session`` with the first step this session still lacks: on start, and again to ask a
-        learner for records after a gap (README, "The estimator restarted mid-session")."""
-        self.pub_session.publish(String(data=json.dumps(dict(self.header, next_step=self.est.next_step))))
+        learner for records after a gap (README, "The estimator restarted mid-session"); ``refresh``: only
+        to keep the latched value current, so a learner started later continues after the last record
+        (README, "A learner restarted"): it asks for nothing."""
+        record = dict(self.header, next_step=self.est.next_step)
+        if refresh:
+            record["refresh"] = True
+        self.pub_session.publish(String(data=json.dumps(record)))
+        self.session_said = self.est.next_step
+
+    def on_refresh_timer(self):
+        """Once a second, the latched irldc/session follows the records taken (never while asking for some)."""
+        if self.est.next_step != self.session_said and self.gap_since is None and self.resume_asks_until is None:
+            self.publish_session(refresh=True)
 
     def publish_counts(self):
         self.diag.set("session", self.header["id"])
@@ -243,6 +256,9 @@ class RewardEstimator(Node):
             return
         except StepOrderError as exc:
             self.diag.reject(name, m.MessageError("unknown_step", f"{name}: {exc}"))
+            if not again and e.step < self.est.next_step:
+                # a learner numbering below this session (started again): tell it where the session goes on
+                self.publish_session(refresh=True)
             return
         if e.step > self.est.next_step and (self.held or self.p["gap_wait"] > 0):
             self.hold(e)

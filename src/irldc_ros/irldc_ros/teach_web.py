@@ -86,6 +86,7 @@ ARROW_KEYS = {
     "highway": {"ArrowLeft": 0, "ArrowRight": 1, "ArrowUp": 2, "ArrowDown": 3},
 }
 CRITIQUE_WORDS = {word: value for value, word in CRITIQUE_KEYS.values()}      # "good" -> +1, "bad" -> -1
+NO_PAGE_PAUSE = 3.0                # s with no page open before the robot pauses (a reload takes less)
 
 
 def key_map(kind):
@@ -227,6 +228,8 @@ class TeachWeb(Node):
         self.mode = None                 # irldc/mode as last heard
         self.listening = None            # whether a learner reads irldc/critique (said to the page when it changes)
         self.pages = 0                   # pages connected, as last counted
+        self.no_page_since = None        # time.monotonic() when the last page closed (the robot pauses later)
+        self.paused_for_no_page = False  # the robot is in the pause that pause_for_no_page made
         self.state = None
         self.pi = None
         self.theta = None
@@ -300,6 +303,7 @@ class TeachWeb(Node):
             return
         if m.new_numbering(self.requests, d.step, self.recent_steps[-1] if self.recent_steps else None):
             self.recent_steps.clear()           # the learner restarted: the old decisions are not its
+            self.critiqued.clear()              # ... nor their answers
         self.recent_steps.append(d.step)
         self.web.send("decision", {"step": d.step, "state": d.state, "action": d.action,
                                    "words": self.words(d.state, d.action), "view": self.view(d.state),
@@ -330,6 +334,11 @@ class TeachWeb(Node):
             return
         self.diag.set("mode", mode)
         self.mode = mode
+        # a word kept for the next page applied to the mode before (but "paused while no page was open" is
+        # about this very pause)
+        self.paused_for_no_page = self.paused_for_no_page and mode == m.PAUSE
+        if not self.paused_for_no_page:
+            self.web.forget("notice")
         self.web.send("mode", {"mode": mode})
 
     def on_event(self, msg):
@@ -342,7 +351,11 @@ class TeachWeb(Node):
         self.web.send("event", e, keep=False)
 
     def check_learner(self):
-        """Tell the page whether a learner reads the critiques (none: what it sends goes nowhere)."""
+        """Tell the page whether a learner reads the critiques (none: what it sends goes nowhere); pause the
+        robot once no page has been open for NO_PAGE_PAUSE s."""
+        if self.no_page_since is not None and time.monotonic() - self.no_page_since >= NO_PAGE_PAUSE:
+            self.no_page_since = None
+            self.pause_for_no_page()
         listening = self.pub_critique.get_subscription_count() > 0
         if listening != self.listening:
             self.listening = listening
@@ -458,13 +471,21 @@ class TeachWeb(Node):
                                       what=getattr(exc, "what", "critique"))
 
     def pages_changed(self):
-        """The last page closed: the robot pauses (nobody is watching it); the page says so when one is back."""
+        """The last page closed: the robot pauses a little later (a reload is not a person leaving)."""
         pages, self.pages = self.pages, self.web.n_clients
-        if pages > 0 and self.pages == 0 and self.mode in (m.LEARN, m.DEMONSTRATE):
+        if pages > 0 and self.pages == 0:
+            self.no_page_since = time.monotonic()
+        elif self.pages > 0:
+            self.no_page_since = None
+
+    def pause_for_no_page(self):
+        """Nobody is watching the robot: it pauses; the page says so when one is back."""
+        if self.mode in (m.LEARN, m.DEMONSTRATE):
             self.get_logger().info(f"no page is open: pausing the robot (it was in {self.mode} mode)")
             self.pub_mode.publish(m.pack_mode(m.PAUSE))
             self.pub_cmd_vel.publish(Twist())
             self.diag.count("paused with no page open")
+            self.paused_for_no_page = True
             self.web.send("notice", {"text": f"paused while no page was open (it was in {self.mode} mode): "
                                              f"press {'2' if self.mode == m.LEARN else '1'} to go on",
                                      "scope": "mode"})

@@ -35,6 +35,7 @@ import select
 import signal
 import sys
 import termios
+import math
 import threading
 import time
 import tty
@@ -71,6 +72,7 @@ MODE_KEYS = {"1": m.DEMONSTRATE, "2": m.LEARN, " ": m.PAUSE, "s": m.SATISFIED}
 QUIT_KEYS = ("q", "\x03")
 CLEAR = "\x1b[H\x1b[J"           # cursor home, clear to the end: the road is redrawn in place
 REMEMBERED = 1000               # answers remembered, in steps back (a second answer is not sent)
+REPEAT_GAP = 0.1                # s: the same key again sooner is the terminal repeating a held key
 MODE_WORDS = {m.DEMONSTRATE: "show the robot your way: the move keys drive it",
               m.LEARN: "the robot decides; answer g good or b bad for each decision",
               m.PAUSE: "the robot stands still; 1 demonstrate, 2 learn",
@@ -142,6 +144,7 @@ class TeleopKey(Node):
         self.answered = {}               # step → value sent (a second answer is not sent)
         self.window = None               # (step, closes at in time.monotonic()) of the decision counting down
         self.status = ""                 # the countdown line, redrawn in place on a terminal
+        self.last_key, self.last_key_at, self.said_held = None, 0.0, False
         self.mode = None
         self.diag = Diagnostics(self, hardware_id=self.spec.name)
         self.pub_mode = topics.publisher(self, topics.MODE)
@@ -190,7 +193,7 @@ class TeleopKey(Node):
             self.set_status("")
             self.say(f"step {step}: time is up, no answer recorded")
         else:
-            self.set_status(f"step {step}: {left:.0f} s left to answer (g good / b bad)")
+            self.set_status(f"step {step}: {math.ceil(left)} s left to answer (g good / b bad)")
 
     def show_road(self, state, action=None, *, step=None, critique=None, words=""):
         """The highway view: the road, then ``words``, redrawn in place on a terminal."""
@@ -220,6 +223,8 @@ class TeleopKey(Node):
             self.previous_step, self.last_decision, self.shown_at = last, d, time.monotonic()
             for old in [s for s in self.answered if s < d.step - REMEMBERED]:
                 del self.answered[old]
+        self.window = None
+        self.set_status("")              # the last decision's countdown is over
         words = f"step {d.step}: {self.describe(d.state, d.action)}   {self.asking_words(d.step)}"
         if self.world is not None:
             self.show_road(d.state, d.action, step=d.step, words=words)
@@ -281,7 +286,7 @@ class TeleopKey(Node):
         elif kind == "episode":
             why = "reached the goal" if e["why"] == "goal" else f"{e['steps']} steps"
             self.say(f"episode over ({why}): the robot starts again")
-        elif kind == "slip":
+        elif kind in ("slip", "waiting"):
             self.say("  " + e["words"])
 
     # ------------------------------------------------------------ keys
@@ -289,7 +294,18 @@ class TeleopKey(Node):
         """Publish what ``key`` means; False to quit."""
         if key in QUIT_KEYS:
             return False
+        now = time.monotonic()
+        held = key == self.last_key and now - self.last_key_at < REPEAT_GAP
+        self.last_key, self.last_key_at = key, now
+        if held:                         # the terminal's auto-repeat of a held key: one press is one answer
+            if not self.said_held:
+                self.said_held = True
+                self.say("  a held key counts once: press it again to answer again")
+            return True
+        self.said_held = False
         actions = ACTION_KEYS[self.spec.kind]
+        if key not in actions and key not in CRITIQUE_KEYS and key not in MODE_KEYS and key.lower() != key:
+            key = key.lower()            # Shift or Caps Lock: G is g
         if key in actions:
             refused = teaching.mode_refusal("action", self.mode or m.PAUSE) or self.no_learner(self.pub_action)
             if refused:
@@ -325,7 +341,10 @@ class TeleopKey(Node):
                 self.say(f"critique: step {step} {word}")
         elif key in MODE_KEYS:
             self.pub_mode.publish(m.pack_mode(MODE_KEYS[key]))
+            self.mode = MODE_KEYS[key]       # the keys after it act in that mode (its echo confirms it)
             self.say(f"set mode {MODE_KEYS[key]}")
+        elif key.isprintable() and key != " ":
+            self.say(f"  the key {key!r} does nothing: {key_hint(self.spec).removeprefix('keys: ')}")
         return True
 
     def no_learner(self, publisher):

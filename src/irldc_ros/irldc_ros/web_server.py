@@ -297,6 +297,11 @@ class WebServer:
         if self.loop is not None:
             self.loop.add_callback(self._send_all, text)
 
+    def forget(self, kind):
+        """A page that connects from now on is not shown the last ``kind`` message (it no longer applies)."""
+        with self.snapshot_lock:
+            self.snapshot.pop(kind, None)
+
     def send_to(self, client, kind, payload):
         """Send one JSON message to the page ``client`` only (the answer to what it sent)."""
         text = json.dumps(dict(payload, type=kind), separators=(",", ":"))

@@ -7,6 +7,7 @@ const teach = window.teach = {
   connected: false, frames: 0, frameTimes: [], frameSize: null, mapDraws: 0, errors: [], clicks: [],
   critiqued: {}, requests: {}, budget: false, ws: null,
   shownAt: 0, window: null, notice: null, notices: [], listening: null, ended: null, events: [],
+  awaiting: {}, answers: [], refused: {},
 };
 // teach.shownAt: performance.now() when the shown decision appeared (an answer names it, or the one
 // before when it appeared less than a reaction time earlier: teach_web applies irldc_core.teaching);
@@ -60,7 +61,7 @@ function send(obj) {
 function receive(msg) {
   switch (msg.type) {
     case "config": setup(msg); break;
-    case "mode": teach.mode = msg.mode; clearNotice("mode"); showMode(); break;
+    case "mode": modeChanged(msg.mode); break;
     case "state": teach.state = msg; clearNotice("action"); drawWorld(); drawMap(false); showWhere(); break;
     case "decision": decided(msg); showDecision(); drawWorld(); break;
     case "request": requested(msg); break;
@@ -69,7 +70,7 @@ function receive(msg) {
     case "refused": notify(msg.words, msg.reason === "wrong_mode" ? "mode" : "decision"); break;
     case "notice": notify(msg.text, msg.scope || "decision"); break;
     case "event": learnerEvent(msg); break;
-    case "learner": teach.listening = msg.listening; link(teach.connected); showDecision(); break;
+    case "learner": learnerHeard(msg.listening); break;
     case "ended": teach.ended = msg; notify("session ended" + (msg.results ? ` — results in ${msg.results}` : ""),
                                            "ended"); break;
     case "estimate": teach.estimate = msg; drawMap(true); break;
@@ -139,7 +140,7 @@ const ARROWS = {ArrowUp: "↑", ArrowDown: "↓", ArrowLeft: "←", ArrowRight: 
 // teach_web keeps the requests (irldc_ros.messages) and says with each decision whether it asks;
 // the page holds only the shown decision's answer, and a request that comes after its decision.
 function decided(msg) {
-  if (teach.decision && msg.step < teach.decision.step) teach.critiqued = {};   // the learner restarted
+  if (teach.decision && msg.step < teach.decision.step) { teach.critiqued = {}; teach.refused = {}; }  // restarted
   teach.previous = teach.decision && msg.step > teach.decision.step ? teach.decision.step : undefined;
   teach.decision = msg;
   teach.shownAt = performance.now();
@@ -185,7 +186,39 @@ function critique(word, event) {
   const meant = shown < teach.config.reaction_ms && teach.previous !== undefined ? teach.previous : d.step;
   if (teach.critiqued[meant] !== undefined) { notify(`step ${meant} already has your answer`, "decision", meant); return; }
   teach.clicks.push({step: d.step, meant, value: word, t: performance.timeOrigin + t, shown_ms: shown});
+  teach.awaiting[meant] = {value: word, sent: performance.now()};
   send({type: "critique", value: word, step: d.step, shown_ms: Math.max(0, shown)});
+}
+
+// the person's last answers and what became of them, newest first; it stays when the decision is replaced
+function answered(step, value, outcome) {
+  teach.answers = [{step, value, outcome}].concat(teach.answers.filter((a) => a.step !== step)).slice(0, 3);
+  $("answers").textContent = teach.answers.length === 0 ? "" : "your answers: " + teach.answers.map((a) =>
+    `step ${a.step} ${a.value > 0 || a.value === "good" ? "good" : "bad"} — ${a.outcome}`).join(" · ");
+}
+
+function modeChanged(mode) {
+  const before = teach.mode;
+  teach.mode = mode;
+  clearNotice("mode");
+  // a decision shown before the mode changed is over (leaving learn ends its window; on entering learn the
+  // robot decides anew): nothing to answer until the next one
+  if (before !== mode && teach.decision) { teach.decision = null; teach.window = null; showStale(); }
+  showMode();
+}
+
+function learnerHeard(listening) {
+  teach.listening = listening;
+  if (!listening && teach.decision) { teach.decision = null; teach.window = null; showStale(); }
+  link(teach.connected);
+  showMode();
+}
+
+function showStale() {
+  $("decision").textContent = teach.listening === false ? "no learner is listening"
+                            : teach.mode === "learn" ? "waiting for the robot's next decision…" : "—";
+  $("verdict").textContent = "";
+  $("asking").textContent = "";
 }
 
 function demonstrate(action) {
@@ -196,8 +229,15 @@ function demonstrate(action) {
 
 document.addEventListener("keydown", (event) => {
   if (!teach.config || event.ctrlKey || event.metaKey || event.altKey) return;
-  const k = teach.config.keys[event.key];
-  if (!k) return;
+  // Shift or Caps Lock: G is g (the keys are lower case)
+  const k = teach.config.keys[event.key] || (event.key.length === 1 && teach.config.keys[event.key.toLowerCase()]);
+  if (!k) {
+    if (event.key.length === 1 && event.key !== "\t") {
+      notify(`the key ${JSON.stringify(event.key)} does nothing here: g good, b bad, 1 demonstrate, 2 learn, ` +
+             "space pause, s satisfied", "mode");
+    }
+    return;
+  }
   event.preventDefault();
   if (event.repeat) return;                    // a held key is one press
   if (k.type === "critique") critique(k.value, event);
@@ -207,6 +247,7 @@ document.addEventListener("keydown", (event) => {
 
 function critiqued(msg) {
   teach.critiqued[msg.step] = msg.value;
+  if (teach.awaiting[msg.step]) answered(msg.step, msg.value, "sent");
   const d = teach.decision;
   if (d && msg.step !== d.step) notify(`your ${msg.value > 0 ? "good" : "bad"} went to step ${msg.step}, ` +
                                         "the decision you were answering", "decision", msg.step);
@@ -221,8 +262,19 @@ function learnerEvent(e) {
     teach.window = {step: e.step, closes: performance.now() + 1000 * e.window};
     countDown();
   } else if (e.event === "verdict") {
-    if (e.reason !== "accepted") notify(e.words, e.input === "action" ? "action" : "decision", e.step);
-    else if (e.input === "critique") { teach.critiqued[e.step] = e.value; teach.taken = e.step; showDecision(); }
+    const mine = e.input === "critique" && teach.awaiting[e.step] !== undefined;
+    if (mine) delete teach.awaiting[e.step];
+    if (e.reason !== "accepted") {
+      notify(e.words, e.input === "action" ? "action" : "decision", e.step);
+      if (mine) { answered(e.step, e.value, "not taken: " + e.words); teach.refused[e.step] = e.words; showDecision(); }
+    } else if (e.input === "critique") {
+      teach.critiqued[e.step] = e.value; teach.taken = e.step;
+      if (mine) answered(e.step, e.value, "taken");
+      showDecision();
+    }
+  } else if (e.event === "waiting") {
+    if (!teach.decision) $("decision").textContent = e.words;
+    notify(e.words, "mode");
   } else if (e.event === "episode") {
     notify(e.why === "goal" ? "episode over: the robot reached the goal and starts again"
                             : `episode over after ${e.steps} steps: the robot starts again`, "decision", e.step);
@@ -235,7 +287,16 @@ function countDown() {
   const w = teach.window, el = $("countdown");
   if (!el) return;
   const d = teach.decision;
-  if (!w || !d || w.step !== d.step || teach.mode !== "learn") { el.textContent = ""; el.className = ""; return; }
+  for (const [step, a] of Object.entries(teach.awaiting)) {       // an answer the learner never spoke of
+    if (performance.now() - a.sent > 2000) {
+      delete teach.awaiting[step];
+      answered(Number(step), a.value, "no word from the learner: not taken?");
+      notify(`no word from the learner about step ${step}: it may not have been taken`, "decision", Number(step));
+    }
+  }
+  if (!w || !d || w.step !== d.step || teach.mode !== "learn" || teach.listening === false) {
+    el.textContent = ""; el.className = ""; return;
+  }
   const left = (w.closes - performance.now()) / 1000;
   if (teach.critiqued[w.step] !== undefined) { el.textContent = ""; el.className = ""; }
   else if (left > 0) { el.textContent = `${Math.ceil(left)} s left to answer step ${w.step}`; el.className = left < 1.5 ? "soon" : ""; }
@@ -283,7 +344,7 @@ function showMode() {
 function showDecision() {
   const d = teach.decision;
   const verdict = $("verdict");
-  if (!d) return;
+  if (!d) { $("good").disabled = $("bad").disabled = true; return; }
   const given = teach.critiqued[d.step];
   $("decision").textContent = `step ${d.step}: ${d.words}`;
   const said = teach.requests[d.step];
@@ -296,7 +357,8 @@ function showDecision() {
   $("bad").disabled = !open;
   verdict.className = given === 1 ? "good" : given === -1 ? "bad" : "";
   const taken = teach.taken === d.step ? " (taken)" : "";
-  verdict.textContent = given === 1 ? "you said: good" + taken : given === -1 ? "you said: bad" + taken : "";
+  verdict.textContent = teach.refused[d.step] ? "not taken: " + teach.refused[d.step]
+                      : given === 1 ? "you said: good" + taken : given === -1 ? "you said: bad" + taken : "";
 }
 
 function showWhere() {
@@ -374,8 +436,13 @@ function robot(g, geo, v, colour) {
 function arrowFor(g, geo, v, action, colour) {
   // grid: up, down, left, right, stay in screen directions; the arena's decision is shown in words
   const dirs = {0: [0, -1], 1: [0, 1], 2: [-1, 0], 3: [1, 0]};
-  if (teach.config.kind !== "grid" || !(action in dirs)) return;
+  if (teach.config.kind !== "grid") return;
   const cx = geo.x(v.col) + geo.size / 2, cy = geo.y(v.row) + geo.size / 2;
+  if (!(action in dirs)) {                       // stay: a ring around the robot
+    g.strokeStyle = colour; g.lineWidth = 3; g.beginPath(); g.arc(cx, cy, geo.size * 0.4, 0, 2 * Math.PI); g.stroke();
+    g.lineWidth = 1;
+    return;
+  }
   const [dx, dy] = dirs[action];
   arrow(g, cx, cy, cx + dx * geo.size * 0.8, cy + dy * geo.size * 0.8, colour, 3);
 }
