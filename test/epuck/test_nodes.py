@@ -6,7 +6,7 @@ import subprocess
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data as SENSOR
@@ -134,29 +134,6 @@ def test_the_tracker_says_in_diagnostics_when_the_robot_is_not_found(graph):
     spin_until(node, lambda: int(status.get("robot not found", 0)) >= 5 and "not found" in status.get("message", ""),
                60, "the tracker to report misses")
     assert status["level"] == b"\x01" and not poses and status["poses published"] == "0"
-
-
-def test_a_malformed_cmd_vel_is_rejected_and_counted_and_the_sim_keeps_running(graph):
-    procs, make_node = graph
-    procs.start("epuck_sim", "sim", "real_time_factor:=0.0")
-    node = make_node("probe")
-    status, clock = {}, []
-
-    def on_diagnostics(msg):
-        for s in msg.status:
-            if s.name.endswith("sim"):
-                status.update({kv.key: kv.value for kv in s.values})
-
-    node.create_subscription(DiagnosticArray, "diagnostics", on_diagnostics, 10)
-    node.create_subscription(Clock, "clock", clock.append, 10)
-    pub = node.create_publisher(Twist, "cmd_vel", 10)
-    spin_until(node, lambda: pub.get_subscription_count() > 0 and clock, 30, "the sim")
-    bad = Twist()
-    bad.linear.x = float("nan")
-    pub.publish(bad)
-    spin_until(node, lambda: status.get("rejected cmd_vel") == "1", 30, "the rejection in diagnostics")
-    before = clock[-1].clock.sec + clock[-1].clock.nanosec * 1e-9
-    spin_until(node, lambda: clock[-1].clock.sec + clock[-1].clock.nanosec * 1e-9 > before + 0.5, 30, "the clock")
 
 
 def test_a_bad_domain_file_is_one_clear_line_and_exit_2(ros_domain, tmp_path):

@@ -159,4 +159,4 @@ def test_a_flood_of_rejections_is_counted_whole_but_warned_about_once_a_second(n
     assert err.count("rejected (bad_value)") == 1 and err.count("rejected (not_finite)") == 1, err[-500:]
     time.sleep(1.05)
     diag.reject("irldc/critique", _Problem("irldc/critique: value 5 is not +1 or -1"))
-    assert "(999 more like it not logged)" in capfd.readouterr().err
+    assert "(999 more like it in the last 1 s)" in capfd.readouterr().err

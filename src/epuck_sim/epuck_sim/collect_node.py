@@ -3,7 +3,8 @@
 Runs beside ``sim`` and ``tracker`` (or a real e-puck and camera) and drives
 the robot through the arena body (:mod:`epuck_sim.arena_body`): at each
 state it tries the action it has tried least there (ties at random), so the
-log covers the arena evenly. Every triplet is appended to ``log`` (CSV,
+log covers the arena evenly. An action that ends without a pose
+(:data:`epuck_sim.arena_body.POSE_TIMEOUT`) is not logged. Every triplet is appended to ``log`` (CSV,
 flushed line by line) the moment it is observed, so a crash loses nothing
 and ``resume:=true`` continues a log; without it, a log that already holds
 triplets is refused (status 2), never truncated. At the end (``actions`` triplets, or
@@ -109,6 +110,9 @@ class Collector(Node):
                 return
             s, a = self.current
             self.current = None
+            if not self.body.observed:          # ended without a pose (the body said so): not a transition seen
+                self.get_logger().info(f"({s}, {a}) not logged: its next state was not seen")
+                return
             self.log.write(f"{s},{a},{next_state}\n")
             self.log.flush()
             self.triplets = np.vstack([self.triplets, [[s, a, next_state]]])

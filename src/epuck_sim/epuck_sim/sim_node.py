@@ -6,6 +6,12 @@ stepper-count dead reckoning that drifts), ``overhead_camera/image_raw``
 (PoseStamped, frame ``arena``: for tests and benchmarks only), ``clock`` and
 ``diagnostics``. The simulation itself is :class:`epuck_sim.simulation.ArenaSim`.
 
+A ``cmd_vel`` beyond the e-puck's limits (``|linear.x| ≤ 0.13 m/s``,
+``|angular.z| ≤ 4.9 rad/s``, every component finite:
+:func:`epuck_sim.inputs.check_twist`) is refused, counted in diagnostics
+(``rejected cmd_vel <reason>``) with one warning per period, and the previous
+command holds (until ``cmd_vel_timeout`` stops the wheels).
+
 Service ``sim/respawn`` (std_srvs/Trigger): put the robot, at rest, on a state
 drawn from the domain's start distribution — what a person does between two
 episodes of the real experiment. The reply's message is JSON
@@ -21,7 +27,6 @@ integer nanoseconds (:func:`irldc_ros_base.conversions.stamp`), so every stream 
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 
@@ -43,6 +48,7 @@ from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
 from irldc_ros_base.params import declare
 
+from .inputs import InputError, check_twist
 from .simulation import ArenaSim, CameraModel
 
 
@@ -98,6 +104,7 @@ class SimNode(Node):
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag = Diagnostics(self, hardware_id=f"epuck_sim/{world.name}", clock=steady)
+        self.refuse = self.diag.reject      # counted; one warning a second per topic and reason
         self.timer = self.create_timer(self._period(rtf), self.on_tick, clock=steady)
         self.next_frame = 0.0
         self.last_cmd = None
@@ -142,12 +149,11 @@ class SimNode(Node):
         return response
 
     def on_cmd_vel(self, msg):
-        v, w = msg.linear.x, msg.angular.z
-        if not (math.isfinite(v) and math.isfinite(w)):
-            self.diag.reject(topics.CMD_VEL.name, f"{topics.CMD_VEL.name}: non-finite twist ({v}, {w})",
-                             "not_finite")
+        try:
+            self.sim.command(*check_twist(msg, topics.CMD_VEL.name))
+        except InputError as exc:        # the previous command holds, until cmd_vel_timeout
+            self.refuse(topics.CMD_VEL.name, exc)
             return
-        self.sim.command(v, w)
         self.last_cmd = self.sim.time
         self.diag.count("cmd_vel received")
 

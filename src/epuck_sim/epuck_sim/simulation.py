@@ -8,7 +8,9 @@ and tests and benchmarks drive it directly.
   driven by velocity motors on its two wheels.
 - Differential drive: ``command(v, w)`` sets the wheel speeds
   ``ω_l,r = (v ∓ w·L/2) / r``, scaled together so neither exceeds the top
-  speed (the curvature is kept, as the e-puck's firmware does).
+  speed (the curvature is kept, as the e-puck's firmware does). A command
+  beyond ``|v| ≤ 0.13 m/s``, ``|w| ≤ 4.9 rad/s`` (or not finite) is refused
+  (:func:`epuck_sim.inputs.check_velocity`).
 - Wheel slip: the wheels' real speed is the commanded one times
   ``1 + wheel_slip · n``, with ``n`` a unit Ornstein-Uhlenbeck process of
   correlation time ``slip_time`` per wheel.
@@ -36,10 +38,9 @@ from typing import NamedTuple
 import numpy as np
 import pybullet
 
-WHEEL_RADIUS = 0.0205        # m
-WHEEL_SEPARATION = 0.053     # m
-TOP_SPEED = 0.13             # m/s at the wheel rim
-MARKER_HEIGHT = 0.051        # m, top surface of the top-plate markers (urdf/epuck.urdf)
+from .inputs import check_velocity
+from .robot import MARKER_HEIGHT, TOP_SPEED, WHEEL_RADIUS, WHEEL_SEPARATION  # noqa: F401 (MARKER_HEIGHT: re-exported)
+
 FRAME_WIDTH = 0.03           # m, black frame around the arena (the tracker's calibration target)
 FLOOR_COLOURS = {            # rgb of the floor features
     "white": (1.0, 1.0, 1.0), "green": (0.15, 0.65, 0.2), "blue": (0.15, 0.3, 0.9),
@@ -186,10 +187,12 @@ class ArenaSim:
         self._odom_twist = (0.0, 0.0)
 
     def command(self, v, w):
-        """The latest ``cmd_vel``: forward speed (m/s) and turn rate (rad/s)."""
-        if not (math.isfinite(v) and math.isfinite(w)):
-            raise ValueError(f"command ({v}, {w}) is not finite")
-        self._cmd = wheel_speeds(v, w)
+        """The latest ``cmd_vel``: forward speed (m/s) and turn rate (rad/s).
+
+        :class:`~epuck_sim.inputs.InputError` beyond the e-puck's limits
+        (:func:`~epuck_sim.inputs.check_velocity`); the previous command then holds.
+        """
+        self._cmd = wheel_speeds(*check_velocity(v, w))
 
     def step(self, duration):
         """Advance the simulation by ``duration`` seconds (whole physics steps)."""

@@ -8,9 +8,17 @@ image (the arena's black frame) and ``camera_info`` (the intrinsics), never
 from the simulator, so the node works unchanged on a real camera over a real
 arena with the same frame and markers.
 
+Inputs are range-checked where they enter (:mod:`epuck_sim.inputs`): a
+``camera_info`` whose ``K`` is not a plausible camera for its image size is
+refused and the last good one stays in use; an image of another encoding, an
+inconsistent size, or a size other than the ``camera_info``'s is refused. A
+refusal is counted in diagnostics (``rejected <topic> <reason>``) with one
+warning per period (:class:`irldc_ros_base.diagnostics.Refusals`).
+
 When the robot is not found (a covered lens, the robot carried off, the frame
-out of view) nothing is published, the miss is counted and diagnostics turn
-WARN with the reason.
+out of view), or the pose found lies off the arena by more than
+:data:`~epuck_sim.inputs.POSE_MARGIN` (a bad calibration), nothing is
+published, the miss is counted and diagnostics turn WARN with the reason.
 """
 
 from __future__ import annotations
@@ -30,8 +38,9 @@ from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
 from irldc_ros_base.params import declare
 
-from . import tracking
-from .simulation import MARKER_HEIGHT
+from . import inputs, tracking
+from .inputs import ArenaBounds
+from .robot import MARKER_HEIGHT
 
 
 class TrackerNode(Node):
@@ -49,7 +58,8 @@ class TrackerNode(Node):
         if spec.kind != "arena":
             raise DomainError(spec.source, "kind", f"{spec.kind!r}: the tracker needs an arena")
         self.arena_size = (spec.cols * spec.cell_size, spec.rows * spec.cell_size)
-        self.K = None
+        self.bounds = ArenaBounds(*self.arena_size)
+        self.intrinsics = None             # the last good camera_info (a bad one is refused, this one kept)
         self.calibration = None
         self.since_calibration = 0
         self.window = []                   # found / not found over the last diagnostics period
@@ -57,26 +67,38 @@ class TrackerNode(Node):
         topics.subscription(self, topics.CAMERA_INFO, self.on_camera_info)
         topics.subscription(self, topics.IMAGE, self.on_image)
         self.diag = Diagnostics(self, hardware_id="overhead_camera")
+        self.refuse = self.diag.reject      # counted; one warning a second per topic and reason
         self.create_timer(1.0, self.update_status)
-        for key in ("frames", "poses published", "robot not found", "calibrations", "calibration failures"):
+        for key in ("frames", "poses published", "robot not found", "poses off the arena", "calibrations",
+                    "calibration failures"):
             self.diag.set(key, 0)
         self.diag.status(DiagnosticStatus.WARN, "waiting for camera_info and images")
         self.processing = 0.0
         self.get_logger().info(f"tracking the e-puck in {spec.name} "
                                f"({self.arena_size[0]:.2f} x {self.arena_size[1]:.2f} m)")
 
+    @property
+    def K(self):
+        """The intrinsics in use, ``(3, 3)``; None before the first good ``camera_info``."""
+        return None if self.intrinsics is None else self.intrinsics.K
+
     def on_camera_info(self, msg):
-        K = np.array(msg.k, dtype=np.float64).reshape(3, 3)
-        if not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0 or K[2, 2] != 1.0:
-            self.diag.reject(topics.CAMERA_INFO.name, f"{topics.CAMERA_INFO.name}: intrinsics K = {list(msg.k)} "
-                             "are not a camera matrix", "bad_intrinsics")
+        try:
+            intrinsics = inputs.check_camera_info(msg, topics.CAMERA_INFO.name)
+        except inputs.InputError as exc:
+            self.refuse(topics.CAMERA_INFO.name, exc)
             return
-        if self.K is None or not np.array_equal(K, self.K):
-            self.K, self.calibration = K, None
+        old = self.intrinsics
+        if old is None or old[1:] != intrinsics[1:] or not np.array_equal(old.K, intrinsics.K):
+            self.intrinsics, self.calibration = intrinsics, None
 
     def on_image(self, msg):
-        rgb = self.decode(msg)
-        if rgb is None or self.K is None:
+        try:
+            rgb = inputs.check_image(msg, self.intrinsics, topics.IMAGE.name)
+        except inputs.InputError as exc:
+            self.refuse(topics.IMAGE.name, exc)
+            return
+        if self.intrinsics is None:
             return
         started = time.perf_counter()
         self.diag.count("frames")
@@ -91,11 +113,16 @@ class TrackerNode(Node):
                 self.diag.count("calibration failures")
                 self.diag.set("last miss", f"no calibration: {exc}")
         pose = None if self.calibration is None else tracking.estimate_pose(rgb, self.calibration, self.marker_height)
+        miss = "markers not found"
+        if pose is not None and not self.bounds.contains(pose.x, pose.y):
+            # what the arena body would refuse: a calibration gone wrong, or the robot carried off
+            self.diag.count("poses off the arena")
+            pose, miss = None, f"a pose off the arena: ({pose.x:.3g}, {pose.y:.3g}) m"
         self.window.append(pose is not None)
         if pose is None:
             self.diag.count("robot not found")
             if self.calibration is not None:
-                self.diag.set("last miss", "markers not found")
+                self.diag.set("last miss", miss)
         else:
             out = PoseStamped()
             out.header.stamp, out.header.frame_id = msg.header.stamp, topics.ARENA_FRAME
@@ -105,20 +132,6 @@ class TrackerNode(Node):
             self.diag.count("poses published")
         self.processing += time.perf_counter() - started
         self.diag.set("processing ms (mean)", 1000.0 * self.processing / self.diag.values["frames"])
-
-    def decode(self, msg):
-        """The image as (h, w, 3) rgb uint8, or None (rejected and counted)."""
-        if msg.encoding not in ("rgb8", "bgr8"):
-            self.diag.reject(topics.IMAGE.name, f"{topics.IMAGE.name}: encoding {msg.encoding!r}: expected rgb8 "
-                             "or bgr8", "bad_encoding")
-            return None
-        if msg.height == 0 or msg.width == 0 or msg.step < 3 * msg.width or len(msg.data) != msg.step * msg.height:
-            self.diag.reject(topics.IMAGE.name, f"{topics.IMAGE.name}: {msg.width}x{msg.height}, step {msg.step}, "
-                             f"{len(msg.data)} bytes: inconsistent", "bad_size")
-            return None
-        rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)
-        rgb = rows[:, :3 * msg.width].reshape(msg.height, msg.width, 3)
-        return rgb[:, :, ::-1] if msg.encoding == "bgr8" else rgb
 
     def update_status(self):
         found, self.window = self.window, []

@@ -13,15 +13,16 @@ node's own (:meth:`Diagnostics.status`, OK by default), raised to WARN while
 rejections keep coming (any in the last period).
 
 A flood of bad input costs little: each one is counted, but a warning is logged
-at most once a second per topic and reason (the next one says how many were not
-logged), and the "at once" publish happens at most every :data:`MIN_PUBLISH_GAP`
+at most once a second per topic and reason (:class:`Refusals`, which a body
+without diagnostics of its own uses too; the next one says how many came
+meanwhile), and the "at once" publish happens at most every :data:`MIN_PUBLISH_GAP`
 seconds (one held back goes out when the gap has passed).
 """
 
 from __future__ import annotations
 
 import time
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -38,6 +39,40 @@ def rejection_keys(topic, reason):
     return REJECTED_TOTAL, f"rejected {topic}", f"rejected {topic} {reason}"
 
 
+class Refusals:
+    """``refusals(topic, problem, reason=None)``: count a refused input, warn about it if it is time.
+
+    Every refusal is counted (``count(key)`` for each of ``keys(topic, reason)``, :func:`rejection_keys` by
+    default); a warning is logged for the first of a topic and reason, then at most once per ``period``
+    seconds of ``clock`` (steady time by default: the log is read by a person), saying how many came
+    meanwhile. ``publish()``, if given, runs after each warning. Returns whether it warned.
+    """
+
+    def __init__(self, logger, count, *, keys=rejection_keys, period=WARN_EVERY, clock=time.monotonic,
+                 publish=None):
+        self.logger, self.count, self.keys = logger, count, keys
+        self.period, self.clock, self.publish = float(period), clock, publish
+        self.warned = {}              # (topic, reason) -> time of its last warning
+        self.quiet = Counter()        # (topic, reason) -> refusals since that warning
+
+    def __call__(self, topic, problem, reason=None):
+        reason = reason or getattr(problem, "reason", None) or UNSPECIFIED_REASON
+        for key in self.keys(topic, reason):
+            self.count(key)
+        which, t = (topic, reason), self.clock()
+        last = self.warned.get(which)
+        if last is not None and 0.0 <= t - last < self.period:
+            self.quiet[which] += 1
+            return False
+        more = self.quiet.pop(which, 0)
+        self.warned[which] = t
+        self.logger.warning(f"rejected ({reason}): {problem}"
+                            + (f" ({more} more like it in the last {t - last:.0f} s)" if more else ""))
+        if self.publish is not None:
+            self.publish()
+        return True
+
+
 class Diagnostics:
     def __init__(self, node, *, hardware_id="irldc", period=1.0, clock=None):
         self.node = node
@@ -45,7 +80,7 @@ class Diagnostics:
         self.values = OrderedDict()
         self.values[REJECTED_TOTAL] = 0
         self._rejected_at_last_publish = 0
-        self._warned = {}                  # (topic, reason) -> [last warning time, rejections not logged since]
+        self._refusals = Refusals(node.get_logger(), self.count)
         self._published_at = 0.0
         self._later = None                 # the one-shot timer of a publish held back by MIN_PUBLISH_GAP
         self.level, self.message = DiagnosticStatus.OK, ""
@@ -68,17 +103,8 @@ class Diagnostics:
         ``problem`` is the error or its text, naming the topic (``"cmd_vel: a NaN speed"``);
         ``reason`` defaults to ``problem.reason``.
         """
-        reason = reason or getattr(problem, "reason", None) or UNSPECIFIED_REASON
-        for key in rejection_keys(topic, reason):
-            self.count(key)
+        self._refusals(topic, problem, reason)
         now = time.monotonic()
-        warned = self._warned.setdefault((topic, reason), [-WARN_EVERY, 0])
-        if now - warned[0] >= WARN_EVERY:
-            more = f" ({warned[1]} more like it not logged)" if warned[1] else ""
-            self.node.get_logger().warning(f"rejected ({reason}): {problem}{more}")
-            warned[:] = [now, 0]
-        else:
-            warned[1] += 1
         if now - self._published_at >= MIN_PUBLISH_GAP:
             self.publish()
         elif self._later is None:          # soon, with whatever else comes meanwhile
