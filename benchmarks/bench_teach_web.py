@@ -60,9 +60,10 @@ class Graph:
     def __init__(self, folder):
         self.folder, self.procs = Path(folder), []
 
-    def start(self, name, argv):
+    def start(self, name, argv, **popen):
         log = open(self.folder / f"{name}.log", "w")
-        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        opts = {"stdout": log, "stderr": subprocess.STDOUT, "stdin": subprocess.DEVNULL, **popen}
+        proc = subprocess.Popen(argv, **opts)
         self.procs.append(proc)
         return proc
 
