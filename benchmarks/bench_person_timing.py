@@ -35,7 +35,6 @@ import os
 import random
 import re
 import select
-import subprocess
 import sys
 import tempfile
 import time
