@@ -203,3 +203,17 @@ def test_a_learner_started_again_continues_after_the_session_instead_of_having_i
     demonstrate_until(estimator("records") + 3)
     assert estimator("rejected total") == 0, probe.diag(diag, "/reward_estimator")
     assert est.poll() is None
+
+
+def test_a_learner_whose_step_numbers_run_out_refuses_more_and_keeps_running(nodes, probe):
+    """Steps are int32 (ARCHITECTURE.md): past the last one nothing is numbered; never an overflow and exit."""
+    diag, experience, action = start_learner(nodes, probe, {"mode": "demonstrate", "seed": 1,
+                                                            "first_step": 2**31 - 2, "wait_for_estimator": False})
+    learner = nodes.procs[-1][0]
+
+    def refused():
+        action.publish(m.pack_action(RIGHT))
+        return (probe.diag(diag, "/learner") or {}).get("rejected irldc/teacher_action no_steps")
+    probe.wait_for(refused, 60, "a demonstration refused once the steps ran out")
+    assert experience_steps(probe, experience) == [2**31 - 2, 2**31 - 1]
+    assert learner.poll() is None

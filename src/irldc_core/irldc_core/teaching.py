@@ -43,6 +43,7 @@ REFUSALS = {
     "no_state": "the robot is not localised: wait until the camera sees it",
     "no_estimator": "the reward estimator is not listening yet: try again in a moment",
     "no_learner": "no learner is listening: nothing was sent",
+    "no_steps": "this session's step numbers are used up: start a new session (irldc/reset on the estimator)",
 }
 # what a person should do instead, per input and mode it is refused in
 MODE_HINTS = {

@@ -191,6 +191,7 @@ class Learner(Node):
         self.t = 0
         self.warned_no_policy = False
         self.waiting_said = None         # when the teachers were last told the learner waits for a policy
+        self.said_used_up = False        # the step numbering ran out (said once)
         self.query = None                # the latest irldc/query table (active exploration)
         self.query_info = None           # its information table I_w, recovered when budget mode needs it
         self.query_sub = None            # subscribed once exploration is active
@@ -267,6 +268,10 @@ class Learner(Node):
         if teaching.mode_refusal("action", self.mode):
             self.refuse_action(action, m.MessageError("wrong_mode", f"{topics.TEACHER_ACTION.name}: action {action} "
                                                       f"ignored in mode {self.mode} (demonstrate mode only)"))
+            return
+        if self.steps_used_up():
+            self.refuse_action(action, m.MessageError("no_steps", f"{topics.TEACHER_ACTION.name}: action {action} "
+                                                      f"ignored, step {self.next_step} is past int32"))
             return
         if self.pending is not None:
             self.refuse_action(action, m.MessageError("busy", f"{topics.TEACHER_ACTION.name}: action {action} "
@@ -424,8 +429,22 @@ class Learner(Node):
                                self.policies, self.now()):
                 self.diag.count("batch waits")
 
+    def steps_used_up(self):
+        """Whether the session's step numbers (int32, ARCHITECTURE.md) are used up: then nothing more is
+        numbered or sent (never an overflow), and the teachers are told once."""
+        if self.next_step <= m.INT32_MAX:
+            return False
+        if not self.said_used_up:
+            self.said_used_up = True
+            self.get_logger().error(f"step {self.next_step} is past int32: nothing more is recorded in this session "
+                                    f"(start a new one: {topics.RESET} on the estimator)")
+            self.event("waiting", words=teaching.refusal_words("no_steps"))
+        return True
+
     def maybe_decide(self):
         now = self.now()
+        if self.steps_used_up():
+            return
         if self.last_start is not None and now - self.last_start < self.get_parameter("step_period").value:
             return
         if self.pi is None:
@@ -496,7 +515,7 @@ class Learner(Node):
     def tell_mode_change(self):
         """The pending mode change as a record of the experience stream, after every record before it."""
         self.release()
-        if self.mode_change is None or self.windows.pending():
+        if self.mode_change is None or self.windows.pending() or self.steps_used_up():
             return
         change = m.ModeChange(self.next_step, self.mode_change)
         self.next_step += 1
