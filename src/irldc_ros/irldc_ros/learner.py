@@ -60,6 +60,7 @@ from rclpy.node import Node
 from irldc_core import active, teaching
 from irldc_core.framework import EXPLORATION, choose_action
 from irldc_ros_base import topics
+from irldc_ros_base.clock_guard import SteadyTime
 from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
 from irldc_ros_base.params import MAX_SECONDS, declare, guard_choices
@@ -173,6 +174,7 @@ class Learner(Node):
                           read_only=True)
         guard_choices(self, {"exploration": EXPLORATION})
 
+        self.steady = SteadyTime(self.get_logger().warning)
         self.world = load_world(self.domain_file)
         self.rng = np.random.default_rng(None if seed < 0 else seed)
         options = {"respawn_service": respawn} if self.domain_mode == "epuck" else {}
@@ -668,7 +670,9 @@ class Learner(Node):
             self.diag.set("state", s)
 
     def now(self):
-        return self.get_clock().now().nanoseconds * 1e-9
+        """The node clock as a timeline that never runs back (irldc_ros_base.clock_guard): a /clock that jumps
+        back neither holds the windows open nor closes them all; the jump is said."""
+        return self.steady(self.get_clock().now().nanoseconds * 1e-9)
 
     def shutdown(self):
         self.body.stop()

@@ -37,6 +37,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from irldc_core.failures import CONFIG_ERROR_STATUS, ConfigError, command
 
+from .clock_guard import guard_sim_time
+
 
 class BackgroundSpin:
     """Spin ``executor`` in a daemon thread from :meth:`start` until :meth:`stop`.
@@ -128,6 +130,7 @@ def _run_node(args, cls):
         node = build_node(cls, node_prog(cls))
         if node is None:
             return CONFIG_ERROR_STATUS
+        guard_sim_time(node, getattr(getattr(node, "diag", None), "count", lambda key, n=1: None))
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         # spin_once with a timeout, not spin(): the wait must return now and then so that Python can
