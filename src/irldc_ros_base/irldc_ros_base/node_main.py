@@ -37,6 +37,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from irldc_core.failures import CONFIG_ERROR_STATUS, ConfigError, command
 
+from . import params_files
 from .clock_guard import guard_sim_time
 
 
@@ -113,6 +114,13 @@ def run_node(cls, args=None):
 
 
 def _run_node(args, cls):
+    files = params_files.files_in(sys.argv if args is None else args)
+    try:
+        for path in files:                # before rcl reads them: one line, not rcl's two and exit 1
+            params_files.load(path)
+    except params_files.ParamsFileError as exc:
+        print(f"{node_prog(cls)}: {exc}", file=sys.stderr)
+        return CONFIG_ERROR_STATUS
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stopping = []                     # the stop signals received
 
@@ -129,6 +137,11 @@ def _run_node(args, cls):
     try:
         node = build_node(cls, node_prog(cls))
         if node is None:
+            return CONFIG_ERROR_STATUS
+        try:
+            params_files.check_node(node, files)
+        except params_files.ParamsFileError as exc:
+            print(f"{node_prog(cls)}: {exc}", file=sys.stderr)
             return CONFIG_ERROR_STATUS
         guard_sim_time(node, getattr(getattr(node, "diag", None), "count", lambda key, n=1: None))
         executor = SingleThreadedExecutor()
