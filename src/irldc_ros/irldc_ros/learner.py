@@ -576,8 +576,9 @@ class Learner(Node):
         """wait_for_estimator: whether the estimator's reader of irldc/experience is matched. Once it is,
         it stays so until the next irldc/session (a restarted estimator, or one asking for records it
         lacks: :meth:`on_session`), after which it is checked again before anything more is sent."""
-        # and its session heard: a learner started mid-session numbers on from the session's next step
-        if not self.estimator_reads and self.session_id is not None and topics.read_by_publisher_of(
+        # and its session heard (when one is published): a learner started mid-session numbers on from there
+        heard = self.session_id is not None or self.count_publishers(self.resolve_topic_name(topics.SESSION.name)) == 0
+        if not self.estimator_reads and heard and topics.read_by_publisher_of(
                 self, self.pub_experience, topics.EXPERIENCE, topics.POLICY):
             self.estimator_reads = True
             self.get_logger().info(f"the estimator reads {topics.EXPERIENCE.name}"
