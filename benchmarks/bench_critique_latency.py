@@ -11,7 +11,7 @@ update finishes before the next critique (one latency per critique, no
 queueing). Prints the median and 95th percentile of the end-to-end latency
 and of the estimator's own fit time (from its session log).
 
-    ./project run python benchmarks/bench_critique_latency.py [--critiques 50]
+    ./project run python benchmarks/bench_critique_latency.py [--critiques 50] [--epsilon-mode known]
 """
 
 from __future__ import annotations
@@ -35,6 +35,9 @@ def main(argv=None):
     p.add_argument("--step-period", type=float, default=0.8)
     p.add_argument("--restarts", type=int, default=None,
                    help="the estimator's restarted fits (default: its own; 0: the plain warm-started fit)")
+    p.add_argument("--epsilon-mode", choices=("estimate", "known"), default=None,
+                   help="the estimator's epsilon_mode (default: its own, 'estimate'; 'known' with epsilon 0: "
+                        "the estimator before issue 28)")
     args = p.parse_args(argv)
 
     from irldc_core import experience_log as xlog
@@ -48,7 +51,8 @@ def main(argv=None):
     params = {
         "learner": {"critique_window": 5.0, "step_period": args.step_period, "seed": 0},
         "reward_estimator": {"batch_mode": "critiques", "batch": 1, "log_dir": str(tmp / "logs"), "resume": "false",
-                             **({} if args.restarts is None else {"restarts": args.restarts})},
+                             **({} if args.restarts is None else {"restarts": args.restarts}),
+                             **({} if args.epsilon_mode is None else {"epsilon_mode": args.epsilon_mode})},
         "simulated_teacher": {"point": "A5", "critique_budget": args.critiques, "satisfied_score": 2.0, "seed": 1,
                               "start_delay": 0.5},
     }

@@ -197,7 +197,9 @@ def test_a_flipped_good_that_decides_many_pairs_is_doubted_by_epsilon():
     mdp = chain()
     pairs, crit = chain_with_a_flipped_good()
     eps = 0.1
-    fit = mlirldc(mdp, pairs, crit, BETA, eps, restarts=0)
+    # An estimate that followed the mistaken "good": the ε = 0 fit (at ε = 0.1 the fit itself weighs the
+    # "good" as a possible slip and keeps → X: test_one_wrong_good_at_a_state_of_many_pairs_is_forgiven).
+    fit = mlirldc(mdp, pairs, crit, BETA, 0.0, restarts=0)
     sets = optimal_action_sets(hard_q(mdp, mdp.reward(fit.theta))[0])
     assert sets[1].tolist() == [False, True, False]                   # the fit follows the mistaken "good"
     d = active.doubts(mdp, pairs, crit, BETA, fit.theta, epsilon=eps)
@@ -304,7 +306,7 @@ def test_doubts_refuse_bad_critiques_and_stay_finite():
     from irldc_core.feedback import mlirldc
     mdp = chain()
     pairs, crit = chain_with_a_flipped_good()
-    fit = mlirldc(mdp, pairs, crit, BETA, 0.1, restarts=0)
+    fit = mlirldc(mdp, pairs, crit, BETA, 0.0, restarts=0)          # an estimate that followed the "good"
     q = active.for_data(mdp, pairs, crit, BETA, fit.theta, epsilon=0.1, rng=2, samples=50)
     for bad in ([[-1, 1, -1]], [[5, 0, 1]], [[1, 3, 1]], [[1, 1, 0]]):
         with pytest.raises(ValueError, match="critiques"):
@@ -317,20 +319,19 @@ def test_doubts_refuse_bad_critiques_and_stay_finite():
     assert np.all(np.isfinite(tiny.table)) and tiny.doubt.log_odds[0] < -800
 
 
-def test_a_mistaken_good_that_collapsed_an_active_run_is_asked_again_at_once():
-    """The feedback-error study's active ε = 0.1 arm, seed 0, repetition 60: after 80 critiques one
-    flipped "good" at a state with 24 demonstration pairs has taken the fit to about 0 (the draws
-    all agree with it). Without step 6 the run stayed there until past 180 critiques; with it the
-    learner asks there again in the next batch and is back at teacher level after 90. The run is the
-    paper's weighting (``demo_weight`` 1): with the default demonstration weight of ¼ the 24 pairs
-    carry 6 and the flipped "good" no longer takes the fit there."""
+def test_a_mistaken_good_that_collapsed_an_active_run_no_longer_takes_the_fit_down():
+    """The feedback-error study's active ε = 0.1 arm, seed 0, repetition 60, at the paper's weighting
+    (``demo_weight`` 1): after 70 critiques one flipped "good" at a state with 24 demonstration pairs
+    took the fit from 1.000 to 0.006 (the draws all agreed with it), and step 6 brought it back after
+    90. Since issue 28 the fit weighs that state's one critique as a possible slip
+    (irldc_core.feedback, the slip mixture), and the rest of the data outvote it: no collapse at all (the run
+    differs from the start, since the mixture weighs every critique so)."""
     from irldc_core.experiments import STUDIES
     from irldc_core.experiments.grid import run_grid_task
     task = [t for t in STUDIES["feedback-error"].tasks(61, 0, 100) if t.method == "IRLDC, active, ε = 0.1"][60]
     task = task._replace(options=tuple(sorted(dict(task.options, demo_weight=1.0).items())))
     curve = {r.critiques: r.normalised for r in run_grid_task(task)}
-    assert curve[70] > 0.98 and curve[80] < 0.1          # the collapse this test is about still happens
-    assert curve[90] > 0.98 and curve[100] > 0.98
+    assert all(curve[b] > 0.95 for b in (70, 80, 90, 100)), curve       # seen: 0.982, 0.992, 0.971, 0.973
 
 
 def test_query_tables_are_deterministic_for_a_seed(grid_problem):

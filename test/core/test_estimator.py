@@ -143,7 +143,8 @@ def test_a_restored_estimator_asked_to_update_with_nothing_new_fits_nothing(worl
 def test_an_estimator_restored_mid_session_fits_on_as_one_that_never_stopped(world, cut):
     """A crash after ``cut`` events: rebuilt from the log's prefix, then fed the rest, it makes the same
     updates, each θ within the optimiser's tolerance of the uninterrupted estimator's: its first planning
-    solve starts cold, where the live one starts from the last fit's solution (seen here: 7e-10)."""
+    solve starts cold, where the live one starts from the last fit's solution (seen here: 7e-10 with ε
+    known; 7e-7 with ε estimated, whose slip mixture leaves the objective flatter near its optimum)."""
     params = {"batch": 2}
     events = stream()
     full, updates = live(world, events, params)
@@ -161,7 +162,7 @@ def test_an_estimator_restored_mid_session_fits_on_as_one_that_never_stopped(wor
     expected = updates[len(prefix_updates):]
     assert len(expected) >= 1 and [r for r, _ in later] == [r for r, _ in expected]
     for (_, got), (_, want) in zip(later, expected):
-        np.testing.assert_allclose(got, want, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(got, want, rtol=0, atol=2e-6)
     assert again.updates == full.updates
 
 
@@ -253,8 +254,10 @@ def test_a_grid_fit_that_sticks_warm_started_is_freed_by_the_default(world):
     task = GridTask("compare-a5", "IRLDC", "irldc", "A5", 100, 0.6, 6, 515151, (0,), ())
     demos = demonstrations(ctx.world, ctx.optimal, 100, 0.6, np.random.default_rng(demo_seed(task))).pairs
     scores = {}
-    for name, options in (("plain", dict(restarts=0, demo_weight=1.0)), ("restarted", dict(restarts=1, demo_weight=1.0)),
-                          ("default", {})):
+    # "plain" and "restarted" are the learner of that run, told ε = 0 (since issue 28 the default estimates ε,
+    # and its slip mixture frees the plain fit too)
+    for name, options in (("plain", dict(restarts=0, demo_weight=1.0, epsilon_mode="known")),
+                          ("restarted", dict(restarts=1, demo_weight=1.0, epsilon_mode="known")), ("default", {})):
         teacher_seq, loop_seq, _ = interaction_seed(task).spawn(3)
         run = run_teaching(ctx.world, IRLDCLearner(ctx.world.mdp, **options),
                            SimulatedTeacher(ctx.optimal, 0.0, rng=np.random.default_rng(teacher_seq)), demos,
@@ -281,8 +284,10 @@ def test_the_arena_a_run_that_stuck_at_0_07_reaches_teacher_level():
     from irldc_core.teachers import SimulatedTeacher, demonstrations
     A, _ = mdp_context()
     scores = {}
-    for name, options in (("plain", dict(restarts=0, demo_weight=1.0)), ("restarted", dict(restarts=1, demo_weight=1.0)),
-                          ("default", {})):
+    # "plain" and "restarted" are the learner of that run, told ε = 0 (since issue 28 the default estimates ε,
+    # and its slip mixture frees the plain fit too)
+    for name, options in (("plain", dict(restarts=0, demo_weight=1.0, epsilon_mode="known")),
+                          ("restarted", dict(restarts=1, demo_weight=1.0, epsilon_mode="known")), ("default", {})):
         rng = np.random.default_rng(2)
         env = ModelEnv(A.world, A.mdp)
         demos = demonstrations(env, A.optimal, DEMO_STEPS, DEMO_OPTIMALITY, rng).pairs
@@ -304,7 +309,7 @@ def test_contradiction_is_the_share_of_critiques_against_the_optimal_actions_tie
     assert contradiction(Q, [[0, 2, -1], [1, 0, -1], [1, 2, -1], [1, 1, 1]]) == 0.25   # a "bad" to an optimal one
 
 
-def test_restarts_run_only_when_the_warm_optimum_contradicts_more_critiques_than_epsilon_explains(world):
+def test_restarts_run_only_when_the_warm_optimum_contradicts_more_than_a_tenth_of_the_critiques(world):
     from irldc_core.teachers import optimal_actions
     optimal = optimal_actions(world.mdp, world.true_theta)
     states = np.arange(0, 100, 3)
@@ -318,8 +323,12 @@ def test_restarts_run_only_when_the_warm_optimum_contradicts_more_critiques_than
     both = [mlirldc(world.mdp, demos, against, 5.0, 0.0, theta0, restart=r, seed=4) for r in ("contradicted", "always")]
     assert both[0].starts == both[1].starts == 1 + DEFAULT_RESTARTS
     np.testing.assert_array_equal(both[0].theta, both[1].theta)          # then the very same fit as "always"
-    # a teacher assumed to err this often explains the same contradictions: no restarts
-    assert mlirldc(world.mdp, demos, against, 5.0, 0.97, theta0, restart="contradicted").starts == 1
+    # whatever the teacher's error (since issue 28 the limit is the margin alone) ...
+    assert mlirldc(world.mdp, demos, against, 5.0, 0.3, theta0, restart="contradicted").starts == 1 + DEFAULT_RESTARTS
+    # ... but one contradicted critique alone, what one slip looks like, restarts nothing
+    assert mlirldc(world.mdp, demos, against[:1], 5.0, 0.0, theta0, restart="contradicted").starts == 1
+    from irldc_core.feedback import should_restart
+    assert should_restart(0.2, 10) and not should_restart(0.1, 10) and not should_restart(1.0, 1)
     with pytest.raises(ValueError, match="restart"):
         mlirldc(world.mdp, demos, agree, 5.0, 0.0, restart="sometimes")
 
@@ -340,8 +349,8 @@ def test_the_estimator_weighs_every_demonstration_and_fits_as_mlirldc_with_those
     est.update()
     pairs, critiques = est.data()
     assert len(pairs) == 5 and len(critiques) == 2 and est.updates == 2       # at "learn", and now
-    expected = mlirldc(world.mdp, pairs, critiques, 5.0, 0.0, thetas[-1], restarts=0,
-                       weights=pair_weights([True, True, False, False, True]))
+    expected = mlirldc(world.mdp, pairs, critiques, 5.0, "estimate", thetas[-1], restarts=0,   # ε estimated
+                       weights=pair_weights([True, True, False, False, True]), own=[False, False, True, True, False])
     np.testing.assert_allclose(est.theta, expected.theta, atol=1e-6)          # the estimator's planning warm-starts
     unweighted = mlirldc(world.mdp, pairs, critiques, 5.0, 0.0, thetas[-1], restarts=0)
     assert not np.allclose(est.theta, unweighted.theta)

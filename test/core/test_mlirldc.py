@@ -155,8 +155,8 @@ def test_the_learner_weights_its_demonstrations_and_weight_one_is_the_papers_fit
     for weight, expected in ((1.0, None), (0.25, split_weights(len(demos), len(exp), 0.25))):
         learner = IRLDCLearner(g.mdp, demo_weight=weight, restarts=0)
         learner.update(demos, exp, crit)
-        np.testing.assert_array_equal(learner.theta, mlirldc(g.mdp, pairs, crit, 5.0, 0.0, restarts=0,
-                                                             weights=expected).theta)
+        np.testing.assert_array_equal(learner.theta, mlirldc(g.mdp, pairs, crit, 5.0, "estimate", restarts=0,
+                                                             weights=expected, own=np.arange(len(pairs)) >= len(demos)).theta)
     with pytest.raises(ValueError, match="demo_weight"):
         IRLDCLearner(g.mdp, demo_weight=0.0)
 

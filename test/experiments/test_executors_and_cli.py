@@ -164,3 +164,21 @@ def test_report_errors_are_one_line(args, message, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+def test_the_unknown_error_study_runs_from_the_cli_with_both_arms_at_every_error(tmp_path, capsys):
+    """``irldc-experiment unknown-error`` (issue 28) on one repetition and 10 critiques: both arms at every true ε,
+    the default learner estimating ε and the oracle told it; its findings pair them per ε."""
+    from irldc_core.experiments.paper import UNKNOWN_ERRORS
+    assert main(["unknown-error", "--reps", "1", "--max-budget", "10", "--no-progress", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "unknown-error.json").read_text())
+    methods = summary["methods"]
+    assert len(methods) == 2 * len(UNKNOWN_ERRORS)
+    estimated = {m["epsilon"] for name, m in methods.items() if name.startswith("IRLDC, ε estimated")}
+    known = {m["epsilon"] for name, m in methods.items() if m.get("epsilon_mode") == "known"}
+    assert estimated == known == set(UNKNOWN_ERRORS)
+    assert all("epsilon_mode" not in m for name, m in methods.items() if name.startswith("IRLDC, ε estimated"))
+    assert set(summary["findings"]["by_error"]) == {f"{e:g}" for e in UNKNOWN_ERRORS}
+    rows = read_csv(tmp_path / "unknown-error.csv")
+    assert {r.critiques for r in rows} == {0, 10} and len({r.method for r in rows}) == 2 * len(UNKNOWN_ERRORS)
+    assert "unknown-error" not in [s.name for s in STUDIES.values() if s.in_all]     # not part of `all`

@@ -185,8 +185,10 @@ from typing import NamedTuple
 import numpy as np
 from scipy.special import expit
 
-from .feedback import DEFAULT_XI, dc_weight_table, validate_critiques
-from .likelihood import DEFAULT_L2, fit_from, fit_table, table_log_likelihood, validate_weights
+from .feedback import (DEFAULT_XI, ESTIMATE, dc_table, dc_weight_table, observed_epsilon, resolve_epsilon,
+                       validate_critiques)
+from .likelihood import (DEFAULT_L2, SlipTable, effective_table, fit_from, fit_table, table_log_likelihood,
+                         validate_weights)
 from .mdp import TabularMDP
 from .planning import hard_q, soft_solve
 
@@ -218,10 +220,11 @@ class Objective(NamedTuple):
 def objective(mdp: TabularMDP, C, beta, theta, *, l2=DEFAULT_L2, warm=None, solver_tol=1e-12) -> Objective:
     """``J(θ) = Σ C log π_θ − (λ/2)‖θ‖²``, ``λ = l2 ΣC``, and its exact gradient (§3, §5).
 
-    The objective :func:`irldc_core.likelihood.fit_table` maximises, before its scaling.
+    The objective :func:`irldc_core.likelihood.fit_table` maximises, before its scaling; ``C`` may
+    be a :class:`~irldc_core.likelihood.SlipTable` (a teacher who slips, :mod:`irldc_core.feedback`).
     """
     theta = np.asarray(theta, dtype=float)
-    lam = l2 * float(np.sum(C))
+    lam = l2 * float(C.sum() if isinstance(C, SlipTable) else np.sum(C))
     sol = soft_solve(mdp, theta, beta, warm=warm, tol=solver_tol)
     L, g = table_log_likelihood(sol, C, beta)
     return Objective(L - 0.5 * lam * theta @ theta, g - lam * theta, sol)
@@ -617,13 +620,21 @@ def query_table(mdp: TabularMDP, C, beta, theta, *, epsilon=0.0, l2=DEFAULT_L2, 
 
 def for_data(mdp: TabularMDP, pairs, critiques, beta, theta, *, epsilon=0.0, xi=DEFAULT_XI, enhance=True,
              l2=DEFAULT_L2, warm=None, leverage=LEVERAGE, refits=DOUBT_REFITS, local=None, weights=None,
-             **options) -> QueryTable:
+             own=None, fit_epsilon=None, **options) -> QueryTable:
     """The :class:`QueryTable` of an MLIRLDC estimate ``theta`` of ``D_T ∪ D_L`` (``pairs``, their
     own ``weights``: :func:`irldc_core.feedback.pair_weights`) and ``F`` (``critiques``): the §5
     weight table rebuilt as the fit built it, with the doubts of step 6 (``leverage=None``: none,
-    an ablation; ``refits``, ``local``: :func:`doubts`)."""
-    C, _ = dc_weight_table(pairs, critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance,
-                           weights=weights)
+    an ablation; ``refits``, ``local``: :func:`doubts`). ``epsilon`` is the teacher's error the
+    query rule assumes (steps 3 and 6); ``fit_epsilon`` the ε the fit used (default ``epsilon``; a
+    number, or ``"estimate"``: estimated from ``critiques`` as the fit did). Where the fit weighed
+    a state's critiques as possible slips (:func:`irldc_core.feedback.dc_table`), the posterior
+    and the doubts read its responsibility-weighted table at θ̂ (the mixture's weights held there)."""
+    epsilon = resolve_epsilon(epsilon, critiques)
+    fit_epsilon = epsilon if fit_epsilon is None else resolve_epsilon(fit_epsilon, critiques)
+    C, _ = dc_table(pairs, critiques, mdp.n_states, mdp.n_actions, fit_epsilon, xi, enhanced=enhance,
+                    weights=weights, own=own)
+    if isinstance(C, SlipTable):
+        C = effective_table(C, soft_solve(mdp, theta, beta, warm=warm, jacobian=False).log_pi)
     doubt = None if leverage is None else doubts(mdp, pairs, critiques, beta, theta, epsilon=epsilon, xi=xi,
                                                  enhance=enhance, l2=l2, warm=warm, leverage=leverage,
                                                  refits=refits, table=C, local=local, weights=weights)
@@ -648,16 +659,33 @@ def for_learner(learner, demos, experience, critiques, **options) -> QueryTable:
     weighted = getattr(learner, "weighted_pairs", None)
     if weighted is not None:
         pairs, weights = weighted(demos, experience)
+        options.setdefault("own", np.arange(len(pairs)) >= len(demos))
     else:
         use_experience = getattr(learner, "use_experience", True)
         pairs = np.concatenate([demos, experience]) if use_experience and len(experience) else demos
         weights = None
     fit_options = getattr(learner, "fit_options", {})
     options.setdefault("local", local_fit_options(fit_options))
-    return for_data(mdp, pairs, critiques, beta, theta, epsilon=float(getattr(learner, "epsilon", 0.0)),
+    hat = getattr(learner, "epsilon_hat", None)        # the ε of its last fit
+    if hat is None:                                     # none yet: the ε its fits take
+        hat = ESTIMATE if getattr(learner, "epsilon_mode", None) == ESTIMATE else getattr(learner, "epsilon", 0.0)
+    options.setdefault("fit_epsilon", hat)
+    return for_data(mdp, pairs, critiques, beta, theta, epsilon=assumed_epsilon(learner, critiques),
                     xi=getattr(learner, "xi", DEFAULT_XI), enhance=getattr(learner, "enhance", True),
                     l2=fit_options.get("l2", DEFAULT_L2), warm=getattr(learner, "_sol", None), weights=weights,
                     **options)
+
+
+def assumed_epsilon(learner, critiques) -> float:
+    """The feedback error ε the query rule assumes of a learner's teacher: its ``epsilon`` when it is
+    known; when the learner estimates it (``epsilon_mode="estimate"``, :class:`irldc_core.framework.IRLDCLearner`),
+    the error its ``critiques`` show without the prior (:func:`irldc_core.feedback.observed_epsilon`:
+    0 until a pair has been both approved and disapproved); 0 for a learner without one. (With the
+    fit's estimate, prior included, the active arm reached teacher level at A5 10 critiques later on
+    two of four seeds: docs/RESULTS.md, "A teacher who slips".)"""
+    if getattr(learner, "epsilon_mode", None) == ESTIMATE:
+        return observed_epsilon(critiques)
+    return resolve_epsilon(getattr(learner, "epsilon", 0.0), critiques)
 
 
 def for_estimator(estimator, **options) -> QueryTable:
@@ -668,7 +696,10 @@ def for_estimator(estimator, **options) -> QueryTable:
     fit = estimator.last_fit
     options.setdefault("rng", np.random.default_rng([int(p["seed"]), int(estimator.updates)]))
     options.setdefault("local", local_fit_options({"max_iter": p["max_iter"]}))
-    return for_data(estimator.mdp, pairs, critiques, p["beta"], estimator.theta, epsilon=p["epsilon"], xi=p["xi"],
+    options.setdefault("own", ~np.asarray(estimator._demonstrated, dtype=bool))
+    epsilon = observed_epsilon(critiques) if p["epsilon_mode"] == ESTIMATE else float(p["epsilon"])   # assumed_epsilon
+    options.setdefault("fit_epsilon", estimator.epsilon_hat)
+    return for_data(estimator.mdp, pairs, critiques, p["beta"], estimator.theta, epsilon=epsilon, xi=p["xi"],
                     warm=None if fit is None else fit.solution, weights=estimator.pair_weights(), **options)
 
 

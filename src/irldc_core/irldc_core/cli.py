@@ -18,6 +18,7 @@ import numpy as np
 
 from .domains.gridworld import GridWorld
 from .estimator import add_flag, flag_problem
+from .feedback import ESTIMATE
 from .domains.spec import DomainError
 from .evaluation import Scorer
 from .framework import EXPLORATION, IRLDCLearner, run_teaching
@@ -70,8 +71,8 @@ def teach_main(argv=None):
     if problem is None:
         problem = replaces_other_run(out / "run.json", "a run.json", {
             "domain_sha256": world.spec.sha256, "point": point.name, "seed": args.seed, "epsilon": args.epsilon,
-            "beta": args.beta, "demo_weight": args.demo_weight, "exploration": args.exploration,
-            "batch": args.batch, "budget": args.budget})
+            "epsilon_mode": ESTIMATE, "beta": args.beta, "demo_weight": args.demo_weight,
+            "exploration": args.exploration, "batch": args.batch, "budget": args.budget})
     if problem:
         print(f"irldc-teach: {problem}", file=sys.stderr)
         return 2
@@ -112,8 +113,8 @@ def teach_main(argv=None):
     plot_curve(out / "curve.png", crit, score, f"IRLDC on {world.name}, point {point.name}, ε = {args.epsilon}")
     summary = {
         "domain": world.name, "domain_file": world.spec.source, "domain_sha256": world.spec.sha256,
-        "point": point.name, "seed": args.seed, "epsilon": args.epsilon, "beta": args.beta,
-        "demo_weight": args.demo_weight,
+        "point": point.name, "seed": args.seed, "epsilon": args.epsilon, "epsilon_mode": ESTIMATE,
+        "beta": args.beta, "demo_weight": args.demo_weight,
         "exploration": args.exploration, "batch": args.batch, "budget": args.budget,
         "teacher_score": base.teacher, "random_score": base.random,
         "curve": [{"critiques": int(c), "normalised_score": float(s)} for c, s in zip(crit, score)],

@@ -41,7 +41,8 @@ from typing import Iterable, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from .feedback import DEFAULT_RESTART, DEFAULT_XI, DEMO_WEIGHT, RESTART_WHEN, mlirldc, pair_weights
+from .feedback import (DEFAULT_RESTART, DEFAULT_XI, DEMO_WEIGHT, EPSILON_MODES, ESTIMATE, RESTART_WHEN,
+                       estimate_epsilon, mlirldc, pair_weights)
 from .likelihood import DEFAULT_BETA, DEFAULT_RESTARTS, SCREEN_ITER, FitResult
 
 # ---------------------------------------------------------------- the records (ARCHITECTURE.md, "Topics")
@@ -124,7 +125,10 @@ def flag_problem(args, names) -> Optional[str]:
 
 PARAMETERS = (
     Parameter("beta", DEFAULT_BETA, "Boltzmann inverse temperature β (ALGORITHM.md §2)", 1e-3, 1e3),
-    Parameter("epsilon", 0.0, "assumed feedback error ε of the teacher (§4)", 0.0, 0.99),
+    Parameter("epsilon", 0.0, "the teacher's feedback error ε (§4) when epsilon_mode is 'known'", 0.0, 0.99),
+    Parameter("epsilon_mode", ESTIMATE,
+              "'estimate': ε estimated from the critiques, a slip forgiven (irldc_core.feedback); "
+              "'known': ε is the number epsilon", choices=EPSILON_MODES),
     Parameter("xi", DEFAULT_XI, "ξ of the teacher model (§4)", 1e-9, 1.0),
     Parameter("demo_weight", DEMO_WEIGHT,
               "weight of a demonstration pair in the MLIRLDC objective against a critiqued learner step's 1 "
@@ -137,8 +141,8 @@ PARAMETERS = (
               "random starts of every fit besides the warm start; the best objective is kept "
               "(irldc_core.likelihood; 0: the plain warm-started fit)", 0, 100),
     Parameter("restart", DEFAULT_RESTART,
-              "when the restarts run: 'contradicted' only when the warm start's optimum contradicts more of the "
-              "critiques than epsilon explains (irldc_core.feedback.contradiction), 'always' at every fit",
+              "when the restarts run: 'contradicted' only when the warm start's optimum contradicts more than "
+              "10 % of the critiques (irldc_core.feedback.contradiction), 'always' at every fit",
               choices=RESTART_WHEN),
     Parameter("screen_iter", SCREEN_ITER,
               "optimiser iterations of each restart before the best one may be fitted to the end "
@@ -296,6 +300,19 @@ class Estimator:
         return self.update(reason)
 
     # ------------------------------------------------------------ the fit
+    @property
+    def epsilon_setting(self):
+        """What the fits are given as ε: ``"estimate"`` or the number ``epsilon`` (``epsilon_mode``)."""
+        return ESTIMATE if self.params["epsilon_mode"] == ESTIMATE else float(self.params["epsilon"])
+
+    @property
+    def epsilon_hat(self) -> float:
+        """The feedback error ε the fits use now: estimated from the buffered critiques
+        (:func:`irldc_core.feedback.estimate_epsilon`), or ``epsilon`` when it is known."""
+        if self.params["epsilon_mode"] != ESTIMATE:
+            return float(self.params["epsilon"])
+        return estimate_epsilon(self._critiques.view())
+
     def data_sizes(self):
         return self._pairs.n, self._critiques.n
 
@@ -321,8 +338,9 @@ class Estimator:
         pairs, critiques = self.data()
         hook = self.on_warm_fit
         on_warm = None if hook is None else (lambda first: hook(Update(reason, len(self.experience), first)))
-        fit = mlirldc(self.mdp, pairs, critiques, p["beta"], p["epsilon"], self.theta, xi=p["xi"],
-                      weights=self.pair_weights(), max_iter=p["max_iter"], restarts=p["restarts"],
+        fit = mlirldc(self.mdp, pairs, critiques, p["beta"], self.epsilon_setting, self.theta, xi=p["xi"],
+                      weights=self.pair_weights(), own=~np.asarray(self._demonstrated, dtype=bool),
+                      max_iter=p["max_iter"], restarts=p["restarts"],
                       restart=p["restart"], seed=p["seed"], screen_iter=p["screen_iter"], warm=self._warm,
                       on_warm=on_warm)
         # The planning warm start (a large map's cold solve costs seconds) moves θ within the optimiser's

@@ -66,8 +66,9 @@ def replaces_other_run(path, what, ours) -> Optional[str]:
     try:
         with open(path, encoding="utf-8") as f:
             earlier = json.load(f)
-        settings = {key: earlier[key] for key in ours}
-    except (OSError, ValueError, KeyError, TypeError):
+        # a key an older run did not record: it was made with that setting's earlier meaning, another one
+        settings = {key: earlier.get(key, "(not recorded)") for key in ours}
+    except (OSError, ValueError, AttributeError, TypeError):
         return f"--out: {path} exists and is not {what} this program wrote; choose another --out"
     differ = [key for key in ours if settings[key] != ours[key]]
     if differ:

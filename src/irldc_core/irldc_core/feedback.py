@@ -24,18 +24,55 @@ paper's weighting, kept as an ablation. Against a teacher who only says "bad", u
 pull θ toward the uniform policy sooner (the highway study, docs/RESULTS.md). ``mlirldc``
 itself weighs every pair 1 unless given ``weights``: it does not know which pairs were
 demonstrated (``IRLDCLearner`` and the ``Estimator`` do).
+
+**A teacher who slips (project rule; issue 28).** With §4 alone one critique gives
+``π_T ≈ 1`` to its action whatever ε is (the min-subtraction removes the equal credits of
+the others), and §5 then moves every pair of its state there: one wrong key can outweigh
+the demonstrations. So when ε > 0 the critiques of each critiqued state ``s`` are weighed
+as two hypotheses (:class:`~irldc_core.likelihood.SlipTable`): they are right (the §5 row
+``C^R[s]`` as above) or they are all slips (``C^W[s]``, the row as if no critique had come
+at ``s``: every demonstration pair at its own action with ``π_T = 1/k``, and none of the
+learner's steps there, which joined ``D_L`` only with their critiques, §6). With ``n_s`` critiques at ``s``
+the prior of the slips is ``ρ_s = ε^{n_s} / (ε^{n_s} + (1 − ε)^{n_s})`` and the fit
+maximises the per-state mixture
+
+    J_s(θ) = log( (1 − ρ_s) exp L^R_s(θ) + ρ_s exp L^W_s(θ) ),   L^h_s = Σ_a C^h[s,a] log π_θ(a|s),
+
+so ignoring a critique costs at most ``−log ρ_s`` (2.3 nats for one critique at ε = 0.1):
+a wrong one the rest of the data contradict is outvoted, a right one they support is
+followed. Its gradient is the §3 gradient of the responsibility-weighted table
+``γ_s C^R[s] + (1 − γ_s) C^W[s]``, ``γ_s = (1 − ρ_s) e^{L^R_s} / e^{J_s}``. With ε = 0,
+``ρ_s = 0`` and the objective is §5's exactly.
+
+**ε estimated (project rule, the default of the Estimator and of IRLDCLearner).** The
+error rate is not known in advance: ``epsilon="estimate"`` (:data:`ESTIMATE`) takes the
+maximum a posteriori ε of the critiques themselves (:func:`estimate_epsilon`): two
+critiques of the same pair disagree only if one of them is a slip (§11's teacher flips
+each answer independently), whatever θ, so the repeated pairs identify ε without
+trusting the fit; a Beta prior (:data:`EPSILON_PRIOR`, mode 0.1) stands in before any
+pair is repeated. It never reads θ, so the learner cannot explain its own model's
+errors away as the teacher's.
 """
 
 from __future__ import annotations
 
-import numpy as np
+import dataclasses
 
-from .likelihood import DEFAULT_BETA, FitResult, fit_table, validate_pairs, validate_weights
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from .likelihood import DEFAULT_BETA, FitResult, SlipTable, fit_table, validate_pairs, validate_weights
 from .mdp import TabularMDP
 from .planning import hard_q, optimal_action_sets
 
 DEFAULT_XI = 1e-3
 DEMO_WEIGHT = 0.25      # a demonstration pair's weight in L_DC against a critiqued learner pair's 1 (module docstring)
+ESTIMATE = "estimate"   # epsilon="estimate": ε from the critiques (module docstring, "ε estimated")
+EPSILON_MODES = (ESTIMATE, "known")     # the Estimator's epsilon_mode: estimated, or the number `epsilon`
+# Beta(a, b) prior of the estimated ε: mode (a − 1)/(a + b − 2) = 0.05, about 10 critiques of evidence
+# (docs/RESULTS.md, "A teacher who slips": mode 0.1 forgave more single slips but was slower at ε = 0).
+EPSILON_PRIOR = (1.5, 10.5)
+EPSILON_RANGE = (1e-3, 0.5)     # the estimate's range: above ½ the answers would mean their opposite
 
 
 def pair_weights(demonstrated, demo_weight=DEMO_WEIGHT):
@@ -97,6 +134,98 @@ def teacher_model(critiques, n_states, n_actions, epsilon, xi=DEFAULT_XI):
     return shifted / shifted.sum(axis=1, keepdims=True)
 
 
+def _pair_counts(critiques):
+    """``(goods, bads)`` per distinct critiqued (state, action) pair of ``critiques (M, 3)``."""
+    c = np.asarray(critiques, dtype=np.int64).reshape(-1, 3)
+    if not len(c):
+        return np.zeros(0), np.zeros(0)
+    _, inverse = np.unique(c[:, :2], axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    goods = np.bincount(inverse, weights=(c[:, 2] > 0).astype(float))
+    bads = np.bincount(inverse, weights=(c[:, 2] < 0).astype(float))
+    return goods, bads
+
+
+def epsilon_log_posterior(epsilon, goods, bads, prior=EPSILON_PRIOR):
+    """``(ℓ(ε), dℓ/dε)``: the log posterior of the teacher's error ε (up to a constant) given the
+    ``goods`` and ``bads`` (arrays, one entry per critiqued pair) of each critiqued pair (module
+    docstring, "ε estimated"). The teacher of §4/§11 answers each critique right with probability
+    1 − ε; the pair's truth (optimal or not) is unknown, each with probability ½:
+
+        ℓ(ε) = Σ_pairs log( ½ (1−ε)^g ε^b + ½ ε^g (1−ε)^b ) + (a−1) log ε + (b₀−1) log(1−ε)
+
+    A pair critiqued once adds the constant log ½: only repeated pairs inform ε."""
+    eps = float(epsilon)
+    g, b = np.asarray(goods, dtype=float), np.asarray(bads, dtype=float)
+    le, l1 = np.log(eps), np.log1p(-eps)
+    x = g * l1 + b * le          # the pair is optimal: its goods right, its bads slips
+    y = g * le + b * l1          # it is not
+    top = np.logaddexp(x, y)
+    r = np.exp(x - top)          # the responsibility of "optimal"
+    a, b0 = prior
+    value = float(np.sum(top + np.log(0.5)) + (a - 1) * le + (b0 - 1) * l1)
+    # d/dε of x is b/ε − g/(1−ε); of y, g/ε − b/(1−ε)
+    dx, dy = b / eps - g / (1 - eps), g / eps - b / (1 - eps)
+    deriv = float(np.sum(r * dx + (1 - r) * dy) + (a - 1) / eps - (b0 - 1) / (1 - eps))
+    return value, deriv
+
+
+def estimate_epsilon(critiques, prior=EPSILON_PRIOR) -> float:
+    """The maximum a posteriori feedback error ε of ``critiques (M, 3)``
+    (:func:`epsilon_log_posterior`), within :data:`EPSILON_RANGE`; the prior's mode with no
+    repeated pair."""
+    goods, bads = _pair_counts(critiques)
+    repeated = goods + bads > 1
+    lo, hi = EPSILON_RANGE
+    if not np.any(repeated):
+        a, b0 = prior
+        return float(np.clip((a - 1) / (a + b0 - 2), lo, hi))
+    g, b = goods[repeated], bads[repeated]
+    res = minimize_scalar(lambda e: -epsilon_log_posterior(e, g, b, prior)[0], bounds=(lo, hi), method="bounded",
+                          options={"xatol": 1e-5})
+    return float(res.x)
+
+
+def observed_epsilon(critiques) -> float:
+    """The error the critiques themselves show, without the prior: 0 while no critiqued pair has
+    both a "good" and a "bad", else the maximum likelihood ε of :func:`epsilon_log_posterior`
+    (flat prior). What the active rule assumes of a teacher whose ε is estimated
+    (:func:`irldc_core.active.assumed_epsilon`): the prior's 0.05 is the fit's reason to forgive
+    a lone critique, not evidence that the teacher errs (docs/RESULTS.md, "A teacher who slips")."""
+    goods, bads = _pair_counts(critiques)
+    if not np.any((goods > 0) & (bads > 0)):
+        return 0.0
+    return estimate_epsilon(critiques, prior=(1.0, 1.0))
+
+
+def resolve_epsilon(epsilon, critiques) -> float:
+    """The ε a fit uses: ``epsilon`` itself when it is a number (ε known), else
+    :func:`estimate_epsilon` of ``critiques`` (``epsilon="estimate"``)."""
+    if isinstance(epsilon, str):
+        if epsilon != ESTIMATE:
+            raise ValueError(f"epsilon: expected a number in [0, 1) or {ESTIMATE!r}, got {epsilon!r}")
+        return estimate_epsilon(critiques)
+    return float(epsilon)
+
+
+def slip_log_priors(critiques, n_states, epsilon):
+    """``(log(1 − ρ), log ρ)`` (n,) each: the prior that the critiques at each state are all slips,
+    ``ρ_s = ε^{n_s} / (ε^{n_s} + (1 − ε)^{n_s})`` with ``n_s`` critiques there (module docstring);
+    ``ρ_s = 0`` (log −inf) where no critique came or ε = 0."""
+    c = np.asarray(critiques, dtype=np.int64).reshape(-1, 3)
+    n_s = np.bincount(c[:, 0], minlength=n_states).astype(float) if len(c) else np.zeros(n_states)
+    log_right = np.zeros(n_states)
+    log_wrong = np.full(n_states, -np.inf)
+    eps = float(epsilon)
+    if eps <= 0.0:
+        return log_right, log_wrong
+    at = n_s > 0
+    a, b = n_s[at] * np.log(eps), n_s[at] * np.log1p(-eps)
+    top = np.logaddexp(a, b)
+    log_wrong[at], log_right[at] = a - top, b - top
+    return log_right, log_wrong
+
+
 def enhance(pairs, pi_T, rtol=1e-9, weights=None):
     """Enhanced demonstrations (§5 step 2): ``(pairs (N', 2), shares (N',))``.
 
@@ -141,11 +270,53 @@ def dc_weight_table(demos, critiques, n_states, n_actions, epsilon, xi=DEFAULT_X
     return flat.reshape(n_states, n_actions), pi_T
 
 
+def dc_table(demos, critiques, n_states, n_actions, epsilon, xi=DEFAULT_XI, *, enhanced=True, weights=None,
+             own=None):
+    """The weights of the fit of ``L_DC`` with a teacher who may slip (module docstring): the §5
+    table :func:`dc_weight_table` with error ``epsilon`` (a number) when ε = 0 or there is no
+    critique, else a :class:`~irldc_core.likelihood.SlipTable` of it and of the rows without
+    the critiques. ``own (N,)``: True for the pairs of ``D_L`` (the learner's critiqued steps),
+    left out of the rows without the critiques (default: none known, every pair kept).
+    Returns ``(table, π_T)``."""
+    C, pi_T = dc_weight_table(demos, critiques, n_states, n_actions, epsilon, xi, enhanced=enhanced, weights=weights)
+    crit = validate_critiques(critiques, n_states, n_actions)
+    if float(epsilon) <= 0.0 or not len(crit):
+        return C, pi_T
+    wrong = C.copy()
+    at = np.unique(crit[:, 0])
+    pairs = validate_pairs(demos, n_states, n_actions, "demos")
+    w = validate_weights(weights, len(pairs))
+    inside = np.isin(pairs[:, 0], at)
+    if own is not None:
+        own = np.asarray(own, dtype=bool).ravel()
+        if own.shape != (len(pairs),):
+            raise ValueError(f"own: expected {len(pairs)} flags, one per pair, got shape {own.shape}")
+        inside &= ~own
+    # the rows as if no critique had come there: each pair at its own action with π_T = 1/k (§4, U ≡ 0)
+    plain = np.bincount(pairs[inside, 0] * n_actions + pairs[inside, 1], weights=w[inside] / n_actions,
+                        minlength=n_states * n_actions).reshape(n_states, n_actions)
+    wrong[at] = plain[at]
+    log_right, log_wrong = slip_log_priors(crit, n_states, epsilon)
+    return SlipTable(C, wrong, log_right, log_wrong), pi_T
+
+
 RESTART_WHEN = ("always", "contradicted")
 # When MLIRLDC runs the restarts of its fit (project rule; docs/RESULTS.md, "Restarted fits"): only when the
-# warm start's optimum contradicts more critiques than the teacher's assumed error ε explains, by this margin.
+# warm start's optimum contradicts more than this share of the critiques, whatever ε (until issue 28 the
+# limit was ε + margin; at ε = 0.2 known that restarted too rarely: docs/RESULTS.md, "A teacher who slips").
 DEFAULT_RESTART = "contradicted"
 RESTART_MARGIN = 0.1
+# ... and only when at least this many critiques are contradicted: one contradicted critique is what one
+# slip looks like, and a restart would find the basin that obeys it (issue 28; docs/RESULTS.md, "A teacher
+# who slips"). A batch of 10 critiques needs 2 contradicted to exceed the margin anyway.
+RESTART_MIN_CONTRADICTED = 2
+
+
+def should_restart(share, n_critiques) -> bool:
+    """Whether a fit whose warm optimum contradicts a ``share`` of its ``n_critiques`` critiques
+    (:func:`contradiction`) runs its restarts: the share above :data:`RESTART_MARGIN` (with a
+    tolerance of 1e-9) and at least :data:`RESTART_MIN_CONTRADICTED` critiques contradicted."""
+    return share > RESTART_MARGIN + 1e-9 and share * n_critiques >= RESTART_MIN_CONTRADICTED - 1e-9
 
 
 def contradiction(optimal, critiques) -> float:
@@ -157,13 +328,14 @@ def contradiction(optimal, critiques) -> float:
     teacher's optimal actions contradicts a share ε of the critiques in expectation; a fit that
     contradicts clearly more ignores what the teacher said, and a better basin may explain it
     (``restart="contradicted"`` of :func:`mlirldc`: restarts when the share exceeds
-    ``ε + RESTART_MARGIN``). Measured at A5 (16 repetitions, 240 fits): the 6 fits a restart
+    ``RESTART_MARGIN``, whatever ε: with ε estimated, ε + margin restarted too rarely early on, and at
+    ε = 0.2 known too rarely throughout; docs/RESULTS.md, "A teacher who slips"). Measured at A5 (16 repetitions, 240 fits): the 6 fits a restart
     improved contradicted 10–40 % of the critiques, 146 of the 240 under 5 %; at most 63 fits
     contradict more than 10 %, 94 more than 5 %. The margin 0.1 skips one of the 6 (exactly 1 of
     10, at the first update; the next update recovers) and at 100 repetitions ends as well as 0.05
     (93 and 91 runs at teacher level by 150; docs/RESULTS.md, "Restarted fits"); 0.2 (measured
     with a variant since reverted) delayed the mean's 0.98 from 80 to 120 critiques. The share is
-    compared with a tolerance of 1e-9, so a share equal to ε + margin is not "more" whatever
+    compared with a tolerance of 1e-9, so a share equal to the margin is not "more" whatever
     the rounding of the sum."""
     critiques = np.asarray(critiques)
     if critiques.size == 0:
@@ -174,26 +346,30 @@ def contradiction(optimal, critiques) -> float:
 
 
 def mlirldc(mdp: TabularMDP, demos, critiques, beta=DEFAULT_BETA, epsilon=0.0, theta0=None, *,
-            xi=DEFAULT_XI, enhance=True, restart=DEFAULT_RESTART, weights=None, **options) -> FitResult:
+            xi=DEFAULT_XI, enhance=True, restart=DEFAULT_RESTART, weights=None, own=None, **options) -> FitResult:
     """MLIRLDC (§5): the fit from demonstrations ``D_T ∪ D_L`` (``demos (N, 2)``) and
     ``critiques (M, 3)`` with assumed feedback error ``epsilon``, warm-started at ``theta0``;
-    θ̂ is ``.theta`` of the :class:`~irldc_core.likelihood.FitResult`.
+    θ̂ is ``.theta`` of the :class:`~irldc_core.likelihood.FitResult`, the ε it used ``.epsilon``.
+
+    ``epsilon``: a number (ε known) or ``"estimate"`` (:func:`estimate_epsilon` of the
+    critiques). With ε > 0 a critiqued state's critiques may be slips (:func:`dc_table`, module
+    docstring; ``own``: the pairs of ``D_L``); with ε = 0 this is §5 as written.
 
     ``weights (N,)``: the pairs' own weights (:func:`pair_weights`: ``demo_weight`` for the
     demonstrations of ``D_T``; default 1 each, the paper's weighting).
     ``enhance=False`` is the no-enhancement ablation. ``restart``: ``"always"`` runs the
     restarts of every fit; ``"contradicted"`` (:data:`DEFAULT_RESTART`) only when the warm
-    start's optimum contradicts a share of the critiques above ``epsilon + RESTART_MARGIN``
+    start's optimum contradicts a share of the critiques above ``RESTART_MARGIN``
     (:func:`contradiction`). Options go to
     :func:`irldc_core.likelihood.fit_table`.
     """
     if restart not in RESTART_WHEN:
         raise ValueError(f"restart: expected one of {', '.join(RESTART_WHEN)}, got {restart!r}")
-    C, _ = dc_weight_table(demos, critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance,
-                           weights=weights)
+    crit = validate_critiques(critiques, mdp.n_states, mdp.n_actions)
+    epsilon = resolve_epsilon(epsilon, crit)
+    C, _ = dc_table(demos, crit, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance, weights=weights,
+                    own=own)
     if restart == "contradicted":
-        crit = validate_critiques(critiques, mdp.n_states, mdp.n_actions)
-        limit = float(epsilon) + RESTART_MARGIN
-        options["restart_if"] = lambda fit: contradiction(
-            optimal_action_sets(hard_q(mdp, mdp.reward(fit.theta))[0]), crit) > limit + 1e-9
-    return fit_table(mdp, C, beta, theta0, **options)
+        options["restart_if"] = lambda fit: should_restart(
+            contradiction(optimal_action_sets(hard_q(mdp, mdp.reward(fit.theta))[0]), crit), len(crit))
+    return dataclasses.replace(fit_table(mdp, C, beta, theta0, **options), epsilon=epsilon)

@@ -34,7 +34,7 @@ import numpy as np
 from . import active
 from .estimator import BATCH_MODES
 from .evaluation import greedy_policy
-from .feedback import DEFAULT_XI, DEMO_WEIGHT, mlirldc, pair_weights, split_weights
+from .feedback import DEFAULT_XI, DEMO_WEIGHT, EPSILON_MODES, ESTIMATE, mlirldc, pair_weights, split_weights
 from .likelihood import DEFAULT_BETA, mlirl
 from .planning import soft_solve
 
@@ -48,13 +48,22 @@ class IRLDCLearner:
     pair's 1 (:data:`irldc_core.feedback.DEMO_WEIGHT`; 1 is the paper's weighting).
     Ablations: ``enhance=False`` keeps the demonstrated actions (weights ``π_T(a|s)``
     only); ``use_experience=False`` drops ``D_L`` (the critiques still shape ``π_T``).
+
+    ``epsilon_mode`` (the Estimator's parameter of that name): ``"estimate"`` (the default)
+    estimates the teacher's feedback error from the critiques at every update and forgives a
+    slip (:mod:`irldc_core.feedback`); ``"known"`` assumes ``epsilon``. ``epsilon_hat`` is the
+    ε of the last fit.
     """
 
     name = "IRLDC"
 
     def __init__(self, mdp, *, beta=DEFAULT_BETA, epsilon=0.0, xi=DEFAULT_XI, enhance=True,
-                 use_experience=True, demo_weight=DEMO_WEIGHT, **fit_options):
+                 use_experience=True, demo_weight=DEMO_WEIGHT, epsilon_mode=ESTIMATE, **fit_options):
+        if epsilon_mode not in EPSILON_MODES:
+            raise ValueError(f"epsilon_mode: expected one of {', '.join(EPSILON_MODES)}, got {epsilon_mode!r}")
         self.mdp, self.beta, self.epsilon, self.xi = mdp, beta, epsilon, xi
+        self.epsilon_mode = epsilon_mode
+        self.epsilon_hat = None if epsilon_mode == ESTIMATE else float(epsilon)
         self.demo_weight = float(pair_weights([True], demo_weight)[0])
         self.enhance, self.use_experience = enhance, use_experience
         self.fit_options = fit_options
@@ -68,9 +77,11 @@ class IRLDCLearner:
 
     def update(self, demos, experience, critiques):
         pairs, weights = self.weighted_pairs(demos, experience)
-        fit = mlirldc(self.mdp, pairs, critiques, self.beta, self.epsilon, self.theta, xi=self.xi,
-                      enhance=self.enhance, weights=weights, warm=self._sol, **self.fit_options)
-        self.theta, self.last_fit = fit.theta, fit
+        own = np.arange(len(pairs)) >= len(np.asarray(demos).reshape(-1, 2))
+        setting = ESTIMATE if self.epsilon_mode == ESTIMATE else self.epsilon
+        fit = mlirldc(self.mdp, pairs, critiques, self.beta, setting, self.theta, xi=self.xi,
+                      enhance=self.enhance, weights=weights, own=own, warm=self._sol, **self.fit_options)
+        self.theta, self.last_fit, self.epsilon_hat = fit.theta, fit, fit.epsilon
         self._sol = fit.solution
 
     def weighted_pairs(self, demos, experience):

@@ -42,7 +42,7 @@ from __future__ import annotations
 import dataclasses
 import time
 import zlib
-from typing import Callable, Optional
+from typing import Callable, NamedTuple, Optional
 
 import numpy as np
 import scipy.optimize as so
@@ -74,6 +74,38 @@ class FitResult:
     solution: Optional[SoftSolution]    # soft planning at θ̂ (Q, dQ, π, ...)
     starts: int = 1            # starting points tried (the warm start and the restarts)
     best_start: int = 0        # which won: 0 the warm start (or θ = 0), i ≥ 1 the i-th random start
+    epsilon: float = 0.0       # the teacher's feedback error the fit assumed (MLIRLDC; known or estimated)
+
+
+class SlipTable(NamedTuple):
+    """The weights of ``L_DC`` when a state's critiques may all be slips
+    (:func:`irldc_core.feedback.dc_table`; its module docstring has the formulas): per state the
+    mixture ``J_s = log((1 − ρ_s) e^{L^R_s} + ρ_s e^{L^W_s})``, ``L^h_s = Σ_a C^h[s, a] log π_θ(a|s)``.
+    Where ``log_wrong`` is −inf the row is ``right``'s alone."""
+    right: np.ndarray          # (n, k) C^R: the §5 table with the critiques
+    wrong: np.ndarray          # (n, k) C^W: the rows as if the critiques there had not come
+    log_right: np.ndarray      # (n,) log(1 − ρ_s)
+    log_wrong: np.ndarray      # (n,) log ρ_s (−inf: no mixture at s)
+
+    def sum(self):
+        """The total weight (of ``right``): what the prior and the optimiser's scale see."""
+        return self.right.sum()
+
+    def terms(self, log_pi):
+        """``(J, C_eff)``: ``Σ_s J_s`` and the table ``γ_s C^R[s] + (1 − γ_s) C^W[s]`` whose §3 gradient is ∇J."""
+        mixed = np.isfinite(self.log_wrong)
+        Lr = np.sum(self.right * log_pi, axis=1)
+        Lw = np.sum(self.wrong * log_pi, axis=1)
+        a, b = self.log_right + Lr, np.where(mixed, self.log_wrong + Lw, -np.inf)
+        J = np.logaddexp(a, b)
+        gamma = np.where(mixed, np.exp(a - J), 1.0)[:, None]
+        return float(np.sum(np.where(mixed, J, Lr))), gamma * self.right + (1.0 - gamma) * self.wrong
+
+
+def effective_table(C, log_pi):
+    """The fixed table whose §3 gradient at ``log_pi`` is the gradient of ``C`` there: ``C`` itself,
+    or a :class:`SlipTable`'s responsibility-weighted table."""
+    return C.terms(log_pi)[1] if isinstance(C, SlipTable) else C
 
 
 def validate_pairs(pairs, n_states, n_actions, name="pairs"):
@@ -119,8 +151,12 @@ def weight_table(pairs, weights, n_states, n_actions):
 
 
 def table_log_likelihood(sol: SoftSolution, C, beta, gradient=True):
-    """``L`` and ``∇L`` from a soft solution and a weight table ``C (n, k)`` (§3)."""
-    L = float(np.sum(C * sol.log_pi))
+    """``L`` and ``∇L`` from a soft solution and a weight table ``C (n, k)`` (§3), or a
+    :class:`SlipTable` (its mixture objective; the gradient is §3's of its effective table)."""
+    if isinstance(C, SlipTable):
+        L, C = C.terms(sol.log_pi)
+    else:
+        L = float(np.sum(C * sol.log_pi))
     if not gradient:
         return L, None
     G = C - C.sum(axis=1, keepdims=True) * sol.pi
@@ -137,7 +173,8 @@ def log_likelihood(mdp: TabularMDP, theta, pairs, weights, beta, **options):
 
 def restart_starts(C, n_features, restarts, seed):
     """``(restarts, m)`` random starting points ``N(0, σ² I)``, keyed by ``seed`` and the data ``C``."""
-    key = zlib.crc32(np.ascontiguousarray(C, dtype=float).tobytes())
+    data = C.right if isinstance(C, SlipTable) else C
+    key = zlib.crc32(np.ascontiguousarray(data, dtype=float).tobytes())
     rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, key])
     return RESTART_SCALE * rng.normal(size=(int(restarts), n_features))
 

@@ -3,7 +3,8 @@
   ros__parameters:
     domain_file: grid_10x10        # must be the learner's domain file
     beta: 5.0                      # Boltzmann inverse temperature β (ALGORITHM.md §2)
-    epsilon: 0.0                   # assumed feedback error ε of the teacher (§4)
+    epsilon_mode: estimate         # estimate: the teacher's feedback error ε from the critiques, a slip forgiven; known: ε = epsilon
+    epsilon: 0.0                   # the teacher's feedback error ε (§4), used only with epsilon_mode: known
     xi: 0.001                      # ξ of the teacher model (§4)
     demo_weight: 0.25              # a demonstration pair's weight in MLIRLDC against a critiqued step's 1 (1: the paper's)
     batch_mode: steps              # steps | critiques: what a batch counts (§6)

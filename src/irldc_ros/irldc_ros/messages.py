@@ -213,7 +213,8 @@ MAX_TEXT = 4096                     # a path or name in a session record
 # fit; no `settle` an update at once on a mode change (legacy mode-topic bags only); no `demo_weight` the
 # paper's weighting, a demonstration pair as much as a critiqued step. irldc-replay and a resumed
 # session both read a record so.
-LEGACY_DEFAULTS = {"restarts": 0, "screen_iter": 0, "restart": "always", "settle": 0.0, "demo_weight": 1.0}
+LEGACY_DEFAULTS = {"restarts": 0, "screen_iter": 0, "restart": "always", "settle": 0.0, "demo_weight": 1.0,
+                   "epsilon_mode": "known"}         # before issue 28 the estimator took ε as given
 
 
 def recorded_parameters(header) -> dict:

@@ -25,7 +25,7 @@ import numpy as np
 from ..baselines import FilteringLearner, PolicyCombinationLearner, mlirl_extra_optimal
 from ..domains.gridworld import GridWorld
 from ..evaluation import Scorer
-from ..feedback import DEMO_WEIGHT
+from ..feedback import DEMO_WEIGHT, ESTIMATE
 from ..framework import IRLDCLearner, run_teaching
 from ..likelihood import DEFAULT_RESTARTS, mlirl
 from ..teachers import SimulatedTeacher, demonstrations, optimal_actions
@@ -130,9 +130,12 @@ def _fit_options(opts, fit_seq):
 def _learner(kind, mdp, opts, fit):
     beta = float(opts.get("beta", 5.0))
     if kind == "irldc":
-        # The learner's assumed feedback error ε (§4) defaults to the teacher's true one.
+        # The learner estimates the teacher's feedback error (epsilon_mode "estimate", the default of
+        # irldc_core.framework.IRLDCLearner); an arm with epsilon_mode "known" assumes the teacher's
+        # true ε (§4) or its own assumed_epsilon.
         assumed = float(opts.get("assumed_epsilon", opts.get("epsilon", 0.0)))
-        return IRLDCLearner(mdp, beta=beta, epsilon=assumed, enhance=bool(opts.get("enhance", True)),
+        return IRLDCLearner(mdp, beta=beta, epsilon=assumed, epsilon_mode=opts.get("epsilon_mode", ESTIMATE),
+                            enhance=bool(opts.get("enhance", True)),
                             use_experience=bool(opts.get("use_experience", True)),
                             demo_weight=float(opts.get("demo_weight", DEMO_WEIGHT)), **fit)
     if kind == "policy_combination":

@@ -32,6 +32,8 @@ PLAIN_FIT = "IRLDC, plain warm-started fit"
 PAPER_WEIGHT = "IRLDC, demonstrations weighted as critiqued steps"   # the paper's weighting: demo_weight 1
 RESTART_ALWAYS = "IRLDC, restarts at every fit"    # the default restarts only a fit that contradicts a critique
 ACTIVE = "IRLDC, active critiques"
+ESTIMATED = "IRLDC, ε estimated"     # the default learner: the teacher's feedback error estimated (issue 28)
+KNOWN = "IRLDC, ε known"             # the oracle: the learner assumes the teacher's true ε
 
 
 @dataclass(frozen=True)
@@ -73,6 +75,19 @@ ACTIVE_ARM = irldc(ACTIVE, exploration="active")
 ASK_THRESHOLD_BITS = 0.1
 ASKING_ARM = irldc(f"IRLDC, active, asking ≥ {ASK_THRESHOLD_BITS} bit", exploration="active",
                    ask_threshold=ASK_THRESHOLD_BITS)
+
+
+# A teacher who slips (issue 28): the simulated teacher flips critiques with probability ε, which the
+# default learner does not know (irldc_core.feedback, "ε estimated"); the oracle is told it.
+UNKNOWN_ERRORS = (0.0, 0.05, 0.1, 0.2, 0.3)
+
+
+def error_label(method, epsilon):
+    return f"{method}, true ε = {epsilon:g}"
+
+
+UNKNOWN_ERROR_ARMS = tuple(irldc(error_label(ESTIMATED, e), epsilon=e) for e in UNKNOWN_ERRORS) + tuple(
+    irldc(error_label(KNOWN, e), epsilon=e, epsilon_mode="known") for e in UNKNOWN_ERRORS)
 
 
 def point(name):
@@ -201,6 +216,18 @@ def exploration_findings(curves):
             "order_by_area": [k["method"] for k in sorted(curves, key=area)]}
 
 
+def unknown_error_findings(curves):
+    """Per true ε: where each arm's mean reaches teacher level, and the estimated arm's critiques to
+    teacher level over the oracle's (issue 28's target: ≤ 1.25 at every ε ≤ 0.2)."""
+    out = {}
+    for e in UNKNOWN_ERRORS:
+        est, known = find(curves, error_label(ESTIMATED, e)), find(curves, error_label(KNOWN, e))
+        a, b = est["teacher_level_at"], known["teacher_level_at"]
+        out[f"{e:g}"] = {"estimated": dict(_reach(est), area=area(est)), "known": dict(_reach(known), area=area(known)),
+                         "ratio": (a / b if a is not None and b else None)}
+    return {"by_error": out}
+
+
 def error_findings(curves):
     out = {}
     for k in curves:
@@ -288,17 +315,24 @@ PAPER_STUDIES = (
               ("A5",), 300,
               findings=exploration_findings),
     GridStudy("feedback-error", "feedback error (A5)", "Fig. 9a",
-              tuple(irldc(f"IRLDC, ε = {e}", epsilon=e) for e in (0.0, 0.1, 0.3, 0.5))
-              + tuple(irldc(f"IRLDC, active, ε = {e}", epsilon=e, exploration="active") for e in (0.1, 0.3)), ("A5",), 300,
+              tuple(irldc(f"IRLDC, ε = {e}", epsilon=e, epsilon_mode="known") for e in (0.0, 0.1, 0.3, 0.5))
+              + tuple(irldc(f"IRLDC, active, ε = {e}", epsilon=e, epsilon_mode="known", exploration="active")
+                      for e in (0.1, 0.3)), ("A5",), 300,
               findings=error_findings, notes="ε = 0.3 is not in the paper's Table 2; added to show 'below 50 %'. "
-                                             "The active arms (issue 15) act by irldc_core.active."),
+                                             "The active arms (issue 15) act by irldc_core.active. The learner "
+                                             "is told the teacher's ε (the unknown-error study estimates it)."),
+    # Not a figure of the paper: the teacher's error unknown to the default learner (issue 28).
+    GridStudy("unknown-error", "feedback error unknown to the learner (A5; not in the paper)", "-",
+              UNKNOWN_ERROR_ARMS, ("A5",), 300, findings=unknown_error_findings,
+              notes="The simulated teacher flips each critique with probability 'true ε'. 'ε estimated' is the "
+                    "default learner (irldc_core.feedback); 'ε known' is told the true ε.", in_all=False),
     # Not a figure of the paper: active critiques asked at every decision or only where they matter.
     GridStudy("active-budget", "active critiques, asked only where they matter (not in the paper)", "-",
               (ACTIVE_ARM, ASKING_ARM), ("A5", "C"), 100, findings=exploration_findings, in_all=False),
     # Not a figure of the paper: the levers tried to bring IRLDC at A5 to teacher level sooner.
     GridStudy("levers-a5", "IRLDC levers at A5 (not in the paper)", "-",
               (irldc(), irldc("IRLDC, batch 5", batch=5), irldc("IRLDC, β = 2", beta=2.0),
-               irldc("IRLDC, assumed ε = 0.1", assumed_epsilon=0.1),
+               irldc("IRLDC, assumed ε = 0.1", assumed_epsilon=0.1, epsilon_mode="known"),
                irldc(PLAIN_FIT, restarts=0), irldc(RESTART_ALWAYS, restart="always")), ("A5",), 200,
               findings=exploration_findings, in_all=False),
 )
