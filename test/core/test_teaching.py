@@ -159,3 +159,17 @@ def test_a_person_answering_late_and_hastily_is_never_credited_on_a_decision_not
         v = c.answer(meant_step(shown, shown_for, previous), 1, now=t + 0.05)     # 50 ms on the wire
         assert v.step == meant
         assert v.accepted
+
+
+def test_leaving_learn_mode_ends_the_graces_but_a_window_still_open_takes_its_critique():
+    c = windows()
+    c.open(1, now=0.0)
+    c.finish(1, "r1")
+    c.end_graces(now=1.0)
+    assert c.answer(1, 1, now=1.1).accepted              # sent before the mode change, arriving after it
+    assert c.due(now=1.1) == [(1, 1, "r1")]
+    c.open(2, now=2.0)
+    c.finish(2, "r2")
+    c.end_graces(now=W + 2.5)                           # its window closed at W + 2: no grace after the change
+    assert c.answer(2, 1, now=W + 2.6).reason == "late"
+    assert c.due(now=W + 2.6) == [(2, 0, "r2")]

@@ -5,6 +5,7 @@ in place; keys become the highway's actions, critiques and modes.
 """
 
 import subprocess
+import time
 
 import pytest
 
@@ -12,6 +13,7 @@ from graph_helpers import exe, ros_args
 from pty_terminal import Terminal
 from irldc_core.domains.highway import HighwayWorld
 from irldc_core.domains.highway_view import render_road
+from irldc_core.teaching import REACTION
 from irldc_ros import messages as m
 from irldc_ros_base import topics
 from irldc_ros.teleop_key import CLEAR
@@ -76,6 +78,7 @@ def test_each_decision_is_shown_as_the_road_and_keys_become_highway_messages(pro
     decisions.publish(m.pack_decision(m.Decision(8, second, 0)))
     term.wait_for_text("step 8: left lane, low speed; cars ahead: middle 1: move left")
     assert road_block(world, second, 0, 8) in term.plain[shown:]
+    time.sleep(REACTION)             # read it first: sooner, the key answers step 7 (irldc_core.teaching.meant_step)
     term.press("g")
     probe.wait_for(lambda: len(probe.messages(critique)) == 2, 30, "a second critique")
     assert m.unpack_critique(probe.messages(critique)[1]) == m.Critique(8, m.GOOD)

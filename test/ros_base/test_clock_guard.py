@@ -80,7 +80,9 @@ def test_a_learner_on_sim_time_survives_a_clock_that_jumps_back_and_goes_negativ
     before = len(probe.messages(decisions))
     assert before >= 2
     tick(5.0)                                   # 1000 s back
+    time.sleep(0.5)                             # rclpy's /clock reader keeps the latest message only
     tick(-3.0)                                  # negative: rclpy cannot take it
+    time.sleep(0.5)
     for i in range(40):                         # the clock goes on from 5 s: decisions go on, 2 s windows
         tick(5.0 + 0.25 * (i + 1))
         time.sleep(0.05)

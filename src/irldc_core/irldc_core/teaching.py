@@ -169,12 +169,20 @@ class CritiqueWindows:
         entry.record, entry.done = record, True
 
     def close_all(self, now: float):
-        """End every window and grace at ``now`` (the teacher left learn mode): what is done is due."""
+        """End every window and grace at ``now`` (the learner stops): what is done is due."""
         self._close_windows(now)
         for e in self._open:
             if e.closed is None:
                 e.closed = now
             e.ends = now if e.ends is None else min(e.ends, now)
+
+    def end_graces(self, now: float):
+        """The teacher left learn mode at ``now``: no grace for any decision; one whose window is still open
+        keeps it (a critique sent just before the mode change is in flight on another topic)."""
+        self._close_windows(now)
+        for e in self._open:
+            end = e.opened + self.window if e.closed is None else min(e.closed, now)
+            e.ends = end if e.ends is None else min(e.ends, end)
 
     def due(self, now: float):
         """``[(step, critique, record)]`` of the finished decisions whose acceptance has ended, oldest

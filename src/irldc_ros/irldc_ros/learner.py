@@ -253,7 +253,8 @@ class Learner(Node):
             self.awaiting_policy_since = self.now()
             self.batch = BatchSync()     # the estimator's batches count from its update at this change
         if mode != m.LEARN:
-            self.windows.close_all(self.now())     # a critique now is refused (wrong_mode): none is in a window
+            # no grace now; a window still open takes the critique in flight (it goes before the mode change)
+            self.windows.end_graces(self.now())
         if mode in (m.PAUSE, m.SATISFIED):
             self.body.stop()
             self.try_publish(self.pub_cmd_vel, Twist())
@@ -367,11 +368,11 @@ class Learner(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.CRITIQUE.name, exc)
             return
-        if teaching.mode_refusal("critique", self.mode):
-            verdict = teaching.Verdict(c.step, c.value, "wrong_mode")
-        else:
-            self.tune_windows()
-            verdict = self.windows.answer(c.step, c.value, self.now())
+        self.tune_windows()
+        verdict = self.windows.answer(c.step, c.value, self.now())
+        if not verdict.accepted and verdict.reason in ("late", "unknown_step", "no_decision") and \
+                teaching.mode_refusal("critique", self.mode):
+            verdict = teaching.Verdict(c.step, c.value, "wrong_mode")       # out of learn mode, says that
         words = (verdict.words() if verdict.reason != "wrong_mode"
                  else teaching.refusal_words("wrong_mode", mode=self.mode, what="critique"))
         self.event("verdict", input="critique", step=verdict.step, value=c.value, reason=verdict.reason, words=words)

@@ -72,17 +72,19 @@ class _Problem(ValueError):
         self.reason = reason
 
 
-def guard_sim_time(node, count, logger=None):
+def guard_sim_time(node, count, logger=None, publish=None):
     """Wrap ``node``'s ``/clock`` subscription (when it uses sim time): refuse what rclpy cannot take
-    (:func:`clock_problem`), counted with ``count(key)``; warn of a clock running back, throttled.
-    Returns True when a subscription was guarded."""
+    (:func:`clock_problem`), counted with ``count(key)`` (and ``publish()`` at a warning: a node's timers on
+    that clock may stand still); warn of a clock running back, throttled. Returns True when a subscription
+    was guarded."""
     source = getattr(node, "_time_source", None)          # rclpy's TimeSource (rclpy 7, Jazzy)
     sub = getattr(source, "_clock_sub", None)
     if sub is None:
         return False
     logger = logger or node.get_logger()
-    refuse = Refusals(logger, count)
-    ran_back = Refusals(logger, count, keys=lambda topic, reason: ("clock ran back",))   # let through, said
+    refuse = Refusals(logger, count, publish=publish)
+    ran_back = Refusals(logger, count, keys=lambda topic, reason: ("clock ran back",),   # let through, said
+                        publish=publish)
     original = sub.callback
     last = [None]
 

@@ -143,7 +143,8 @@ def _run_node(args, cls):
         except params_files.ParamsFileError as exc:
             print(f"{node_prog(cls)}: {exc}", file=sys.stderr)
             return CONFIG_ERROR_STATUS
-        guard_sim_time(node, getattr(getattr(node, "diag", None), "count", lambda key, n=1: None))
+        diag = getattr(node, "diag", None)
+        guard_sim_time(node, diag.count if diag else (lambda key, n=1: None), publish=diag.publish if diag else None)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         # spin_once with a timeout, not spin(): the wait must return now and then so that Python can
