@@ -367,3 +367,13 @@ def test_a_parameter_value_is_checked_by_its_kind_and_range():
     assert parameter("demo_weight").problem(float("nan")).startswith("expected a number")
     assert parameter("batch").problem(1.5) == "expected an integer in 1..100000, got 1.5"
     assert parameter("batch_mode").problem("hours") == "expected one of steps, critiques, got 'hours'"
+
+
+def test_a_step_far_beyond_the_next_one_is_refused_never_adopted():
+    from irldc_core.estimator import MAX_STEP_GAP, StepOrderError
+    est = Estimator(GridWorld().mdp)
+    est.add(Experience(0, 0, 3, 1, 0, 0))
+    with pytest.raises(StepOrderError, match="beyond the session's next step 1"):
+        est.add(Experience(2**31 - 8, 1, 3, 2, 0, 0))
+    est.add(Experience(1 + MAX_STEP_GAP, 1, 3, 2, 0, 0))      # a gap the learner could still fill is a gap
+    assert est.last_step == 1 + MAX_STEP_GAP

@@ -73,6 +73,10 @@ class ModeChange(NamedTuple):
     mode: str
 
 
+# Steps a record may skip: a gap no learner could fill (it keeps this many records to send again) is refused.
+MAX_STEP_GAP = 100_000
+
+
 class StepOrderError(ValueError):
     """A record whose step is not after the last one (steps strictly increase within a session)."""
 
@@ -253,6 +257,10 @@ class Estimator:
         if step <= self.last_step:
             raise StepOrderError(f"step {step} is not after the last recorded step {self.last_step} "
                                  "(steps strictly increase within a session)")
+        if step - self.next_step > MAX_STEP_GAP:
+            # never adopted: one such record would make every later one of the learner "not after the last"
+            raise StepOrderError(f"step {step} is more than {MAX_STEP_GAP} beyond the session's next step "
+                                 f"{self.next_step} (a forged record, or a learner numbering far ahead)")
 
     def add(self, e: Experience, *, fit=True) -> Optional[Update]:
         """Buffer one record; the update it completes (a batch), if any. ``fit=False`` only buffers

@@ -58,6 +58,7 @@ from geometry_msgs.msg import Twist
 from rclpy.node import Node
 
 from irldc_core import active, teaching
+from irldc_core.estimator import MAX_STEP_GAP
 from irldc_core.framework import EXPLORATION, choose_action
 from irldc_ros_base import topics
 from irldc_ros_base.clock_guard import SteadyTime
@@ -71,7 +72,7 @@ from .worlds import load_world
 
 # Records of the session kept (as tuples of their six fields) to be sent again when the estimator asks:
 # an estimator down for longer than this many records gets the rest counted as missed.
-KEPT_RECORDS = 100_000
+KEPT_RECORDS = MAX_STEP_GAP     # the estimator refuses a gap larger than this (irldc_core.estimator)
 
 
 class Pending:
