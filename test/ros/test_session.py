@@ -62,7 +62,7 @@ def assert_the_live_estimate_is_its_logs_replay(log_dir, run):
         if update is not None:
             fitted_at.append(update.records)
     demonstrations = sum(1 for ev in loaded.events if ev[0] != "mode" and ev[1].source == 0)
-    assert demonstrations == run["demo_steps"]                # not one more when a state overtook a record
+    assert demonstrations == run["demo_steps"] == run["demonstrations"]   # not one more when a state overtook a record
     assert [u.records for u in loaded.updates] == fitted_at
     assert est.update("end of the session") is None             # the live session's final request fitted nothing new
     assert est.theta.tolist() == run["final"]["theta"]
@@ -87,9 +87,10 @@ def test_ctrl_c_stops_the_session_and_every_node_process(ros_domain, tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 120
-        while len(processes_on_domain(ros_domain)) < 4 and time.monotonic() < deadline:   # session + 3 nodes
+        # the session, its recorder and the 3 nodes
+        while len(processes_on_domain(ros_domain)) < 5 and time.monotonic() < deadline:
             time.sleep(0.2)
-        assert len(processes_on_domain(ros_domain)) == 4, processes_on_domain(ros_domain)
+        assert len(processes_on_domain(ros_domain)) == 5, processes_on_domain(ros_domain)
         while not recorded_experience(out / "logs") and time.monotonic() < deadline:   # mid-session
             time.sleep(0.2)
         assert recorded_experience(out / "logs"), "the session never recorded an experience"
@@ -121,15 +122,34 @@ def test_budget_mode_through_the_graph_requests_fewer_critiques_than_it_makes_de
     (["--ask-threshold", "nan", "--exploration", "active"], "outside 0..16 (a number of bits)"),
     (["--ask-threshold", "abc", "--exploration", "active"], "'abc' is not a number of bits"),
     (["--domain-id", "999"], "'999' is outside 0..232 (a ROS 2 domain id)"),
-    (["--teacher", "web", "--web-port", "99999"], "'99999' is outside 0..65535 (a TCP port)"),
+    (["--teacher", "web", "--web-port", "99999"], "'99999' is outside 1..65535 (a TCP port)"),
     (["--budget", "-5"], "--budget -5: must be 1..10000000 critiques"),
     (["--timeout", "-1"], "--timeout -1: must be 0 (never) or more seconds"),
     (["--epsilon", "nan"], "--epsilon: expected a number in 0..0.99, got nan"),
     (["--epsilon", "0.995"], "--epsilon: expected a number in 0..0.99, got 0.995"),
     (["--seed", "-1"], "--seed -1: must be 0..2147483646"),
     (["--batch", "100001"], "--batch: expected an integer in 1..100000, got 100001"),
+    (["--reaction-time", "-1"], "--reaction-time -1: must be 0..60 seconds"),
+    (["--reaction-time", "nan"], "--reaction-time nan: must be 0..60 seconds"),
+    (["--reaction-time", "61"], "--reaction-time 61: must be 0..60 seconds"),
+    (["--reaction-time", "x"], "--reaction-time: invalid float value: 'x'"),
+    (["--slip", "1"], "--slip 1: must be a probability in [0, 1)"),
+    (["--slip", "-0.1"], "--slip -0.1: must be a probability in [0, 1)"),
+    (["--slip", "0.1", "--teacher", "keyboard"], "--slip: models the simulated teacher; --teacher keyboard is a "
+                                                 "person"),
+    (["--teacher", "web", "--web-port", "0"], "'0' is outside 1..65535 (a TCP port)"),
 ])
-def test_arguments_the_graph_cannot_run_are_refused_in_one_line(tmp_path, args, problem):
-    result = subprocess.run([exe("irldc-session"), "--out", str(tmp_path / "s"), "--no-progress", *args],
-                            capture_output=True, text=True, timeout=60)
-    assert result.returncode == 2 and problem in result.stderr and "Traceback" not in result.stderr
+def test_arguments_the_graph_cannot_run_are_refused_in_one_line(tmp_path, capsys, args, problem):
+    status, err = refused_in_process(capsys, "--out", str(tmp_path / "s"), "--no-progress", *args)
+    assert status == 2 and problem in err and "Traceback" not in err
+
+
+def refused_in_process(capsys, *argv):
+    """``(exit status, stderr)`` of ``irldc-session argv`` run in this process: a refusal comes before any node
+    or DDS participant (argparse's exits with status 2 too)."""
+    from irldc_ros import session
+    try:
+        status = session.main(list(argv))
+    except SystemExit as exc:
+        status = exc.code
+    return status, capsys.readouterr().err

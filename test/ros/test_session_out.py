@@ -57,6 +57,8 @@ def test_an_unfinished_folder_is_run_into_again_and_its_node_logs_appended_to(ro
     old_log.write_bytes(b'{"kind": "session"}\n')
     earlier = "[INFO] [0.0] [learner]: the interrupted session's line\n"
     (out / "learner.log").write_text(earlier)
+    (out / "bag").mkdir()
+    (out / "bag" / "metadata.yaml").write_text("the interrupted session's bag\n")
     result = session(out, "--processes", "--budget", "10", timeout=200)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     assert json.loads((out / "run.json").read_text())["final"]["critiques"] == 10
@@ -64,6 +66,8 @@ def test_an_unfinished_folder_is_run_into_again_and_its_node_logs_appended_to(ro
     assert text.startswith(earlier) and "learner started again" in text
     assert "[learner]: learner on grid_10x10" in text[len(earlier):]          # this session's lines follow
     assert old_log.read_bytes() == b'{"kind": "session"}\n' and len(session_logs(out)) == 2
+    assert (out / "bag" / "metadata.yaml").read_text() == "the interrupted session's bag\n"    # kept
+    assert json.loads((out / "run.json").read_text())["bag"] == str(out / "bag-2")
 
 
 @pytest.mark.parametrize("args, problem", [
@@ -76,12 +80,13 @@ def test_an_unfinished_folder_is_run_into_again_and_its_node_logs_appended_to(ro
     (["--demo-steps", "100001"], "--demo-steps 100001: must be 0..100000 steps"),
     (["--domain", "highway"], "--domain highway: a highway domain"),
 ])
-def test_a_refused_session_names_the_flag_and_leaves_no_session_log(tmp_path, args, problem):
+def test_a_refused_session_names_the_flag_and_leaves_no_session_log(tmp_path, capsys, args, problem):
+    from test_session import refused_in_process
     out = tmp_path / "sx"
-    result = session(out, *args)
-    assert result.returncode == 2, result.stdout + result.stderr
-    assert problem in result.stderr and "parameter" not in result.stderr and "domain_mode" not in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
+    status, err = refused_in_process(capsys, "--out", str(out), "--no-progress", *args)
+    assert status == 2, err
+    assert problem in err and "parameter" not in err and "domain_mode" not in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not out.exists() or session_logs(out) == []
 
 

@@ -14,3 +14,9 @@
     seed: -1
     transition_model: ""           # the estimator's §7 model, for the optimal actions and the score
     start_delay: 1.0               # seconds between seeing the learner and starting
+    # a person's answers (irldc_core/person.py): reaction_time 0 and no pauses answer every decision at once
+    reaction_time: 0.0             # median seconds from a decision's receipt to its critique (log-normal)
+    reaction_spread: 0.5           # σ of the logarithm of the reaction time
+    slip: 0.0                      # probability of the wrong key (the value flipped, beside epsilon); below 1
+    pause_probability: 0.0         # probability that a decision starts a pause (nothing answered in it)
+    pause_seconds: 10.0            # mean length of a pause, seconds (exponential)

@@ -14,7 +14,8 @@ operating system at once after every ``irldc/experience`` or ``irldc/session``
 message (a killed recorder loses none of them), and to the
 disk (fsync) every ``flush_period`` seconds with everything else; a killed
 recorder leaves a bag readable up to its last flush. SIGINT/SIGTERM take what
-DDS still holds, then close the bag properly. The files are those Jazzy's
+DDS still holds, then close the bag properly; a program that spins the node
+itself (``irldc-session`` in one process) closes it with :meth:`Recorder.finish`. The files are those Jazzy's
 ``ros2 bag record`` writes (see :mod:`irldc_ros.bagio`): any ROS 2 tool reads them.
 """
 
@@ -22,9 +23,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 import time
 
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.utilities import remove_ros_args
 
@@ -64,6 +67,7 @@ class Recorder(Node):
         except bagio.BagError as exc:
             raise ParameterError(str(exc)) from None
 
+        self.lock = threading.Lock()    # the bag: written by the callbacks, closed by finish() from another thread
         self.diag = Diagnostics(self, hardware_id="rosbag2")
         self.diag.set("bag", str(self.bag.path))
         self.subs = []
@@ -81,9 +85,12 @@ class Recorder(Node):
 
     def _callback(self, topic, at_once):
         def on_message(raw):
-            self.bag.write(topic, self.get_clock().now().nanoseconds, raw)
-            if at_once:
-                self.bag.flush(sync=False)
+            with self.lock:
+                if self.bag.closed:
+                    return
+                self.bag.write(topic, self.get_clock().now().nanoseconds, raw)
+                if at_once:
+                    self.bag.flush(sync=False)
 
         return on_message
 
@@ -92,15 +99,35 @@ class Recorder(Node):
             self.flush()
 
     def flush(self):
-        self.bag.flush(sync=True)
+        with self.lock:
+            if self.bag.closed:
+                return
+            self.bag.flush(sync=True)
         self.last_flush = time.monotonic()
         self.diag.set("messages", self.bag.message_count())
         for sub in self.subs:
             self.diag.set(sub.topic_name, self.bag.message_count(sub.topic_name))
 
     def shutdown(self):
+        if self.bag.closed:
+            return
         self.drain()
-        self.bag.close()
+        self.close_bag()
+
+    def finish(self, idle=0.3, limit=5.0):
+        """Close the bag once nothing has come for ``idle`` seconds (at most ``limit``), while another thread spins
+        this node (the caller's executor takes what DDS still holds)."""
+        t0 = last = time.monotonic()
+        count = self.bag.message_count()
+        while time.monotonic() - last < idle and time.monotonic() - t0 < limit:
+            time.sleep(0.05)
+            if self.bag.message_count() != count:
+                count, last = self.bag.message_count(), time.monotonic()
+        self.close_bag()
+
+    def close_bag(self):
+        with self.lock:
+            self.bag.close()
         counts = ", ".join(f"{self.bag.message_count(t)} {t}" for t in self.bag.topics if self.bag.message_count(t))
         self.get_logger().info(f"closed {self.bag.path}: {self.bag.message_count()} messages ({counts or 'none'})")
 
@@ -141,21 +168,18 @@ def parser():
 def main(args=None):
     argv = sys.argv if args is None else args
     opts = parser().parse_args(remove_ros_args(argv)[1:])
-    params = []
-    if opts.output:
-        params.append(f"output:={opts.output}")
-    if opts.storage:
-        params.append(f"storage:={opts.storage}")
-    if opts.camera:
-        params.append("camera:=true")
-    if opts.exclude:
-        params.append(f"exclude:=[{','.join(repr(e) for e in opts.exclude)}]")
-    if opts.flush_period is not None:
-        params.append(f"flush_period:={float(opts.flush_period)}")
-    ros_args = list(argv)
-    if params:
-        ros_args += ["--ros-args"] + [a for p in params for a in ("-p", p)]
-    return run_node(Recorder, ros_args)
+    # The flags as parameter overrides (they win over --ros-args), not as "-p name:=value": that is parsed as
+    # YAML, and a bag named "run #3" would become "run".
+    overrides = [Parameter(name, value=value) for name, value in (
+        ("output", opts.output), ("storage", opts.storage), ("camera", True if opts.camera else None),
+        ("exclude", list(opts.exclude) if opts.exclude else None),
+        ("flush_period", None if opts.flush_period is None else float(opts.flush_period))) if value is not None]
+
+    class FlaggedRecorder(Recorder):
+        def __init__(self, **kwargs):
+            super().__init__(parameter_overrides=overrides, **kwargs)
+
+    return run_node(FlaggedRecorder if overrides else Recorder, list(argv))
 
 
 if __name__ == "__main__":

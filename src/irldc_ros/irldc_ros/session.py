@@ -12,13 +12,22 @@ overhead camera, OpenCV pose), optionally ``collect_transitions`` for
 ``epuck_sim/models`` is used), then the learner (``domain_mode: epuck``), the
 estimator and the simulated teacher on that model. A small monitor node
 follows ``irldc/reward`` and ``irldc/experience``.
-When the teacher is satisfied (score threshold or critique budget) it asks the
+With ``--teacher web`` or ``--teacher keyboard`` a person teaches in place of the
+simulated teacher (``teach_web``, its port checked free before anything starts, or
+``teleop_key`` in this terminal); ``--reaction-time`` and ``--slip`` make the simulated
+teacher answer as a person would (:mod:`irldc_core.person`).
+Every session is recorded to a rosbag2 in ``--out`` (``bag``; ``--no-bag`` not): the
+``recorder`` starts first, and ``irldc-replay OUT/bag`` re-estimates the live θ from it.
+When the teacher is satisfied (score threshold or critique budget; a person's
+"satisfied", or their teacher exiting with status 0: ``q`` in teleop_key) it asks the
 estimator for a final update (``irldc/update_reward``), prints the score
 table (normalised score against critiques, beside the teacher's and a random
-policy's) and writes ``run.json``; in an arena also ``reward.png`` (the learned
+policy's) and writes ``run.json`` (who taught, the demonstrations and critiques the
+session holds); in an arena also ``reward.png`` (the learned
 reward over the arena with the greedy policy's moves) and ``camera.png`` (an
 ``overhead_camera/image_raw`` frame with its tracked ``epuck/pose`` drawn).
-Every child process is stopped on exit, Ctrl-C included.
+Every child process is stopped on exit, Ctrl-C included; a node started as a process
+reads its parameters from ``params/<node>.yaml`` in ``--out``.
 
 Results are never overwritten: an ``--out`` that holds a finished session (its ``run.json`` or arena
 figures, or with ``--collect`` a triplet log or model in ``transitions/``) is refused before anything
@@ -39,7 +48,8 @@ collection and teaching loops.
 
 Exit status: 0 when the session has ended and written ``run.json``; 2 when it is refused (an
 argument out of range, a bad domain or model file, an ``--out`` holding a finished session or that
-cannot be made, a node refusing its configuration, a missing install); 1 when a node died or the
+cannot be made, a web port in use, a node refusing its configuration, a missing install); 1 when a node
+(a person's teacher too) died with a non-zero status, the recorder failed, or the
 time ran out (the message names its log); 130 on Ctrl-C or SIGTERM; anything else is
 ``irldc-session: problem`` and 1 (:mod:`irldc_core.failures`).
 """
@@ -47,9 +57,11 @@ time ran out (the message names its log); 130 on Ctrl-C or SIGTERM; anything els
 from __future__ import annotations
 
 import argparse
+import errno
 import fcntl
 import json
 import os
+import shutil
 import signal
 import socket
 import sys
@@ -59,6 +71,7 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
+import yaml
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
@@ -68,17 +81,19 @@ from tqdm import tqdm
 from irldc_core import Scorer
 from irldc_core.cli import score_table
 from irldc_core.domains.arena import ModelFileError, planning_mdp
-from irldc_core.estimator import LEARN, SATISFIED, add_flag
+from irldc_core.estimator import DEMONSTRATION, LEARN, PAUSE, SATISFIED, add_flag
 from irldc_core.failures import CONFIG_ERROR_STATUS, FAILED, ConfigError, argument_in_range, command
 from irldc_core.framework import EXPLORATION
 from irldc_core.transitions import logged_lines
+from irldc_ros_base import topics
 from irldc_ros_base.node_main import BackgroundSpin, Stop, raise_stop
 
 from .domain_ids import claim_domain_id
 from .packages import config_dir, executable
 from .session_monitor import Monitor
-from .session_plan import ARENA_DEFAULTS, GRID_DEFAULTS, NODES, ROBOT_NODES, TEACHERS, Plan, node_parameters, pace
-from .supervisor import Children, SessionFailed, ros_argv
+from .session_plan import (ARENA_DEFAULTS, GRID_DEFAULTS, NODES, ROBOT_NODES, TEACHERS, Plan, node_parameters, pace,
+                           person_parameters)
+from .supervisor import Children, SessionFailed, node_argv
 from .web_server import page_url
 from .worlds import load_world
 
@@ -93,6 +108,10 @@ PROG = "irldc-session"
 SESSION_KINDS = ("grid", "arena")           # the domain kinds the session's learner body and teacher run
 # A finished session's results in --out: never overwritten (a second session there is refused).
 RESULT_FILES = ("run.json", "reward.png", "camera.png")
+# The session's bag: every contract topic but the ones derived from θ (policy, reward map) and the sim's odometry
+# (megabytes; the tracked epuck/pose is recorded).
+BAG_EXCLUDE = ("irldc/policy", "irldc/reward_map", "odom")
+RECORDER_READY_S = 60.0      # wall seconds for the recorder to come onto the graph
 
 
 class Refused(ConfigError):
@@ -106,7 +125,7 @@ REFUSALS = (ConfigError, FileNotFoundError)
 
 _bits = argument_in_range(float, 0.0, 16.0, "a number of bits")
 _domain_id = argument_in_range(int, 0, 232, "a ROS 2 domain id")
-_port = argument_in_range(int, 0, 65535, "a TCP port")
+_port = argument_in_range(int, 1, 65535, "a TCP port")     # not 0: the session prints the page's URL
 
 
 def parser():
@@ -145,7 +164,13 @@ def parser():
     p.add_argument("--real-time-factor", type=float, default=None,
                    help="arena: simulated seconds per wall second, 0 = as fast as possible (default: 0 with the "
                         "simulated teacher, 1 with a person)")
-    add_flag(p, "epsilon", "the teacher's feedback error ε, assumed by the estimator too (§4)")
+    add_flag(p, "epsilon", "the simulated teacher's true feedback error ε (§4); the estimator estimates it (epsilon_mode)")
+    p.add_argument("--reaction-time", type=float, default=None, metavar="S",
+                   help="the simulated teacher answers as a person: S seconds after each decision (the median of "
+                        "a log-normal delay), so some answers land after the critique window (default: 0, at once)")
+    p.add_argument("--slip", type=float, default=None, metavar="P",
+                   help="the simulated teacher presses the wrong key with probability P in [0, 1): the critique "
+                        "flipped, beside ε; the estimator is not told P (default: 0)")
     p.add_argument("--exploration", choices=EXPLORATION, default="probabilistic", help="learner policy (default: %(default)s)")
     p.add_argument("--ask-threshold", type=_bits, default=0.0, metavar="BITS",
                    help="budget mode (with --exploration active): ask for a critique only where its expected "
@@ -165,6 +190,9 @@ def parser():
                    help="folder for run.json, the session log and node logs; one that holds an earlier session's "
                         "run.json (or, with --collect, its transitions) is refused, never overwritten "
                         "(default: %(default)s)")
+    p.add_argument("--no-bag", action="store_true",
+                   help="do not record the session to a rosbag2 (default: recorded in OUT/bag; irldc-replay "
+                        "re-estimates its θ from it)")
     p.add_argument("--timeout", type=float, default=None,
                    help="give up after this many seconds, 0 = never (default: 600 with the simulated teacher, "
                         "never with a person)")
@@ -208,6 +236,8 @@ def prepare(args):
     bad = plan.check(args)
     if bad is not None:
         raise Refused(bad)
+    if args.teacher == "web":
+        check_port(args.web_host, args.web_port)
     if (args.transition_model not in (None, "nominal") or args.collect) and not plan.arena:
         raise Refused("--transition-model and --collect need an arena domain")
     if args.ask_threshold > 0 and args.exploration != "active":
@@ -305,6 +335,93 @@ def ros_arguments(args):
     return ["--ros-args"] + [a for c in configs for a in ("--params-file", str(c))]
 
 
+def check_port(host, port):
+    """:class:`Refused` unless the page can be served on ``host:port`` (bound as teach_web binds it, then closed):
+    a port in use would have the session print a URL another program answers."""
+    import tornado.netutil
+    try:
+        sockets = tornado.netutil.bind_sockets(port, address=host)
+    except OSError as exc:
+        why = exc.strerror or str(exc)
+        if exc.errno == errno.EADDRINUSE:
+            why = "in use (another program serves there)"
+        raise Refused(f"--web-port {port}: cannot serve the page on {host}:{port}: {why}; choose another "
+                      "--web-port") from None
+    for sock in sockets:
+        sock.close()
+
+
+def bag_path(out):
+    """Where this session's bag goes: ``out/bag``, or ``out/bag-2``, … beside an interrupted session's (kept)."""
+    path, n = out / "bag", 1
+    while path.exists() or path.is_symlink():
+        n += 1
+        path = out / f"bag-{n}"
+    return path
+
+
+def start_recorder(args, plan, children, out, nodes):
+    """Start the ``recorder`` on the session's bag (a new folder in ``out``): a process beside the node processes,
+    else a node appended to ``nodes``; the bag's path, None with ``--no-bag``."""
+    if args.no_bag:
+        return None
+    bag = bag_path(out)
+    params = {"output": str(bag.resolve()), "exclude": list(BAG_EXCLUDE)}
+    if plan.arena:
+        params["use_sim_time"] = True
+    if plan.processes:
+        children.start("recorder", node_argv(executable("recorder"), [], params, out / "params" / "recorder.yaml"),
+                       out / "recorder.log")
+    else:
+        from .recorder import Recorder
+        nodes.append(Recorder(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]))
+    return bag
+
+
+def wait_for_recorder(children, monitor):
+    """Return once the recorder reads the experience stream (before any teacher acts, so that it hears every
+    record); :class:`SessionFailed` or the recorder's refusal if it exits first."""
+    if "recorder" not in children.procs:
+        return                    # a node of this process: its reader is matched as the others are made
+    proc = children.procs["recorder"][0]
+    topic = monitor.resolve_topic_name(topics.EXPERIENCE.name)
+    deadline = time.monotonic() + RECORDER_READY_S
+    while not any(i.node_name == "recorder" for i in monitor.get_subscriptions_info_by_topic(topic)):
+        if proc.poll() is not None:
+            if proc.returncode == CONFIG_ERROR_STATUS:
+                raise children.refused("recorder")
+            raise SessionFailed(f"the recorder exited with status {proc.returncode}; {children.where('recorder')}\n"
+                                f"{children.tail('recorder')}")
+        if time.monotonic() > deadline:
+            raise SessionFailed(f"the recorder is not on the graph after {RECORDER_READY_S:.0f} s; "
+                                f"{children.where('recorder')}")
+        time.sleep(0.05)          # the graph is kept up to date by DDS itself: no spinning needed
+
+
+def stop_recorder(children, bag, nodes):
+    """Close the session's bag (the recorder takes what DDS still holds, then closes it); the number of messages
+    on ``irldc/experience`` it holds (records and mode changes). :class:`SessionFailed` if the recorder failed."""
+    if "recorder" not in children.procs:
+        next(node for node in nodes if node.get_name() == "recorder").finish()
+        return bag_experience_count(bag)
+    children.stop(names=["recorder"], grace=20.0)
+    code = children.procs["recorder"][0].returncode
+    if code != 0:
+        raise SessionFailed(f"the recorder exited with status {code}; {children.where('recorder')}\n"
+                            f"{children.tail('recorder')}")
+    return bag_experience_count(bag)
+
+
+def bag_experience_count(bag):
+    """Messages on ``irldc/experience`` that the closed bag's ``metadata.yaml`` lists (0 if it cannot be read)."""
+    try:
+        info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        return sum(int(t["message_count"]) for t in info["topics_with_message_count"]
+                   if t["topic_metadata"]["name"] == "/" + topics.EXPERIENCE.name)
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError):
+        return 0
+
+
 def run(args, world, plan, mdp):
     """Start the graph, teach until the teacher is satisfied, write the results; 0. Every child stops on exit."""
     out = Path(args.out)
@@ -312,7 +429,7 @@ def run(args, world, plan, mdp):
     log_dir.mkdir(parents=True, exist_ok=True)
     ros_args = ros_arguments(args)
     nodes, bars = [], []
-    executor = spinner = None
+    executor = spinner = bag = None
     previous = signal.signal(signal.SIGTERM, raise_stop)
     # In one process the nodes log to this terminal: only warnings, unless --verbose.
     local_args = ros_args + ([] if args.verbose else ["--log-level", "warn"])
@@ -322,13 +439,17 @@ def run(args, world, plan, mdp):
     before = set(log_dir.glob("session-*.jsonl"))      # an unfinished session's logs in --out stay as they are
     refused = False
     try:
+        bag = start_recorder(args, plan, children, out, nodes)     # first: it comes up while the graph does
         if plan.arena:
             mdp = start_robot(args, plan, world, mdp, children, out, log_dir, bars)
         params = node_parameters(args, plan, log_dir.resolve())
         scorer = Scorer(mdp, world.true_theta)
         monitor = Monitor(world, scorer, sim_time=plan.arena)
         executor = SingleThreadedExecutor() if plan.processes else MultiThreadedExecutor(num_threads=4)
-        teacher = start_nodes(args, plan, params, ros_args, children, out, nodes)
+        # the recorder hears every record: no teacher acts (and nothing here spins) before it reads them
+        ready = (lambda: wait_for_recorder(children, monitor)) if bag is not None else (lambda: None)
+        teacher = start_nodes(args, plan, params, ros_args, children, out, nodes, before_teacher=ready)
+        ready()
         for node in nodes + [monitor]:
             executor.add_node(node)
         announce(args, world, plan, teacher)
@@ -339,7 +460,9 @@ def run(args, world, plan, mdp):
                   + " — demonstrate, then learn; 'satisfied' on the page ends the session", flush=True)
         spinner = BackgroundSpin(executor).start()
         final = teach(args, plan, monitor, children, bars)
-        write_results(args, world, plan, mdp, scorer, monitor, final, time.monotonic() - t0)
+        seconds = time.monotonic() - t0
+        recorded = None if bag is None else stop_recorder(children, bag, nodes)
+        write_results(args, world, plan, mdp, scorer, monitor, final, seconds, bag=bag, recorded=recorded)
         return 0
     except Stop:                # SIGTERM ends the session as Ctrl-C does: "interrupted", exit status 130
         raise KeyboardInterrupt from None
@@ -363,6 +486,8 @@ def run(args, world, plan, mdp):
         signal.signal(signal.SIGTERM, previous)
         if refused:             # a refused session is no session: no log of it is left (every node has stopped)
             remove_empty_session_logs(log_dir, before)
+            if bag is not None:
+                remove_empty_bag(bag)
 
 
 def remove_empty_session_logs(log_dir, before):
@@ -377,11 +502,18 @@ def remove_empty_session_logs(log_dir, before):
             pass
 
 
+def remove_empty_bag(bag):
+    """Remove the bag of a refused session (the recorder has stopped) if it holds no experience record."""
+    if bag.is_dir() and (bag / "metadata.yaml").is_file() and bag_experience_count(bag) == 0:
+        shutil.rmtree(bag, ignore_errors=True)
+
+
 def start_robot(args, plan, world, mdp, children, out, log_dir, bars):
     """Arena: start ``sim`` and ``tracker``, and first collect the §7 model with ``--collect``; the planning MDP."""
     params = node_parameters(args, plan, log_dir.resolve())
     for name in ROBOT_NODES:
-        children.start(name, ros_argv(executable(name, "epuck_sim"), ["--ros-args"], params[name]), out / f"{name}.log")
+        children.start(name, node_argv(executable(name, "epuck_sim"), [], params[name],
+                                       out / "params" / f"{name}.yaml"), out / f"{name}.log")
     if not plan.collect:
         return mdp
     plan.model = collect_phase(args, plan, children, out, bars)
@@ -389,17 +521,25 @@ def start_robot(args, plan, world, mdp, children, out, log_dir, bars):
     return planning_mdp(world, plan.model)
 
 
-def start_nodes(args, plan, params, ros_args, children, out, nodes):
-    """Start the learner, the estimator and the teacher (processes, or nodes appended to ``nodes``); the teacher's name."""
+def start_nodes(args, plan, params, ros_args, children, out, nodes, *, before_teacher=lambda: None):
+    """Start the learner, the estimator and the teacher (processes, or nodes appended to ``nodes``); the teacher's
+    name. ``before_teacher`` is called before a teacher process starts (once the others have)."""
     teacher = TEACHERS[args.teacher]
-    if args.teacher != "simulated":
-        # A person's teacher is its own process (teleop_key keeps this terminal), whatever runs the rest.
-        args.no_progress = True        # the bars count the simulated teacher's plan
-        children.start(teacher, ros_argv(executable(teacher), ros_args, params[teacher]), out / f"{teacher}.log",
-                       terminal=args.teacher == "keyboard")
     if plan.processes:
-        for name in NODES[:2] + ((teacher,) if args.teacher == "simulated" else ()):
-            children.start(name, ros_argv(executable(name), ros_args, params[name]), out / f"{name}.log")
+        for name in NODES[:2]:
+            children.start(name, node_argv(executable(name), ros_args, params[name], out / "params" / f"{name}.yaml"),
+                           out / f"{name}.log")
+    if args.teacher != "simulated" or plan.processes:
+        before_teacher()
+        # A person's teacher is its own process (teleop_key keeps this terminal), whatever runs the rest; its exit
+        # with status 0 is the person ending the session (teleop_key's q).
+        person = args.teacher != "simulated"
+        if person:
+            args.no_progress = True        # the bars count the simulated teacher's plan
+        children.start(teacher, node_argv(executable(teacher), ros_args, params[teacher],
+                                          out / "params" / f"{teacher}.yaml"),
+                       out / f"{teacher}.log", terminal=args.teacher == "keyboard", may_end=person)
+    if plan.processes:
         return teacher
     # One process: the nodes are built here (their modules are imported only for this).
     from .learner import Learner
@@ -418,8 +558,11 @@ def announce(args, world, plan, teacher):
     """The session's first line: the domain, the plan, the graph and the ROS domain id."""
     graph = (f"sim, tracker, learner, reward_estimator, {teacher} as separate processes on sim time"
              if plan.arena else "separate processes" if plan.processes else "one process")
+    person = person_parameters(args)
     plan_text = (f"demonstrations {plan.demos}, budget {plan.budget} critiques"
                  + (f" (satisfied at {plan.satisfied_at})" if plan.satisfied_at is not None else "")
+                 + (f", answered as a person (reaction time {person['reaction_time']:g} s median, slip "
+                    f"{person['slip']:g})" if any(person.values()) else "")
                  if args.teacher == "simulated" else f"taught by a person ({teacher})")
     print(f"{PROG}: {world.name}, {plan_text}"
           + f", ε = {args.epsilon}, {args.exploration} exploration"
@@ -428,7 +571,21 @@ def announce(args, world, plan, teacher):
           flush=True)
 
 
-def write_results(args, world, plan, mdp, scorer, monitor, final, seconds):
+def session_held(log_dir, final, monitor):
+    """``(demonstrations, events)``: the demonstration records the estimator holds and its records and mode changes
+    together, counted in its session log (the monitor's counts if the log is not this session's or cannot be read)."""
+    from irldc_core import experience_log as xlog
+    try:
+        loaded = xlog.load(xlog.latest_session(log_dir))
+    except (OSError, ValueError, TypeError):
+        loaded = None
+    if loaded is None or loaded.header.get("id") != final.get("session"):
+        return monitor.demonstrations, monitor.records
+    return (sum(1 for ev in loaded.events if ev[0] != "mode" and ev[1].source == DEMONSTRATION),
+            len(loaded.events))
+
+
+def write_results(args, world, plan, mdp, scorer, monitor, final, seconds, *, bag=None, recorded=None):
     """Print the score table and the final score; write ``run.json`` (and in an arena the figures)."""
     out = Path(args.out)
     theta = np.array(final["theta"])
@@ -449,12 +606,25 @@ def write_results(args, world, plan, mdp, scorer, monitor, final, seconds):
     if args.ask_threshold > 0:
         print(f"critiques requested at {monitor.requested} of {monitor.decisions} decisions "
               f"(asking at ≥ {args.ask_threshold:g} bit)")
+    simulated = args.teacher == "simulated"
+    # what the session holds; the simulated teacher's settings only where it taught (a person has none)
+    demonstrations, events = session_held(out / "logs", final, monitor)
+    if recorded is not None and recorded < events:
+        print(f"warning: the bag {bag} holds {recorded} of the session's {events} experience messages (records and "
+              "mode changes): the recorder missed some; irldc-replay fits without them", file=sys.stderr)
     summary = {"domain": world.name, "domain_file": world.spec.source, "domain_sha256": world.spec.sha256,
-               "point": plan.point, "demo_steps": plan.demo_steps, "demo_optimality": plan.demo_optimality,
+               "teacher": args.teacher, "demonstrations": demonstrations, "critiques": final["critiques"],
+               "point": plan.point if simulated else None,
+               "demo_steps": plan.demo_steps if simulated else None,
+               "demo_optimality": plan.demo_optimality if simulated else None,
+               **({name: value if simulated else None for name, value in person_parameters(args).items()}),
                "epsilon": args.epsilon, "exploration": args.exploration, "ask_threshold": args.ask_threshold,
                "decisions": monitor.decisions, "critiques_requested": monitor.requested,
                "records_missed_by_estimator": monitor.estimator_missed,
-               "budget": plan.budget, "seed": args.seed, "processes": plan.processes,
+               "budget": plan.budget if simulated else None,
+               "satisfied_at": plan.satisfied_at if simulated else None,
+               "seed": args.seed, "processes": plan.processes,
+               "bag": None if bag is None else str(bag), "bag_experience_messages": recorded,
                "transition_model": None if plan.model is None else str(plan.model),
                "teacher_score": scorer.baselines.teacher, "random_score": scorer.baselines.random,
                "curve": [{"critiques": int(c), "normalised_score": s} for c, s in curve],
@@ -466,7 +636,8 @@ def write_results(args, world, plan, mdp, scorer, monitor, final, seconds):
         summary["final"]["normalised_score_nominal_model"] = nominal
         summary["figures"] = arena_figures(world, mdp, theta, monitor, out)
     (out / "run.json").write_text(json.dumps(summary, indent=2))
-    print(f"wrote {out / 'run.json'}; session log in {out / 'logs'}")
+    print(f"wrote {out / 'run.json'}; session log in {out / 'logs'}"
+          + ("" if bag is None else f"; the session's bag is {bag} (irldc-replay {bag} re-estimates θ)"), flush=True)
 
 
 def wait_for_page(args, children):
@@ -488,8 +659,9 @@ def collect_phase(args, plan, children, out, bars):
     log, model = folder / "triplets.csv", folder / "model.npz"
     params = {"domain_file": args.domain, "actions": plan.collect, "log": str(log.resolve()),
               "model": str(model.resolve()), "seed": args.seed, "use_sim_time": True}
-    proc = children.start("collect_transitions", ros_argv(executable("collect_transitions", "epuck_sim"),
-                                                          ["--ros-args"], params), out / "collect_transitions.log")
+    proc = children.start("collect_transitions", node_argv(executable("collect_transitions", "epuck_sim"), [], params,
+                                                           out / "params" / "collect_transitions.yaml"),
+                          out / "collect_transitions.log")
     children.finished.add("collect_transitions")
     bar = tqdm(total=plan.collect, unit="action", desc="collecting (s, a, s')", disable=args.no_progress,
                dynamic_ncols=True)
@@ -522,6 +694,7 @@ def teach(args, plan, monitor, children, bars):
     shown_score = None
     future = None
     satisfied_at = None          # when the monitor read the learner's "satisfied"
+    left_at = None               # when the person's teacher exited with status 0 (the person ended the session)
     last_reply, last_reply_at = None, None
     while True:
         time.sleep(0.05)
@@ -564,8 +737,20 @@ def teach(args, plan, monitor, children, bars):
         # short session (under load its reader can be matched after the learner's first messages).
         if SATISFIED in (monitor.learner_mode, monitor.estimator_mode, monitor.mode) and satisfied_at is None:
             satisfied_at = time.monotonic()
-        if (future is None and satisfied_at is not None and monitor.update_client.service_is_ready()
-                and (monitor.estimator_mode == SATISFIED or time.monotonic() - satisfied_at > ESTIMATOR_SILENT_S)):
+        if children.ended and left_at is None and satisfied_at is None:
+            # The person quit (teleop_key's q, the page's node ending): the teacher paused the robot as it went;
+            # the session says so too, so no robot acts on untaught. The end is then as on "satisfied".
+            left_at = time.monotonic()
+            print(f"{PROG}: {children.ended[0]} has exited: the person ended the session", flush=True)
+            monitor.pause_robot()
+        # A person who left: the estimator has read the learner's last mode change (pause) once its word for
+        # the learner's mode is the monitor's, so it holds every record.
+        left_read = left_at is not None and monitor.learner_mode in (None, PAUSE, SATISFIED) and \
+            monitor.estimator_mode == monitor.learner_mode
+        ended_at = satisfied_at if satisfied_at is not None else left_at
+        if (future is None and ended_at is not None and monitor.update_client.service_is_ready()
+                and (monitor.estimator_mode == SATISFIED or left_read
+                     or time.monotonic() - ended_at > ESTIMATOR_SILENT_S)):
             future = monitor.update_client.call_async(Trigger.Request())
 
 

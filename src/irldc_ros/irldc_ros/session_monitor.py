@@ -4,7 +4,8 @@
 records, demonstrations and critiques the learner has published, the teacher's and the learner's
 modes, the normalised score of each θ the estimator publishes, and (arena only, at the end) one
 overhead camera frame with the pose the tracker found in it, for ``camera.png``. It also holds the
-client of ``irldc/update_reward``, the estimator's final update.
+client of ``irldc/update_reward``, the estimator's final update, and, when a person's teacher has
+exited, says ``pause`` on ``irldc/mode`` in its place (:meth:`Monitor.pause_robot`).
 """
 
 from __future__ import annotations
@@ -51,6 +52,12 @@ class Monitor(Node):
         topics.subscription(self, topics.DECISION, self.on_decision)
         topics.subscription(self, topics.CRITIQUE_REQUEST, self.on_request)
         topics.subscription(self, topics.DIAGNOSTICS, self.on_diagnostics)
+
+    def pause_robot(self):
+        """Mode ``pause`` on ``irldc/mode``, standing in for a teacher that has gone (it paused the robot as it
+        exited; this makes sure no robot acts on untaught)."""
+        self.mode_publisher = topics.publisher(self, topics.MODE)      # kept: its latched pause outlives this call
+        self.mode_publisher.publish(m.pack_mode(m.PAUSE))
 
     def on_experience(self, msg):
         try:

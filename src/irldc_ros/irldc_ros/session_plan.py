@@ -18,6 +18,8 @@ from irldc_core.points import parse_point
 from irldc_ros_base.params import (MAX_BUDGET, MAX_COLLECT, MAX_DEMO_STEPS, MAX_SATISFIED, MAX_SECONDS,
                                      MIN_SATISFIED)
 
+PERSON_DEFAULTS = {"reaction_time": 0.0, "slip": 0.0}      # the simulated teacher answers at once, never slips
+
 from .packages import shipped_model
 from .web_server import is_loopback
 
@@ -95,7 +97,26 @@ class Plan:
             if not ok:                              # NaN fails every comparison, so it lands here too
                 return f"--{name} {value:g}: must be {allowed}" if isinstance(value, float) else \
                     f"--{name} {value}: must be {allowed}"
-        return flag_problem(args, ("batch", "epsilon"))        # the estimator's own ranges
+        return person_problem(args) or flag_problem(args, ("batch", "epsilon"))    # the estimator's own ranges
+
+
+def person_problem(args):
+    """The first of ``--reaction-time`` and ``--slip`` out of range (the simulated teacher's ``reaction_time`` and
+    ``slip``), or given with a person teaching, as one line; None."""
+    for name, value, ok, allowed in (
+            ("reaction-time", args.reaction_time, value_ok(args.reaction_time, lambda v: 0.0 <= v <= MAX_SECONDS),
+             f"0..{MAX_SECONDS:g} seconds (the median of the simulated teacher's reaction time)"),
+            ("slip", args.slip, value_ok(args.slip, lambda v: 0.0 <= v < 1.0),
+             "a probability in [0, 1) (the simulated teacher's wrong keys)")):
+        if not ok:
+            return f"--{name} {value:g}: must be {allowed}"
+        if value is not None and args.teacher != "simulated":
+            return f"--{name}: models the simulated teacher; --teacher {args.teacher} is a person, who has their own"
+    return None
+
+
+def value_ok(value, rule):
+    return value is None or bool(rule(value))
 
 
 def node_parameters(args, plan, log_dir):
@@ -116,7 +137,8 @@ def node_parameters(args, plan, log_dir):
                               "demo_optimality": float(plan.demo_optimality), "epsilon": args.epsilon,
                               "critique_budget": plan.budget,
                               "satisfied_score": 2.0 if plan.satisfied_at is None else plan.satisfied_at,
-                              "seed": args.seed + 1, "start_delay": float(args.start_delay), **model, **clock},
+                              "seed": args.seed + 1, "start_delay": float(args.start_delay),
+                              **person_parameters(args), **model, **clock},
     }
     if plan.arena:
         # Entering learn mode the estimator refits on the demonstrations; sim time runs faster than the
@@ -130,10 +152,17 @@ def node_parameters(args, plan, log_dir):
                          "seed": args.seed, **clock}
         params["tracker"] = {"domain_file": args.domain, **clock}
     token = {"token": args.web_token} if args.web_token else {}
+    # results_dir: where the page says the results are once the session has ended
     params["teach_web"] = {"domain_file": args.domain, "host": args.web_host, "port": args.web_port,
-                           **token, **model, **clock}
+                           "results_dir": str(Path(args.out).resolve()), **token, **model, **clock}
     params["teleop_key"] = {"domain_file": args.domain, **clock}
     return params
+
+
+def person_parameters(args):
+    """The simulated teacher's ``reaction_time`` and ``slip`` from ``--reaction-time`` and ``--slip``."""
+    return {name: float(PERSON_DEFAULTS[name] if getattr(args, name, None) is None else getattr(args, name))
+            for name in PERSON_DEFAULTS}
 
 
 def pace(args):

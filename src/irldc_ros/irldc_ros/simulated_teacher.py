@@ -15,6 +15,16 @@ It knows the domain's true θ*, so it knows the optimal actions
    ``irldc/reward`` reaches ``satisfied_score``, or after ``critique_budget``
    critiques.
 
+Its critiques come as a person's would (:class:`irldc_core.person.Person`):
+each answer is due ``reaction_time`` (the median of a log-normal delay of
+spread ``reaction_spread``) after the decision was received, on the node's
+clock (``use_sim_time`` included), so some land after the learner's critique
+window; with probability ``slip`` the wrong key (the value flipped, beside
+``epsilon``); and now and then (``pause_probability`` per decision) a pause
+of ``pause_seconds`` on average in which nothing is answered. A critique
+always names its decision's step. ``reaction_time: 0`` without pauses answers
+at once, in the decision's callback.
+
 It waits until the learner is on the graph (and has reported a state) before
 it starts. Optimal actions and the score are computed on the estimator's MDP:
 the domain's nominal model, or the §7 model given as ``transition_model`` (in
@@ -30,18 +40,21 @@ from rclpy.node import Node
 
 from irldc_core import Scorer, SimulatedTeacher, optimal_actions
 from irldc_core.domains.arena import planning_mdp
+from irldc_core.person import Person, PersonModel
 from irldc_core.points import parse_point
 from irldc_core.teachers import teacher_policy_table
 from irldc_ros_base import topics
 from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
-from irldc_ros_base.params import MAX_BUDGET, MAX_DEMO_STEPS, MAX_SATISFIED, MIN_SATISFIED, ParameterError, declare
+from irldc_ros_base.params import (MAX_BUDGET, MAX_DEMO_STEPS, MAX_SATISFIED, MAX_SECONDS, MIN_SATISFIED,
+                                     ParameterError, declare)
 
 from . import messages as m
 from .worlds import load_world
 
 DEMO_MODELS = ("habitual", "random")
 RESEND_AFTER = 3.0      # seconds without the learner taking a demonstration before it is sent again
+LAST_RECORD_WAIT = 10.0  # seconds after a person's last critique before "satisfied" without its record
 
 
 class SimulatedTeacherNode(Node):
@@ -77,6 +90,21 @@ class SimulatedTeacherNode(Node):
         transition_model = declare(self, "transition_model", "",
                                    "§7 transition model (.npz) the estimator plans on; empty: the nominal model",
                                    read_only=True)
+        person = {
+            "reaction_time": declare(self, "reaction_time", 0.0, "median seconds from a decision's receipt to its "
+                                     "critique (log-normal); 0: at once", lo=0.0, hi=MAX_SECONDS, read_only=True),
+            "reaction_spread": declare(self, "reaction_spread", 0.5, "σ of the logarithm of the reaction time",
+                                       lo=0.0, hi=3.0, read_only=True),
+            "slip": declare(self, "slip", 0.0, "probability of the wrong key: the critique's value flipped "
+                            "(beside epsilon), below 1", lo=0.0, hi=1.0, read_only=True),
+            "pause_probability": declare(self, "pause_probability", 0.0, "probability that a decision starts a "
+                                         "pause in which nothing is answered", lo=0.0, hi=1.0, read_only=True),
+            "pause_seconds": declare(self, "pause_seconds", 10.0, "mean length of a pause (exponential), seconds",
+                                     lo=0.0, hi=3600.0, read_only=True)}
+        try:
+            person = PersonModel(**person)
+        except ValueError as exc:
+            raise ParameterError(f"parameter {exc}") from None
         if point:
             try:
                 pt = parse_point(point)
@@ -97,6 +125,10 @@ class SimulatedTeacherNode(Node):
         self.critic = SimulatedTeacher(self.optimal, epsilon, negative_only=negative_only, p_critique=p_critique,
                                        rng=self.rng.integers(2**32))
         self.scorer = Scorer(mdp, self.world.true_theta)
+        # drawn after every other use of self.rng: a person's settings change no demonstration or critique
+        self.person = Person(person, rng=self.rng.integers(2**32))
+        self.answer_timers = []
+        self.last_answer = None          # (step, given at) of the budget's last critique, its record not yet back
 
         self.stage = "waiting"
         self.demos_sent = 0
@@ -122,7 +154,7 @@ class SimulatedTeacherNode(Node):
         # budget mode (README, irldc/critique_request): only the decisions that ask are critiqued; the
         # request comes before its decision (subscribed first, so it is handled first when both wait)
         self.requests = {}               # step → asks (m.remember_request)
-        self.pending = None              # the last decision whose request had not arrived (budget mode)
+        self.pending = None              # (decision, received at) whose request had not arrived (budget mode)
         self.last_step = None            # the last decision's step (a lower one: the learner restarted)
         topics.subscription(self, topics.CRITIQUE_REQUEST, self.on_critique_request)
         topics.subscription(self, topics.DECISION, self.on_decision)
@@ -134,7 +166,10 @@ class SimulatedTeacherNode(Node):
         self.refresh()
         self.get_logger().info(f"simulated teacher: {self.demo_steps} demonstration steps at "
                                f"{self.optimality:.0%} ({self.demo_model}), then up to {self.budget} critiques "
-                               f"(ε = {epsilon}); satisfied at a normalised score of {self.satisfied_score}")
+                               f"(ε = {epsilon}); satisfied at a normalised score of {self.satisfied_score}"
+                               + ("" if person == PersonModel() else
+                                  f"; a person: reaction time {person.reaction_time:g} s (median), slip "
+                                  f"{person.slip:g}, pauses {person.pause_probability:g}"))
 
     def refresh(self):
         self.diag.set("stage", self.stage)
@@ -143,6 +178,8 @@ class SimulatedTeacherNode(Node):
                       self.demos_optimal / self.demos_sent if self.demos_sent else float("nan"))
         self.diag.set("critiques", self.critiques)
         self.diag.set("score", self.score)
+        self.diag.set("slips", self.person.slips)
+        self.diag.set("decisions unanswered (pauses)", self.person.unanswered)
 
     def set_mode(self, mode):
         self.stage = mode
@@ -154,6 +191,8 @@ class SimulatedTeacherNode(Node):
     # ------------------------------------------------------------ stage machine
     def on_timer(self):
         now = self.get_clock().now().nanoseconds * 1e-9
+        if self.last_answer is not None and now - self.last_answer[1] >= LAST_RECORD_WAIT:
+            self.budget_spent()             # its record never came: satisfied all the same
         if self.stage == m.DEMONSTRATE:
             # The first action goes out when the learner tells its mode change (on_experience); a learner
             # that was in demonstrate mode already tells none, so after RESEND_AFTER it goes out anyway.
@@ -232,14 +271,17 @@ class SimulatedTeacherNode(Node):
         elif isinstance(e, m.Experience) and e.source == m.DEMONSTRATION and self.stage == m.DEMONSTRATE:
             self.demos_recorded += 1
             self.next_demonstration()
+        elif (isinstance(e, m.Experience) and self.last_answer is not None and e.source == m.OWN
+              and e.step >= self.last_answer[0]):
+            self.budget_spent()             # the last critique's decision is recorded: it counted, or was late
 
     def on_critique_request(self, msg):
         r = m.take_request(self.requests, msg, self.diag, topics.CRITIQUE_REQUEST.name)
         if r is None:
             return
         pending, self.pending = self.pending, None
-        if pending is not None and pending.step == r.step and r.requested:
-            self.answer(pending)            # the decision came before its request: answered now
+        if pending is not None and pending[0].step == r.step and r.requested:
+            self.answer(*pending)           # the decision came before its request: answered now
 
     def on_decision(self, msg):
         try:
@@ -250,24 +292,61 @@ class SimulatedTeacherNode(Node):
         m.new_numbering(self.requests, d.step, self.last_step)
         self.last_step = d.step
         asks = m.decision_asks(self.requests, d.step)
-        self.pending = d if asks is None else None      # budget mode, its request not here yet: wait for it
+        now = self.now()
+        self.pending = (d, now) if asks is None else None   # budget mode, its request not here yet: wait for it
         if asks is not True:
             return
-        self.answer(d)
+        self.answer(d, now)
 
-    def answer(self, d):
-        """The critique of decision ``d`` (one that asks), unless the teacher is not teaching now."""
-        if self.stage != m.LEARN or self.critiques >= self.budget:
+    def now(self):
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def answer(self, d, received):
+        """The critique of decision ``d`` (one that asks, received at ``received``): given now or scheduled,
+        unless the teacher is not teaching now or the answers already due spend the budget."""
+        if self.stage != m.LEARN or self.critiques + self.person.pending >= self.budget:
             return
         value = self.critic.critique(d.state, d.action)
         if value is None:
             return
-        self.pub_critique.publish(m.pack_critique(m.Critique(d.step, value)))
-        self.critiques += 1
-        self.refresh()
-        if self.critiques >= self.budget:
-            self.get_logger().info(f"critique budget of {self.budget} spent")
-            self.set_mode(m.SATISFIED)
+        a = self.person.hear(d.step, value, received)
+        if a is None:
+            self.refresh()                  # a pause: not answered
+            return
+        now = self.now()
+        if a.due <= now:
+            self.give_due(now)
+            return
+        # a one-shot timer on the node's clock (sim time included), from the decision's receipt
+        timer = self.create_timer(a.due - now, lambda: self.on_answer_timer(timer))
+        self.answer_timers.append(timer)
+
+    def on_answer_timer(self, timer):
+        timer.cancel()
+        self.destroy_timer(timer)
+        self.answer_timers.remove(timer)
+        self.give_due(self.now())
+
+    def give_due(self, now):
+        """Publish the answers due by ``now``, each naming its decision's step."""
+        for a in self.person.due(now):
+            if self.stage != m.LEARN or self.critiques >= self.budget:
+                continue
+            self.pub_critique.publish(m.pack_critique(m.Critique(a.step, a.value)))
+            self.critiques += 1
+            self.refresh()
+            if self.critiques >= self.budget:
+                # "satisfied" now could reach the learner before this critique (another topic) and end the
+                # decision's window and grace, refusing it; a late answer is taken for a grace after its window
+                # too. Satisfied once its decision's record is back, in order on the experience stream.
+                self.last_answer = (a.step, now)
+
+    def budget_spent(self):
+        self.last_answer = None
+        if self.stage != m.LEARN:
+            return
+        self.get_logger().info(f"critique budget of {self.budget} spent")
+        self.set_mode(m.SATISFIED)
 
     def on_reward(self, msg):
         try:
@@ -279,6 +358,7 @@ class SimulatedTeacherNode(Node):
         self.refresh()
         if self.stage == m.LEARN and self.score >= self.satisfied_score and self.satisfied_score <= 1.0:
             self.get_logger().info(f"normalised score {self.score:.3f} ≥ {self.satisfied_score}: satisfied")
+            self.person.forget()            # satisfied: the answers not yet given are not given
             self.set_mode(m.SATISFIED)
 
 

@@ -5,7 +5,12 @@ never truncates the log of the one before; its part starts after a line naming t
 :meth:`Children.check` raises :class:`SessionFailed` (naming the child, its exit status and the
 tail of its log) when one dies unasked or the session has run out of time, and
 :class:`NodeRefused` (its one line, exit status 2 for the session) when one exited refusing its
-configuration; :meth:`Children.stop` stops every child, whatever happened.
+configuration; a child started with ``may_end`` (a person's teacher) that exits with status 0 has
+ended the session instead (:attr:`Children.ended`); :meth:`Children.stop` stops every child (or the
+ones named), whatever happened.
+
+A node's parameters reach it in a parameters file (:func:`node_argv`), never as ``-p name:=value``:
+the command line parses each value as YAML, so a folder named ``run #3`` would arrive as ``run``.
 """
 
 from __future__ import annotations
@@ -15,6 +20,8 @@ import signal
 import subprocess
 import time
 from pathlib import Path
+
+import yaml
 
 from irldc_core.failures import CONFIG_ERROR_STATUS, ConfigError
 
@@ -32,6 +39,16 @@ class NodeRefused(ConfigError):
 def ros_argv(exe_path, ros_args, params):
     """The command line of a node: its executable, ``ros_args``, then ``-p name:=value`` for each of ``params``."""
     return [str(exe_path)] + ros_args + [a for k, v in params.items() for a in ("-p", f"{k}:={ros_value(v)}")]
+
+
+def node_argv(exe_path, ros_args, params, params_file):
+    """The command line of a node: its executable, ``ros_args``, then ``--params-file params_file``, written here
+    with ``params`` (``{name: value}``, for the node whatever its name) as YAML quotes them."""
+    path = Path(params_file)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": dict(params)}}, allow_unicode=True))
+    args = list(ros_args) if ros_args else ["--ros-args"]
+    return [str(exe_path)] + args + ["--params-file", str(path)]
 
 
 def ros_value(v):
@@ -62,12 +79,20 @@ class Children:
         self.procs = {}
         self.starts = {}               # name -> where this run's part of its log begins (bytes)
         self.finished = set()          # names that were meant to exit (collect_transitions)
+        self.may_end = set()           # names whose exit with status 0 ends the session (a person's teacher)
+        self.ended = []                # of them, the ones that have
+        self.terminal = set()          # names that keep this terminal (no log file)
         self.timeout, self.logs = timeout, logs
         self.started = time.monotonic()
 
-    def start(self, name, argv, log_path, *, terminal=False):
+    def start(self, name, argv, log_path, *, terminal=False, may_end=False):
         """``terminal``: the child keeps this terminal (the keyboard teacher); otherwise it logs to ``log_path``
-        (appended: an earlier run's log there is kept, this run's part follows a line saying when it started)."""
+        (appended: an earlier run's log there is kept, this run's part follows a line saying when it started).
+        ``may_end``: its exit with status 0 ends the session (the person quit), not a failure."""
+        if terminal:
+            self.terminal.add(name)
+        if may_end:
+            self.may_end.add(name)
         log = open(os.devnull if terminal else log_path, "a")
         if log.tell() > 0:
             log.write(f"\n--- {time.strftime('%Y-%m-%dT%H:%M:%S%z')}: {name} started again (a new session); "
@@ -89,9 +114,22 @@ class Children:
                            + (f" (its log is {self.procs[name][2]})" if last else " (it wrote to the terminal)"))
 
     def dead(self):
-        """``(name, exit status, log path)`` of each child that has exited without being meant to."""
-        return [(name, p.returncode, path) for name, (p, _, path) in self.procs.items()
-                if name not in self.finished and p.poll() is not None]
+        """``(name, exit status, log path)`` of each child that has exited without being meant to; a ``may_end``
+        child that exited with status 0 is moved to :attr:`ended` instead."""
+        out = []
+        for name, (p, _, path) in self.procs.items():
+            if name in self.finished or p.poll() is None:
+                continue
+            if name in self.may_end and p.returncode == 0:
+                self.finished.add(name)
+                self.ended.append(name)
+                continue
+            out.append((name, p.returncode, path))
+        return out
+
+    def where(self, name):
+        """Where child ``name``'s output is, for a message: its log, or the terminal."""
+        return "it wrote to the terminal" if name in self.terminal else f"its log is {self.procs[name][2]}"
 
     def check(self, what):
         """Raise :class:`SessionFailed` if a child has died or the time is up (``what``: what the session was
@@ -101,14 +139,19 @@ class Children:
             name, code, path = dead[0]
             if code == CONFIG_ERROR_STATUS:
                 raise self.refused(name)
-            raise SessionFailed(f"{name} exited with status {code}; its log is {path}\n{self.tail(name)}")
+            raise SessionFailed(f"{name} exited with status {code}; {self.where(name)}"
+                                + ("" if name in self.terminal else f"\n{self.tail(name)}"))
         if time.monotonic() - self.started > self.timeout:
             raise SessionFailed(f"no result after {self.timeout:.0f} s ({what}); node logs in {self.logs}")
 
-    def stop(self, grace=5.0):
-        """SIGINT (as Ctrl-C would), then SIGTERM, then SIGKILL, each after ``grace`` seconds."""
+    def stop(self, grace=5.0, names=None):
+        """SIGINT (as Ctrl-C would), then SIGTERM, then SIGKILL, each after ``grace`` seconds; to every child, or
+        to those ``names`` (which are then meant to have exited)."""
+        if names is not None:
+            self.finished.update(names)
+        chosen = [v for k, v in self.procs.items() if names is None or k in names]
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            running = [p for p, _, _ in self.procs.values() if p.poll() is None]
+            running = [p for p, _, _ in chosen if p.poll() is None]
             for p in running:
                 p.send_signal(sig)
             deadline = time.monotonic() + grace
@@ -117,5 +160,5 @@ class Children:
                     p.wait(timeout=max(0.1, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     pass
-        for _, log, _ in self.procs.values():
+        for _, log, _ in chosen:
             log.close()
