@@ -92,6 +92,8 @@ def test_q_in_teleop_key_ends_the_session_with_the_table_and_what_the_person_dem
     proc = start_keyboard_session(term, out)
     try:
         demonstrate_one_move(term)
+        term.press("g")                      # a critique in demonstrate mode: said in words, nothing sent
+        term.wait_for_text("not sent: demonstrate mode")
         term.press("q")
         assert proc.wait(timeout=90) == 0, term.read(0.5)
     finally:
@@ -101,6 +103,7 @@ def test_q_in_teleop_key_ends_the_session_with_the_table_and_what_the_person_dem
         term.read(0.5)
         term.close()
     assert "teleop_key has exited: the person ended the session" in term.plain
+    assert "[WARN]" not in term.plain and "[INFO]" not in term.plain       # no ROS log lines in the person's terminal
     assert "final normalised score" in term.plain and f"wrote {out / 'run.json'}" in term.plain
     run = json.loads((out / "run.json").read_text())
     assert run["teacher"] == "keyboard" and run["demonstrations"] >= 1

@@ -433,6 +433,10 @@ def run(args, world, plan, mdp):
     previous = signal.signal(signal.SIGTERM, raise_stop)
     # In one process the nodes log to this terminal: only warnings, unless --verbose.
     local_args = ros_args + ([] if args.verbose else ["--log-level", "warn"])
+    if args.teacher != "simulated":
+        # the terminal is the person's (teleop_key) or shows the page's URL: the nodes' lines go to a file
+        os.environ.setdefault("ROS_LOG_DIR", str(out.resolve() / "ros-logs"))
+        local_args += ["--disable-stdout-logs"]
     rclpy.init(args=None if plan.processes else local_args, signal_handler_options=SignalHandlerOptions.NO)
     t0 = time.monotonic()
     children = Children(timeout=args.timeout, logs=args.out)
