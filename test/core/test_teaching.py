@@ -117,14 +117,6 @@ def test_steps_must_increase():
         c.open(4, now=1.0)
 
 
-def test_closes_at_is_the_end_of_the_grace():
-    c = windows()
-    c.open(1, now=2.0)
-    assert c.closes_at(1) == pytest.approx(2.0 + W + GRACE)
-    c.answer(1, 1, now=3.0)
-    assert c.closes_at(1) == pytest.approx(3.0 + GRACE)
-
-
 @pytest.mark.parametrize("shown_for,expected", [(0.0, 8), (REACTION - 0.01, 8), (REACTION, 9), (3.0, 9)])
 def test_an_answer_begun_within_a_reaction_time_of_a_new_decision_was_meant_for_the_one_before(shown_for, expected):
     assert meant_step(9, shown_for, previous=8) == expected

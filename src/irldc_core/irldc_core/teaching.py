@@ -198,11 +198,6 @@ class CritiqueWindows:
         # done, its window closed, and nothing can change it any more: answered, or past its grace
         return e.done and e.closed is not None and (e.critique != 0 or not self._takes(e, now))
 
-    def closes_at(self, step: int) -> Optional[float]:
-        """When an answer naming ``step`` stops being taken (the end of its grace), if it is open and asks."""
-        entry = next((e for e in self._open if e.step == step and e.asks), None)
-        return None if entry is None else self._ends(entry)
-
     def pending(self) -> int:
         return len(self._open)
 

@@ -78,10 +78,9 @@ KEPT_RECORDS = MAX_STEP_GAP     # the estimator refuses a gap larger than this (
 class Pending:
     """The decision or demonstration being executed (its critique is in the learner's CritiqueWindows)."""
 
-    def __init__(self, step, state, action, source, started, requested=True):
+    def __init__(self, step, state, action, source, started):
         self.step, self.state, self.action, self.source = step, state, action, source
         self.started = started
-        self.requested = requested       # a decision waits for its critique only when it asked for one
         self.next_state: Optional[int] = None
 
 
@@ -599,7 +598,7 @@ class Learner(Node):
         s = self.body.state()
         step = self.next_step
         self.next_step += 1
-        self.pending = Pending(step, s, int(action), source, self.now(), requested)
+        self.pending = Pending(step, s, int(action), source, self.now())
         self.last_start = self.pending.started
         if source == m.OWN:
             if self.budget_mode():           # said before the decision it is about
