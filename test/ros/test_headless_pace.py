@@ -1,8 +1,8 @@
-"""A simulated teacher's pace, over real DDS (README, "A scripted teacher outpaces the fits").
+"""A simulated teacher's pace, over real DDS (docs/GUIDE.md, "A scripted teacher outpaces the fits").
 
 1. ``sync_batch``: the learner acts each batch on the fit of the batches before it (ALGORITHM.md §6):
    after a critiqued batch it waits for the estimator's next ``irldc/policy``; a batch nobody critiqued
-   changes no data, so it does not wait.
+   changes no data, so it does not wait (the rule itself: test/core/test_acting.py).
 2. ``publish_warm``: an update whose restarts run publishes the warm optimum first (a person sees the
    robot answer at once), or — ``false``, for a simulated teacher that judges every estimate — only its
    final θ.
@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 from irldc_ros import messages as m
-from irldc_ros.learner import BatchSync
 from irldc_ros_base import topics
 
 pytestmark = pytest.mark.ros
@@ -50,24 +49,6 @@ def test_after_a_critiqued_batch_the_learner_waits_for_the_next_policy(nodes, pr
         decision(i)
     decision(2 * BATCH)
     assert int(probe.diag(diag, "/bs/learner").get("batch waits", 0)) == 1
-
-
-def test_the_wait_ends_at_a_policy_newer_than_the_batch_and_a_late_one_costs_one_batch_at_most():
-    sync = BatchSync()
-    assert not any(sync.step(True, 3, policies=0, now=0.0) for _ in range(2))
-    assert sync.step(True, 3, policies=0, now=1.0) and sync.waiting(0)       # 3 steps: wait for policy 1
-    assert not sync.waiting(1) and sync.since is None
-    # A batch ends while a restart's second policy (2) of the last update is still on its way: that
-    # policy ends the wait early ...
-    assert [sync.step(True, 3, policies=1, now=2.0 + t) for t in range(3)] == [False, False, True]
-    assert not sync.waiting(2)
-    # ... and the next batch waits for one newer than its own end, though the update's came meanwhile.
-    assert [sync.step(False, 3, policies=3, now=3.0), sync.step(True, 3, policies=3, now=3.1),
-            sync.step(False, 3, policies=3, now=3.2)] == [False, False, True]
-    assert sync.waiting(3) and not sync.waiting(4)
-    assert not any(sync.step(False, 3, policies=4, now=4.0 + t) for t in range(3))   # nothing critiqued
-    assert not sync.waiting(4)
-    assert not sync.step(True, 0, policies=4, now=5.0)                               # sync_batch 0: off
 
 
 @pytest.mark.parametrize("publish_warm", [True, False])

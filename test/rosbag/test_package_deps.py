@@ -1,5 +1,5 @@
 """Every runtime import of a package is declared in its package.xml (with its rosdep key) and in
-the README's own-Jazzy install line; nothing is declared that the package does not import.
+the user's guide's own-Jazzy install line (docs/GUIDE.md); nothing is declared that the package does not import.
 
 ``rosdep install --from-paths src`` installs exactly what the package.xml files declare, so an
 import without a declaration works here (the venv has everything) and fails on a Jazzy machine.
@@ -90,11 +90,17 @@ def test_every_runtime_import_is_declared_and_every_declaration_imported(name):
     assert not unused, f"src/{name}/package.xml declares what it never imports: {', '.join(unused)}"
 
 
-def test_the_readme_own_jazzy_line_names_every_third_party_dependency():
-    text = (ROOT / "README.md").read_text("utf8")
-    section = text.split("### With your own ROS 2 Jazzy", 1)[1].split("\n## ", 1)[0]
+GUIDE = ROOT / "docs" / "GUIDE.md"        # the user's guide, linked from README.md
+
+
+def test_the_guide_own_jazzy_line_names_every_third_party_dependency():
+    text = GUIDE.read_text("utf8")
+    found = re.search(r"^(#+) With your own ROS 2 Jazzy\n", text, re.M)
+    assert found, "docs/GUIDE.md has no section 'With your own ROS 2 Jazzy'"
+    end = re.compile(rf"^#{{1,{len(found.group(1))}}} ", re.M).search(text, found.end())      # the next at its level
+    section = text[found.end():end.start() if end else len(text)]
     words = set(re.findall(r"[\w.-]+", section))
     keys = {k for name in PACKAGES for k in declared(manifest(name)) if k.startswith("python3-")}
     absent = sorted(k for k in keys if PIP_NAMES.get(k, k) not in words)
-    assert not absent, f"README.md, 'With your own ROS 2 Jazzy': not named: {', '.join(absent)}"
+    assert not absent, f"docs/GUIDE.md, 'With your own ROS 2 Jazzy': not named: {', '.join(absent)}"
     assert "rosdep install --from-paths src" in section

@@ -23,6 +23,7 @@ from pathlib import Path
 MAX_ELEMENTS = 1_000_000
 MAX_WEIGHT = 1e6
 INT32_MAX = 2 ** 31 - 1
+MAX_SECONDS = 60.0          # the longest critique window, grace, step period or reaction time of a teacher
 
 
 class TooLarge(ValueError):

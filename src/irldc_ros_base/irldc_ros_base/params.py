@@ -15,12 +15,12 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
 from irldc_core.failures import ConfigError
+from irldc_core.limits import MAX_SECONDS  # noqa: F401 (the learner's critique_window and step_period)
 
 # Ranges that a node declares and that irldc-session checks on the flags setting them before any node starts:
 # said once, here.
 MAX_BUDGET = 10 ** 7                    # simulated_teacher critique_budget
 MIN_SATISFIED, MAX_SATISFIED = -1e9, 2.0  # simulated_teacher satisfied_score (above 1: never satisfied)
-MAX_SECONDS = 60.0                      # the learner's critique_window and step_period
 MAX_DEMO_STEPS = 100000                 # simulated_teacher demo_steps
 MAX_COLLECT = 10 ** 7                   # collect_transitions actions
 

@@ -3,9 +3,9 @@
 Plain rules on an injected clock (``now`` in seconds of any monotonic clock: the learner's node
 clock, a page's ``performance.now()``, a test's counter); no ROS, no threads. The learner and the
 teachers (``teleop_key``, ``teach_web``, the simulated person) call them and only carry their
-results over topics (README, "Additions to the contract": ``irldc/learner_events``).
+results over topics (docs/CONTRACT.md, "Additions to the contract": ``irldc/learner_events``).
 
-The rules (README, "A person's timing"):
+The rules (docs/GUIDE.md, "A person's timing"):
 
 - **An answer names the decision the person saw.** The teacher sends the step that was on screen
   (page) or printed last (terminal) when the answer began — unless that decision had appeared less
