@@ -13,7 +13,7 @@
    comes; the estimator subscribes to that same record).
 
 With ``--screenshots DIR`` it also keeps the arena page mid-session and a highway page
-(learner ``domain_mode: highway``, reward_estimator, teach_web), for the README.
+(learner ``domain_mode: highway``, reward_estimator, teach_web), for docs/GUIDE.md.
 
     ./project run python benchmarks/bench_teach_web.py [--clicks 40] [--seconds 20] [--screenshots docs/figures]
 """

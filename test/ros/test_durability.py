@@ -98,7 +98,7 @@ def test_sigkill_mid_session_loses_no_record_and_gives_the_same_theta(nodes, pro
     assert got["records"] == expected["records"] == len(records)
     assert got["critiques"] == expected["critiques"]
     assert got["updates"] == expected["updates"]
-    # a restored estimator plans its first fit from cold: θ to the optimiser's tolerance (README)
+    # a restored estimator plans its first fit from cold: θ to the optimiser's tolerance (docs/GUIDE.md, "Each estimator its own log")
     np.testing.assert_allclose(got["theta"], expected["theta"], rtol=0, atol=1e-7)
     assert "torn last line" in nodes.log(b.proc)
     loaded = xlog.load(log)
@@ -131,7 +131,7 @@ def test_a_session_resumed_under_other_defaults_keeps_its_own_parameters(nodes, 
     probe.wait_for(lambda: b.records() == 35, 60, "35 records reloaded")
     b.feed(records[35:])
     got = b.update()
-    # a restored estimator plans its first fit from cold: θ to the optimiser's tolerance (README)
+    # a restored estimator plans its first fit from cold: θ to the optimiser's tolerance (docs/GUIDE.md, "Each estimator its own log")
     np.testing.assert_allclose(got["theta"], expected["theta"], rtol=0, atol=1e-7)
     assert "demo_weight 1.0 (this node: 0.25)" in nodes.log(b.proc)
     # ... and the default ¼ would have given another θ on these records

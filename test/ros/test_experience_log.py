@@ -134,7 +134,7 @@ def test_every_bad_line_is_skipped_counted_and_never_fatal(tmp_path):
 
 def test_reloading_reads_well_formed_records_without_parsing_them_as_json(tmp_path, monkeypatch):
     """The reload's fast path: a well-formed experience line is matched, not json-parsed (its cost is measured by
-    benchmarks/bench_scale.py: 10⁶ log lines, README "Bad input: one line, nothing lost"; a
+    benchmarks/bench_scale.py: 10⁶ log lines, docs/GUIDE.md, "Bad input: one line, nothing lost"; a
     wall-clock ratio here flaked under load)."""
     path = tmp_path / "session-big.jsonl"
     line = json.dumps(dict(kind="experience", **E1._asdict())).encode() + b"\n"

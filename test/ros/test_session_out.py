@@ -1,5 +1,5 @@
 """``irldc-session --out``: an earlier session's results are never overwritten, and a refused session leaves
-no session log (README, "The main job"; review 5, D5, D11, D12)."""
+no session log (docs/GUIDE.md, "Sessions"; review 5, D5, D11, D12)."""
 
 import json
 import subprocess

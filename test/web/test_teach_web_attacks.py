@@ -110,6 +110,62 @@ def test_more_than_the_most_connections_are_closed_on_accept_and_reported(server
             s.close()
 
 
+async def flood_then_connect(port, n):
+    """An open page, then a connection that floods ``n`` messages until it is cut off, a message from the page,
+    then one more connection: the seconds that one waited to open."""
+    import asyncio
+    from tornado.websocket import WebSocketClosedError, websocket_connect
+    url = f"ws://127.0.0.1:{port}/ws"
+    page = await websocket_connect(url)
+    flooder = await websocket_connect(url)
+    try:
+        for i in range(n):
+            flooder.write_message('{"type": "mode", "mode": "pause"}')
+            if i % 100 == 0:
+                await asyncio.sleep(0.001)
+        while await asyncio.wait_for(flooder.read_message(), 10) is not None:
+            pass
+    except WebSocketClosedError:
+        pass
+    # here the server has closed the flooder (one it had not would have timed out above)
+    await page.write_message('{"type": "mode", "mode": "learn"}')
+    t0 = time.monotonic()
+    late = await websocket_connect(url)
+    waited = time.monotonic() - t0
+    late.close()
+    page.close()
+    return waited
+
+
+def test_a_flooder_is_cut_off_and_nothing_new_is_accepted_for_a_while_while_open_pages_are_served(server):
+    web, inbound = server
+    waited = run_in_thread(flood_then_connect(web.port, 2000))
+    assert waited >= web_server.FLOOD_PAUSE * 0.8, waited           # the next connection waited in the backlog
+    assert waited < web_server.FLOOD_PAUSE * 3, waited              # ... and was accepted once the pause ended
+    taken = []
+    while True:
+        batch, more = web.take()
+        taken += [raw for _, raw in batch]
+        if not more:
+            break
+    assert '{"type": "mode", "mode": "learn"}' in taken             # the open page's message was taken
+    assert taken.count('{"type": "mode", "mode": "pause"}') <= web_server.BURST   # the flood at most its burst
+
+
+def test_messages_are_taken_a_round_at_a_time_one_from_each_connection(server):
+    web, _ = server
+    flooder, page = object(), object()
+    for i in range(int(web_server.BURST) + 10):
+        web.enqueue(flooder, f"flood {i}")
+    web.enqueue(page, "click")
+    batch, more = web.take()
+    assert batch == [(flooder, "flood 0"), (page, "click")] and more    # the click waits behind one message
+    assert web.dropped == 10                                           # a connection queues its burst at most
+    while more:
+        batch, more = web.take()
+    assert web.queues == {}                 # neither is an open page: gone once all their messages were taken
+
+
 EMFILE_SCRIPT = textwrap.dedent("""
     import queue, resource, socket, sys, time
     from irldc_ros.web_server import WebServer
@@ -160,7 +216,7 @@ def test_a_flood_from_one_connection_does_not_stop_another_ones_messages(nodes, 
     out, err = flood.communicate(timeout=60)
     time.sleep(1.0)
     assert flood.returncode == 0, err[-2000:]
-    assert int(out.split()[0]) > 5000, out                      # the flood did flood
+    assert int(out.split()[0]) > 1000, out       # the flood did flood (then waited in teach_web's accept pause)
     late = latencies(sent, list(heard))
     assert None not in late, f"{late.count(None)} of {len(late)} real messages never published"
     probe.wait_for(lambda: int(web_diag(probe).get("websocket dropped (rate limit)", 0)) > 0, 30,

@@ -108,10 +108,18 @@ def test_without_a_true_reward_the_curve_is_the_estimators_log_likelihood(nodes,
     open_page(page, url)
     assert page.evaluate("teach.config.curve") == "log-likelihood"
     page.wait_for_function("teach.state !== null", timeout=30_000)
+    probe.wait_for(lambda: estimator_diag(probe).get("records") is not None, 60, "the estimator's diagnostics")
     page.keyboard.press("1")
     page.wait_for_function("teach.mode === 'demonstrate'", timeout=30_000)
+
+    def demonstrated():
+        # as a person does when the page says the estimator is not listening yet: press again
+        if page.evaluate("teach.notices.some((t) => t.includes('not listening yet'))"):
+            page.evaluate("teach.notices.length = 0")
+            page.keyboard.press("ArrowUp")
+        return estimator_diag(probe).get("demonstrations") == "1"
     page.keyboard.press("ArrowUp")
-    probe.wait_for(lambda: estimator_diag(probe).get("demonstrations") == "1", 30, "the demonstration recorded")
+    probe.wait_for(demonstrated, 30, "the demonstration recorded")
     page.keyboard.press("2")
     page.wait_for_function("teach.progress && teach.progress.curve.length >= 1", timeout=30_000)
     first = page.evaluate("teach.progress.curve[0]")

@@ -38,44 +38,56 @@ import asyncio, sys, time
 from tornado.httpclient import HTTPRequest
 from tornado.websocket import websocket_connect
 
-async def main(port, seconds, rate):
-    url, stop = f"ws://127.0.0.1:{port}/ws", time.monotonic() + seconds
-    headers = {"Origin": f"http://127.0.0.1:{port}"}
-    sent = connections = 0
-    while time.monotonic() < stop:
-        try:
-            ws = await websocket_connect(HTTPRequest(url, headers=headers))
-        except Exception:
-            await asyncio.sleep(0.05)
-            continue
-        connections += 1
-        t0, here = time.monotonic(), 0
-        try:
-            while time.monotonic() < stop:
-                for _ in range(max(0, int((time.monotonic() - t0) * rate) - here)):
-                    ws.write_message('{"type": "critique", "value": "good", "step": 1}')
-                    here += 1
-                await asyncio.sleep(0.001)
-        except Exception:                  # closed by the server (1008): connect again and go on
-            pass
-        sent += here
-    print(sent, connections, flush=True)
+MESSAGE = '{"type": "critique", "value": "good", "step": 1}'
 
-asyncio.run(main(int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])))
+async def main(port, seconds, rate, width):
+    # width connections at once, each connecting again at once when the server cuts it off, all sending
+    # to one schedule (rate * elapsed in all): the offered rate is the one asked for, whatever the cuts
+    url = f"ws://127.0.0.1:{port}/ws"
+    headers = {"Origin": f"http://127.0.0.1:{port}"}
+    t0 = time.monotonic()
+    stop = t0 + seconds
+    count = {"sent": 0, "connections": 0}
+
+    async def one():
+        while time.monotonic() < stop:
+            try:
+                ws = await websocket_connect(HTTPRequest(url, headers=headers, connect_timeout=2.0))
+            except Exception:
+                await asyncio.sleep(0.001)
+                continue
+            count["connections"] += 1
+            try:
+                while time.monotonic() < stop:
+                    due = int((time.monotonic() - t0) * rate) - count["sent"]
+                    for _ in range(min(max(0, due), 200)):   # a share at a time: the others send too
+                        ws.write_message(MESSAGE)
+                        count["sent"] += 1
+                    await asyncio.sleep(0.0005)
+            except Exception:                # closed by the server (1008): connect again at once
+                pass
+            ws.close()
+
+    await asyncio.gather(*(one() for _ in range(width)))
+    print(count["sent"], count["connections"], time.monotonic() - t0, flush=True)
+
+asyncio.run(main(int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])))
 """
 
 
-def start_flood(port, seconds, rate):
-    """A process that floods teach_web's websocket at ``rate`` messages a second for ``seconds``,
-    connecting again whenever it is closed; it prints "sent connections" at the end."""
+def start_flood(port, seconds, rate, width=4):
+    """A process that floods teach_web's websocket at ``rate`` messages a second for ``seconds`` from ``width``
+    connections at once, each connecting again at once whenever it is cut off; it prints "sent connections
+    seconds" at the end (sent / seconds: the rate it offered)."""
     import subprocess
     import sys
-    return subprocess.Popen([sys.executable, "-c", FLOOD, str(port), str(seconds), str(rate)],
+    return subprocess.Popen([sys.executable, "-c", FLOOD, str(port), str(seconds), str(rate), str(width)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-async def timed_messages(port, seconds, period=0.2):
-    """Mode changes sent by a second connection every ``period`` s: ``[(mode, time.time() sent)]``."""
+async def timed_messages(port, seconds, period=0.2, after=0.0):
+    """Mode changes sent by a second connection every ``period`` s, beginning ``after`` s once it is open (a
+    page already open when something else begins): ``[(mode, time.time() sent)]``."""
     import asyncio
     import json
     import time
@@ -83,6 +95,7 @@ async def timed_messages(port, seconds, period=0.2):
     from tornado.websocket import websocket_connect
     ws = await websocket_connect(HTTPRequest(f"ws://127.0.0.1:{port}/ws",
                                              headers={"Origin": f"http://127.0.0.1:{port}"}))
+    await asyncio.sleep(after)
     sent, stop = [], time.monotonic() + seconds
     while time.monotonic() < stop:
         await asyncio.sleep(period)

@@ -25,6 +25,12 @@ to it and finds such a tail, it copies the torn bytes to ``<log>.torn-<n>``
 own that :func:`load` passes over without a warning (it lists the copy in
 :attr:`Loaded.set_aside`). A complete last record only gets its newline.
 
+**A log that cannot be written stops the writer, losing nothing** (:class:`LogWriteError`, one line naming the
+file): a full disk or any other failed write leaves every line before it as it was (a partial last line is a
+torn tail, set aside as above when the log is next opened); a log whose file was deleted or replaced while it
+was open (its folder removed mid-session) is first restored at its path from the open file, with every line
+written so far. No record is taken after either: the writer stops, and says so.
+
 **Every line is validated as a message is** (:func:`experience_from_json`, the rule `irldc_ros.messages` uses): an
 experience record's step 0..2³¹−1, its states and action within the domain's
 sizes, critique and source in their sets; an update's ``records`` not beyond
@@ -38,6 +44,7 @@ the studies and benchmarks read it).
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import json
 import os
@@ -49,7 +56,7 @@ from pathlib import Path
 from typing import List, Optional
 
 from .estimator import BAD, DEMONSTRATION, GOOD, MODES, NO_CRITIQUE, OWN, Experience
-from .failures import ConfigError
+from .failures import ConfigError, write_failed
 from .limits import INT32_MAX, MAX_WEIGHT, finite_number, open_regular, shown as _short
 
 
@@ -129,6 +136,11 @@ class LogInUse(OSError):
     """The log is open for appending in another process (another estimator writes it)."""
 
 
+class LogWriteError(OSError):
+    """A line could not be appended (the disk is full, the file was deleted, ...): its one-line message names
+    the log, the problem and what became of the lines before (kept); the writer must stop taking records."""
+
+
 def _new_session_file(directory):
     """``(path, file)`` of a new, empty log in ``directory`` (made if missing), created exclusively: two
     estimators starting in the same second in one directory never get the same file."""
@@ -143,7 +155,7 @@ def _new_session_file(directory):
     for i in range(100_000):                                       # names sort in creation order
         path = directory / f"{PREFIX}{stamp}-{i:03d}{SUFFIX}"
         try:
-            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_APPEND | getattr(os, "O_CLOEXEC", 0),
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_APPEND | getattr(os, "O_CLOEXEC", 0),
                          0o644)
         except FileExistsError:
             continue
@@ -194,7 +206,8 @@ class ExperienceLog:
 
     def __init__(self, path, _file=None):
         self.path = Path(path)
-        self._file = open(self.path, "ab") if _file is None else _file
+        self._file = open(self.path, "a+b") if _file is None else _file      # readable: to restore it (below)
+        self.failed = None              # the LogWriteError that stopped it
         try:
             fcntl.flock(self._file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -204,6 +217,8 @@ class ExperienceLog:
             self.locked = False
         else:
             self.locked = True
+        st = os.fstat(self._file.fileno())
+        self._identity = (st.st_dev, st.st_ino)
         self.set_aside = self._seal_tail()
 
     @classmethod
@@ -227,9 +242,66 @@ class ExperienceLog:
                          log_likelihood=float(u.log_likelihood), seconds=float(u.seconds)))
 
     def _write(self, obj):
-        self._file.write((json.dumps(obj, allow_nan=False) + "\n").encode("utf-8"))
-        self._file.flush()
-        os.fsync(self._file.fileno())
+        self._append((json.dumps(obj, allow_nan=False) + "\n").encode("utf-8"))
+
+    def _append(self, data: bytes):
+        """``data`` at the end of the log, fsync-ed; :class:`LogWriteError` (and no more writes) if it cannot be."""
+        if self.failed is not None:
+            raise self.failed
+        self._still_in_place()
+        fd = self._file.fileno()
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fsync(fd)
+        except OSError as exc:
+            self._fail(write_failed(self.path, exc, "cannot append a record",
+                                    f"every line before it is kept ({os.fstat(fd).st_size} bytes)"))
+
+    def check(self):
+        """:class:`LogWriteError` if the log cannot take more lines: it failed before, or its file is no longer at
+        its path (then restored first, see :meth:`_still_in_place`)."""
+        if self.failed is not None:
+            raise self.failed
+        self._still_in_place()
+
+    def _fail(self, exc: OSError):
+        self.failed = LogWriteError(exc.errno, exc.strerror, exc.filename)
+        raise self.failed
+
+    def _still_in_place(self):
+        """The path still names the open file; if the file was deleted (its folder removed) or replaced, put
+        what it holds back at the path (or beside it) and fail: no record is written where nobody reads it."""
+        try:
+            st = os.stat(self.path)
+            if (st.st_dev, st.st_ino) == self._identity:
+                return
+            gone, where = "replaced by another file", _free_copy_path(self.path, ".restored-")
+        except FileNotFoundError:
+            gone, where = "deleted" + (" with its folder" if not self.path.parent.exists() else ""), self.path
+        except OSError as exc:
+            self._fail(write_failed(self.path, exc, "cannot check the log"))
+        try:
+            where.parent.mkdir(parents=True, exist_ok=True)
+            with open(where, "xb") as out:
+                size = os.fstat(self._file.fileno()).st_size
+                offset = 0
+                while offset < size:
+                    chunk = os.pread(self._file.fileno(), min(1 << 20, size - offset), offset)
+                    if not chunk:
+                        break
+                    out.write(chunk)
+                    offset += len(chunk)
+                out.flush()
+                os.fsync(out.fileno())
+        except OSError as exc:
+            self._fail(write_failed(where, exc, f"the session log was {gone} while the estimator wrote it, and "
+                                                "cannot be restored", "its records are lost with the process"))
+        self._fail(OSError(errno.ENOENT, f"{gone} while the estimator wrote it; restored "
+                           + ("there" if where == self.path else f"as {where}")
+                           + f" with every line written before ({offset} bytes); no record is taken after it",
+                           str(self.path)))
 
     def _seal_tail(self) -> Optional[Path]:
         """Make the log end in a newline before appending; the path of the torn bytes' copy (or None)."""
@@ -245,9 +317,7 @@ class ExperienceLog:
             r.seek(start)
             tail = r.read(min(size - start, MAX_LINE_BYTES + 1))
             if size - start <= MAX_LINE_BYTES and _is_json_object(tail):
-                f.write(b"\n")                      # a complete record without its newline: keep it
-                f.flush()
-                os.fsync(f.fileno())
+                self._append(b"\n")                 # a complete record without its newline: keep it
                 return None
             copy = _free_copy_path(self.path)
             with open(copy, "xb") as out:           # the torn bytes, byte for byte
@@ -255,8 +325,7 @@ class ExperienceLog:
                 shutil.copyfileobj(r, out, length=1 << 20)
                 out.flush()
                 os.fsync(out.fileno())
-        f.write(b"\n")
-        f.flush()
+        self._append(b"\n")
         self._write({"kind": "torn", "bytes": size - start, "copy": copy.name})
         return copy
 
@@ -279,11 +348,11 @@ def _last_line_start(r, size, block=1 << 16):
     return 0
 
 
-def _free_copy_path(path: Path) -> Path:
+def _free_copy_path(path: Path, infix=TORN) -> Path:
     n = 1
-    while Path(f"{path}{TORN}{n}").exists():
+    while Path(f"{path}{infix}{n}").exists():
         n += 1
-    return Path(f"{path}{TORN}{n}")
+    return Path(f"{path}{infix}{n}")
 
 
 _UNREAD = object()                                  # a bad line that is not JSON

@@ -77,6 +77,22 @@ def replaces_other_run(path, what, ours) -> Optional[str]:
     return None
 
 
+def write_failed(path, exc: OSError, doing="cannot write", after="") -> OSError:
+    """The one line for a file that could not be written (a full disk, a folder gone, no permission): an
+    ``OSError`` whose :func:`problem` is ``path: doing: <strerror> (<ERRNO>)`` and ``after`` (what became of
+    what was written before). Raise it where the write failed, so the line names the file."""
+    name = errno_name(exc.errno)
+    why = exc.strerror or str(exc) or type(exc).__name__
+    return OSError(exc.errno, f"{doing}: {why}" + (f" ({name})" if name else "") + (f"; {after}" if after else ""),
+                   str(path))
+
+
+def errno_name(number) -> str:
+    """``ENOSPC`` for 28; "" for no errno."""
+    import errno
+    return errno.errorcode.get(number, "") if isinstance(number, int) else ""
+
+
 def verbose_requested(argv=None) -> bool:
     """``--verbose`` among the arguments (``sys.argv`` by default) or ``IRLDC_VERBOSE`` set to a true value."""
     argv = sys.argv[1:] if argv is None else argv

@@ -55,6 +55,7 @@ from rosbags.rosbag2.storage_mcap import Channel, McapWriter, PendingChunk, writ
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 
+from irldc_core.failures import write_failed
 from irldc_ros_base import topics
 
 from . import bagcheck
@@ -225,8 +226,23 @@ class SessionBagWriter:
         self._counts[topic] = 0
         self._dirty = True
 
+    def _failed(self, exc, name=None):
+        """A write that failed (a full disk, the folder gone): the bag is left as it was last flushed (readable to
+        that point, ``metadata.yaml`` listing it) and written no more; the one-line error naming the file."""
+        self.closed = True
+        if not isinstance(exc, OSError):        # sqlite3's "database or disk is full"
+            exc = OSError(None, str(exc))
+        return write_failed(self.path / (name or self._file_name()), exc, "cannot write the bag",
+                            "it stays readable up to its last flush")
+
+    def _file_name(self):
+        return f"{self.path.name}.{'mcap' if self.storage == 'mcap' else 'db3'}"
+
     def write(self, topic: str, t_ns: int, raw: bytes):
-        self._writer.write(self._conns[topic], int(t_ns), bytes(raw))
+        try:
+            self._writer.write(self._conns[topic], int(t_ns), bytes(raw))
+        except (OSError, sqlite3.Error) as exc:
+            raise self._failed(exc) from None
         self._counts[topic] += 1
         self._t_min = t_ns if self._t_min is None else min(self._t_min, t_ns)
         self._t_max = t_ns if self._t_max is None else max(self._t_max, t_ns)
@@ -241,6 +257,12 @@ class SessionBagWriter:
         """
         if self.closed:
             return
+        try:
+            self._flush(sync)
+        except (OSError, sqlite3.Error) as exc:
+            raise self._failed(exc) from None
+
+    def _flush(self, sync):
         storage = self._writer.storage
         if self._dirty:
             if self.storage == "mcap":
@@ -268,7 +290,10 @@ class SessionBagWriter:
         info = self._metadata(self._counts, (self._t_min, self._t_max), finished=True)
         # The storage's own copy of the metadata (MCAP metadata record, sqlite3 metadata table) is
         # metadata.yaml's; rosbags' Writer.close would embed its own (ros_distro: rosbags).
-        self._writer.storage.close(METADATA_VERSION, _yaml(info).strip())   # summary, footer / final commit
+        try:
+            self._writer.storage.close(METADATA_VERSION, _yaml(info).strip())   # summary, footer / final commit
+        except (OSError, sqlite3.Error) as exc:
+            raise self._failed(exc) from None
         self._writer.storage = None
         self.closed = True
         self._write_metadata(info)
@@ -278,7 +303,7 @@ class SessionBagWriter:
         duration = 0 if start is None else end - start
         start = start if start is not None else time.time_ns()
         total = sum(counts.values())
-        name = f"{self.path.name}.{'mcap' if self.storage == 'mcap' else 'db3'}"
+        name = self._file_name()
         custom = dict(self._custom, recording="finished" if finished else "in progress")
         return {
             "version": METADATA_VERSION,
@@ -304,8 +329,15 @@ class SessionBagWriter:
     def _write_metadata(self, info):
         meta = self.path / "metadata.yaml"
         tmp = meta.with_suffix(".yaml.tmp")
-        tmp.write_text(_yaml({"rosbag2_bagfile_information": info}), "utf8")
-        os.replace(tmp, meta)
+        try:
+            tmp.write_text(_yaml({"rosbag2_bagfile_information": info}), "utf8")
+            os.replace(tmp, meta)
+        except OSError as exc:          # metadata.yaml stays the last one written (replaced whole, or not at all)
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+            raise self._failed(exc, "metadata.yaml") from None
 
     def __enter__(self):
         return self

@@ -8,6 +8,7 @@ import json
 
 from irldc_core.teaching.stream import RecordStream
 from irldc_ros_base import topics
+from irldc_ros_base.log_levels import log_at
 
 from . import messages as m
 
@@ -37,7 +38,7 @@ class ExperienceLink:
         sid = header.get("id")
         next_step, recheck, lines = self.stream.on_session(sid, step, header.get("refresh") is True, next_step)
         for level, text in lines:
-            getattr(self.node.get_logger(), level)(text)
+            log_at(self.node.get_logger(), level, text)
         if recheck:
             if self.wait_for_estimator:
                 self.estimator_reads = False  # a (re)started estimator: send once its reader is matched

@@ -25,6 +25,7 @@ from irldc_core.teaching import settings as acting
 from irldc_core.teaching.acting import ActingLoop, Settings
 from irldc_core.framework import EXPLORATION
 from irldc_ros_base import topics
+from irldc_ros_base.log_levels import log_at
 from irldc_ros_base.clock_guard import SteadyTime
 from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
@@ -182,7 +183,7 @@ class Learner(Node):
             elif kind == "stop":
                 self.try_publish(self.pub_cmd_vel, Twist())
             elif kind == "log":
-                getattr(self.get_logger(), payload[0])(payload[1])
+                log_at(self.get_logger(), *payload)
         for key, value in counts.items():
             self.diag.set(key, value)
 

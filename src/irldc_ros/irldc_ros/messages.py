@@ -102,7 +102,7 @@ def pack_experience_fields(values) -> Int32MultiArray:
 
 
 def pack_mode_change(c: ModeChange) -> Int32MultiArray:
-    """A mode change as an ``irldc/experience`` record (source 2, README "Additions to the contract"):
+    """A mode change as an ``irldc/experience`` record (source 2, docs/CONTRACT.md, "Additions to the contract"):
     ``[step, -1, mode index in MODES, -1, 0, 2]``, ordered with the records around it."""
     return _int_array((c.step, -1, MODES.index(c.mode), -1, NO_CRITIQUE, MODE_CHANGE), EXPERIENCE_FIELDS)
 
@@ -351,7 +351,7 @@ CRITIQUE_REQUEST_FIELDS = ("step", "requested")
 
 
 class CritiqueRequest(NamedTuple):
-    """Whether decision ``step`` asks for a critique (README, "Additions to the contract")."""
+    """Whether decision ``step`` asks for a critique (docs/CONTRACT.md, "Additions to the contract")."""
     step: int
     requested: bool
 
@@ -420,7 +420,7 @@ def take_request(requests: dict, msg, diag, topic="irldc/critique_request"):
         return None
 
 
-# ---------------------------------------------------------------- irldc/learner_events (README, "A person's timing")
+# ---------------------------------------------------------------- irldc/learner_events (docs/GUIDE.md, "A person's timing")
 # event -> its required fields and their types; a verdict names its step and value (a critique) or its action
 LEARNER_EVENTS = {
     "window": {"step": int, "window": float, "grace": float},

@@ -29,14 +29,14 @@ estimate it receives, and would be satisfied by a warm answer that a restart the
 
 Sessions: on start the latest session log in ``log_dir`` that this node (its fully qualified name, the
 header's ``node``) wrote is reloaded (``resume``) and the Estimator rebuilt from it, unless another estimator
-holds it or its header cannot be fitted with (then a new session; README, "Each estimator its own log"); ``irldc/session`` (JSON) names
+holds it or its header cannot be fitted with (then a new session; docs/GUIDE.md, "Each estimator its own log"); ``irldc/session`` (JSON) names
 the session and its ``next_step``, the first step a record of it may carry, so
 a learner started later continues the session instead of colliding with it
-(README, "Additions to the contract"). ``irldc/reset`` starts a new session (a
+(docs/CONTRACT.md, "Additions to the contract"). ``irldc/reset`` starts a new session (a
 new log, θ = 0). A record after a gap in the step numbering waits in memory
 (``gap_wait``) while ``irldc/session`` is published again with the first
 missing step; the learner sends those records again on ``irldc/experience_again``
-(README, "The estimator restarted mid-session"), so the log stays in step order.
+(docs/GUIDE.md, "The estimator restarted mid-session"), so the log stays in step order.
 
 It plans on the domain's nominal transition model, or — ``transition_model``,
 the ``.npz`` that ``collect_transitions`` saved — on the model estimated from
@@ -68,6 +68,7 @@ from irldc_ros_base.node_main import run_node
 from irldc_ros_base.params import declare
 
 from . import messages as m
+from .publisher_tie import PublisherTie
 from .reward_map import reward_map
 from .worlds import file_sha256, load_world
 
@@ -128,7 +129,8 @@ class RewardEstimator(Node):
         self.gap_asked = None           # monotonic time (s) the missing records were last asked for
         self.asking = False             # irldc/experience_again is read: this session has asked for records
         self.again_upto = -1            # the last step taken from irldc/experience_again
-        topics.subscription(self, topics.EXPERIENCE, self.on_experience)
+        self.tie = PublisherTie()       # irldc/experience is read from the publisher first taken (the learner)
+        topics.subscription(self, topics.EXPERIENCE, self.on_live_experience)
         topics.subscription(self, topics.EXPERIENCE_AGAIN, lambda msg: self.on_experience(msg, again=True))
         topics.subscription(self, topics.MODE, self.on_mode)
         # wall time, not the node's clock: the wait is for DDS, and a paused /clock must not hold records
@@ -215,9 +217,9 @@ class RewardEstimator(Node):
 
     def publish_session(self, refresh=False):
         """``irldc/session`` with the first step this session still lacks: on start, and again to ask a
-        learner for records after a gap (README, "The estimator restarted mid-session"); ``refresh``: only
+        learner for records after a gap (docs/GUIDE.md, "The estimator restarted mid-session"); ``refresh``: only
         to keep the latched value current, so a learner started later continues after the last record
-        (README, "A learner restarted"): it asks for nothing."""
+        (docs/GUIDE.md, "A learner started again mid-session"): it asks for nothing."""
         record = dict(self.header, next_step=self.est.next_step)
         if refresh:
             record["refresh"] = True
@@ -238,6 +240,24 @@ class RewardEstimator(Node):
         self.diag.set("theta", ",".join(f"{v:.6g}" for v in self.est.theta))
 
     # ------------------------------------------------------------ callbacks
+    def on_live_experience(self, msg, info):
+        """``irldc/experience``: refused from any publisher but the stream's (:mod:`.publisher_tie`)."""
+        retied = self.tie.retied
+        if not self.tie.take(info.get("publication_sequence_number"), self.experience_publishers):
+            self.diag.reject(topics.EXPERIENCE.name, m.MessageError(
+                "other_publisher", f"{topics.EXPERIENCE.name}: a message from a publisher other than the one "
+                f"this session's records come from ({self.tie.name or 'the first one'}, still on the graph); "
+                "the learner's own record at that step is kept"))
+            return
+        if self.tie.retied != retied:
+            self.get_logger().warning(f"{topics.EXPERIENCE.name}: records now come from a new publisher "
+                                      f"({self.tie.name or 'unnamed'}): the learner started again")
+        self.on_experience(msg)
+
+    def experience_publishers(self):
+        infos = self.get_publishers_info_by_topic(self.resolve_topic_name(topics.EXPERIENCE.name))
+        return [(tuple(i.endpoint_gid), f"{i.node_namespace.rstrip('/')}/{i.node_name}") for i in infos]
+
     def on_experience(self, msg, again=False):
         name = (topics.EXPERIENCE_AGAIN if again else topics.EXPERIENCE).name
         try:
@@ -352,6 +372,7 @@ class RewardEstimator(Node):
         self.diag.set("mode", mode)
 
     def on_update_service(self, request, response):
+        self.log.check()          # the final request: a log deleted since its last line is restored, and said
         self.publish_update(self.est.update("service request"))
         response.success = True
         response.message = json.dumps(self.summary())

@@ -49,7 +49,9 @@ collection and teaching loops.
 Exit status: 0 when the session has ended and written ``run.json``; 2 when it is refused (an
 argument out of range, a bad domain or model file, an ``--out`` holding a finished session or that
 cannot be made, a web port in use, a node refusing its configuration, a missing install); 1 when a node
-(a person's teacher too) died with a non-zero status, the recorder failed, or the
+(a person's teacher too) died with a non-zero status (its own one line is the message), the recorder failed,
+a file of the session could not be written (a full disk, the session log's folder deleted: the line names the
+file, and what was written before stays; a deleted session log is put back first) or the
 time ran out (the message names its log); 130 on Ctrl-C or SIGTERM; anything else is
 ``irldc-session: problem`` and 1 (:mod:`irldc_core.failures`).
 """
@@ -82,7 +84,7 @@ from irldc_core import Scorer
 from irldc_core.cli import score_table
 from irldc_core.domains.arena import ModelFileError, planning_mdp
 from irldc_core.estimator import DEMONSTRATION, LEARN, PAUSE, SATISFIED, add_flag
-from irldc_core.failures import CONFIG_ERROR_STATUS, FAILED, ConfigError, argument_in_range, command
+from irldc_core.failures import CONFIG_ERROR_STATUS, FAILED, ConfigError, argument_in_range, command, write_failed
 from irldc_core.framework import EXPLORATION
 from irldc_core.transitions import logged_lines
 from irldc_ros_base import topics
@@ -441,7 +443,7 @@ def run(args, world, plan, mdp):
     t0 = time.monotonic()
     children = Children(timeout=args.timeout, logs=args.out)
     before = set(log_dir.glob("session-*.jsonl"))      # an unfinished session's logs in --out stay as they are
-    refused = False
+    refused = failed = False
     try:
         bag = start_recorder(args, plan, children, out, nodes)     # first: it comes up while the graph does
         if plan.arena:
@@ -462,16 +464,20 @@ def run(args, world, plan, mdp):
             print(f"{PROG}: teach at {page_url(args.web_host, args.web_port)}"
                   + (f"?token={args.web_token}" if args.web_token else "")
                   + " — demonstrate, then learn; 'satisfied' on the page ends the session", flush=True)
-        spinner = BackgroundSpin(executor).start()
-        final = teach(args, plan, monitor, children, bars)
+        spinner = BackgroundSpin(executor, keep_failure=True).start()
+        final = teach(args, plan, monitor, children, bars, spin=spinner)
         seconds = time.monotonic() - t0
         recorded = None if bag is None else stop_recorder(children, bag, nodes)
+        spinner.check()
         write_results(args, world, plan, mdp, scorer, monitor, final, seconds, bag=bag, recorded=recorded)
         return 0
     except Stop:                # SIGTERM ends the session as Ctrl-C does: "interrupted", exit status 130
         raise KeyboardInterrupt from None
     except REFUSALS:
         refused = True
+        raise
+    except BaseException:
+        failed = True
         raise
     finally:
         for bar in bars:
@@ -481,10 +487,14 @@ def run(args, world, plan, mdp):
         elif executor is not None:
             executor.shutdown(timeout_sec=2.0)
         children.stop()
+        late = []               # a node failing to close (its disk full too) after the session's own failure
         for node in nodes:
             hook = getattr(node, "shutdown", None)
-            if hook is not None and rclpy.ok():
-                hook()
+            try:
+                if hook is not None and rclpy.ok():
+                    hook()
+            except Exception as exc:      # noqa: BLE001 — said below, or after the failure already in flight
+                late.append(exc)
             node.destroy_node()
         rclpy.try_shutdown()
         signal.signal(signal.SIGTERM, previous)
@@ -492,6 +502,8 @@ def run(args, world, plan, mdp):
             remove_empty_session_logs(log_dir, before)
             if bag is not None:
                 remove_empty_bag(bag)
+        if late and not (refused or failed):
+            raise late[0]
 
 
 def remove_empty_session_logs(log_dir, before):
@@ -639,7 +651,10 @@ def write_results(args, world, plan, mdp, scorer, monitor, final, seconds, *, ba
         print(f"on the nominal transition model the same θ scores {nominal:.3f}")
         summary["final"]["normalised_score_nominal_model"] = nominal
         summary["figures"] = arena_figures(world, mdp, theta, monitor, out)
-    (out / "run.json").write_text(json.dumps(summary, indent=2))
+    try:
+        (out / "run.json").write_text(json.dumps(summary, indent=2))
+    except OSError as exc:
+        raise write_failed(out / "run.json", exc, "cannot write the session's results") from None
     print(f"wrote {out / 'run.json'}; session log in {out / 'logs'}"
           + ("" if bag is None else f"; the session's bag is {bag} (irldc-replay {bag} re-estimates θ)"), flush=True)
 
@@ -688,8 +703,9 @@ def collect_phase(args, plan, children, out, bars):
     return model
 
 
-def teach(args, plan, monitor, children, bars):
-    """Follow the session until the teacher is satisfied; the estimator's final update (JSON reply)."""
+def teach(args, plan, monitor, children, bars, spin=None):
+    """Follow the session until the teacher is satisfied; the estimator's final update (JSON reply). ``spin``: the
+    :class:`BackgroundSpin` of this process's nodes (a node's failure there ends the session with its line)."""
     demo_bar = tqdm(total=plan.demo_steps, unit="step", desc="demonstrating", dynamic_ncols=True,
                     disable=args.no_progress or plan.demo_steps == 0)
     bar = None
@@ -717,6 +733,8 @@ def teach(args, plan, monitor, children, bars):
             if monitor.curve and monitor.curve[-1][1] != shown_score:
                 shown_score = monitor.curve[-1][1]
                 bar.set_postfix(score=f"{shown_score:.3f}")
+        if spin is not None:
+            spin.check()
         children.check(f"mode {monitor.mode}, {monitor.critiques} critiques; learner {monitor.learner_mode}, "
                        f"estimator {monitor.estimator_mode}, {monitor.records} records seen, last reply "
                        f"{'none' if last_reply is None else last_reply['records']} records")

@@ -151,7 +151,7 @@ class SimulatedTeacherNode(Node):
         # (its critique would go into the final refit: an arena session satisfied at 1.000 after 20 critiques
         # ended at 0.965 after 21)
         topics.subscription(self, topics.REWARD, self.on_reward)
-        # budget mode (README, irldc/critique_request): only the decisions that ask are critiqued; the
+        # budget mode (docs/CONTRACT.md, irldc/critique_request): only the decisions that ask are critiqued; the
         # request comes before its decision (subscribed first, so it is handled first when both wait)
         self.requests = {}               # step → asks (m.remember_request)
         self.pending = None              # (decision, received at) whose request had not arrived (budget mode)

@@ -1,7 +1,10 @@
 """The process supervisor of ``irldc-session``: the node processes it starts, watches and stops.
 
 Each child logs to its own file, appended to (a session run again into an unfinished ``--out``
-never truncates the log of the one before; its part starts after a line naming the new start);
+never truncates the log of the one before; its part starts after a line naming the new start). Its output
+comes through a pipe that this process copies to the file (:class:`_LogCopy`), keeping the last lines in
+memory: when the file cannot be written (a full disk) the child's last words still reach the session's
+message, and :meth:`Children.check` fails naming the file;
 :meth:`Children.check` raises :class:`SessionFailed` (naming the child, its exit status and the
 tail of its log) when one dies unasked or the session has run out of time, and
 :class:`NodeRefused` (its one line, exit status 2 for the session) when one exited refusing its
@@ -15,15 +18,17 @@ the command line parses each value as YAML, so a folder named ``run #3`` would a
 
 from __future__ import annotations
 
+import collections
 import os
 import signal
 import subprocess
+import threading
 import time
 from pathlib import Path
 
 import yaml
 
-from irldc_core.failures import CONFIG_ERROR_STATUS, ConfigError
+from irldc_core.failures import CONFIG_ERROR_STATUS, ConfigError, write_failed
 
 LOG_TAIL_LINES = 20
 
@@ -45,8 +50,11 @@ def node_argv(exe_path, ros_args, params, params_file):
     """The command line of a node: its executable, ``ros_args``, then ``--params-file params_file``, written here
     with ``params`` (``{name: value}``, for the node whatever its name) as YAML quotes them."""
     path = Path(params_file)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": dict(params)}}, allow_unicode=True))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(yaml.safe_dump({"/**": {"ros__parameters": dict(params)}}, allow_unicode=True))
+    except OSError as exc:
+        raise write_failed(path, exc, "cannot write the node's parameters") from None
     args = list(ros_args) if ros_args else ["--ros-args"]
     return [str(exe_path)] + args + ["--params-file", str(path)]
 
@@ -58,14 +66,31 @@ def ros_value(v):
     return str(v)
 
 
-def log_tail(path, lines=LOG_TAIL_LINES, start=0):
-    """The last ``lines`` lines of a log file from byte ``start`` on ("" if it cannot be read)."""
-    try:
-        with open(path, "rb") as f:
-            f.seek(start)
-            return "".join(f.read().decode(errors="replace").splitlines(True)[-lines:])
-    except OSError:
-        return ""
+class _LogCopy(threading.Thread):
+    """Copies a child's output (a pipe) to its log file line by line, keeping the last lines; a write that fails
+    is kept (:attr:`failure`, naming the file) and the rest is still read, so the child never blocks."""
+
+    def __init__(self, name, pipe, log, path):
+        super().__init__(daemon=True, name=f"log {name}")
+        self.pipe, self.log, self.path = pipe, log, path
+        self.last = collections.deque(maxlen=LOG_TAIL_LINES)
+        self.failure = None
+
+    def run(self):
+        for line in iter(self.pipe.readline, b""):
+            self.last.append(line.decode(errors="replace"))
+            if self.failure is None:
+                try:
+                    self.log.write(line)
+                except OSError as exc:
+                    self.failure = write_failed(self.path, exc, "cannot write the node's log",
+                                                "its lines before are kept")
+                except ValueError:          # closed by Children.stop (a grandchild still held the pipe)
+                    pass
+        self.pipe.close()
+
+    def tail(self, lines=LOG_TAIL_LINES):
+        return "".join(list(self.last)[-lines:])
 
 
 class Children:
@@ -77,7 +102,7 @@ class Children:
 
     def __init__(self, timeout=float("inf"), logs="."):
         self.procs = {}
-        self.starts = {}               # name -> where this run's part of its log begins (bytes)
+        self.copies = {}               # name -> the _LogCopy of its output (not for a child on the terminal)
         self.finished = set()          # names that were meant to exit (collect_transitions)
         self.may_end = set()           # names whose exit with status 0 ends the session (a person's teacher)
         self.ended = []                # of them, the ones that have
@@ -93,23 +118,32 @@ class Children:
             self.terminal.add(name)
         if may_end:
             self.may_end.add(name)
-        log = open(os.devnull if terminal else log_path, "a")
-        if log.tell() > 0:
-            log.write(f"\n--- {time.strftime('%Y-%m-%dT%H:%M:%S%z')}: {name} started again (a new session); "
-                      "the lines above are an earlier run's ---\n")
-            log.flush()
-        self.starts[name] = log.tell()
-        out = {} if terminal else {"stdout": log, "stderr": subprocess.STDOUT, "stdin": subprocess.DEVNULL}
-        self.procs[name] = (subprocess.Popen(argv, **out), log, log_path)
-        return self.procs[name][0]
+        try:
+            log = open(os.devnull if terminal else log_path, "ab", buffering=0)   # nothing held back to fail later
+            if log.tell() > 0:
+                log.write(f"\n--- {time.strftime('%Y-%m-%dT%H:%M:%S%z')}: {name} started again (a new session); "
+                          "the lines above are an earlier run's ---\n".encode())
+                log.flush()
+        except OSError as exc:
+            raise write_failed(log_path, exc, "cannot write the node's log") from None
+        out = {} if terminal else {"stdout": subprocess.PIPE, "stderr": subprocess.STDOUT, "stdin": subprocess.DEVNULL}
+        proc = subprocess.Popen(argv, **out)
+        if not terminal:
+            self.copies[name] = _LogCopy(name, proc.stdout, log, log_path)
+            self.copies[name].start()
+        self.procs[name] = (proc, log, log_path)
+        return proc
 
     def tail(self, name, lines=LOG_TAIL_LINES):
         """The last ``lines`` lines of what child ``name`` logged in this run."""
-        return log_tail(self.procs[name][2], lines, start=self.starts.get(name, 0))
+        copy = self.copies.get(name)
+        if copy is not None and self.procs[name][0].poll() is not None:
+            copy.join(1.0)                  # its last words, still in the pipe
+        return "" if copy is None else copy.tail(lines)
 
     def refused(self, name):
         """:class:`NodeRefused` for child ``name``, which exited with status 2: its last line and its log."""
-        last = self.tail(name).strip().splitlines() if Path(self.procs[name][2]).is_file() else []
+        last = self.tail(name).strip().splitlines()
         return NodeRefused((last[-1] if last else f"{name} refused its configuration")
                            + (f" (its log is {self.procs[name][2]})" if last else " (it wrote to the terminal)"))
 
@@ -139,8 +173,14 @@ class Children:
             name, code, path = dead[0]
             if code == CONFIG_ERROR_STATUS:
                 raise self.refused(name)
-            raise SessionFailed(f"{name} exited with status {code}; {self.where(name)}"
-                                + ("" if name in self.terminal else f"\n{self.tail(name)}"))
+            tail = "" if name in self.terminal else self.tail(name)
+            last = (tail.strip().splitlines() or [""])[-1]
+            if last.startswith(f"{name}: "):        # its own one-line failure (irldc_core.failures): that line
+                raise SessionFailed(f"{name} exited with status {code}: {last[len(name) + 2:]}; {self.where(name)}")
+            raise SessionFailed(f"{name} exited with status {code}; {self.where(name)}" + (tail and f"\n{tail}"))
+        for copy in self.copies.values():
+            if copy.failure is not None:
+                raise copy.failure
         if time.monotonic() - self.started > self.timeout:
             raise SessionFailed(f"no result after {self.timeout:.0f} s ({what}); node logs in {self.logs}")
 
@@ -160,5 +200,8 @@ class Children:
                     p.wait(timeout=max(0.1, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     pass
-        for _, log, _ in chosen:
-            log.close()
+        for name, (_, log, _) in self.procs.items():
+            if names is None or name in names:
+                if name in self.copies:
+                    self.copies[name].join(2.0)      # the child's last lines, to the end of its pipe
+                log.close()

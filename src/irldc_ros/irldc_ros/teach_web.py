@@ -426,34 +426,43 @@ class TeachWeb(Node):
 
     # ------------------------------------------------------------ from the page (executor thread)
     def on_inbound(self):
+        messages = False
         while True:
             try:
                 item = self.inbound.get_nowait()
             except queue.Empty:
                 break
-            if item[0] == "pages":
+            if item[0] == "messages":
+                messages = True
+            elif item[0] == "pages":
                 self.pages_changed()
-                continue
-            if item[0] == "dropped":
+            elif item[0] == "dropped":
                 self.flooded(*item[1:])
-                continue
-            if item[0] == "refused":
+            elif item[0] == "refused":
                 self.diag.count("websocket refused")
                 self.diag.count(f"websocket refused {item[1]}")
                 self.get_logger().warning(f"refused a websocket: wrong {item[1]} (not this page)")
-                continue
-            _, client, raw = item
-            try:
-                cmd = parse_command(raw, self.k, max_bytes=self.max_message_bytes, known_steps=self.recent_steps,
-                                    requests=self.requests)
-                self.apply(cmd)
-            except m.MessageError as exc:
-                self.diag.reject(WS_TOPIC, exc)
-                if exc.reason in teaching.REFUSALS or exc.reason == "request_pending":     # to the page that sent it
-                    self.web.send_to(client, "refused", {"reason": exc.reason, "words": self.refusal_words(exc)})
-                else:
-                    self.web.send_to(client, "error", {"text": str(exc)})
+        if messages:
+            # one round (a message of each page) per call: what arrives meanwhile joins the next round
+            batch, more = self.web.take()
+            for client, raw in batch:
+                self.on_page_message(client, raw)
+            if more:
+                self.inbound.put(("messages",))
+                self.guard.trigger()
         self.diag.set("pages connected", self.web.n_clients)
+
+    def on_page_message(self, client, raw):
+        try:
+            cmd = parse_command(raw, self.k, max_bytes=self.max_message_bytes, known_steps=self.recent_steps,
+                                requests=self.requests)
+            self.apply(cmd)
+        except m.MessageError as exc:
+            self.diag.reject(WS_TOPIC, exc)
+            if exc.reason in teaching.REFUSALS or exc.reason == "request_pending":     # to the page that sent it
+                self.web.send_to(client, "refused", {"reason": exc.reason, "words": self.refusal_words(exc)})
+            else:
+                self.web.send_to(client, "error", {"text": str(exc)})
 
     def flooded(self, dropped, refused):
         """The web server's once-a-second report: messages over a connection's rate, connections refused."""

@@ -3,8 +3,10 @@
 :class:`WebServer` serves the page (``irldc_ros/web/``) and one websocket. Its
 loop runs in its own thread; the ROS side calls the thread-safe :meth:`send`
 and :meth:`send_frame` (``IOLoop.add_callback``), and what arrives from a page
-is put, with the refusals, on the ``inbound`` queue followed by ``wake()``
-(the node's guard condition), so nothing here publishes or counts.
+is kept in a queue of its connection's (:meth:`WebServer.take` gives them a
+round at a time: one of each connection's), said on the ``inbound`` queue with the refusals,
+followed by ``wake()`` (the node's guard condition), so nothing here publishes or
+counts.
 
 The checks, on every handler and on the websocket before its upgrade: a page
 or websocket without the right ``token`` (when there is one) gets 403; bound to
@@ -17,7 +19,11 @@ Origin equal to the Host without asking ``check_origin``.
 Under load: each connection may send :data:`RATE` messages a second (a burst of
 :data:`BURST`); more are dropped in the loop thread before they are queued, counted
 and reported once a second (``("dropped", n)`` on ``inbound``), and a connection
-that keeps flooding is closed (1008), so one page cannot delay another's click.
+that keeps flooding is closed (1008), so one page cannot delay another's click. After
+such a cut-off no new connection is accepted for :data:`FLOOD_PAUSE` seconds (doubled
+while cut-offs follow each other, up to :data:`FLOOD_PAUSE_MAX`): a flooder that connects
+again waits in the kernel's backlog and costs the loop nothing, while the pages already
+open are served as before (a page reloaded meanwhile connects when the pause ends).
 At most :data:`MAX_CONNECTIONS` connections are open at once (more are closed on
 accept); a connection idle for ``idle_timeout`` seconds (headers, body, or a
 websocket that stops answering pings) is closed; running out of file descriptors
@@ -37,6 +43,7 @@ import json
 import logging
 import threading
 import time
+from collections import deque
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -46,7 +53,9 @@ WEB_DIR = Path(__file__).resolve().parent / "web"
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "[::1]", "::1")
 RATE = 20.0                 # messages a second one connection may send (a person clicks a few a second)
 BURST = 40.0                # ... in a burst
-FLOOD_CLOSE = 200           # messages dropped from one connection within a second: it is cut off (1008)
+FLOOD_CLOSE = 2 * int(BURST)   # messages dropped from one connection within a second: it is cut off (1008)
+FLOOD_PAUSE = 2.0           # s of not accepting after a flooder was cut off; doubled while floods follow ...
+FLOOD_PAUSE_MAX = 30.0      # ... up to this; the pages already open keep working meanwhile
 MAX_CONNECTIONS = 64        # open connections (pages, websockets, anything) at once
 log = logging.getLogger("irldc_ros.teach_web")
 
@@ -79,8 +88,12 @@ class WebServer:
         self.dropped = 0               # messages dropped by the rate limit since the last report (loop thread)
         self.refused_connections = 0   # connections closed on accept (too many open, or no descriptors)
         self.accept_paused_until = 0.0
+        self.accepting = True
+        self.flood_pause, self.flood_at = FLOOD_PAUSE, -1e9   # the next pause after a cut-off; the last cut
         self.check_host = is_loopback(host) and not token
         self.clients = set()
+        self.queues = {}               # client -> its messages not yet taken, in order (at most BURST each)
+        self.queue_lock = threading.Lock()
         self.n_clients = 0
         self.snapshot = {}             # kind -> JSON text: what a page that connects now is shown first
         self.snapshot_lock = threading.Lock()
@@ -190,10 +203,10 @@ class WebServer:
                     self.flood += 1
                     if self.flood >= FLOOD_CLOSE:
                         self.cut_off()
+                        server_self.flooded(now)
                     return
                 self.credit -= 1.0
-                server_self.inbound.put(("message", self, message))
-                server_self.wake()
+                server_self.enqueue(self, message)
 
             def cut_off(self):
                 """A flooding connection: say why (1008), then drop it at once, unread (no closing handshake)."""
@@ -203,7 +216,7 @@ class WebServer:
                     conn.stream.close()
 
             def on_close(self):
-                server_self.clients.discard(self)
+                server_self.clients.discard(self)       # its queued messages are still taken (then it goes)
                 server_self.n_clients = len(server_self.clients)
                 server_self.inbound.put(("pages",))
                 server_self.wake()
@@ -234,10 +247,8 @@ class WebServer:
         await self.stopping.wait()
         self.http.stop()
         for sock in self.sockets:
-            try:
+            if self.accepting:
                 self.loop.remove_handler(sock)
-            except (KeyError, ValueError):       # paused after an EMFILE
-                pass
             sock.close()
         for client in list(self.clients):
             client.close(1001, "teach_web stopped")
@@ -256,13 +267,61 @@ class WebServer:
                     raise
                 # out of descriptors: stop accepting for a second, one warning (the report says how often)
                 self.refused_connections += 1
-                self.loop.remove_handler(sock)
-                self.loop.call_later(1.0, self.loop.add_handler, sock, self._accept, self.loop.READ)
                 if time.monotonic() >= self.accept_paused_until:
                     log.warning("teach_web: out of file descriptors (%s); not accepting for a second", exc.strerror)
-                    self.accept_paused_until = time.monotonic() + 1.0
+                self.pause_accepting(1.0)
                 return
             self.http._handle_connection(conn, address)     # TCPServer's per-connection entry (tornado 6.6)
+
+    def enqueue(self, client, message):
+        """A message within its connection's rate, for the node (loop thread); a connection's queue holds at most
+        :data:`BURST` (more is dropped and counted, as over the rate)."""
+        with self.queue_lock:
+            q = self.queues.setdefault(client, deque())
+            if len(q) >= BURST:
+                self.dropped += 1
+                return
+            q.append(message)
+        self.inbound.put(("messages",))
+        self.wake()
+
+    def take(self):
+        """``([(client, message)], more)``: the oldest message of each connection that has one, and whether any
+        is left (any thread). Taken a round at a time, a page's click waits behind one message of each other
+        page at most, never behind a flooder's backlog."""
+        with self.queue_lock:
+            out = [(c, q.popleft()) for c, q in self.queues.items() if q]
+            for c in [c for c, q in self.queues.items() if not q and c not in self.clients]:
+                del self.queues[c]                   # a closed page, all its messages taken
+            return out, any(self.queues.values())
+
+    def pause_accepting(self, seconds):
+        """Leave new connections in the kernel's backlog for ``seconds`` (loop thread)."""
+        self.accept_paused_until = max(self.accept_paused_until, time.monotonic() + seconds)
+        if self.accepting:
+            self.accepting = False
+            for sock in self.sockets:
+                self.loop.remove_handler(sock)
+            self.loop.call_later(seconds, self._resume_accepting)
+
+    def _resume_accepting(self):
+        wait = self.accept_paused_until - time.monotonic()
+        if wait > 0.01:                              # paused again meanwhile: the longer pause holds
+            self.loop.call_later(wait, self._resume_accepting)
+            return
+        self.accepting = True
+        for sock in self.sockets:
+            self.loop.add_handler(sock, self._accept, self.loop.READ)
+
+    def flooded(self, now):
+        """A flooding connection was cut off: accept nothing for a while, longer while floods follow."""
+        if now < self.accept_paused_until:
+            return                                       # paused already: the flooders still open are cut one by one
+        if now - self.flood_at > 2 * FLOOD_PAUSE_MAX:
+            self.flood_pause = FLOOD_PAUSE               # quiet for a while: start short again
+        self.flood_at = now
+        self.pause_accepting(self.flood_pause)
+        self.flood_pause = min(FLOOD_PAUSE_MAX, 2 * self.flood_pause)
 
     def _report(self):
         """Once a second: the messages dropped by the rate limit and the connections refused, as counts."""

@@ -52,12 +52,17 @@ class BackgroundSpin:
     requested" (seen after 1 in 2 grid sessions of ``irldc-session``). :meth:`stop` ends the spin
     loop first, then waits (up to ``timeout``) for the callbacks already handed to the worker
     threads, and only then shuts the executor down.
+
+    A callback that raises ends the spin. With ``keep_failure`` the exception is kept in :attr:`failure` (no
+    traceback from the thread) for the main thread to raise with :meth:`check`, so a node failing in a program
+    that spins it here is that program's one-line failure, never a thread dying while the program waits.
     """
 
-    def __init__(self, executor, period=0.1):
-        self.executor, self.period = executor, float(period)
+    def __init__(self, executor, period=0.1, *, keep_failure=False):
+        self.executor, self.period, self.keep_failure = executor, float(period), keep_failure
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True, name="spin")
+        self.failure = None
 
     def start(self):
         self._thread.start()
@@ -69,6 +74,15 @@ class BackgroundSpin:
                 self.executor.spin_once(timeout_sec=self.period)
         except ExternalShutdownException:
             pass
+        except Exception as exc:        # noqa: BLE001 — a node's callback failed: the main thread says so
+            if not self.keep_failure:
+                raise
+            self.failure = exc
+
+    def check(self):
+        """Raise the exception a callback ended the spin with (if one did)."""
+        if self.failure is not None:
+            raise self.failure
 
     def stop(self, timeout=2.0) -> bool:
         """Stop spinning and shut the executor down; False when a callback outlived ``timeout`` s."""

@@ -55,20 +55,20 @@ CRITIQUE = Topic("irldc/critique", Int32MultiArray, KEEP_ALL)
 EXPERIENCE = Topic("irldc/experience", Int32MultiArray, KEEP_ALL)
 REWARD = Topic("irldc/reward", Float64MultiArray, LATCHED)
 POLICY = Topic("irldc/policy", Float64MultiArray, LATCHED)
-# Addition to the contract (README): the active-critique query table (irldc_core.active), n × k like
+# Addition to the contract (docs/CONTRACT.md): the active-critique query table (irldc_core.active), n × k like
 # irldc/policy, published by the estimator while a subscriber wants it. Not in ALL (not recorded):
 # it is derived from the recorded experience.
 QUERY = Topic("irldc/query", Float64MultiArray, LATCHED)
-# Addition to the contract (README): whether a decision asks for a critique (active critiques in budget
+# Addition to the contract (docs/CONTRACT.md): whether a decision asks for a critique (active critiques in budget
 # mode), [step, requested], published by the learner before the decision. Not in ALL (not recorded):
 # replay does not read it.
 CRITIQUE_REQUEST = Topic("irldc/critique_request", Int32MultiArray, RELIABLE_10)
-# Addition to the contract (README, "The estimator restarted mid-session"): records the learner sends
+# Addition to the contract (docs/GUIDE.md, "The estimator restarted mid-session"): records the learner sends
 # again because the estimator asked for them (irldc/session's next_step below what the learner sent),
 # in the layout of irldc/experience, read by the estimator only. Not in ALL (not recorded): irldc/experience
 # already carries every record once, in order.
 EXPERIENCE_AGAIN = Topic("irldc/experience_again", Int32MultiArray, KEEP_ALL)
-# Addition to the contract (README, "A person's timing"): the learner's word to its teachers, JSON: each
+# Addition to the contract (docs/GUIDE.md, "A person's timing"): the learner's word to its teachers, JSON: each
 # decision's critique window, the verdict on every critique and teacher action (taken, or refused with a
 # reason and words for the person), a decision's record closed, an episode's end, a move that slipped.
 # Not in ALL (not recorded): the experience stream holds what was taken.

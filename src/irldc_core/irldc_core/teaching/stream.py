@@ -1,7 +1,7 @@
 """The experience stream as the learner sends it: in order, held while no estimator reads, kept to go again.
 
 Plain logic, no ROS: the learner node gives it a ``publish`` that may refuse (DDS back-pressure) and says
-whether the estimator reads; the rules are here (docs/CONTRACT.md, "The estimator restarted mid-session"):
+whether the estimator reads; the rules are here (docs/GUIDE.md, "The estimator restarted mid-session"):
 
 - **In order, nothing dropped.** A record waits in the outbox until it is published; one that is refused
   waits, with everything after it, for the next flush.
