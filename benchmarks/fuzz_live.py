@@ -55,6 +55,9 @@ FLOATS = [0.0, -0.0, 1.0, -1.0, 0.2, 1e308, -1e308, 1e-308, math.nan, math.inf, 
 INTS = [0, 1, -1, 2, 4, 5, 99, 100, 101, 499, 500, INT32[0], INT32[1], 2 ** 31 - 8, -2]
 
 
+TRACEBACK = "Traceback (most recent call last):"
+
+
 @dataclass
 class Tally:
     dds: int = 0
@@ -179,8 +182,8 @@ class Graph:
         out = []
         for name in self.procs:
             text = (self.folder / f"{name}.log").read_text(errors="replace")
-            if "Traceback" in text:
-                i = text.index("Traceback")
+            if TRACEBACK in text:             # Python's own header (a fuzzed URL may hold the word)
+                i = text.index(TRACEBACK)
                 out.append((name, text[max(0, i - 300):i + 1500]))
         return out
 

@@ -83,3 +83,21 @@ def test_yaml_is_never_executed(tmp_path):
 def test_start_list_gives_a_point_distribution(tmp_path):
     g = GridWorld(load_domain(write(tmp_path, start=[[0, 0], [2, 3]])))
     assert g.mdp.start[0] == 0.5 and g.mdp.start[23] == 0.5
+
+
+def test_every_kind_is_one_row_of_the_registry_with_a_world_that_describes_and_views_its_states():
+    import subprocess
+    import sys
+    from irldc_core.domains import registry, spec
+    assert tuple(registry.KINDS) == spec.KINDS
+    for name, row in registry.KINDS.items():
+        world = registry.load_world({"grid": "grid_10x10", "arena": "arena_a", "highway": "highway"}[name])
+        assert registry.kind(world.spec) is row and isinstance(world, registry.World)
+        assert sorted(row.keys.values()) == list(range(world.n_actions)) == sorted(
+            set(row.arrows.values()) | {world.n_actions - 1})
+        assert world.describe(0, 0).startswith(world.describe(0) + ": ")         # the state, then the action
+        assert isinstance(world.view(0), dict) and ("row" in world.view(0)) == row.cells
+    # the parser knows no kind's own module: importing the highway first finds no circle
+    out = subprocess.run([sys.executable, "-c", "import irldc_core.domains.highway as h; print(h.HighwayWorld().name)"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "highway", out.stderr

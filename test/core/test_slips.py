@@ -1,15 +1,19 @@
 """A teacher who slips (issue 28; irldc_core.feedback's module docstring): the feedback error ε
 estimated from the critiques, and the per-state slip mixture that forgives one wrong critique."""
 
+import functools
+
 import numpy as np
 import pytest
 
-from irldc_core import GridWorld, TabularMDP
+from irldc_core import GridWorld, TabularMDP, framework
 from irldc_core.estimator import DEFAULTS, Estimator, Experience, ModeChange
-from irldc_core.feedback import (EPSILON_PRIOR, ESTIMATE, dc_table, dc_weight_table, epsilon_log_posterior,
-                                 estimate_epsilon, mlirldc, slip_log_priors, split_weights)
+from irldc_core.experiments import STUDIES
+from irldc_core.experiments.grid import run_grid_task
+from irldc_core.feedback import (EPSILON_PRIOR, ESTIMATE, critique_starts, dc_table, dc_weight_table,
+                                 epsilon_log_posterior, estimate_epsilon, mlirldc, slip_log_priors, split_weights)
 from irldc_core.framework import IRLDCLearner
-from irldc_core.likelihood import SlipTable, table_log_likelihood
+from irldc_core.likelihood import SlipTable, fit_from, table_log_likelihood
 from irldc_core.planning import hard_q, soft_solve
 from irldc_core.teachers import SimulatedTeacher, demonstrations, optimal_actions
 
@@ -182,3 +186,29 @@ def test_the_estimator_estimates_the_error_by_default_and_takes_it_as_known_when
         update = est.update()
         assert est.epsilon_hat == pytest.approx(want) and update.fit.epsilon == pytest.approx(want)
     assert 0.1 < want < 0.5 or want == 0.2
+
+
+def test_the_critiques_own_start_is_the_fit_of_the_learners_critiqued_steps_alone():
+    """critique_starts (irldc_core.likelihood, "The critiques' own start"): the §5 fit from θ = 0 of
+    D_L's pairs and the critiques, D_T left out; no start when no pair is the learner's."""
+    g = GridWorld()
+    demos = np.array([[0, 1], [1, 2], [2, 3]])
+    exp = np.array([[3, 1], [4, 0]])
+    crit = np.array([[3, 1, 1], [4, 0, -1]])
+    pairs, own = np.concatenate([demos, exp]), np.arange(5) >= 3
+    start = critique_starts(g.mdp, pairs, crit, BETA, 0.05, weights=split_weights(3, 2), own=own)
+    alone, _ = dc_weight_table(exp, crit, g.n_states, g.n_actions, 0.05)
+    np.testing.assert_allclose(start[0], fit_from(g.mdp, alone, BETA, np.zeros(g.mdp.n_features)).theta)
+    assert critique_starts(g.mdp, pairs, crit, BETA, 0.05, own=np.zeros(5, bool)).shape == (0, g.mdp.n_features)
+
+
+def test_the_critiques_own_start_frees_a_run_the_demonstrations_hold_in_a_wandering_basin(monkeypatch):
+    """Fig. 4a's repetition 60 (seed 0): stage 1 and the first 40 critiques leave θ with the goal's
+    weight ≈ 0 (normalised 0.206, the greedy policy wanders). At 50 critiques the warm optimum
+    contradicts 12 % of them and the restarts run: without the critiques' own start none of the
+    random starts wins and the run stays at 0.206 (until 60); with it the fit leaves at 50."""
+    task = next(t for t in STUDIES["compare-a5"].tasks(61, 0, 50) if t.method == "IRLDC" and t.repetition == 60)
+    task = task._replace(budgets=(40, 50))
+    assert [round(r.normalised, 2) for r in run_grid_task(task)][1] >= 0.98
+    monkeypatch.setattr(framework, "mlirldc", functools.partial(mlirldc, critique_start=False))
+    assert [r.normalised for r in run_grid_task(task)][1] < 0.3

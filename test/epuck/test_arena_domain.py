@@ -61,8 +61,9 @@ def test_pose_to_state_uses_floor_of_cell_and_nearest_heading():
 
 def test_describe_reads_as_words():
     w = ArenaWorld()
-    assert w.describe(w.state(2, 3, 1), FORWARD) == "cell (2, 3) facing north: forward"
-    assert w.describe(w.state(0, 0, 3), ROTATE_CW) == "cell (0, 0) facing south: rotate clockwise"
+    assert w.describe(w.state(2, 3, 1), FORWARD) == f"cell (2, 3) facing north (+y) on {w.spec.cell(2, 3)}: forward"
+    assert w.describe(w.state(0, 0, 3), ROTATE_CW) == \
+        f"cell (0, 0) facing south (-y) on {w.spec.cell(0, 0)}: rotate clockwise"
 
 
 def test_shipped_arenas_share_features_and_style_with_different_layouts():

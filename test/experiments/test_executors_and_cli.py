@@ -182,3 +182,21 @@ def test_the_unknown_error_study_runs_from_the_cli_with_both_arms_at_every_error
     rows = read_csv(tmp_path / "unknown-error.csv")
     assert {r.critiques for r in rows} == {0, 10} and len({r.method for r in rows}) == 2 * len(UNKNOWN_ERRORS)
     assert "unknown-error" not in [s.name for s in STUDIES.values() if s.in_all]     # not part of `all`
+
+
+def test_the_unknown_error_oracle_replays_the_default_learners_streams():
+    """Paired arms (issue 28): at each true ε the oracle's repetition has the default learner's interaction stream
+    (teacher answers, exploration, fit seeds; option "stream"), while every other study keys it by the arm's label."""
+    from irldc_core.experiments.grid import interaction_seed
+    from irldc_core.experiments.paper import ESTIMATED, KNOWN, error_label
+    tasks = {(t.method, t.repetition): t for t in STUDIES["unknown-error"].tasks(2, 0, 10)}
+
+    def stream(method, rep):
+        return tuple(interaction_seed(tasks[(method, rep)]).generate_state(4))
+
+    for e in (0.0, 0.2):
+        for rep in (0, 1):
+            assert stream(error_label(ESTIMATED, e), rep) == stream(error_label(KNOWN, e), rep)
+    assert stream(error_label(KNOWN, 0.1), 0) != stream(error_label(KNOWN, 0.2), 0)
+    a5 = STUDIES["compare-a5"].tasks(1, 0, 10)
+    assert len({tuple(interaction_seed(t).generate_state(2)) for t in a5}) == len(a5)

@@ -6,7 +6,8 @@ import pytest
 
 from irldc_ros import messages as m
 from irldc_ros.teach_web import key_map, parse_command
-from irldc_ros.teleop_key import ACTION_KEYS, CRITIQUE_KEYS, MODE_KEYS
+from irldc_core.domains.registry import KINDS
+from irldc_ros.teleop_key import CRITIQUE_KEYS, MODE_KEYS
 
 
 def parse(obj, steps=(7,)):
@@ -87,10 +88,11 @@ def test_anything_else_is_a_message_error_with_its_reason(raw, reason):
     assert refused.value.reason == reason
 
 
-@pytest.mark.parametrize("kind", sorted(ACTION_KEYS))
+@pytest.mark.parametrize("kind", sorted(KINDS))
 def test_the_page_has_the_keyboard_teachers_keys_and_arrows_for_every_action(kind):
     keys = key_map(kind)
-    for key, action in ACTION_KEYS[kind].items():
+    assert sorted(KINDS[kind].keys.values()) == list(range(5))        # a letter for every action
+    for key, action in KINDS[kind].keys.items():
         assert keys[key] == {"type": "action", "action": action}
     for key, (_, word) in CRITIQUE_KEYS.items():
         assert keys[key] == {"type": "critique", "value": word}

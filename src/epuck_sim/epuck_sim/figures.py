@@ -17,12 +17,11 @@ notebook or a test draws the same pictures from saved θ and frames.
 
 from __future__ import annotations
 
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
-from irldc_core.domains.arena import BACKWARD, FORWARD, N_HEADINGS, STAY, ArenaWorld, decode_state, encode_state
+from irldc_core.domains.arena import N_HEADINGS, ArenaWorld, encode_state
 from irldc_core.evaluation import greedy_policy
 
 from . import tracking
@@ -30,28 +29,9 @@ from .simulation import MARKER_HEIGHT
 
 
 def greedy_moves(world: ArenaWorld, policy):
-    """``(rows, cols)`` of the cell index the greedy ``policy (n,)`` leads to from each cell.
-
-    From each of the four headings the policy is followed (rotations turn the
-    robot on the spot) until it drives forward or backward into another cell,
-    stays, or turns a full circle; the most common destination of the four is
-    the cell's. A cell that leads nowhere maps to itself.
-    """
-    dest = np.empty((world.rows, world.cols), dtype=np.int64)
-    for row in range(world.rows):
-        for col in range(world.cols):
-            ends = Counter()
-            for heading in range(N_HEADINGS):
-                s = encode_state(row, col, heading, world.cols)
-                for _ in range(N_HEADINGS):
-                    a = int(policy[s])
-                    s = int(world.next_state[s, a])
-                    if a in (FORWARD, BACKWARD, STAY):
-                        break
-                end_row, end_col, _ = decode_state(s, world.cols)
-                ends[end_row * world.cols + end_col] += 1
-            dest[row, col] = ends.most_common(1)[0][0]
-    return dest
+    """``(rows, cols)`` of the cell index the greedy ``policy (n,)`` leads to from each cell
+    (:meth:`irldc_core.domains.arena.ArenaWorld.greedy_moves`)."""
+    return world.greedy_moves(policy)
 
 
 def reward_figure(path, world: ArenaWorld, theta, *, mdp=None, title=None):

@@ -11,7 +11,8 @@ baselines of §8 are ``irldc_core.evaluation.baselines`` (one name, one meaning)
 
 from .domains.arena import ArenaWorld
 from .domains.gridworld import GridWorld
-from .domains.spec import DomainError, DomainSpec, load_domain
+from .domains.registry import load_domain
+from .domains.spec import DomainError, DomainSpec
 from .estimator import Estimator
 from .evaluation import Scorer, expected_value_score, normalised_score
 from .feedback import enhance, mlirldc, teacher_model

@@ -9,7 +9,7 @@ exactly. Pure Python: no ROS.
 
 The stream is ordered: experience records and **mode changes** arrive on one
 topic from one writer (the learner; ARCHITECTURE.md's ``irldc/experience``
-with ``source 2``, README "Additions to the contract"), so "the
+with ``source 2``, docs/CONTRACT.md, "Additions to the contract"), so "the
 demonstrations are all in" is the position of the ``learn`` marker in the
 stream, never a timer's guess.
 
@@ -29,7 +29,7 @@ change it: it fits part of the batch early, the batches after it count from
 there, and every later fit warm-starts from another θ — a fit no replay of
 the bag makes, since requests are not recorded. ``irldc-session`` therefore
 asks for its final update only once the estimator has read the learner's
-"satisfied" (README, "A scripted teacher outpaces the fits"). Each fit is
+"satisfied" (docs/GUIDE.md, "A scripted teacher outpaces the fits"). Each fit is
 :func:`irldc_core.mlirldc` warm-started from the last θ, with the restarted
 starts of :func:`irldc_core.likelihood.fit_table` keyed by ``seed``.
 """
@@ -353,7 +353,7 @@ class Estimator:
                       on_warm=on_warm)
         # The planning warm start (a large map's cold solve costs seconds) moves θ within the optimiser's
         # tolerance only: an estimator restored from its log, which starts cold, fits on to within that of one
-        # that never stopped, not bit for bit (README, "Each estimator its own log").
+        # that never stopped, not bit for bit (docs/GUIDE.md, "Each estimator its own log").
         self._warm = fit.solution
         self.theta = np.asarray(fit.theta, dtype=float)
         self.last_fit = fit

@@ -61,7 +61,7 @@ import dataclasses
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .likelihood import DEFAULT_BETA, FitResult, SlipTable, fit_table, validate_pairs, validate_weights
+from .likelihood import DEFAULT_BETA, FitResult, SlipTable, fit_from, fit_table, validate_pairs, validate_weights
 from .mdp import TabularMDP
 from .planning import hard_q, optimal_action_sets
 
@@ -345,8 +345,29 @@ def contradiction(optimal, critiques) -> float:
     return float(np.mean(((f > 0) & ~good) | ((f < 0) & good)))
 
 
+def critique_starts(mdp, demos, critiques, beta, epsilon, xi=DEFAULT_XI, *, enhanced=True, weights=None, own=None,
+                    **options):
+    """``(1, m)``: the critiques' own start of MLIRLDC's restarts (:mod:`irldc_core.likelihood`, "The
+    critiques' own start"; ALGORITHM.md §5 step 4): the optimum from θ = 0 of the §5 table
+    (:func:`dc_weight_table`) of the learner's critiqued steps ``D_L`` alone (``own``: the pairs of
+    ``D_L``), ``D_T`` left out. ``(0, m)`` when no pair is the learner's. ``options``: those of
+    :func:`irldc_core.likelihood.fit_from`."""
+    pairs = validate_pairs(demos, mdp.n_states, mdp.n_actions, "demos")
+    own = np.zeros(len(pairs), dtype=bool) if own is None else np.asarray(own, dtype=bool).ravel()
+    if not own.any():
+        return np.zeros((0, mdp.n_features))
+    w = validate_weights(weights, len(pairs))
+    C, _ = dc_weight_table(pairs[own], critiques, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhanced,
+                           weights=w[own])
+    return fit_from(mdp, C, beta, np.zeros(mdp.n_features), **options).theta[None, :]
+
+
+FIT_OPTIONS = ("method", "l2", "max_iter", "tol", "lr", "bound", "solver_tol")   # fit_from's own options
+
+
 def mlirldc(mdp: TabularMDP, demos, critiques, beta=DEFAULT_BETA, epsilon=0.0, theta0=None, *,
-            xi=DEFAULT_XI, enhance=True, restart=DEFAULT_RESTART, weights=None, own=None, **options) -> FitResult:
+            xi=DEFAULT_XI, enhance=True, restart=DEFAULT_RESTART, weights=None, own=None, critique_start=True,
+            **options) -> FitResult:
     """MLIRLDC (§5): the fit from demonstrations ``D_T ∪ D_L`` (``demos (N, 2)``) and
     ``critiques (M, 3)`` with assumed feedback error ``epsilon``, warm-started at ``theta0``;
     θ̂ is ``.theta`` of the :class:`~irldc_core.likelihood.FitResult`, the ε it used ``.epsilon``.
@@ -360,8 +381,8 @@ def mlirldc(mdp: TabularMDP, demos, critiques, beta=DEFAULT_BETA, epsilon=0.0, t
     ``enhance=False`` is the no-enhancement ablation. ``restart``: ``"always"`` runs the
     restarts of every fit; ``"contradicted"`` (:data:`DEFAULT_RESTART`) only when the warm
     start's optimum contradicts a share of the critiques above ``RESTART_MARGIN``
-    (:func:`contradiction`). Options go to
-    :func:`irldc_core.likelihood.fit_table`.
+    (:func:`contradiction`); with ``own`` known, the restarts include the critiques' own start
+    (:func:`critique_starts`; ``critique_start=False``, an ablation, leaves only the random ones). Options go to :func:`irldc_core.likelihood.fit_table`.
     """
     if restart not in RESTART_WHEN:
         raise ValueError(f"restart: expected one of {', '.join(RESTART_WHEN)}, got {restart!r}")
@@ -369,6 +390,10 @@ def mlirldc(mdp: TabularMDP, demos, critiques, beta=DEFAULT_BETA, epsilon=0.0, t
     epsilon = resolve_epsilon(epsilon, crit)
     C, _ = dc_table(demos, crit, mdp.n_states, mdp.n_actions, epsilon, xi, enhanced=enhance, weights=weights,
                     own=own)
+    if critique_start and own is not None:     # the critiques' own start, when the restarts run (irldc_core.likelihood)
+        fit_opts = {key: value for key, value in options.items() if key in FIT_OPTIONS}
+        options["data_starts"] = lambda: critique_starts(mdp, demos, crit, beta, epsilon, xi, enhanced=enhance,
+                                                         weights=weights, own=own, **fit_opts)
     if restart == "contradicted":
         options["restart_if"] = lambda fit: should_restart(
             contradiction(optimal_action_sets(hard_q(mdp, mdp.reward(fit.theta))[0]), crit), len(crit))

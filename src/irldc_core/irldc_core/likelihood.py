@@ -30,7 +30,18 @@ error ε explains (``restart="contradicted"``,
 fits against 8 of 30 for one start fitted to the end. θ = 0 is no
 useful extra start: on these domains it is a symmetric point that leads into
 the same basin as the warm start. ``restarts=0`` is the plain warm-started
-fit, kept as an ablation. A weak
+fit, kept as an ablation.
+
+**The critiques' own start (project rule; issue 28).** The random starts are blind; a fit the
+critiques contradict was mostly led there by the demonstrations (ALGORITHM.md §11: habitual
+errors repeat the same wrong pair at every visit), and the basin that obeys the critiques is
+where the critiques alone lead. So when MLIRLDC's restarts run, one more start is the optimum
+of ``L_DC`` on the learner's critiqued steps ``D_L`` alone (§5 with ``D_T`` left out, from
+θ = 0; :func:`irldc_core.feedback.critique_starts`), screened and compared on the full
+objective like the random ones (``data_starts`` of :func:`fit_table`). It changes nothing when
+the restarts do not run, and nothing in the objective: only which of its local maxima is found
+(docs/RESULTS.md, "A teacher who slips": at A5 it freed the stuck runs that kept Fig. 4a's
+default at 0.966 after 50 critiques). A weak
 Gaussian prior ``(l2 / 2) · Σ_i w_i · ‖θ‖²`` **(project rule)** keeps the
 maximiser finite when the data are separable (otherwise ``‖θ‖ → ∞``, as only
 ``β θ`` matters); it scales with the total weight so that multiplying every
@@ -73,7 +84,7 @@ class FitResult:
     seconds: float
     solution: Optional[SoftSolution]    # soft planning at θ̂ (Q, dQ, π, ...)
     starts: int = 1            # starting points tried (the warm start and the restarts)
-    best_start: int = 0        # which won: 0 the warm start (or θ = 0), i ≥ 1 the i-th random start
+    best_start: int = 0        # which won: 0 the warm start (or θ = 0), i ≥ 1 the i-th restart (data's starts first)
     epsilon: float = 0.0       # the teacher's feedback error the fit assumed (MLIRLDC; known or estimated)
 
 
@@ -199,7 +210,7 @@ def best_of_starts(fit: Callable[[np.ndarray, bool], FitResult], theta0, starts)
 
 
 def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTARTS, seed=0, warm=None,
-              screen_iter=SCREEN_ITER, on_warm=None, restart_if=None, **options) -> FitResult:
+              screen_iter=SCREEN_ITER, on_warm=None, restart_if=None, data_starts=None, **options) -> FitResult:
     """Maximise ``Σ C log π_θ − (l2/2) ΣC ‖θ‖²`` over θ from ``theta0`` and ``restarts`` random
     starts (see the module docstring), keeping the best objective.
 
@@ -216,7 +227,10 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTART
     so the robot reacts to a critique at the cost of the plain fit, and again if a restart wins).
     It does not change the result. ``restart_if(fit)``, when given, is asked after the warm fit
     whether the restarts should run at all (:func:`irldc_core.feedback.contradiction`); ``False``
-    returns the warm fit.
+    returns the warm fit. ``data_starts()``, when given, returns ``(r, m)`` starting points taken
+    from the data (MLIRLDC's critiques' own optimum, :func:`irldc_core.feedback.critique_starts`):
+    called only when the restarts run, they are screened and compete like the random starts, and
+    come first (``best_start`` 1…r).
     """
     m = mdp.n_features
     theta0 = np.zeros(m) if theta0 is None else np.asarray(theta0, dtype=float).copy()
@@ -231,6 +245,8 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTART
         return dataclasses.replace(first, starts=1)
     if on_warm is not None:
         on_warm(first)
+    if data_starts is not None:     # the data's own starts first (module docstring), then the random ones
+        starts = np.concatenate([np.asarray(data_starts(), dtype=float).reshape(-1, m), starts])
 
     def fit(theta, is_warm):
         return first if is_warm else fit_from(mdp, C, beta, theta, **options)

@@ -62,6 +62,7 @@ from irldc_core import active, soft_solve
 from irldc_core import experience_log as xlog
 from irldc_core.domains.arena import planning_mdp
 from irldc_core.estimator import PARAMETERS, Estimator, ModeChange, StepOrderError
+from irldc_core.domains import registry
 from irldc_ros_base import topics
 from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
@@ -448,7 +449,7 @@ class RewardEstimator(Node):
         # decision critiqued in between goes into the session's final refit after the teacher is satisfied)
         self.pub_reward.publish(m.pack_reward(theta, self.world.feature_names))
         self.pub_policy.publish(m.pack_policy(pi))
-        if hasattr(self.world, "rows"):        # a map of cells (grid, arena); the highway has none
+        if registry.kind(self.world.spec).cells:      # a map of cells (grid, arena); the highway has none
             self.pub_map.publish(reward_map(self.world, theta, frame_id=self.p["frame_id"], cell=self.cell,
                                             stamp=self.get_clock().now().to_msg()))
 

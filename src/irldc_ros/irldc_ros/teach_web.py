@@ -65,6 +65,7 @@ from rclpy.node import Node
 
 from irldc_core import Scorer, teaching
 from irldc_core.domains.arena import planning_mdp
+from irldc_core.domains import registry
 from irldc_ros_base import topics
 from irldc_ros_base.conversions import quaternion_yaw
 from irldc_ros_base.diagnostics import Diagnostics, status_values
@@ -73,26 +74,22 @@ from irldc_ros_base.params import declare
 
 from . import messages as m
 from .reward_map import cell_rewards
-from .teleop_key import ACTION_KEYS, CRITIQUE_KEYS, HEADINGS, MODE_KEYS, describe
+from .teleop_key import CRITIQUE_KEYS, MODE_KEYS
 from .web_server import WebServer, is_loopback
-from .worlds import DomainNotSupported, load_world
+from .worlds import load_world
 
 WS_TOPIC = "websocket"             # the diagnostics key of what arrives from the page
 IMAGE_TOPIC = topics.IMAGE.name
-# Arrow keys for the domain's actions, beside the keyboard teacher's letters (ACTION_KEYS).
-ARROW_KEYS = {
-    "grid": {"ArrowUp": 0, "ArrowDown": 1, "ArrowLeft": 2, "ArrowRight": 3},
-    "arena": {"ArrowUp": 0, "ArrowDown": 1, "ArrowRight": 2, "ArrowLeft": 3},
-    "highway": {"ArrowLeft": 0, "ArrowRight": 1, "ArrowUp": 2, "ArrowDown": 3},
-}
 CRITIQUE_WORDS = {word: value for value, word in CRITIQUE_KEYS.values()}      # "good" -> +1, "bad" -> -1
 NO_PAGE_PAUSE = 3.0                # s with no page open before the robot pauses (a reload takes less)
 
 
 def key_map(kind):
-    """``{key: {"type", value}}``: what each key does on the page (the keyboard teacher's tables + arrows)."""
-    keys = {k: {"type": "action", "action": a} for k, a in ACTION_KEYS[kind].items()}
-    keys.update({k: {"type": "action", "action": a} for k, a in ARROW_KEYS[kind].items()})
+    """``{key: {"type", value}}``: what each key does on the page (the kind's letters and arrows of
+    :data:`irldc_core.domains.registry.KINDS`, the keyboard teacher's critique and mode keys)."""
+    row = registry.kind(kind)
+    keys = {k: {"type": "action", "action": a} for k, a in row.keys.items()}
+    keys.update({k: {"type": "action", "action": a} for k, a in row.arrows.items()})
     keys.update({k: {"type": "critique", "value": word} for k, (_, word) in CRITIQUE_KEYS.items()})
     keys.update({k: {"type": "mode", "mode": mode} for k, mode in MODE_KEYS.items()})
     return keys
@@ -198,11 +195,9 @@ class TeachWeb(Node):
                                    "sets it): the page says so when the session ends", read_only=True)
         self.world = load_world(domain_file)
         self.spec = self.world.spec
-        if self.spec.kind not in ACTION_KEYS:
-            raise DomainNotSupported(f"{self.spec.source}: teach_web teaches grid, arena and highway domains, "
-                                     f"not {self.spec.kind!r}")
+        self.kind = registry.kind(self.spec)
         self.n, self.k = self.world.n_states, self.world.n_actions
-        self.hw = self.world if self.spec.kind == "highway" else None
+        self.hw = None if self.kind.cells else self.world       # a road (the highway), not a map of cells
         self.scorer = None
         if self.world.true_theta is not None:
             self.scorer = Scorer(planning_mdp(self.world, transition_model), self.world.true_theta)
@@ -246,7 +241,7 @@ class TeachWeb(Node):
         topics.subscription(self, topics.DIAGNOSTICS, self.on_diagnostics)
         topics.subscription(self, topics.LEARNER_EVENTS, self.on_event)
         self.create_timer(1.0, self.check_learner)
-        if self.spec.kind == "arena":
+        if self.kind.camera:
             self.camera = CameraFeed(self)
         self.web.start()
         self.diag.set("url", self.web.url)
@@ -262,7 +257,7 @@ class TeachWeb(Node):
         spec = self.spec
         out = {"domain": spec.name, "kind": spec.kind, "features": list(self.world.feature_names),
                "actions": [a.replace("_", " ") for a in spec.actions], "modes": list(m.MODES),
-               "keys": key_map(spec.kind), "camera": spec.kind == "arena",
+               "keys": key_map(spec.kind), "camera": self.kind.camera,
                "refusals": {what: {mode: teaching.refusal_words("wrong_mode", mode=mode, what=what)
                                    for mode in m.MODES if teaching.mode_refusal(what, mode)}
                             for what in teaching.ALLOWED},
@@ -278,21 +273,10 @@ class TeachWeb(Node):
 
     def view(self, state):
         """Where the robot is, for the page to draw: cell (and heading), or the car on the road."""
-        if self.hw is not None:
-            st = self.hw.state_of(state)
-            return {"lane": st.lane, "speed": st.speed, "gaps": list(st.gaps),
-                    "collision": bool(self.hw.is_collision[int(state)])}
-        if self.spec.kind == "arena":
-            r, c, heading = self.world.cell_heading(state)
-        else:
-            (r, c), heading = self.world.row_col(state), None
-        out = {"row": r, "col": c}
-        if heading is not None:
-            out.update(heading=heading, facing=HEADINGS[heading])
-        return out
+        return self.world.view(state)
 
     def words(self, state, action=None):
-        return describe(self.spec, state, action, self.hw)
+        return self.world.describe(state, action)
 
     # ------------------------------------------------------------ from the graph
     def on_decision(self, msg):
@@ -395,12 +379,8 @@ class TeachWeb(Node):
         self.web.send("estimate", out)
 
     def greedy_moves(self, policy):
-        """``(rows, cols)`` the cell each cell's greedy move leads to (arena: through rotations)."""
-        if self.spec.kind == "arena":
-            from epuck_sim.figures import greedy_moves
-            return greedy_moves(self.world, policy)
-        # the grid world: where each greedy action leads when it does not fail
-        return self.world.next_cell[np.arange(self.n), policy].reshape(self.spec.rows, self.spec.cols)
+        """``(rows, cols)`` the cell each cell's greedy move leads to (the world's rule: arena through rotations)."""
+        return self.world.greedy_moves(policy)
 
     def on_diagnostics(self, msg):
         values = status_values(msg, "reward_estimator")

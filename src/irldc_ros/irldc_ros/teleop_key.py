@@ -47,10 +47,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from irldc_core import load_domain, teaching
-from irldc_core.domains import arena, gridworld
-from irldc_core.domains.highway import HighwayWorld
-from irldc_core.domains.spec import state_count
+from irldc_core import teaching
+from irldc_core.domains import registry
 from irldc_core.domains.highway_view import render_road
 from irldc_core.failures import command
 from irldc_ros_base import topics
@@ -59,14 +57,7 @@ from irldc_ros_base.node_main import BackgroundSpin, Stop, build_node, raise_sto
 from irldc_ros_base.params import declare
 
 from . import messages as m
-from .worlds import DomainNotSupported
 
-# key -> action index, per domain kind (the numbering contract of ARCHITECTURE.md)
-ACTION_KEYS = {
-    "grid": {"i": 0, ",": 1, "j": 2, "l": 3, "k": 4},              # up, down, left, right, stay
-    "arena": {"i": 0, ",": 1, "l": 2, "j": 3, "k": 4},             # forward, backward, cw, ccw, stay
-    "highway": {"j": 0, "l": 1, "i": 2, ",": 3, "k": 4},           # left, right, speed up, slow down, no-op
-}
 CRITIQUE_KEYS = {"g": (m.GOOD, "good"), "b": (m.BAD, "bad")}
 MODE_KEYS = {"1": m.DEMONSTRATE, "2": m.LEARN, " ": m.PAUSE, "s": m.SATISFIED}
 QUIT_KEYS = ("q", "\x03")
@@ -77,32 +68,18 @@ MODE_WORDS = {m.DEMONSTRATE: "show the robot your way: the move keys drive it",
               m.LEARN: "the robot decides; answer g good or b bad for each decision",
               m.PAUSE: "the robot stands still; 1 demonstrate, 2 learn",
               m.SATISFIED: "done teaching; q quits and saves"}
-HEADINGS = ("east (+x)", "north (+y)", "west (-x)", "south (-y)")
-
-
-def describe(spec, state, action=None, world=None):
-    """Words for a state (and action) of a grid, arena or (given its ``world``) highway domain."""
-    if spec.kind == "highway":
-        return world.describe(state, action)
-    if spec.kind == "arena":
-        r, c, heading = arena.decode_state(state, spec.cols)
-        text = f"cell ({r}, {c}) facing {HEADINGS[heading]} on {spec.cell(r, c)}"
-    else:
-        r, c = gridworld.decode_state(state, spec.cols)
-        text = f"cell ({r}, {c}) on {spec.cell(r, c)}"
-    return text if action is None else f"{text}: {spec.actions[int(action)].replace('_', ' ')}"
 
 
 def key_hint(spec):
     """One line of the keys, under the road view (which replaces the key table on screen)."""
-    keys = ACTION_KEYS[spec.kind]
+    keys = registry.kind(spec).keys
     shown = {",": ","}
     acts = " ".join(f"{shown.get(k, k)} {spec.actions[a].replace('_', ' ')}" for k, a in keys.items())
     return f"keys: {acts} | g good, b bad | 1 demonstrate, 2 learn, space pause, s satisfied, q quit"
 
 
 def key_table(spec):
-    keys = ACTION_KEYS[spec.kind]
+    keys = registry.kind(spec).keys
     shown = {",": "',' (comma)", " ": "space"}
     lines = [f"IRLDC keyboard teacher — {spec.name} ({spec.kind})", "",
              "  demonstrate (in demonstrate mode):"]
@@ -125,15 +102,10 @@ class TeleopKey(Node):
         self.colour = declare(self, "colour", True, "highway: ANSI colours in the road view")
         self.redraw = declare(self, "redraw", True, "highway: redraw the road in place per decision when the "
                                                     "output is a terminal (off: print each view below the last)")
-        self.spec = load_domain(domain_file)
-        if self.spec.kind not in ACTION_KEYS:
-            raise DomainNotSupported(f"{self.spec.source}: teleop_key drives grid, arena and highway domains, "
-                                     f"not {self.spec.kind!r}")
-        self.world = HighwayWorld(self.spec) if self.spec.kind == "highway" else None
-        if self.world is not None:
-            self.n = self.world.n_states
-        else:
-            self.n = state_count(self.spec.kind, self.spec.rows, self.spec.cols)
+        self.world = registry.load_world(domain_file)
+        self.spec = self.world.spec
+        self.road = not registry.kind(self.spec).cells      # a road to draw (the highway), not a map of cells
+        self.n = self.world.n_states
         self.k = len(self.spec.actions)
         self.out = out or sys.stdout
         self.lock = threading.Lock()
@@ -206,7 +178,7 @@ class TeleopKey(Node):
             self.out.flush()
 
     def describe(self, state, action=None):
-        return describe(self.spec, state, action, self.world)
+        return self.world.describe(state, action)
 
     # ------------------------------------------------------------ what the robot does
     def on_decision(self, msg):
@@ -226,7 +198,7 @@ class TeleopKey(Node):
         self.window = None
         self.set_status("")              # the last decision's countdown is over
         words = f"step {d.step}: {self.describe(d.state, d.action)}   {self.asking_words(d.step)}"
-        if self.world is not None:
+        if self.road:
             self.show_road(d.state, d.action, step=d.step, words=words)
         else:
             self.say(words)
@@ -257,7 +229,7 @@ class TeleopKey(Node):
             self.diag.reject(topics.STATE.name, exc)
             return
         if self.mode == m.DEMONSTRATE:
-            if self.world is not None:
+            if self.road:
                 self.show_road(s, words=f"car at {self.describe(s)}   (j/l change lane, i/, speed)")
             else:
                 self.say(f"robot at {self.describe(s)}")
@@ -303,7 +275,7 @@ class TeleopKey(Node):
                 self.say("  a held key counts once: press it again to answer again")
             return True
         self.said_held = False
-        actions = ACTION_KEYS[self.spec.kind]
+        actions = registry.kind(self.spec).keys
         if key not in actions and key not in CRITIQUE_KEYS and key not in MODE_KEYS and key.lower() != key:
             key = key.lower()            # Shift or Caps Lock: G is g
         if key in actions:
@@ -334,7 +306,7 @@ class TeleopKey(Node):
             self.answered[step] = value
             self.pub_critique.publish(m.pack_critique(m.Critique(step, value)))
             self.diag.count("critiques")
-            if self.world is not None and d is not None:
+            if self.road and d is not None:
                 self.show_road(d.state, d.action, step=d.step, critique=value,
                                words=f"step {d.step}: {self.describe(d.state, d.action)}   critique: {word}")
             else:

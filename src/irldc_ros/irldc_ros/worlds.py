@@ -14,7 +14,7 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-from irldc_core import ArenaWorld, GridWorld, load_domain
+from irldc_core.domains import registry
 from irldc_core.failures import ConfigError
 
 
@@ -23,16 +23,9 @@ class DomainNotSupported(ConfigError):
 
 
 def load_world(domain_file):
-    """The tabular domain of a domain file: a :class:`GridWorld`, :class:`ArenaWorld` or ``HighwayWorld``."""
-    spec = load_domain(domain_file)
-    if spec.kind == "grid":
-        return GridWorld(spec)
-    if spec.kind == "arena":
-        return ArenaWorld(spec)
-    if spec.kind == "highway":
-        from irldc_core.domains.highway import HighwayWorld
-        return HighwayWorld(spec)
-    raise DomainNotSupported(f"{spec.source}: kind {spec.kind!r} is not supported by these nodes")
+    """The tabular world of a domain file or a shipped domain's name (its kind's row of
+    :data:`irldc_core.domains.registry.KINDS`)."""
+    return registry.load_world(domain_file)
 
 
 def file_sha256(path):

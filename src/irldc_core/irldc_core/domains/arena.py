@@ -21,6 +21,8 @@ triplets (§7); :attr:`ArenaWorld.next_state` is the nominal prior for that, and
 
 from __future__ import annotations
 
+from collections import Counter
+
 import math
 
 import numpy as np
@@ -33,6 +35,7 @@ from .spec import N_HEADINGS, DomainSpec, load_domain, state_count
 
 HEADING_VECTORS = ((0, 1), (1, 0), (0, -1), (-1, 0))     # heading -> (d_row, d_col)
 HEADING_WORDS = ("east", "north", "west", "south")       # +x, +y, −x, −y
+HEADINGS = ("east (+x)", "north (+y)", "west (-x)", "south (-y)")   # what a person reads: the word and its axis
 ACTION_WORDS = ("forward", "backward", "rotate clockwise", "rotate counter-clockwise", "stay")
 FORWARD, BACKWARD, ROTATE_CW, ROTATE_CCW, STAY = range(5)
 
@@ -115,10 +118,38 @@ class ArenaWorld(SampledDomain):
         return self.state(row, col, yaw_heading(yaw))
 
     def describe(self, state, action=None):
-        """Words for a person: ``"cell (2, 3) facing north: forward"``."""
+        """Words for a person: ``"cell (2, 3) facing north (+y) on green: forward"``."""
         row, col, heading = self.cell_heading(state)
-        text = f"cell ({row}, {col}) facing {HEADING_WORDS[heading]}"
+        text = f"cell ({row}, {col}) facing {HEADINGS[heading]} on {self.feature_of(state)}"
         return text if action is None else f"{text}: {ACTION_WORDS[int(action)]}"
+
+    def view(self, state):
+        """Where the robot is, for a page to draw: its cell and heading."""
+        row, col, heading = self.cell_heading(state)
+        return {"row": row, "col": col, "heading": heading, "facing": HEADINGS[heading]}
+
+    def greedy_moves(self, policy):
+        """``(rows, cols)`` of the cell index the greedy ``policy (n,)`` leads to from each cell.
+
+        From each of the four headings the policy is followed (rotations turn the robot on the spot) until it
+        drives forward or backward into another cell, stays, or turns a full circle; the most common
+        destination of the four is the cell's. A cell that leads nowhere maps to itself.
+        """
+        dest = np.empty((self.rows, self.cols), dtype=np.int64)
+        for row in range(self.rows):
+            for col in range(self.cols):
+                ends = Counter()
+                for heading in range(N_HEADINGS):
+                    s = encode_state(row, col, heading, self.cols)
+                    for _ in range(N_HEADINGS):
+                        a = int(policy[s])
+                        s = int(self.next_state[s, a])
+                        if a in (FORWARD, BACKWARD, STAY):
+                            break
+                    end_row, end_col, _ = decode_state(s, self.cols)
+                    ends[end_row * self.cols + end_col] += 1
+                dest[row, col] = ends.most_common(1)[0][0]
+        return dest
 
     def feature_of(self, state):
         return self.feature_names[self.cell_feature[int(state)]]

@@ -88,6 +88,15 @@ class GridWorld(SampledDomain):
         text = f"cell ({r}, {c}) on {self.feature_names[self.cell_feature[state]]}"
         return text if action is None else f"{text}: {ACTION_WORDS[int(action)]}"
 
+    def view(self, state):
+        """Where the robot is, for a page to draw: its cell."""
+        r, c = self.row_col(state)
+        return {"row": int(r), "col": int(c)}
+
+    def greedy_moves(self, policy):
+        """``(rows, cols)``: the cell each cell's greedy action ``policy (n,)`` leads to when it does not fail."""
+        return self.next_cell[np.arange(self.n_states), np.asarray(policy)].reshape(self.rows, self.cols)
+
     # ---- dynamics
     def _move_table(self):
         rows, cols = self.rows, self.cols

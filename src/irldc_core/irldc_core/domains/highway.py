@@ -198,6 +198,12 @@ class HighwayWorld(SampledDomain):
             text += " (collision)"
         return text if action is None else f"{text}: {ACTION_WORDS[int(action)]}"
 
+    def view(self, state):
+        """Where the car is, for a page to draw: lane, speed, the gaps ahead, a collision."""
+        st = self.state_of(state)
+        return {"lane": st.lane, "speed": st.speed, "gaps": list(st.gaps),
+                "collision": bool(self.is_collision[int(state)])}
+
     # ---- dynamics
     def outcomes(self, state, action):
         """``[(probability, next_state)]`` of one decision, as in the module docstring."""

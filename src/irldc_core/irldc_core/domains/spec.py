@@ -144,11 +144,9 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
         actions = data.get("actions", [])
         if not isinstance(actions, list) or not all(isinstance(a, str) for a in actions):
             raise DomainError(source, "actions", "expected a list of action names")
-        spec = DomainSpec(name, kind, 0, 0, tuple(features), (), (), "uniform", None, tuple(actions), 0.0, gamma,
+        # its own keys are checked by its row of the registry (irldc_core.domains.registry: parse_highway)
+        return DomainSpec(name, kind, 0, 0, tuple(features), (), (), "uniform", None, tuple(actions), 0.0, gamma,
                           None, source, sha256, data)
-        from .highway import parse_highway        # (highway imports this module)
-        parse_highway(spec)
-        return spec
     rows, cols = need("rows", int), need("cols", int)
     if rows < 1 or cols < 1:
         raise DomainError(source, "rows" if rows < 1 else "cols", "must be a positive integer")

@@ -57,7 +57,7 @@ class GridTask(NamedTuple):
     repetition: int
     seed: int
     budgets: tuple          # critique (or extra-pair) budgets at which the curve is read
-    options: tuple = ()     # sorted (name, value) pairs: epsilon, exploration, batch, ...
+    options: tuple = ()     # sorted (name, value) pairs: epsilon, exploration, batch, stream, ...
     domain: str = "grid_10x10"
     error_model: str = "habitual"
 
@@ -75,7 +75,11 @@ def demo_seed(task: GridTask):
 
 
 def interaction_seed(task: GridTask):
-    return np.random.SeedSequence(task.seed, spawn_key=(stable_key(task.study), stable_key(task.method),
+    """The repetition's interaction stream, keyed by the arm's label, or by its option ``stream`` when it
+    has one: arms with the same ``stream`` see the same teacher answers and exploration draws (a paired
+    comparison; the unknown-error study pairs the oracle with the default learner)."""
+    arm = dict(task.options).get("stream", task.method)
+    return np.random.SeedSequence(task.seed, spawn_key=(stable_key(task.study), stable_key(arm),
                                                         stable_key(task.point), task.repetition))
 
 

@@ -47,7 +47,7 @@ def arm(method, kind, **options):
     return Arm(method, kind, tuple(sorted(options.items())))
 
 
-# The IRLDC configuration of every study (see docs/RESULTS.md, "what got us there").
+# The IRLDC configuration of every study (see docs/RESULTS.md, "Setup").
 IRLDC_OPTIONS = {"batch": 10, "batch_mode": "steps", "beta": 5.0}
 
 
@@ -86,8 +86,12 @@ def error_label(method, epsilon):
     return f"{method}, true ε = {epsilon:g}"
 
 
+# The oracle of each ε replays the default arm's interaction streams (option "stream", grid.interaction_seed): the
+# same teacher answers and exploration draws, so the two arms are paired (issue 28: unpaired, the arms' own streams
+# differed by more than the estimate did).
 UNKNOWN_ERROR_ARMS = tuple(irldc(error_label(ESTIMATED, e), epsilon=e) for e in UNKNOWN_ERRORS) + tuple(
-    irldc(error_label(KNOWN, e), epsilon=e, epsilon_mode="known") for e in UNKNOWN_ERRORS)
+    irldc(error_label(KNOWN, e), epsilon=e, epsilon_mode="known", stream=error_label(ESTIMATED, e))
+    for e in UNKNOWN_ERRORS)
 
 
 def point(name):
@@ -325,7 +329,8 @@ PAPER_STUDIES = (
     GridStudy("unknown-error", "feedback error unknown to the learner (A5; not in the paper)", "-",
               UNKNOWN_ERROR_ARMS, ("A5",), 300, findings=unknown_error_findings,
               notes="The simulated teacher flips each critique with probability 'true ε'. 'ε estimated' is the "
-                    "default learner (irldc_core.feedback); 'ε known' is told the true ε.", in_all=False),
+                    "default learner (irldc_core.feedback); 'ε known' is told the true ε and replays the default "
+                    "arm's interaction streams (paired).", in_all=False),
     # Not a figure of the paper: active critiques asked at every decision or only where they matter.
     GridStudy("active-budget", "active critiques, asked only where they matter (not in the paper)", "-",
               (ACTIVE_ARM, ASKING_ARM), ("A5", "C"), 100, findings=exploration_findings, in_all=False),
