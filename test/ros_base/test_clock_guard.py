@@ -92,3 +92,21 @@ def test_a_learner_on_sim_time_survives_a_clock_that_jumps_back_and_goes_negativ
     assert values["rejected clock negative_time"] == "1"
     assert learner.poll() is None
     assert "jumped back" in nodes.log(learner)
+
+
+@pytest.mark.ros
+def test_a_second_clock_publisher_on_the_domain_is_said_once(nodes, probe):
+    import time
+    from irldc_ros_base import topics
+    first, second = probe.publisher(topics.CLOCK), probe.node.create_publisher(Clock, "/clock", 10)
+    learner = nodes.start("learner", {"use_sim_time": True, "mode": "pause", "wait_for_estimator": False})
+    probe.wait_matched(first)
+    probe.wait_matched(second)
+    for i in range(20):                          # two clocks interleaving: one runs 100 s behind the other
+        msg = Clock()
+        msg.clock.sec = 1000 + i if i % 2 else 900 + i
+        (first if i % 2 else second).publish(msg)
+        time.sleep(0.05)
+    probe.wait_for(lambda: "/clock has 2 publishers" in nodes.log(learner), 30, "the second clock publisher said")
+    assert nodes.log(learner).count("/clock has 2 publishers") == 1
+    assert learner.poll() is None

@@ -75,7 +75,8 @@ class _Problem(ValueError):
 def guard_sim_time(node, count, logger=None, publish=None):
     """Wrap ``node``'s ``/clock`` subscription (when it uses sim time): refuse what rclpy cannot take
     (:func:`clock_problem`), counted with ``count(key)`` (and ``publish()`` at a warning: a node's timers on
-    that clock may stand still); warn of a clock running back, throttled. Returns True when a subscription
+    that clock may stand still); warn of a clock running back, throttled, and of a second publisher of it
+(once each). Returns True when a subscription
     was guarded."""
     source = getattr(node, "_time_source", None)          # rclpy's TimeSource (rclpy 7, Jazzy)
     sub = getattr(source, "_clock_sub", None)
@@ -87,6 +88,17 @@ def guard_sim_time(node, count, logger=None, publish=None):
                         publish=publish)
     original = sub.callback
     last = [None]
+    said_publishers = [1]               # the most /clock publishers said so far (one is the simulator)
+
+    def publishers_said():
+        """Two simulators (or a bag player beside one) on a domain: their clocks interleave; said once each."""
+        infos = node.get_publishers_info_by_topic(node.resolve_topic_name("/clock"))
+        if len(infos) > said_publishers[0]:
+            said_publishers[0] = len(infos)
+            names = ", ".join(sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos))
+            logger.warning(f"/clock has {len(infos)} publishers ({names}): their times interleave and this "
+                           "node's clock jumps between them; run one simulator (or player) per ROS_DOMAIN_ID")
+            count("clock publishers")
 
     def guarded(msg):
         reason = clock_problem(msg)
@@ -95,7 +107,10 @@ def guard_sim_time(node, count, logger=None, publish=None):
                                              "rclpy can take"))
             return
         t = msg.clock.sec + msg.clock.nanosec * 1e-9
+        if last[0] is None:
+            publishers_said()
         if last[0] is not None and t < last[0] - JUMP:
+            publishers_said()
             ran_back("clock", _Problem("ran_back", f"clock: {t:.3f} s after {last[0]:.3f} s (a second clock "
                                                    "publisher on this domain, or a restarted simulator?)"))
         last[0] = t
