@@ -1,5 +1,6 @@
 """Message layouts and their validation (irldc_ros.messages): plain functions, no DDS."""
 
+import json
 import math
 
 import numpy as np
@@ -72,3 +73,25 @@ def test_an_unknown_mode_is_refused_and_a_known_one_passes():
     assert m.unpack_mode(String(data="learn")) == "learn"
     with pytest.raises(m.MessageError, match="not one of"):
         m.unpack_mode(String(data="fly"))
+
+
+def test_the_estimator_status_round_trips_and_a_bad_one_is_refused_with_a_reason():
+    counts = {"records": 12, "demonstrations": 5, "critiques": 3, "updates": 2, "next_step": 13, "records_missed": 0}
+    msg = m.pack_estimator_status(session="s1", counts=counts, mode="learn", fitted_through=11,
+                                  theta=[0.5, -1.0], log_likelihood=-3.25)
+    status = m.unpack_estimator_status(msg, 2)
+    assert {k: status[k] for k in counts} == counts
+    assert (status["mode"], status["fitted_through"], status["theta"], status["log_likelihood"]) == \
+        ("learn", 11, [0.5, -1.0], -3.25)
+    good = json.loads(msg.data)
+    for change, reason in (({"records": -1}, "bad_value"), ({"fitted_through": -2}, "bad_value"),
+                           ({"theta": [0.5]}, "bad_value"), ({"theta": [0.5, float("nan")]}, "bad_value"),
+                           ({"log_likelihood": "x"}, "bad_value"), ({"mode": "dance"}, "bad_value"),
+                           ({"updates": True}, "bad_value")):
+        with pytest.raises(m.MessageError) as refused:
+            m.unpack_estimator_status(String(data=json.dumps(dict(good, **change))), 2)
+        assert refused.value.reason == reason, change
+    for data, reason in (("not json", "not_json"), ("[1]", "bad_layout"), ("x" * 10 ** 5, "oversized")):
+        with pytest.raises(m.MessageError) as refused:
+            m.unpack_estimator_status(String(data=data), 2)
+        assert refused.value.reason == reason

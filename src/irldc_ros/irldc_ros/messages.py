@@ -472,3 +472,47 @@ def take_learner_event(msg, diag, topic="irldc/learner_events"):
     except MessageError as exc:
         diag.reject(topic, exc)
         return None
+
+
+# ---- irldc/estimator_status (docs/CONTRACT.md, "Additions to the contract"): what the estimator holds and fitted
+STATUS_COUNTS = ("records", "demonstrations", "critiques", "updates", "next_step", "records_missed")
+
+
+def pack_estimator_status(*, session, counts: dict, mode, fitted_through: int, theta, log_likelihood) -> String:
+    """The estimator's status: its session id, counts (:data:`STATUS_COUNTS`), the learner's last mode in the
+    stream, the last step its latest fit covers (-1: none yet), θ of that fit and its log-likelihood."""
+    return String(data=json.dumps(dict(
+        {key: int(counts[key]) for key in STATUS_COUNTS}, session=session, mode=mode,
+        fitted_through=int(fitted_through), theta=[float(v) for v in theta],
+        log_likelihood=None if log_likelihood is None else float(log_likelihood))))
+
+
+def unpack_estimator_status(msg, n_features, topic="irldc/estimator_status") -> dict:
+    """The status as a dict, every field checked, or :class:`MessageError` (a reader's data, never diagnostics)."""
+    if len(msg.data) > MAX_TEXT + 64 * (n_features + len(STATUS_COUNTS)):
+        raise MessageError("oversized", f"{topic}: {len(msg.data)} characters")
+    try:
+        obj = json.loads(msg.data)
+    except (ValueError, RecursionError):
+        raise MessageError("not_json", f"{topic}: not JSON: {_shown(msg.data)}") from None
+    if not isinstance(obj, dict):
+        raise MessageError("bad_layout", f"{topic}: expected an object")
+
+    def whole(value, lo):
+        return isinstance(value, int) and not isinstance(value, bool) and lo <= value <= INT32_MAX + 1
+
+    for key in STATUS_COUNTS:
+        if not whole(obj.get(key), 0):
+            raise MessageError("bad_value", f"{topic}: {key} is {_shown(obj.get(key))}")
+    if not whole(obj.get("fitted_through"), -1):
+        raise MessageError("bad_value", f"{topic}: fitted_through is {_shown(obj.get('fitted_through'))}")
+    theta = obj.get("theta")
+    if not (isinstance(theta, list) and len(theta) == n_features and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in theta)):
+        raise MessageError("bad_value", f"{topic}: theta is {_shown(theta)}, expected {n_features} finite numbers")
+    ll = obj.get("log_likelihood")
+    if ll is not None and not (isinstance(ll, (int, float)) and not isinstance(ll, bool) and np.isfinite(ll)):
+        raise MessageError("bad_value", f"{topic}: log_likelihood is {_shown(ll)}")
+    if obj.get("mode") is not None and obj.get("mode") not in MODES:
+        raise MessageError("bad_value", f"{topic}: mode is {_shown(obj.get('mode'))}")
+    return obj

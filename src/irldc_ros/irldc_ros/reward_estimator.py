@@ -130,6 +130,7 @@ class RewardEstimator(Node):
         self.gap_asked = None           # monotonic time (s) the missing records were last asked for
         self.asking = False             # irldc/experience_again is read: this session has asked for records
         self.again_upto = -1            # the last step taken from irldc/experience_again
+        self.pub_status = topics.publisher(self, topics.ESTIMATOR_STATUS)     # what it holds and fitted (JSON)
         self.tie = PublisherTie()       # irldc/experience is read from the publisher first taken (the learner)
         topics.subscription(self, topics.EXPERIENCE, self.on_live_experience)
         topics.subscription(self, topics.EXPERIENCE_AGAIN, lambda msg: self.on_experience(msg, again=True))
@@ -212,6 +213,9 @@ class RewardEstimator(Node):
         self.resume_asks_until = time.monotonic() + RESUME_ASKS if loaded is not None else None
         self.publish_session()
         self.gap_asked = time.monotonic()
+        # irldc/estimator_status: a resumed session's fit covers what its log held; a new one nothing yet
+        self.learner_mode, self.missed, self.log_likelihood = None, 0, None
+        self.fitted_through = self.est.next_step - 1 if self.est.updates else -1
         self.publish_counts()
         if not self.publish_update(self.est.catch_up()):     # the crash came between a record and its update
             self.publish_estimate(soft_solve(self.mdp, self.est.theta, self.p["beta"], jacobian=False).pi)
@@ -239,6 +243,12 @@ class RewardEstimator(Node):
         self.diag.set("updates", self.est.updates)
         self.diag.set("next step", self.est.next_step)
         self.diag.set("theta", ",".join(f"{v:.6g}" for v in self.est.theta))
+        c = self.est.counts
+        self.pub_status.publish(m.pack_estimator_status(
+            session=self.header["id"], mode=self.learner_mode, fitted_through=self.fitted_through,
+            theta=self.est.theta, log_likelihood=self.log_likelihood,
+            counts={"records": c["records"], "demonstrations": c["demonstrations"], "critiques": c["critiques"],
+                    "updates": self.est.updates, "next_step": self.est.next_step, "records_missed": self.missed}))
 
     # ------------------------------------------------------------ callbacks
     def on_live_experience(self, msg, info):
@@ -348,12 +358,14 @@ class RewardEstimator(Node):
             # the learner numbers every record, one after another: a jump is records this estimator never
             # received (sent before it read irldc/experience, or while it was down); they are not in its log
             missed = e.step - self.est.next_step
+            self.missed += missed
             self.diag.count("records missed", missed)
             self.get_logger().warning(f"{topics.EXPERIENCE.name}: step {e.step} follows step {self.est.next_step - 1}: "
                                       f"{missed} record(s) never received (this session's θ is fitted without them)")
         if isinstance(e, ModeChange):
             self.log.append_mode(e.step, e.mode)          # durable before it acts
             self.diag.set("learner mode", e.mode)
+            self.learner_mode = e.mode
             update = self.est.mode(e)
         else:
             self.log.append_experience(e)                 # durable before it is counted
@@ -405,6 +417,7 @@ class RewardEstimator(Node):
         self.diag.set("last update", update.reason)
         self.diag.set("solve seconds", float(fit.seconds))
         self.diag.set("log-likelihood", float(fit.log_likelihood))
+        self.fitted_through, self.log_likelihood = self.est.next_step - 1, float(fit.log_likelihood)
         self.diag.set("converged", bool(fit.converged))
         self.diag.set("fit starts", f"{fit.starts} (best: {'warm' if fit.best_start == 0 else 'restart'})")
         self.publish_counts()

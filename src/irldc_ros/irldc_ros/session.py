@@ -100,7 +100,7 @@ from .web_server import page_url
 from .worlds import load_world
 
 # Seconds (wall clock) after the learner's "satisfied" before the final request is made without the
-# estimator's diagnostics saying it has read that far (they come every second, and at every update).
+# estimator's irldc/estimator_status saying it has read that far (it comes with every record it takes).
 ESTIMATOR_SILENT_S = 10.0
 # Seconds (wall clock) of replies that hold the same records, fewer than the monitor counted, after which the
 # session takes the estimator's word (longer than any one fit: restarts on a 100 × 100 map take tens of seconds).
@@ -751,10 +751,10 @@ def teach(args, plan, monitor, children, bars, spin=None):
                     bar.close()
                 return reply
         # The learner's "satisfied" comes after its last record on the experience stream. Ask only once the
-        # estimator has read it there (its diagnostics say so): a request while it still reads the records
+        # estimator has read it there (its irldc/estimator_status says so): a request while it still reads the records
         # would fit part of a batch early and shift every batch after it, a fit no replay of the bag makes.
         # The reply counts what the estimator holds; the request is repeated until that is everything (and
-        # made anyway after ESTIMATOR_SILENT_S without word from the estimator's diagnostics).
+        # made anyway after ESTIMATOR_SILENT_S without word from the estimator's status).
         # The estimator's word counts too, and the teacher's: the monitor may have missed the few records of a
         # short session (under load its reader can be matched after the learner's first messages).
         if SATISFIED in (monitor.learner_mode, monitor.estimator_mode, monitor.mode) and satisfied_at is None:

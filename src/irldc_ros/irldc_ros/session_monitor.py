@@ -17,7 +17,6 @@ from std_srvs.srv import Trigger
 
 from irldc_ros_base import topics
 from irldc_ros_base.conversions import quaternion_yaw
-from irldc_ros_base.diagnostics import status_values
 
 from . import messages as m
 
@@ -36,8 +35,8 @@ class Monitor(Node):
         self.records = 0
         self.mode = None
         self.learner_mode = None
-        self.estimator_mode = None     # the learner's mode as the estimator has read it (its diagnostics)
-        self.estimator_missed = 0      # records the estimator never received (its diagnostics: "records missed")
+        self.estimator_mode = None     # the learner's mode as the estimator has read it (its irldc/estimator_status)
+        self.estimator_missed = 0      # records the estimator never received (its irldc/estimator_status)
         self.curve = []            # (critiques, normalised score)
         self.decisions = 0         # irldc/decision messages
         self.requested = 0         # of them, the ones that asked for a critique (budget mode: irldc/critique_request)
@@ -51,7 +50,7 @@ class Monitor(Node):
         topics.subscription(self, topics.MODE, self.on_mode)
         topics.subscription(self, topics.DECISION, self.on_decision)
         topics.subscription(self, topics.CRITIQUE_REQUEST, self.on_request)
-        topics.subscription(self, topics.DIAGNOSTICS, self.on_diagnostics)
+        topics.subscription(self, topics.ESTIMATOR_STATUS, self.on_status)
 
     def pause_robot(self):
         """Mode ``pause`` on ``irldc/mode``, standing in for a teacher that has gone (it paused the robot as it
@@ -71,14 +70,14 @@ class Monitor(Node):
         self.demonstrations += int(e.source == m.DEMONSTRATION)
         self.critiques += int(e.source == m.OWN and e.critique != m.NO_CRITIQUE)
 
-    def on_diagnostics(self, msg):
-        values = status_values(msg, "reward_estimator")
-        if values is None:
+    def on_status(self, msg):
+        try:
+            status = m.unpack_estimator_status(msg, len(self.world.feature_names))
+        except m.MessageError:
             return
-        if values.get("learner mode"):
-            self.estimator_mode = values["learner mode"]
-        if values.get("records missed"):
-            self.estimator_missed = int(values["records missed"])
+        if status["mode"]:
+            self.estimator_mode = status["mode"]
+        self.estimator_missed = status["records_missed"]
 
     def on_decision(self, msg):
         try:

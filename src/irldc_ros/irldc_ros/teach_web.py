@@ -28,7 +28,7 @@ live over one websocket:
   would), and so is one for a decision whose request has not arrived yet
   ("waiting for the learner", ``request_pending``; :func:`messages.decision_asks`).
   Without budget mode no request arrives and every decision asks;
-- the learning curve from the estimator's ``diagnostics`` (critiques, records,
+- the learning curve from the estimator's ``irldc/estimator_status`` (critiques, records,
   updates, log-likelihood, θ): the normalised score (ALGORITHM.md §8) where the
   domain knows its true θ, otherwise the log-likelihood.
 
@@ -68,7 +68,7 @@ from irldc_core.domains.arena import planning_mdp
 from irldc_core.domains import registry
 from irldc_ros_base import topics
 from irldc_ros_base.conversions import quaternion_yaw
-from irldc_ros_base.diagnostics import Diagnostics, status_values
+from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
 from irldc_ros_base.params import declare
 
@@ -238,7 +238,7 @@ class TeachWeb(Node):
         topics.subscription(self, topics.MODE, self.on_mode)
         topics.subscription(self, topics.REWARD, self.on_reward)
         topics.subscription(self, topics.POLICY, self.on_policy)
-        topics.subscription(self, topics.DIAGNOSTICS, self.on_diagnostics)
+        topics.subscription(self, topics.ESTIMATOR_STATUS, self.on_status)
         topics.subscription(self, topics.LEARNER_EVENTS, self.on_event)
         self.create_timer(1.0, self.check_learner)
         if self.kind.camera:
@@ -382,25 +382,23 @@ class TeachWeb(Node):
         """``(rows, cols)`` the cell each cell's greedy move leads to (the world's rule: arena through rotations)."""
         return self.world.greedy_moves(policy)
 
-    def on_diagnostics(self, msg):
-        values = status_values(msg, "reward_estimator")
-        if values is None:
-            return
+    def on_status(self, msg):
+        """The estimator's irldc/estimator_status: the counts, and a point of the curve at each new fit."""
         try:
-            counts = {k: int(values[k]) for k in ("records", "critiques", "updates")}
-        except (KeyError, ValueError):
+            status = m.unpack_estimator_status(msg, len(self.world.feature_names))
+        except m.MessageError as exc:
+            self.diag.reject(topics.ESTIMATOR_STATUS.name, exc)
             return
-        out = dict(counts)
-        if "log-likelihood" in values:
-            out["log_likelihood"] = _float(values["log-likelihood"])
-        if counts["updates"] != self.estimator_updates:
-            self.estimator_updates = counts["updates"]
-            theta = _theta(values.get("theta", ""), len(self.world.feature_names))
-            if counts["updates"] > 0 and theta is not None:
-                y = (float(self.scorer.normalised(theta)) if self.scorer is not None
+        out = {k: status[k] for k in ("records", "critiques", "updates")}
+        if status["log_likelihood"] is not None:
+            out["log_likelihood"] = status["log_likelihood"]
+        if status["updates"] != self.estimator_updates:
+            self.estimator_updates = status["updates"]
+            if status["updates"] > 0:
+                y = (float(self.scorer.normalised(np.array(status["theta"]))) if self.scorer is not None
                      else out.get("log_likelihood"))
                 if y is not None:
-                    self.curve.append([counts["critiques"], y])
+                    self.curve.append([status["critiques"], y])
         out["curve"] = self.curve
         self.web.send("progress", out)
 
@@ -589,21 +587,6 @@ def _refusal(reason, what, text, step=None):
     exc = m.MessageError(reason, text)
     exc.what, exc.step = what, step
     return exc
-
-
-def _float(text):
-    try:
-        return float(text)
-    except ValueError:
-        return None
-
-
-def _theta(text, m_features):
-    try:
-        theta = np.array([float(v) for v in text.split(",")])
-    except ValueError:
-        return None
-    return theta if theta.shape == (m_features,) and np.all(np.isfinite(theta)) else None
 
 
 def main(args=None):

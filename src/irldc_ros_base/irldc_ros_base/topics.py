@@ -77,6 +77,10 @@ LEARNER_EVENTS = Topic("irldc/learner_events", String, QoSProfile(
     durability=DurabilityPolicy.VOLATILE))
 REWARD_MAP = Topic("irldc/reward_map", MarkerArray, LATCHED)
 SESSION = Topic("irldc/session", String, LATCHED)
+# Addition to the contract (docs/CONTRACT.md, "Additions to the contract"): what the estimator holds and what its
+# latest fit covers, JSON, latched: records, critiques, updates, the learner's mode, records missed, θ. Tools read
+# it, never diagnostics. Not in ALL (not recorded): the experience stream and the session log hold it.
+ESTIMATOR_STATUS = Topic("irldc/estimator_status", String, LATCHED)
 
 # ---- the robot (the e-puck simulation, or a real e-puck driver and camera) and its tracker
 CMD_VEL = Topic("cmd_vel", Twist, RELIABLE_10)
