@@ -29,6 +29,9 @@ def test_the_status_says_the_records_the_mode_and_the_last_step_the_fit_covers_w
     fitted = probe.wait_for(lambda: (st := status()) and st["updates"] == 1 and st, 60, "the status after the fit")
     assert (fitted["records"], fitted["demonstrations"], fitted["mode"], fitted["fitted_through"]) == (3, 3, "learn", 3)
     assert fitted["next_step"] == 4 and fitted["records_missed"] == 0 and fitted["log_likelihood"] is not None
-    theta = m.unpack_reward(probe.wait_for(lambda: probe.messages(reward_name), 30, "θ")[-1],
-                            ["ground", "puddle", "grass", "obstacle", "goal"])
-    np.testing.assert_allclose(fitted["theta"], theta)
+    names = ["ground", "puddle", "grass", "obstacle", "goal"]
+
+    def published_theta():      # irldc/reward of the same fit (it may come a moment after the status)
+        msgs = probe.messages(reward_name)
+        return msgs and np.allclose(m.unpack_reward(msgs[-1], names), fitted["theta"], rtol=1e-12, atol=0)
+    probe.wait_for(published_theta, 30, "irldc/reward equal to the status's θ")

@@ -370,9 +370,15 @@ class RewardEstimator(Node):
         else:
             self.log.append_experience(e)                 # durable before it is counted
             update = self.est.add(e)
+        self.fitted(update)                               # the status after this record says what it fitted
         self.publish_counts()
         if not self.publish_update(update) and getattr(e, "source", None) == m.OWN and e.critique != m.NO_CRITIQUE:
             self.publish_query(rebuild=False)
+
+    def fitted(self, update):
+        """irldc/estimator_status's fit: the last step an update covers (every record taken), and its L."""
+        if update is not None:
+            self.fitted_through, self.log_likelihood = self.est.next_step - 1, float(update.fit.log_likelihood)
 
     def on_mode(self, msg):
         # The teacher's mode, for diagnostics: updates follow the learner's mode changes, which come
@@ -417,7 +423,7 @@ class RewardEstimator(Node):
         self.diag.set("last update", update.reason)
         self.diag.set("solve seconds", float(fit.seconds))
         self.diag.set("log-likelihood", float(fit.log_likelihood))
-        self.fitted_through, self.log_likelihood = self.est.next_step - 1, float(fit.log_likelihood)
+        self.fitted(update)
         self.diag.set("converged", bool(fit.converged))
         self.diag.set("fit starts", f"{fit.starts} (best: {'warm' if fit.best_start == 0 else 'restart'})")
         self.publish_counts()
