@@ -17,7 +17,7 @@ from irldc_ros import messages as m
 from irldc_ros.reward_map import cell_rewards
 from irldc_ros_base import topics
 
-from web_helpers import open_page, screenshot, start_teach_web, web_diag
+from web_helpers import demonstrate_until_recorded, open_page, screenshot, start_teach_web, web_diag
 
 pytestmark = pytest.mark.ros
 
@@ -49,11 +49,7 @@ def test_clicks_and_keys_on_the_page_are_the_critiques_the_estimator_records(nod
     page.click("#mode-demonstrate")
     page.wait_for_function("teach.mode === 'demonstrate'", timeout=30_000)
     start = page.evaluate("teach.state.state")
-    page.keyboard.press("ArrowRight")
-    try:
-        probe.wait_for(lambda: estimator_diag(probe).get("demonstrations") == "1", 30, "the demonstration recorded")
-    except AssertionError:
-        raise AssertionError(str(page.evaluate("[teach.notices, teach.events, teach.listening, teach.mode]")))
+    demonstrate_until_recorded(page, probe, "ArrowRight", lambda: estimator_diag(probe).get("demonstrations") == "1")
     draws = page.evaluate("teach.mapDraws")
 
     # learn: the estimator refits on the demonstration and the page redraws the map with that θ
@@ -111,15 +107,7 @@ def test_without_a_true_reward_the_curve_is_the_estimators_log_likelihood(nodes,
     probe.wait_for(lambda: estimator_diag(probe).get("records") is not None, 60, "the estimator's diagnostics")
     page.keyboard.press("1")
     page.wait_for_function("teach.mode === 'demonstrate'", timeout=30_000)
-
-    def demonstrated():
-        # as a person does when the page says the estimator is not listening yet: press again
-        if page.evaluate("teach.notices.some((t) => t.includes('not listening yet'))"):
-            page.evaluate("teach.notices.length = 0")
-            page.keyboard.press("ArrowUp")
-        return estimator_diag(probe).get("demonstrations") == "1"
-    page.keyboard.press("ArrowUp")
-    probe.wait_for(demonstrated, 30, "the demonstration recorded")
+    demonstrate_until_recorded(page, probe, "ArrowUp", lambda: estimator_diag(probe).get("demonstrations") == "1")
     page.keyboard.press("2")
     page.wait_for_function("teach.progress && teach.progress.curve.length >= 1", timeout=30_000)
     first = page.evaluate("teach.progress.curve[0]")

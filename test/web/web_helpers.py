@@ -134,3 +134,23 @@ def latencies(sent, heard):
         if later:
             heard = [(m_, t) for m_, t in heard if t > min(later)]
     return out
+
+
+def demonstrate_until_recorded(page, probe, key, recorded, timeout=30):
+    """Press ``key`` on the page as a person would: again whenever the page says it was not taken yet (no
+    learner or estimator listening: DDS still matching them), until ``recorded()`` holds."""
+    import time
+    page.wait_for_function("teach.listening === true", timeout=timeout * 1000)
+    page.evaluate("teach.notices.length = 0")
+    page.keyboard.press(key)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if recorded():
+            return
+        if page.evaluate("teach.notices.some((t) => t.includes('listening'))"):
+            page.evaluate("teach.notices.length = 0")
+            time.sleep(0.5)
+            page.keyboard.press(key)
+        time.sleep(0.1)
+    raise AssertionError(f"the demonstration ({key}) was not recorded within {timeout} s: "
+                         + str(page.evaluate("[teach.notices, teach.events, teach.listening, teach.mode]")))
