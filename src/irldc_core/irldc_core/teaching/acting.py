@@ -100,7 +100,7 @@ class ActingLoop:
         self.published_state = None
         self.warned = set()
         self.waiting_said = None
-        self.state = body.reset()
+        body.reset()
         self.publish_state()
 
     # ------------------------------------------------------------ what goes out

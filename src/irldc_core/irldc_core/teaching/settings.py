@@ -68,7 +68,7 @@ class Settings:
     step_period: float = PARAMETERS[5].default
     policy_timeout: float = PARAMETERS[6].default
     sync_batch: int = PARAMETERS[7].default
-    episode_length: int = 50
+    episode_length: int = STARTUP_PARAMETERS[1].default
 
 
 class Pending:
