@@ -470,6 +470,12 @@ class Doubt(NamedTuple):
     reach: np.ndarray           # (D,) the other states where the refit's optimal actions share none with the estimate's
     thetas: np.ndarray          # (D, m) the refits θ₋ₛ
 
+    def words(self) -> str:
+        """One log line: which critiques are doubted, and why a critique there again is worth more."""
+        return ("doubting the critiques at state(s) " + ", ".join(
+            f"{s} (they decide {r} other states)" for s, r in zip(self.states.tolist(), self.reach.tolist()))
+            + ": a critique there again is now worth more to an active learner")
+
 
 def doubt_log_odds(critiques, states, alternative, estimate, epsilon):
     """``log Λ⁻ − log Λ⁺`` (D,) of ``critiques (M, 3)`` at each doubted state (step 6)."""

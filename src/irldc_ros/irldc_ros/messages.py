@@ -29,7 +29,6 @@ The same ranges hold for the records read back from files:
 
 from __future__ import annotations
 
-import json
 from typing import NamedTuple, Sequence
 
 import numpy as np
@@ -45,19 +44,14 @@ from irldc_core.experience_log import experience_from_json     # a log line's re
 from irldc_core.limits import INT32_MAX          # steps and states travel as int32
 from irldc_core.limits import MAX_ELEMENTS      # larger arrays are refused before they are read
 from irldc_core.limits import shown as _shown
+# The session record's rules and the error every check raises live in the core (irldc_core.teaching.session_record).
+from irldc_core.teaching.session_record import (LEGACY_DEFAULTS, SESSION_PARAMETERS, SESSION_TOPIC,  # noqa: F401
+                                                MessageError, recorded_parameters, validate_session_record)
 
 DECISION_FIELDS = ("step", "state", "action")
 CRITIQUE_FIELDS = ("step", "value")
 EXPERIENCE_FIELDS = ("step", "state", "action", "next_state", "critique", "source")
 LATEST = -1                 # critique step meaning "the latest decision"
-
-
-class MessageError(ValueError):
-    """A message breaks the contract; ``reason`` is its diagnostics key."""
-
-    def __init__(self, reason, text):
-        self.reason = reason
-        super().__init__(text)
 
 
 class Decision(NamedTuple):
@@ -196,85 +190,6 @@ def unpack_experience(msg, n_states, n_actions, topic="irldc/experience", *, mod
         expected = "0 (demonstration), 1 (own) or 2 (mode change)" if mode_changes else "0 (demonstration) or 1 (own)"
         raise MessageError("bad_value", f"{topic}: source {source}, expected {expected}")
     return Experience(step, state, action, next_state, critique, source)
-
-
-# ---------------------------------------------------------------- the session record
-SESSION_TOPIC = "irldc/session"
-HEX64 = frozenset("0123456789abcdef")
-# The estimator's parameters a session record carries, with the ranges its node declares:
-# name -> (kind, lowest, highest); replay uses every one of them.
-# The estimator's numeric parameters with their ranges (irldc_core.estimator.PARAMETERS), and `settle`
-# of the estimators before the ordered mode changes (their bags still replay: irldc_ros.replay).
-SESSION_PARAMETERS = dict({p.name: (type(p.default), p.lo, p.hi) for p in ESTIMATOR_PARAMETERS if p.lo is not None},
-                          settle=(float, 0.0, 60.0))
-MAX_TEXT = 4096                     # a path or name in a session record
-# What a session record of an older estimator leaves out meant this: no `restarts` was the plain
-# warm-started fit, no `screen_iter` every restart fitted to the end, no `restart` the restarts at every
-# fit; no `settle` an update at once on a mode change (legacy mode-topic bags only); no `demo_weight` the
-# paper's weighting, a demonstration pair as much as a critiqued step. irldc-replay and a resumed
-# session both read a record so.
-LEGACY_DEFAULTS = {"restarts": 0, "screen_iter": 0, "restart": "always", "settle": 0.0, "demo_weight": 1.0,
-                   "epsilon_mode": "known"}         # before issue 28 the estimator took ε as given
-
-
-def recorded_parameters(header) -> dict:
-    """The parameters a session record's estimator fitted with: its ``parameters``, with
-    :data:`LEGACY_DEFAULTS` for those an older estimator did not record."""
-    recorded = header.get("parameters") if isinstance(header.get("parameters"), dict) else {}
-    return {**LEGACY_DEFAULTS, **recorded}
-
-
-def validate_session_record(header) -> dict:
-    """The ``irldc/session`` JSON object checked field by field (types and ranges of everything replay and the
-    estimator use); returns a copy with numbers as floats/ints. :class:`MessageError` ``bad_session`` naming
-    the field otherwise. Absent fields stay absent (their defaults are the reader's)."""
-    def bad(field, problem):
-        return MessageError("bad_session", f"{SESSION_TOPIC}: {field}: {problem}")
-
-    if not isinstance(header, dict):
-        raise MessageError("bad_session", f"{SESSION_TOPIC}: expected a JSON object, got {type(header).__name__}")
-    out = dict(header)
-    sid = header.get("id")
-    if sid is not None and not (isinstance(sid, str) and len(sid) <= MAX_TEXT
-                                or type(sid) is int and 0 <= sid <= 2 ** 63):
-        raise bad("id", f"expected a string or a non-negative integer, got {_shown(sid)}")
-    for key in ("domain", "domain_file", "started", "node"):
-        value = header.get(key)
-        if value is not None and not (isinstance(value, str) and len(value) <= MAX_TEXT and "\0" not in value):
-            raise bad(key, f"expected a string, got {_shown(value)}")
-    for key in ("domain_sha256", "transition_model_sha256"):
-        value = header.get(key)
-        if value is not None and not (isinstance(value, str) and len(value) == 64 and set(value) <= HEX64):
-            raise bad(key, f"expected 64 hexadecimal digits, got {_shown(value)}")
-    for key in ("next_step", "first_step"):
-        step = header.get(key)
-        if step is not None and not (type(step) is int and 0 <= step <= INT32_MAX):
-            raise bad(key, f"expected an integer in 0..{INT32_MAX}, got {_shown(step)}")
-    params = header.get("parameters")
-    if params is None:
-        return out
-    if not isinstance(params, dict):
-        raise bad("parameters", f"expected a JSON object, got {type(params).__name__}")
-    checked = dict(params)
-    for key, (kind, lo, hi) in SESSION_PARAMETERS.items():
-        if key not in params:
-            continue
-        value = params[key]
-        number = (type(value) is int if kind is int else type(value) in (int, float))
-        if not number or not lo <= value <= hi:         # NaN and ±inf fail the comparison
-            raise bad(f"parameters.{key}", f"expected {'an integer' if kind is int else 'a number'} "
-                                           f"in {lo:g}..{hi:g}, got {_shown(value)}")
-        checked[key] = kind(value)
-    for spec in ESTIMATOR_PARAMETERS:          # the choices (batch_mode, restart), said once in the core
-        if spec.choices and spec.name in params and params[spec.name] not in spec.choices:
-            raise bad(f"parameters.{spec.name}", f"expected one of {', '.join(spec.choices)}, "
-                                                 f"got {_shown(params[spec.name])}")
-    for key in ("transition_model", "domain_file"):
-        value = params.get(key)
-        if value is not None and not (isinstance(value, str) and len(value) <= MAX_TEXT):
-            raise bad(f"parameters.{key}", f"expected a string, got {_shown(value)}")
-    out["parameters"] = checked
-    return out
 
 
 def _floats(msg, expected, topic):
@@ -420,99 +335,6 @@ def take_request(requests: dict, msg, diag, topic="irldc/critique_request"):
         return None
 
 
-# ---------------------------------------------------------------- irldc/learner_events (docs/GUIDE.md, "A person's timing")
-# event -> its required fields and their types; a verdict names its step and value (a critique) or its action
-LEARNER_EVENTS = {
-    "window": {"step": int, "window": float, "grace": float},
-    "verdict": {"input": str, "reason": str, "words": str},
-    "closed": {"step": int, "critique": int},
-    "episode": {"step": int, "why": str, "steps": int},
-    "slip": {"step": int, "action": int, "state": int, "next_state": int, "words": str},
-    "waiting": {"words": str},
-}
-VERDICT_FIELDS = {"critique": {"step": int, "value": int}, "action": {"action": int}}
-MAX_EVENT_TEXT = 500
-
-
-def pack_learner_event(event: str, **fields) -> String:
-    return String(data=json.dumps(dict(event=event, **fields)))
-
-
-def unpack_learner_event(msg, topic="irldc/learner_events") -> dict:
-    """The event as a dict, its fields checked against :data:`LEARNER_EVENTS`, or :class:`MessageError`."""
-    if len(msg.data) > 8 * MAX_EVENT_TEXT:
-        raise MessageError("oversized", f"{topic}: {len(msg.data)} characters")
-    try:
-        obj = json.loads(msg.data)
-    except (ValueError, RecursionError):
-        raise MessageError("not_json", f"{topic}: not JSON: {_shown(msg.data)}") from None
-    if not isinstance(obj, dict) or obj.get("event") not in LEARNER_EVENTS:
-        raise MessageError("bad_layout", f"{topic}: expected an object whose 'event' is one of "
-                                         f"{', '.join(LEARNER_EVENTS)}")
-    want = dict(LEARNER_EVENTS[obj["event"]])
-    if obj["event"] == "verdict":
-        want.update(VERDICT_FIELDS.get(obj.get("input"), {}))
-        if obj.get("input") not in VERDICT_FIELDS:
-            raise MessageError("bad_value", f"{topic}: verdict input {_shown(obj.get('input'))}")
-    for key, kind in want.items():
-        value = obj.get(key)
-        ok = (isinstance(value, str) and len(value) <= MAX_EVENT_TEXT if kind is str else
-              isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
-              if kind is float else isinstance(value, int) and not isinstance(value, bool))
-        if not ok:
-            raise MessageError("bad_value", f"{topic}: {obj['event']} field {key!r} is {_shown(value)}")
-    return obj
-
-
-def take_learner_event(msg, diag, topic="irldc/learner_events"):
-    """A teacher's :func:`unpack_learner_event`: the event, or ``None`` after a malformed one was rejected
-    (a warning and the diagnostics counters of ``diag``; the node keeps running)."""
-    try:
-        return unpack_learner_event(msg, topic)
-    except MessageError as exc:
-        diag.reject(topic, exc)
-        return None
-
-
-# ---- irldc/estimator_status (docs/CONTRACT.md, "Additions to the contract"): what the estimator holds and fitted
-STATUS_COUNTS = ("records", "demonstrations", "critiques", "updates", "next_step", "records_missed")
-
-
-def pack_estimator_status(*, session, counts: dict, mode, fitted_through: int, theta, log_likelihood) -> String:
-    """The estimator's status: its session id, counts (:data:`STATUS_COUNTS`), the learner's last mode in the
-    stream, the last step its latest fit covers (-1: none yet), θ of that fit and its log-likelihood."""
-    return String(data=json.dumps(dict(
-        {key: int(counts[key]) for key in STATUS_COUNTS}, session=session, mode=mode,
-        fitted_through=int(fitted_through), theta=[float(v) for v in theta],
-        log_likelihood=None if log_likelihood is None else float(log_likelihood))))
-
-
-def unpack_estimator_status(msg, n_features, topic="irldc/estimator_status") -> dict:
-    """The status as a dict, every field checked, or :class:`MessageError` (a reader's data, never diagnostics)."""
-    if len(msg.data) > MAX_TEXT + 64 * (n_features + len(STATUS_COUNTS)):
-        raise MessageError("oversized", f"{topic}: {len(msg.data)} characters")
-    try:
-        obj = json.loads(msg.data)
-    except (ValueError, RecursionError):
-        raise MessageError("not_json", f"{topic}: not JSON: {_shown(msg.data)}") from None
-    if not isinstance(obj, dict):
-        raise MessageError("bad_layout", f"{topic}: expected an object")
-
-    def whole(value, lo):
-        return isinstance(value, int) and not isinstance(value, bool) and lo <= value <= INT32_MAX + 1
-
-    for key in STATUS_COUNTS:
-        if not whole(obj.get(key), 0):
-            raise MessageError("bad_value", f"{topic}: {key} is {_shown(obj.get(key))}")
-    if not whole(obj.get("fitted_through"), -1):
-        raise MessageError("bad_value", f"{topic}: fitted_through is {_shown(obj.get('fitted_through'))}")
-    theta = obj.get("theta")
-    if not (isinstance(theta, list) and len(theta) == n_features and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in theta)):
-        raise MessageError("bad_value", f"{topic}: theta is {_shown(theta)}, expected {n_features} finite numbers")
-    ll = obj.get("log_likelihood")
-    if ll is not None and not (isinstance(ll, (int, float)) and not isinstance(ll, bool) and np.isfinite(ll)):
-        raise MessageError("bad_value", f"{topic}: log_likelihood is {_shown(ll)}")
-    if obj.get("mode") is not None and obj.get("mode") not in MODES:
-        raise MessageError("bad_value", f"{topic}: mode is {_shown(obj.get('mode'))}")
-    return obj
+# irldc/learner_events and irldc/estimator_status: JSON objects on std_msgs/String, in their own module.
+from .json_messages import (LEARNER_EVENTS, STATUS_COUNTS, pack_estimator_status, pack_learner_event,  # noqa: E402,F401
+                            take_learner_event, unpack_estimator_status, unpack_learner_event)

@@ -22,6 +22,10 @@ from __future__ import annotations
 
 from typing import Callable, Iterable, Optional, Tuple
 
+from irldc_ros_base import topics
+
+from .messages import MessageError
+
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"    # the graph's name for an endpoint whose node it has not learned yet
 
 Publisher = Tuple[tuple, str]           # (GID, fully qualified node name)
@@ -77,3 +81,30 @@ class PublisherTie:
         if self.gid is not None and self.gid not in gids:
             return True                                     # it left the graph
         return self.name is not None and any(gid not in self.known and name == self.name for gid, name in now)
+
+
+def tied_subscription(node, topic, diag, callback, stream_name="this session's records"):
+    """Subscribe ``node`` to ``topic`` (an irldc_ros_base.topics entry) read from one publisher only: a message
+    from another is rejected (a warning, ``other_publisher`` in ``diag``) and never reaches ``callback(msg)``."""
+    tie = PublisherTie()
+    name = topic.name
+
+    def publishers():
+        infos = node.get_publishers_info_by_topic(node.resolve_topic_name(name))
+        return [(tuple(i.endpoint_gid), f"{i.node_namespace.rstrip('/')}/{i.node_name}") for i in infos]
+
+    def on_message(msg, info):
+        retied = tie.retied
+        if not tie.take(info.get("publication_sequence_number"), publishers):
+            diag.reject(name, MessageError(
+                "other_publisher", f"{name}: a message from a publisher other than the one {stream_name} come "
+                f"from ({tie.name or 'the first one'}, still on the graph); the learner's own record at that step "
+                "is kept"))
+            return
+        if tie.retied != retied:
+            node.get_logger().warning(f"{name}: records now come from a new publisher ({tie.name or 'unnamed'}): "
+                                      "the learner started again")
+        callback(msg)
+
+    topics.subscription(node, topic, on_message)
+    return tie

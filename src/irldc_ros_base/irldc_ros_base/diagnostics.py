@@ -90,6 +90,9 @@ class Diagnostics:
     def set(self, key, value):
         self.values[key] = value
 
+    def set_all(self, values: dict):
+        self.values.update(values)
+
     def count(self, key, n=1):
         self.values[key] = self.values.get(key, 0) + n
 

@@ -65,3 +65,10 @@ def guard_choices(node, choices_by_name):
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(check)
+
+
+def declare_table(node, specs, read_only=False) -> dict:
+    """Declare every parameter of a core table (``irldc_core.estimator.Parameter`` rows: name, default,
+    description, range, choices) with its descriptor; ``{name: value}``."""
+    return {spec.name: declare(node, spec.name, spec.default, spec.description, lo=spec.lo, hi=spec.hi,
+                               choices=spec.choices or None, read_only=read_only) for spec in specs}
