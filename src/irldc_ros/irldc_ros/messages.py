@@ -43,7 +43,6 @@ from irldc_core.estimator import Experience, ModeChange
 from irldc_core.experience_log import experience_from_json     # a log line's record: the log's rule, re-exported
 from irldc_core.limits import INT32_MAX          # steps and states travel as int32
 from irldc_core.limits import MAX_ELEMENTS      # larger arrays are refused before they are read
-from irldc_core.limits import shown as _shown
 # The session record's rules and the error every check raises live in the core (irldc_core.teaching.session_record).
 from irldc_core.teaching.session_record import (LEGACY_DEFAULTS, SESSION_PARAMETERS, SESSION_TOPIC,  # noqa: F401
                                                 MessageError, recorded_parameters, validate_session_record)

@@ -12,7 +12,9 @@ from __future__ import annotations
 import secrets
 from pathlib import Path
 
+from irldc_core.domains import registry
 from irldc_core.estimator import flag_problem
+from irldc_core.failures import ConfigError
 from irldc_core.limits import INT32_MAX
 from irldc_core.points import parse_point
 from irldc_ros_base.params import (MAX_BUDGET, MAX_COLLECT, MAX_DEMO_STEPS, MAX_SATISFIED, MAX_SECONDS,
@@ -23,6 +25,7 @@ PERSON_DEFAULTS = {"reaction_time": 0.0, "slip": 0.0}      # the simulated teach
 from .packages import shipped_model
 from .web_server import is_loopback
 
+PROG = "irldc-session"
 NODES = ("learner", "reward_estimator", "simulated_teacher")
 ROBOT_NODES = ("sim", "tracker")            # epuck_sim, arena domains only
 ARENA_DEFAULTS = {"demo_steps": 20, "demo_optimality": 0.8, "budget": 100, "satisfied_at": 0.98,
@@ -37,11 +40,20 @@ PACE = {"simulated": {"real_time_factor": 0.0, "critique_window": 0.3, "step_per
         "person": {"real_time_factor": 1.0, "critique_window": 5.0, "step_period": 1.0, "timeout": 0.0}}
 
 
+class Refused(ConfigError):
+    """The session cannot run with these arguments (one out of range, a missing config): the message says why."""
+
+
+# Refused before or while the graph starts (exit status 2): a ConfigError (an argument, the domain or model
+# file, a node's parameters) or a missing install (FileNotFoundError from packages.executable).
+REFUSALS = (ConfigError, FileNotFoundError)
+
+
 class Plan:
     """What the session will do, from the arguments and the domain's kind."""
 
     def __init__(self, args, world):
-        self.arena = world.spec.kind == "arena"
+        self.arena = registry.kind(world.spec).robot      # the e-puck's graph: sim, tracker, sim time, §7 model
         d = ARENA_DEFAULTS if self.arena else GRID_DEFAULTS
         self.budget = d["budget"] if args.budget is None else args.budget
         self.satisfied_at = d["satisfied_at"] if args.satisfied_at is None else args.satisfied_at

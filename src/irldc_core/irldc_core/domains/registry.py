@@ -44,6 +44,8 @@ class Kind:
     check: Callable[[DomainSpec], object] = lambda spec: None    # the kind's own keys, after the common ones
     cells: bool = True                       # a map of cells (rows × cols): the reward map, the page's grid
     camera: bool = False                     # an overhead camera to show (the e-puck's arena)
+    robot: bool = False                      # a robot's body on the graph (sim or real e-puck, tracker, §7 model)
+    session: str = "irldc-session"           # the program that runs a teaching session of the kind
 
 
 KINDS = {
@@ -52,11 +54,12 @@ KINDS = {
                  arrows={"ArrowUp": 0, "ArrowDown": 1, "ArrowLeft": 2, "ArrowRight": 3}),
     "arena": Kind("arena", ArenaWorld,
                   keys={"i": 0, ",": 1, "l": 2, "j": 3, "k": 4},             # forward, backward, cw, ccw, stay
-                  arrows={"ArrowUp": 0, "ArrowDown": 1, "ArrowRight": 2, "ArrowLeft": 3}, camera=True),
+                  arrows={"ArrowUp": 0, "ArrowDown": 1, "ArrowRight": 2, "ArrowLeft": 3}, camera=True,
+                  robot=True),
     "highway": Kind("highway", HighwayWorld,
                     keys={"j": 0, "l": 1, "i": 2, ",": 3, "k": 4},           # left, right, faster, slower, no-op
                     arrows={"ArrowLeft": 0, "ArrowRight": 1, "ArrowUp": 2, "ArrowDown": 3},
-                    check=parse_highway, cells=False),
+                    check=parse_highway, cells=False, session="irldc-highway"),
 }
 assert tuple(KINDS) == _spec.KINDS, "every kind the parser knows has its row"
 
