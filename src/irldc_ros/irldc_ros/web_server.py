@@ -1,36 +1,15 @@
 """teach_web's web side: tornado's HTTP server and websocket in a thread of their own.
 
-:class:`WebServer` serves the page (``irldc_ros/web/``) and one websocket. Its
-loop runs in its own thread; the ROS side calls the thread-safe :meth:`send`
-and :meth:`send_frame` (``IOLoop.add_callback``), and what arrives from a page
-is kept in a queue of its connection's (:meth:`WebServer.take` gives them a
-round at a time: one of each connection's), said on the ``inbound`` queue with the refusals,
-followed by ``wake()`` (the node's guard condition), so nothing here publishes or
-counts.
+:class:`WebServer` serves the page (``irldc_ros/web/``) and one websocket. Its loop runs in its own
+thread; the ROS side calls the thread-safe :meth:`send` and :meth:`send_frame`, and what arrives
+from a page waits in its connection's queue (:meth:`WebServer.take`: a round at a time, one of each
+connection's), said on ``inbound`` with the refusals, then ``wake()``: nothing here publishes or counts.
 
-The checks, on every handler and on the websocket before its upgrade: a page
-or websocket without the right ``token`` (when there is one) gets 403; bound to
-a loopback address without a token, a ``Host`` that is not a loopback name is
-refused (DNS rebinding: a rebound page is same-origin to the browser, so only
-the Host tells it apart); a websocket whose ``Origin`` is not the page's own is
-refused. Tornado's own cross-origin check is not relied on: it accepts an
-Origin equal to the Host without asking ``check_origin``.
-
-Under load: each connection may send :data:`RATE` messages a second (a burst of
-:data:`BURST`); more are dropped in the loop thread before they are queued, counted
-and reported once a second (``("dropped", n)`` on ``inbound``), and a connection
-that keeps flooding is closed (1008), so one page cannot delay another's click. After
-such a cut-off no new connection is accepted for :data:`FLOOD_PAUSE` seconds (doubled
-while cut-offs follow each other, up to :data:`FLOOD_PAUSE_MAX`): a flooder that connects
-again waits in the kernel's backlog and costs the loop nothing, while the pages already
-open are served as before (a page reloaded meanwhile connects when the pause ends).
-At most :data:`MAX_CONNECTIONS` connections are open at once (more are closed on
-accept); a connection idle for ``idle_timeout`` seconds (headers, body, or a
-websocket that stops answering pings) is closed; running out of file descriptors
-(EMFILE) pauses accepting for a second with one warning, instead of a traceback
-per attempt. Camera frames go out the latest only: while a page is still
-receiving one frame the next replaces any waiting one, so a slow page skips
-frames instead of queueing.
+The checks (token, Host against DNS rebinding, Origin) run on every handler and on the websocket
+before its upgrade; each connection may send :data:`RATE` messages a second (a burst of
+:data:`BURST`), a flooder is cut off (1008) and nothing new accepted for :data:`FLOOD_PAUSE` s
+(doubled up to :data:`FLOOD_PAUSE_MAX`); at most :data:`MAX_CONNECTIONS` open, idle ones closed,
+EMFILE a pause with one warning; camera frames go out the latest only (docs/GUIDE.md, "Security notes").
 """
 
 from __future__ import annotations
