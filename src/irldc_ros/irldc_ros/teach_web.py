@@ -1,57 +1,26 @@
-"""The web teacher: a live teaching page in the browser, a teacher like ``teleop_key``.
+"""The web teacher: a live teaching page in the browser, a teacher like ``teleop_key`` (docs/GUIDE.md,
+"Teaching from the browser").
 
-``teach_web`` serves one page (``irldc_ros/web/``) on ``http://127.0.0.1:8080/``
-(parameters ``host``, ``port``) and publishes what the person does there on
-the teacher's topics — ``irldc/mode``, ``irldc/teacher_action``,
-``irldc/critique`` — exactly as the keyboard teacher does (its key tables and
-:func:`irldc_ros.teleop_key.describe` are shared, not copied). The page shows,
-live over one websocket:
+``teach_web`` serves one page (``irldc_ros/web/``) on ``http://127.0.0.1:8080/`` (``host``, ``port``)
+and publishes what the person does there on the teacher's topics (``irldc/mode``,
+``irldc/teacher_action``, ``irldc/critique``), exactly as the keyboard teacher does: the key tables
+are the domain registry's (:func:`irldc_ros.web_commands.key_map`), every command from the page is
+checked by :func:`irldc_ros.web_commands.parse_command` and a critique credited to the decision the
+person saw (:func:`irldc_core.teaching.meant_step`). The page shows, live over one websocket, the
+world (an arena's camera frames with the tracked pose, or the grid and the highway drawn from
+``irldc/state``), the learned reward and greedy moves, the current decision with its countdown, every
+refusal in words, and the learning curve from ``irldc/estimator_status``.
 
-- the world: on an arena the ``overhead_camera/image_raw`` frame as JPEG (at
-  most ``camera_fps`` a second, the latest frame only, so a slow browser never
-  queues) with the tracked ``epuck/pose`` drawn in it
-  (:func:`epuck_sim.tracking.draw_pose`, calibrated from the frame as the
-  tracker is); on the grid and the highway the world drawn from
-  ``irldc/state`` and ``irldc/decision``;
-- the learned reward per cell (:func:`irldc_ros.reward_map.cell_rewards` of
-  ``irldc/reward``) with the greedy moves of ``irldc/policy`` (its argmax: what
-  the robot does when greedy), redrawn after every MLIRLDC update; on the
-  highway θ per feature and the greedy action where the car is;
-- the current decision in words with Good / Bad (keys ``g`` / ``b``), the
-  domain's actions in demonstrate mode (buttons, arrow keys and the keyboard
-  teacher's keys), the modes, pause and "satisfied";
-- in budget mode (the learner's ``ask_threshold`` > 0) whether the decision
-  asks for a critique, from ``irldc/critique_request`` as ``teleop_key`` reads
-  it (:func:`messages.remember_request`): "asking: Good / Bad", or "not asking —
-  acting on" with Good / Bad disabled; a critique the page sends anyway for a
-  decision that did not ask is refused here (``not_requested``, as the learner
-  would), and so is one for a decision whose request has not arrived yet
-  ("waiting for the learner", ``request_pending``; :func:`messages.decision_asks`).
-  Without budget mode no request arrives and every decision asks;
-- the learning curve from the estimator's ``irldc/estimator_status`` (critiques, records,
-  updates, log-likelihood, θ): the normalised score (ALGORITHM.md §8) where the
-  domain knows its true θ, otherwise the log-likelihood.
-
-Threads: tornado's IOLoop runs in its own thread (:mod:`irldc_ros.web_server`);
-rclpy spins in the main one. ROS callbacks hand JSON (and JPEG bytes) to the loop with
-``IOLoop.add_callback`` (thread-safe); what arrives on the websocket is queued
-and a guard condition wakes the executor, so every publish and every
-diagnostics count happens on the executor's thread.
-
-Safe by default: it binds to 127.0.0.1; the websocket refuses a connection
-whose ``Origin`` is not the page's own (another page open in the same browser
-cannot send critiques), and on a loopback address without a token it also
-refuses a ``Host`` that is not a loopback name (DNS rebinding). Any other
-``host`` requires a token (``token``, or one made at start and printed with
-the URL); the page and the websocket then answer 403 without it. A malformed
-websocket message is rejected with a warning, counted in diagnostics
-(``rejected websocket <reason>``) and answered with an error; the node runs on.
-On exit it publishes mode ``pause`` and a zero ``cmd_vel``, as teleop_key does.
+Threads: tornado's IOLoop runs in its own thread (:mod:`irldc_ros.web_server`); rclpy spins in the
+main one, and every publish and diagnostics count happens on the executor's thread. Safe by default
+(docs/GUIDE.md, "Security notes"): bound to 127.0.0.1, Origin and Host checked, a token required on
+any other host. A malformed websocket message is rejected with a warning, counted (``rejected
+websocket <reason>``) and answered with an error; the node runs on. On exit it publishes mode
+``pause`` and a zero ``cmd_vel``, as teleop_key does.
 """
 
 from __future__ import annotations
 
-import json
 import queue
 import secrets
 import sys
@@ -66,103 +35,36 @@ from rclpy.node import Node
 from irldc_core import Scorer, teaching
 from irldc_core.domains.arena import planning_mdp
 from irldc_core.domains import registry
+from irldc_core.estimator import Parameter
 from irldc_ros_base import topics
 from irldc_ros_base.conversions import quaternion_yaw
 from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
-from irldc_ros_base.params import declare
+from irldc_ros_base.params import declare_table
 
 from . import messages as m
 from .reward_map import cell_rewards
-from .teleop_key import CRITIQUE_KEYS, MODE_KEYS
+from .web_commands import WS_TOPIC, _refusal, key_map, parse_command  # noqa: F401 (the page's commands)
 from .web_server import WebServer, is_loopback
 from .worlds import load_world
 
-WS_TOPIC = "websocket"             # the diagnostics key of what arrives from the page
 IMAGE_TOPIC = topics.IMAGE.name
-CRITIQUE_WORDS = {word: value for value, word in CRITIQUE_KEYS.values()}      # "good" -> +1, "bad" -> -1
 NO_PAGE_PAUSE = 3.0                # s with no page open before the robot pauses (a reload takes less)
-
-
-def key_map(kind):
-    """``{key: {"type", value}}``: what each key does on the page (the kind's letters and arrows of
-    :data:`irldc_core.domains.registry.KINDS`, the keyboard teacher's critique and mode keys)."""
-    row = registry.kind(kind)
-    keys = {k: {"type": "action", "action": a} for k, a in row.keys.items()}
-    keys.update({k: {"type": "action", "action": a} for k, a in row.arrows.items()})
-    keys.update({k: {"type": "critique", "value": word} for k, (_, word) in CRITIQUE_KEYS.items()})
-    keys.update({k: {"type": "mode", "mode": mode} for k, mode in MODE_KEYS.items()})
-    return keys
-
-
-# ---------------------------------------------------------------- what the page may send
-class Command(dict):
-    """One validated command from the page: ``{"type": "critique"|"action"|"mode", ...}``."""
-
-
-def parse_command(raw, n_actions, *, max_bytes, known_steps, requests=None):
-    """A :class:`Command` from one websocket message, or :class:`messages.MessageError`.
-
-    ``known_steps``: the decision steps the page may critique, oldest first (a
-    critique without ``step`` means the latest decision, as ``teleop_key`` sends
-    it). ``requests``: step → asks, filled by :func:`messages.remember_request`
-    (budget mode); a critique of a decision that did not ask is refused, and so is one of a
-    decision whose request has not arrived yet while requests are coming (request and decision
-    travel on two topics, so the decision may come first).
-    """
-    if isinstance(raw, bytes):
-        raise m.MessageError("binary", f"{WS_TOPIC}: a binary message ({len(raw)} bytes); the page sends JSON text")
-    if len(raw) > max_bytes:
-        raise m.MessageError("oversized", f"{WS_TOPIC}: {len(raw)} characters, more than {max_bytes}")
-    try:
-        obj = json.loads(raw)
-    except (ValueError, RecursionError):       # RecursionError: "[[[[…" nested past the parser's depth
-        shown = raw if len(raw) <= 40 else raw[:40] + "…"
-        raise m.MessageError("not_json", f"{WS_TOPIC}: not JSON: {shown!r}") from None
-    if not isinstance(obj, dict) or not isinstance(obj.get("type"), str):
-        raise m.MessageError("bad_layout", f"{WS_TOPIC}: expected an object with a 'type'")
-    kind = obj["type"]
-    if kind == "critique":
-        word = obj.get("value")
-        if not isinstance(word, str) or word not in CRITIQUE_WORDS:
-            raise m.MessageError("bad_value", f"{WS_TOPIC}: critique value {word!r}, expected 'good' or 'bad'")
-        step = obj.get("step", m.LATEST)
-        if isinstance(step, bool) or not isinstance(step, int):
-            raise m.MessageError("bad_step", f"{WS_TOPIC}: critique step {step!r} is not an integer")
-        if step != m.LATEST and step not in known_steps:
-            raise _refusal("unknown_step", "critique", f"{WS_TOPIC}: critique of step {step}, which is not a recent "
-                                                       f"decision", step)
-        shown_ms = obj.get("shown_ms")
-        if shown_ms is not None and (isinstance(shown_ms, bool) or not isinstance(shown_ms, (int, float))
-                                     or not 0 <= shown_ms < 1e9):
-            raise m.MessageError("bad_value", f"{WS_TOPIC}: shown_ms {shown_ms!r} is not a duration in ms")
-        if step != m.LATEST and shown_ms is not None:
-            # the person answers what they had read: the decision before, if this one had just appeared
-            at = list(known_steps).index(step)
-            step = teaching.meant_step(step, shown_ms / 1000.0, known_steps[at - 1] if at > 0 else None)
-        target = known_steps[-1] if step == m.LATEST and known_steps else step
-        asks = m.decision_asks(requests or {}, target)
-        if asks is False:
-            raise _refusal("not_requested", "critique", f"{WS_TOPIC}: critique of step {target}, which did not ask "
-                                                        f"for one (budget mode: the learner acts on)", target)
-        if asks is None:
-            raise m.MessageError("request_pending", f"{WS_TOPIC}: critique of step {target}, whose critique "
-                                                    f"request has not arrived yet (budget mode)")
-        return Command(type="critique", step=step, value=CRITIQUE_WORDS[word])
-    if kind == "action":
-        a = obj.get("action")
-        if isinstance(a, bool) or not isinstance(a, int):
-            raise m.MessageError("bad_value", f"{WS_TOPIC}: action {a!r} is not an integer")
-        if not 0 <= a < n_actions:
-            raise m.MessageError("out_of_range", f"{WS_TOPIC}: action {a} outside 0..{n_actions - 1}")
-        return Command(type="action", action=a)
-    if kind == "mode":
-        mode = obj.get("mode")
-        if not isinstance(mode, str) or mode not in m.MODES:
-            raise m.MessageError("bad_value", f"{WS_TOPIC}: mode {mode!r} is not one of {', '.join(m.MODES)}")
-        return Command(type="mode", mode=mode)
-    shown = kind if len(kind) <= 40 else kind[:40] + "…"
-    raise m.MessageError("unknown_type", f"{WS_TOPIC}: unknown message type {shown!r}")
+PARAMETERS = (                     # all read-only
+    Parameter("domain_file", "grid_10x10", "domain YAML file, or a shipped domain's name"),
+    Parameter("host", "127.0.0.1", "address to serve the page on; any address but a loopback one requires the token"),
+    Parameter("port", 8080, "TCP port of the page (0: any free port)", 0, 65535),
+    Parameter("token", "", "secret the page's URL must carry (?token=...); empty: none on a loopback host, a fresh "
+                           "one printed at start otherwise"),
+    Parameter("camera_fps", 20.0, "most camera frames a second sent to the page", 0.5, 60.0),
+    Parameter("jpeg_quality", 80, "JPEG quality of the camera frames", 10, 100),
+    Parameter("transition_model", "", "§7 transition model to score θ on (as the estimator plans); empty: nominal"),
+    Parameter("max_message_bytes", 4096, "longest websocket message accepted from the page", 64, 1 << 20),
+    Parameter("idle_timeout", 10.0, "seconds a connection may stay idle (headers, body, an unanswered websocket "
+                                    "ping) before it is closed", 1.0, 3600.0),
+    Parameter("results_dir", "", "where the session writes its results (irldc-session sets it): the page says so "
+                                 "when the session ends"),
+)
 
 
 # ---------------------------------------------------------------- the node
@@ -171,28 +73,11 @@ class TeachWeb(Node):
 
     def __init__(self, **kwargs):
         super().__init__("teach_web", **kwargs)
-        domain_file = declare(self, "domain_file", "grid_10x10", "domain YAML file, or a shipped domain's name",
-                              read_only=True)
-        host = declare(self, "host", "127.0.0.1", "address to serve the page on; any address but a loopback one "
-                                                  "requires the token", read_only=True)
-        port = declare(self, "port", 8080, "TCP port of the page (0: any free port)", lo=0, hi=65535,
-                       read_only=True)
-        token = declare(self, "token", "", "secret the page's URL must carry (?token=...); empty: none on a "
-                                           "loopback host, a fresh one printed at start otherwise", read_only=True)
-        self.camera_fps = declare(self, "camera_fps", 20.0, "most camera frames a second sent to the page",
-                                  lo=0.5, hi=60.0, read_only=True)
-        self.jpeg_quality = declare(self, "jpeg_quality", 80, "JPEG quality of the camera frames", lo=10, hi=100,
-                                    read_only=True)
-        transition_model = declare(self, "transition_model", "",
-                                   "§7 transition model to score θ on (as the estimator plans); empty: nominal",
-                                   read_only=True)
-        self.max_message_bytes = declare(self, "max_message_bytes", 4096,
-                                         "longest websocket message accepted from the page", lo=64, hi=1 << 20,
-                                         read_only=True)
-        idle_timeout = declare(self, "idle_timeout", 10.0, "seconds a connection may stay idle (headers, body, an "
-                               "unanswered websocket ping) before it is closed", lo=1.0, hi=3600.0, read_only=True)
-        self.results_dir = declare(self, "results_dir", "", "where the session writes its results (irldc-session "
-                                   "sets it): the page says so when the session ends", read_only=True)
+        p = declare_table(self, PARAMETERS, read_only=True)
+        host, port, token, idle_timeout = p["host"], p["port"], p["token"], p["idle_timeout"]
+        self.camera_fps, self.jpeg_quality = p["camera_fps"], p["jpeg_quality"]
+        self.max_message_bytes, self.results_dir = p["max_message_bytes"], p["results_dir"]
+        domain_file, transition_model = p["domain_file"], p["transition_model"]
         self.world = load_world(domain_file)
         self.spec = self.world.spec
         self.kind = registry.kind(self.spec)
@@ -580,13 +465,6 @@ class CameraFeed:
         if ok:
             self.node.web.send_frame(jpeg.tobytes())
             self.node.diag.count("camera frames sent")
-
-
-def _refusal(reason, what, text, step=None):
-    """A :class:`messages.MessageError` the page shows in words (:func:`irldc_core.teaching.refusal_words`)."""
-    exc = m.MessageError(reason, text)
-    exc.what, exc.step = what, step
-    return exc
 
 
 def main(args=None):
