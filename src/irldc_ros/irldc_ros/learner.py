@@ -164,25 +164,25 @@ class Learner(Node):
     def carry(self):
         out, counts = self.loop.out, self.loop.counts
         while out:
-            kind, payload = out.popleft()
-            if kind == "record":
+            what, payload = out.popleft()
+            if what == "record":
                 fields = (tuple(m.pack_mode_change(payload).data) if isinstance(payload, m.ModeChange)
                           else tuple(payload))
                 self.link.send(fields)
-            elif kind == "decision":
+            elif what == "decision":
                 self.try_publish(self.pub_decision, m.pack_decision(m.Decision(*payload)))
-            elif kind == "request":
+            elif what == "request":
                 self.try_publish(self.pub_request, m.pack_critique_request(m.CritiqueRequest(*payload)))
-            elif kind == "state":
+            elif what == "state":
                 for key, value in getattr(self.body, "counters", {}).items():
                     self.diag.set(key, value)
                 self.try_publish(self.pub_state, m.pack_state(payload))
                 self.diag.set("state", payload)
-            elif kind == "event":
+            elif what == "event":
                 self.try_publish(self.pub_events, m.pack_learner_event(payload[0], **payload[1]))
-            elif kind == "stop":
+            elif what == "stop":
                 self.try_publish(self.pub_cmd_vel, Twist())
-            elif kind == "log":
+            elif what == "log":
                 log_at(self.get_logger(), *payload)
         for key, value in counts.items():
             self.diag.set(key, value)

@@ -1,20 +1,13 @@
 """The reward estimator node: MLIRLDC on the buffered experience (ALGORITHM.md §5, §6).
 
-A thin adapter: :class:`irldc_core.estimator.Estimator` holds the buffer, the update schedule and
-the fit (the same object ``irldc-replay`` drives); :func:`irldc_core.teaching.sessions.open_session`
-resumes this node's latest log or starts a new one; :class:`irldc_core.teaching.intake.Intake`
-takes the ordered experience stream (a gap held and asked for again). This node validates each
-``irldc/experience`` record (:mod:`irldc_ros.messages`), appends it to the session log (fsync-ed)
-before it is counted, and publishes what an update gives: ``irldc/reward`` (θ), ``irldc/policy``
-(π_θ, §2), ``irldc/reward_map``, ``irldc/estimator_status``, diagnostics and, while a learner
-explores actively, ``irldc/query`` (:mod:`irldc_core.active`). MLIRLDC runs after every ``batch``
-steps or critiques, when the learner's mode in the stream becomes ``learn`` or ``satisfied``, and on
-the ``irldc/update_reward`` service (the reply is JSON: records, critiques, θ, log-likelihood).
-
-The warm start's optimum is published as soon as it is found, before the restarts run, and again
-only if a restart wins (``publish_warm``). It plans on the domain's nominal model or on the §7 model
-of ``transition_model`` (:func:`irldc_core.domains.arena.load_transition_model`). Sessions, resume,
-gaps and reset: docs/GUIDE.md, "The estimator restarted mid-session" and "Each estimator its own log".
+A thin adapter over the core: :class:`irldc_core.estimator.Estimator` (the buffer, the update schedule
+and the fit, as ``irldc-replay`` drives it), :func:`irldc_core.teaching.sessions.open_session` (this
+node's log resumed, or a new session) and :class:`irldc_core.teaching.intake.Intake` (the ordered
+stream, a gap held and asked for again). It validates each ``irldc/experience`` record, logs it
+(fsync-ed) before it is counted, and publishes what an update gives: ``irldc/reward``,
+``irldc/policy``, ``irldc/reward_map``, ``irldc/estimator_status``, diagnostics and, for an active
+learner, ``irldc/query``. Updates: every ``batch`` steps or critiques, on the learner's ``learn`` or
+``satisfied`` in the stream, and on ``irldc/update_reward`` (docs/GUIDE.md, "The ROS 2 node graph").
 """
 
 from __future__ import annotations
@@ -89,8 +82,7 @@ class RewardEstimator(Node):
 
     # ------------------------------------------------------------ session and log
     def open_session(self, resume, first_step=0):
-        """Resume the latest log (``resume``) or start a new session whose steps begin at ``first_step``
-        (after a reset: where the old one ended, so a learner's numbering goes on without a gap)."""
+        """Resume the latest log (``resume``) or start a new session at ``first_step`` (after a reset)."""
         new = {"domain": self.world.name, "domain_file": self.spec.source, "domain_sha256": self.spec.sha256,
                "parameters": dict(self.p)}
         if self.p["transition_model"]:      # irldc-replay plans on the same §7 model: it checks the file by this hash
@@ -108,13 +100,10 @@ class RewardEstimator(Node):
             self.publish_estimate(soft_solve(self.mdp, self.est.theta, self.p["beta"], jacobian=False).pi)
 
     def publish_session(self, refresh=False):
-        """``irldc/session`` with the first step this session still lacks: on start, and again to ask a
-        learner for records after a gap (docs/GUIDE.md, "The estimator restarted mid-session"); ``refresh``: only
-        to keep the latched value current, so a learner started later continues after the last record
-        (docs/GUIDE.md, "A learner started again mid-session"): it asks for nothing."""
-        record = dict(self.header, next_step=self.est.next_step)
-        if refresh:
-            record["refresh"] = True
+        """``irldc/session`` with the first step this session still lacks: on start, and to ask for records after a
+        gap; ``refresh``: only the latched value kept current, asking for nothing (docs/GUIDE.md, "A learner
+        started again mid-session")."""
+        record = dict(self.header, next_step=self.est.next_step, **({"refresh": True} if refresh else {}))
         self.pub_session.publish(String(data=json.dumps(record)))
         self.session_said = self.est.next_step
 
@@ -210,17 +199,14 @@ class RewardEstimator(Node):
         return True
 
     def publish_warm(self, update):
-        """The warm start's optimum, published before the restarts run (the robot reacts to a
-        critique at the cost of the plain fit); :meth:`publish_update` publishes again only if a
-        restart finds a better optimum. Not logged: the log holds each update's final θ. An active
-        learner waits for the query table that follows the update (at most its ``policy_timeout``)."""
+        """The warm start's optimum, before the restarts run (not logged: the log holds each update's final θ);
+        :meth:`publish_update` publishes again only if a restart finds a better optimum."""
         self.publish_estimate(update.fit.solution.pi, update.fit.theta)
         self._warm_published = np.array(update.fit.theta, dtype=float)
         self.diag.count("warm estimates published")
 
     def publish_query(self, rebuild):
-        """``irldc/query``: the active-critique table of the last fit (rebuilt at each update), its
-        draws reweighted by the critiques since; only while someone subscribes to it."""
+        """``irldc/query``: the last fit's active-critique table, its draws reweighted by the critiques since."""
         if self.pub_query.get_subscription_count() == 0 or self.est.last_fit is None:
             self.queries = None
             return

@@ -247,18 +247,18 @@ class TeleopKey(Node):
         e = m.take_learner_event(msg, self.diag, topics.LEARNER_EVENTS.name)
         if e is None:
             return
-        kind = e["event"]
-        if kind == "window":
+        event = e["event"]
+        if event == "window":
             with self.lock:
                 self.window = (e["step"], time.monotonic() + e["window"])
             self.count_down()
-        elif kind == "verdict":
+        elif event == "verdict":
             if e["reason"] != "accepted" or e["input"] == "critique":
                 self.say(("  " if e["reason"] == "accepted" else "  refused: ") + e["words"])
-        elif kind == "episode":
+        elif event == "episode":
             why = "reached the goal" if e["why"] == "goal" else f"{e['steps']} steps"
             self.say(f"episode over ({why}): the robot starts again")
-        elif kind in ("slip", "waiting"):
+        elif event in ("slip", "waiting"):
             self.say("  " + e["words"])
 
     # ------------------------------------------------------------ keys
