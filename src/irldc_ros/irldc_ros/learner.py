@@ -53,6 +53,8 @@ class Learner(Node):
         self.wait_for_estimator, self.episode_length = fixed["wait_for_estimator"], fixed["episode_length"]
         seed = fixed["seed"]
         guard_choices(self, {"exploration": EXPLORATION})
+        # the loop's settings follow `ros2 param set` (read once per change, not on every 10 ms tick)
+        self.add_post_set_parameters_callback(lambda params: self.refresh_settings())
 
         self.steady = SteadyTime(self.get_logger().warning)
         self.world = load_world(self.domain_file)
@@ -88,6 +90,11 @@ class Learner(Node):
     def settings(self) -> Settings:
         return Settings(**{f: self.get_parameter(f).value for f in Settings.__dataclass_fields__
                            if f != "episode_length"}, episode_length=self.episode_length)
+
+    def refresh_settings(self):
+        if hasattr(self, "loop"):          # (a set during __init__ comes before the loop: it reads them itself)
+            self.loop.settings = self.settings()
+            self.subscribe_query()
 
     def subscribe_query(self):
         if self.query_sub is None and self.get_parameter("exploration").value == "active":
@@ -126,7 +133,6 @@ class Learner(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.CRITIQUE.name, exc)
             return
-        self.loop.settings = self.settings()
         verdict = self.loop.on_critique(c.step, c.value, self.now())
         self.refused(topics.CRITIQUE, None if verdict.accepted else verdict.reason, f"step {c.step}")
 
@@ -153,8 +159,6 @@ class Learner(Node):
         self.loop.next_step = self.link.on_session(msg, self.loop.next_step)
 
     def on_tick(self):
-        self.loop.settings = self.settings()
-        self.subscribe_query()
         self.link.flush()
         self.link.send_again()
         self.loop.tick(self.now())
