@@ -64,7 +64,9 @@ def _topic0(key, value):
     (lambda m: m.update(version=10), "newer than this reader knows"),
     (lambda m: m.update(storage_identifier=["mcap"]), "is not supported"),
     (lambda m: m.update(relative_file_paths="x.mcap"), "relative_file_paths: expected a list"),
-    (lambda m: m.update(relative_file_paths=["a.mcap", "b.mcap"]), "expected one storage file"),
+    (lambda m: m.update(relative_file_paths=["a.mcap", "a.mcap"]), "a file is listed twice"),
+    (lambda m: m.update(relative_file_paths=[]), "lists no storage file"),
+    (lambda m: m.update(relative_file_paths=["grid_short.mcap", "b.mcap"]), "storage file b.mcap is missing"),
     (lambda m: m.update(duration=None), "duration: expected"),
     (lambda m: m.update(topics_with_message_count={"a": 1}), "topics_with_message_count: expected a list"),
     (_topic0("name", ["/irldc/mode"]), r"\.name: expected a topic name"),
@@ -226,7 +228,6 @@ def test_a_chunk_inflating_past_what_it_announces_is_refused_not_inflated(tmp_pa
 
 def test_the_bounded_decompressor_stops_a_1_gib_bomb_at_the_announced_size():
     import resource
-    from rosbags.rosbag2 import storage_mcap
     try:
         from compression import zstd
     except ImportError:
@@ -237,9 +238,9 @@ def test_the_bounded_decompressor_stops_a_1_gib_bomb_at_the_announced_size():
     assert len(bomb) < 100_000                  # 1 GiB of zeros in tens of kB
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     with pytest.raises(ValueError, match="inflates beyond the 39000 bytes"):
-        storage_mcap.DECOMPRESSORS["zstd"](bomb, 39_000)
+        bagcheck.DECOMPRESSORS["zstd"](bomb, 39_000)
     with pytest.raises(ValueError, match="more than the"):
-        storage_mcap.DECOMPRESSORS["zstd"](bomb, 1 << 30)
+        bagcheck.DECOMPRESSORS["zstd"](bomb, 1 << 30)
     grown_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
     assert grown_kib < 64 * 1024                # nowhere near the 1 GiB it would inflate to
 
@@ -253,7 +254,7 @@ def test_a_type_outside_the_installed_interfaces_is_never_imported(tmp_path):
     assert message_class("std_msgs/msg/Int32MultiArray").__name__ == "Int32MultiArray"
 
 
-def test_the_player_refuses_a_bag_naming_this_msg_zen_in_one_line(tmp_path, ros_domain):
+def test_the_player_skips_a_topic_naming_this_msg_zen_in_one_line_and_plays_the_rest(tmp_path, ros_domain):
     import subprocess
     bag = sqlite_bag(tmp_path, "UPDATE topics SET type = 'this/msg/Zen' WHERE name = '/irldc/mode'")
     edit_metadata(bag, lambda m: [t["topic_metadata"].update(type="this/msg/Zen")
@@ -262,10 +263,11 @@ def test_the_player_refuses_a_bag_naming_this_msg_zen_in_one_line(tmp_path, ros_
     proc = subprocess.run([executable("player"), str(bag), "--as-fast-as-possible", "--no-progress"],
                           capture_output=True, text=True, timeout=60)
     assert "Beautiful is better than ugly" not in proc.stdout + proc.stderr
-    assert proc.returncode == 1 and "Traceback" not in proc.stderr
-    assert proc.stderr.strip().splitlines() == [
-        f"player: {bag}: /irldc/mode: message type 'this/msg/Zen' is not a type of the installed ROS interface "
-        "packages"]
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
+    lines = [line for line in proc.stderr.strip().splitlines() if "[INFO]" not in line]
+    assert lines == ["player: skipping /irldc/mode: its type this/msg/Zen is not installed here"]
+    modes = sum(m.topic == "/irldc/mode" for m in open_bag(bag).messages)
+    assert f"played {len(open_bag(bag).messages) - modes} messages on 5 topics, 1 skipped" in proc.stderr
 
 
 def first_chunk(data):
@@ -282,9 +284,8 @@ def first_chunk(data):
 
 @pytest.mark.parametrize("finished", [True, False])
 def test_a_byte_flipped_in_a_recorded_chunk_is_refused_by_its_crc(tmp_path, finished):
-    """The writer computes every chunk's CRC-32 (as Jazzy's does; rosbags' own writes 0, "not computed"), so a
-    record damaged on disk is refused, not replayed as other experience: by rosbags' reader for a closed bag and
-    by the scan of an unfinished one."""
+    """The writer computes every chunk's CRC-32 (as Jazzy's does), so a record damaged on disk is refused, not
+    replayed as other experience: in a closed bag and in an unfinished one."""
     bag = copy(tmp_path)
     path = storage_file(bag)
     data = bytearray(path.read_bytes())
@@ -295,13 +296,18 @@ def test_a_byte_flipped_in_a_recorded_chunk_is_refused_by_its_crc(tmp_path, fini
         edit_metadata(bag, lambda info: info.update(message_count=0))
     data[end - 3] ^= 0x01                               # inside the chunk's last message
     path.write_bytes(bytes(data))
-    refused(bag, "checksum mismatch" if finished else "fails its CRC-32")
+    refused(bag, "grid_short.mcap is corrupt: the chunk of messages from t=\\d+ ns fails its CRC-32")
 
 
-def test_a_reader_error_without_words_says_the_file_looks_corrupt(tmp_path):
-    """A channel's QoS metadata with a key renamed (the record lengths intact): rosbags fails with a bare
-    KeyError, said as a likely corrupt file, not as a lone ``'deadline'``."""
+def test_a_chunk_whose_record_lies_about_its_length_is_refused_not_half_read(tmp_path):
+    """A chunk without CRC (0: not computed, as rosbags' writer leaves it) whose first record (made one of an
+    opcode readers skip) has a length that runs past the chunk: its messages are lost, so the bag is refused."""
     bag = copy(tmp_path)
     path = storage_file(bag)
-    path.write_bytes(path.read_bytes().replace(b"deadline", b"deadlinX"))
-    refused(bag, r"unreadable mcap storage: corrupt file\? \(KeyError: 'deadline'\)")
+    data = bytearray(path.read_bytes())
+    chunk, begin, end = first_chunk(data)
+    struct.pack_into("<I", data, chunk + 9 + 24, 0)
+    data[begin] = 0x7F
+    struct.pack_into("<Q", data, begin + 1, end - begin)
+    path.write_bytes(bytes(data))
+    refused(bag, r"truncated: metadata.yaml lists 122 messages, the mcap file holds \d+ readable ones")

@@ -33,8 +33,10 @@ ROSDEP_KEYS = {
     "lz4": "python3-rosbags-pip",
     "backports": "python3-rosbags-pip",          # backports.zstd, before Python 3.14
     "compression": "python3-rosbags-pip",        # compression.zstd: the standard library from Python 3.14
+    # Foxglove's MCAP reader and writer: no key in the rosdistro database (projects register this one themselves)
+    "mcap": "python3-mcap-pip",
 }
-PIP_NAMES = {"python3-pybullet-pip": "pybullet", "python3-rosbags-pip": "rosbags"}
+PIP_NAMES = {"python3-pybullet-pip": "pybullet", "python3-rosbags-pip": "rosbags", "python3-mcap-pip": "mcap"}
 
 # Imported, deliberately not declared: (package, module) → why.
 UNDECLARED = {

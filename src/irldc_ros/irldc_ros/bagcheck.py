@@ -12,8 +12,7 @@ A bag may come from anywhere; reading one is bounded in every way:
 - **MCAP chunks**: a chunk whose header announces more than :data:`MAX_CHUNK_BYTES`
   uncompressed is refused unread, and decompression stops one byte past the announced
   size (a chunk that lies about it is refused, not inflated); one bag inflates at most
-  :data:`MAX_DECOMPRESSED_BYTES` in all (:func:`install_decompression_limits`, applied to
-  the rosbags MCAP reader on import);
+  :data:`MAX_DECOMPRESSED_BYTES` in all (:data:`DECOMPRESSORS`, the MCAP reader's);
 - **sqlite3**: :func:`read_sqlite` reads the ``topics`` and ``messages`` tables itself,
   only if they (and ``schema``, ``metadata``, ``message_definitions``) are plain tables —
   no view (a recursive CTE never ends), virtual table or generated column — and gives up
@@ -44,6 +43,8 @@ from urllib.parse import quote
 
 from irldc_core.limits import shown as _shown
 
+shown = _shown
+
 MAX_METADATA_BYTES = 16 << 20
 MAX_STORAGE_BYTES = 4 << 30
 MAX_CHUNK_BYTES = 256 << 20
@@ -53,7 +54,9 @@ MAX_TOPICS = 10_000
 MAX_TEXT = 4096
 METADATA_VERSION = 9
 STORAGES = ("mcap", "sqlite3")
-MSGTYPE = re.compile(r"[A-Za-z][A-Za-z0-9_]*/msg/[A-Za-z][A-Za-z0-9_]*\Z")
+# pkg/msg/Type; pkg/Type (bags before Foxy); srv and action types (service events, action topics)
+MSGTYPE = re.compile(r"[A-Za-z][A-Za-z0-9_]*/((msg|srv|action)/)?[A-Za-z][A-Za-z0-9_]*\Z")
+MAX_FILES = 10_000
 INT64_MAX = 2 ** 63 - 1
 ROSBAG2_TABLES = ("topics", "messages", "schema", "metadata", "message_definitions")
 
@@ -118,15 +121,15 @@ def _text(value, allow_empty=False):
     return isinstance(value, str) and (allow_empty or value) and len(value) <= MAX_TEXT
 
 
-def validate_metadata(doc) -> dict:
+def validate_metadata(doc, what="metadata.yaml") -> dict:
     """The ``rosbag2_bagfile_information`` mapping of a parsed ``metadata.yaml``, every field the reader uses
     checked for type and range; :class:`Refused` naming the field otherwise."""
     if not isinstance(doc, dict) or not isinstance(doc.get("rosbag2_bagfile_information"), dict):
-        raise Refused("metadata.yaml is not rosbag2 metadata (no rosbag2_bagfile_information mapping)")
+        raise Refused(f"{what} is not rosbag2 metadata (no rosbag2_bagfile_information mapping)")
     meta = doc["rosbag2_bagfile_information"]
 
     def bad(field, problem):
-        return Refused(f"metadata.yaml: {field}: {problem}")
+        return Refused(f"{what}: {field}: {problem}")
 
     version = meta.get("version")
     if not _int(version, 1, INT64_MAX):
@@ -137,10 +140,12 @@ def validate_metadata(doc) -> dict:
     if not isinstance(storage, str) or storage not in STORAGES:
         raise Refused(f"storage {_shown(storage)} is not supported ({', '.join(STORAGES)})")
     files = meta.get("relative_file_paths")
-    if not isinstance(files, list) or not all(_text(f) for f in files):
-        raise bad("relative_file_paths", "expected a list of file names")
-    if len(files) != 1:
-        raise Refused(f"expected one storage file, metadata.yaml lists {len(files)}")
+    if not isinstance(files, list) or not all(_text(f) for f in files) or len(files) > MAX_FILES:
+        raise bad("relative_file_paths", f"expected a list of at most {MAX_FILES} file names")
+    if not files:
+        raise Refused("metadata.yaml lists no storage file")
+    if len(set(files)) != len(files):
+        raise bad("relative_file_paths", "a file is listed twice")
     if not _int(meta.get("message_count")):
         raise bad("message_count", f"expected an integer ≥ 0, got {_shown(meta.get('message_count'))}")
     for key, inner in (("duration", "nanoseconds"), ("starting_time", "nanoseconds_since_epoch")):
@@ -191,19 +196,20 @@ def validate_metadata(doc) -> dict:
     return meta
 
 
-def parse_metadata(raw: bytes) -> dict:
-    """``metadata.yaml``'s bytes parsed (safe YAML) and validated."""
+def parse_metadata(raw: bytes, what="metadata.yaml", embedded=False) -> dict:
+    """``metadata.yaml``'s bytes parsed (safe YAML) and validated; ``embedded``: the copy rosbag2 keeps in an
+    MCAP's ``rosbag2`` metadata record (the inner mapping, without ``rosbag2_bagfile_information``)."""
     import yaml
     loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
     try:
         doc = yaml.load(raw, Loader=loader)
     except RecursionError:
-        raise Refused("metadata.yaml is not valid YAML (nested too deeply)") from None
+        raise Refused(f"{what} is not valid YAML (nested too deeply)") from None
     except yaml.YAMLError:
-        raise Refused("metadata.yaml is not valid YAML") from None
+        raise Refused(f"{what} is not valid YAML") from None
     except (ValueError, TypeError, OverflowError) as exc:
-        raise Refused(f"metadata.yaml is not valid YAML ({exc})") from None
-    return validate_metadata(doc)
+        raise Refused(f"{what} is not valid YAML ({exc})") from None
+    return validate_metadata({"rosbag2_bagfile_information": doc} if embedded else doc, what)
 
 
 # ------------------------------------------------------------------ MCAP chunk decompression
@@ -230,7 +236,6 @@ def _spend(n):
 
 def _bounded(new_decompressor, name):
     def decompress(data, size):
-        from rosbags.rosbag2 import ReaderError
         if not 0 <= size <= MAX_CHUNK_BYTES:
             raise Refused(f"an MCAP chunk announces {size} bytes uncompressed, more than the {MAX_CHUNK_BYTES} "
                           "this reader inflates")
@@ -238,23 +243,24 @@ def _bounded(new_decompressor, name):
         try:
             raw = new_decompressor().decompress(data, max_length=size + 1)
         except Exception as exc:           # the codecs' own error types for a corrupt stream
-            raise ReaderError(f"corrupt {name} chunk: {exc}") from None
+            raise Refused(f"corrupt {name} chunk: {exc}") from None
         if len(raw) > size:
             raise Refused(f"an MCAP {name} chunk inflates beyond the {size} bytes its header announces")
         return raw
     return decompress
 
 
-def install_decompression_limits():
-    """Replace the rosbags MCAP reader's chunk decompressors by bounded, streaming ones (idempotent)."""
-    from rosbags.rosbag2 import storage_mcap
+def _decompressors():
     try:
         from compression import zstd
     except ImportError:
         from backports import zstd
     import lz4.frame
-    storage_mcap.DECOMPRESSORS["zstd"] = _bounded(zstd.ZstdDecompressor, "zstd")
-    storage_mcap.DECOMPRESSORS["lz4"] = _bounded(lz4.frame.LZ4FrameDecompressor, "lz4")
+    return {"zstd": _bounded(zstd.ZstdDecompressor, "zstd"), "lz4": _bounded(lz4.frame.LZ4FrameDecompressor, "lz4")}
+
+
+# The MCAP reader's chunk decompressors: bounded and streaming (irldc_ros.bag_read).
+DECOMPRESSORS = _decompressors()
 
 
 # ------------------------------------------------------------------ sqlite3

@@ -1,17 +1,20 @@
-"""The player: a recorded session back onto the graph.
+"""The player: a recorded session (or any rosbag2 bag) back onto the graph, as ``ros2 bag play`` does.
 
     ros2 run irldc_ros player BAG [--rate R | --as-fast-as-possible] [--start-offset SECONDS]
-                                  [--remap FROM:=TO ...] [--topics T ...] [--exclude T ...]
-                                  [--wait-for TOPIC ...] [--delay SECONDS]
+                                  [--playback-duration SECONDS] [--remap FROM:=TO ...]
+                                  [--topics T ...] [--exclude T ...] [--wait-for TOPIC ...] [--delay SECONDS]
 
-Publishes every message of the bag (MCAP or sqlite3, also one a killed
-recorder left) as the serialised CDR it was recorded as, with the contract's
-QoS for the contract's topics (``irldc_ros_base.topics``) and the recorded offered
-QoS otherwise. Timing follows the node clock: the original gaps divided by
-``--rate``, or none with ``--as-fast-as-possible`` (keep-all topics —
-``irldc/experience``, ``irldc/critique`` — lose nothing; a subscriber with a
-short keep-last history may miss some of a burst). ``--start-offset`` skips the
-bag's first seconds.
+BAG is a rosbag2 directory (MCAP or sqlite3, one storage file or several: a split bag; also one a
+killed recorder left) or a bare ``.mcap`` file. Every topic whose type is installed is published as
+the serialised CDR it was recorded as; a topic whose type is not installed, a service-event or action
+topic, is skipped with one line naming it (Jazzy's player ignores them too). The QoS is Jazzy's
+choice from the recorded offers (:func:`irldc_ros.bag_qos.adapt_offer_to_recorded_offers`), with the
+contract's history for the contract's topics (``irldc_ros_base.topics``) where the offers do not say
+it. Timing follows the node clock: the original gaps divided by ``--rate``, or none with
+``--as-fast-as-possible`` (keep-all topics — ``irldc/experience``, ``irldc/critique`` — lose nothing;
+a subscriber with a short keep-last history may miss some of a burst). ``--start-offset`` skips the
+bag's first seconds, ``--playback-duration`` stops after so many; a choice that leaves no message is
+an error saying so.
 
 Topics go out under their recorded names made relative (``/irldc/mode`` →
 ``irldc/mode``), so ``--ros-args -r __ns:=/robot2`` replays robot 1's session
@@ -36,7 +39,7 @@ from rclpy.signals import SignalHandlerOptions
 from irldc_core.failures import command
 from irldc_ros_base.node_main import Stop, raise_stop
 
-from . import bagio
+from . import bag_qos, bagio
 
 ACK_TIMEOUT = 2.0          # seconds
 # A match is seen first by the publisher; a volatile sample sent before the subscriber's side has
@@ -46,14 +49,6 @@ MATCH_SETTLE = 0.5
 
 class PlayError(Exception):
     pass
-
-
-def contract_spec(topic):
-    """The contract's spec of a recorded topic, whatever namespace it was recorded in (or None)."""
-    for name, spec in bagio.CONTRACT.items():
-        if topic == "/" + name or topic.endswith("/" + name):
-            return spec
-    return None
 
 
 def parse_remaps(items):
@@ -66,6 +61,35 @@ def parse_remaps(items):
     return remaps
 
 
+def normal_type(msgtype):
+    """``pkg/Type`` (the spelling of rosbag2 bags before Foxy) as ``pkg/msg/Type``."""
+    parts = msgtype.split("/")
+    return f"{parts[0]}/msg/{parts[1]}" if len(parts) == 2 else msgtype
+
+
+def skip_reason(topic, msgtype):
+    """Why a recorded topic is not played (None: it is), as Jazzy's player ignores it."""
+    if "/srv/" in msgtype or topic.endswith("/_service_event"):
+        return f"a service event topic ({msgtype}); services are not played"
+    if "/action/" in msgtype or "/_action/" in topic:
+        return f"an action topic ({msgtype}); actions are not played"
+    try:
+        bagio.message_class(normal_type(msgtype))
+    except (ImportError, AttributeError, ValueError):
+        return f"its type {msgtype} is not installed here"
+    return None
+
+
+def publisher_qos(bag, topic, msgtype):
+    """``(QoS to republish with, warning or None)``: Jazzy's rule on the recorded offers
+    (:func:`irldc_ros.bag_qos.adapt_offer_to_recorded_offers`), the contract's history where they do not say it."""
+    spec = bagio.contract_spec(topic)
+    history = spec.qos if spec is not None and spec.msgtype == msgtype and not isinstance(spec.qos, int) else None
+    if spec is not None and spec.msgtype == msgtype and not bag.qos.get(topic):
+        return spec.qos, None                   # a bag without offers: the contract's QoS
+    return bag_qos.adapt_offer_to_recorded_offers(bag.qos.get(topic) or [], history)
+
+
 class Player(Node):
     """Publishers for the bag's topics; :meth:`play` sends the messages."""
 
@@ -73,27 +97,33 @@ class Player(Node):
         super().__init__("player")
         self.bag = bag
         remaps = dict(remaps or {})
-        self.pubs, self.reliable = {}, {}
+        self.pubs, self.reliable, self.skipped = {}, {}, {}
         chosen = [t for t in bag.topics if (not only or t.lstrip("/") in only) and t.lstrip("/") not in (exclude or ())]
         unknown = set(remaps) - {t.lstrip("/") for t in bag.topics}
         if unknown:
             raise PlayError(f"--remap: the bag has no topic {', '.join(sorted(unknown))}")
         for topic in chosen:
             msgtype = bag.topics[topic]
-            spec = contract_spec(topic)
-            if spec is not None and spec.msgtype == msgtype:
-                qos = spec.qos
-            elif bag.qos.get(topic):
-                qos = bagio.rclpy_qos(bag.qos[topic][0])
-            else:
-                qos = 10
-            try:
-                cls = bagio.message_class(msgtype)
-            except (ImportError, AttributeError, ValueError) as exc:
-                raise PlayError(f"{topic}: {exc}") from None
+            why = skip_reason(topic, msgtype)
+            if why is not None:
+                self.skipped[topic] = why
+                continue
+            qos, warning = publisher_qos(bag, topic, msgtype)
+            if warning:
+                self.get_logger().warning(f"{topic}: {warning}")
             name = remaps.get(topic.lstrip("/"), topic.lstrip("/"))
-            self.pubs[topic] = self.create_publisher(cls, name, qos)
+            self.pubs[topic] = self.create_publisher(bagio.message_class(normal_type(msgtype)), name, qos)
             self.reliable[topic] = getattr(qos, "reliability", ReliabilityPolicy.RELIABLE) == ReliabilityPolicy.RELIABLE
+
+    def selected(self, start_offset=0.0, duration=None):
+        """The messages :meth:`play` sends, in time order: on a played topic, from ``start_offset`` s after the
+        bag's first message for ``duration`` s."""
+        if not self.bag.messages:
+            return []
+        t_first = self.bag.messages[0].t_ns + int(start_offset * 1e9)
+        t_end = None if duration is None else t_first + int(duration * 1e9)
+        return [msg for msg in self.bag.messages if msg.topic in self.pubs and msg.t_ns >= t_first
+                and (t_end is None or msg.t_ns <= t_end)]
 
     def wait_for(self, names, timeout):
         """Until each publisher named (as played, relative to the namespace) has a subscriber; False on timeout."""
@@ -110,13 +140,12 @@ class Player(Node):
             time.sleep(0.05)
         return False
 
-    def play(self, *, rate=1.0, as_fast_as_possible=False, start_offset=0.0, progress=None):
+    def play(self, *, rate=1.0, as_fast_as_possible=False, start_offset=0.0, duration=None, progress=None):
         """Publish the messages in time order; returns the number published."""
-        messages = [msg for msg in self.bag.messages if msg.topic in self.pubs]
+        messages = self.selected(start_offset, duration)
         if not messages:
             return 0
         t_first = self.bag.messages[0].t_ns + int(start_offset * 1e9)
-        messages = [msg for msg in messages if msg.t_ns >= t_first]
         clock = self.get_clock()
         start = clock.now()
         sent = 0
@@ -149,6 +178,8 @@ def parser():
     timing.add_argument("--as-fast-as-possible", action="store_true", help="no waiting between messages")
     p.add_argument("--start-offset", type=float, default=0.0, metavar="SECONDS",
                    help="skip the bag's first SECONDS (default: 0)")
+    p.add_argument("--playback-duration", type=float, metavar="SECONDS",
+                   help="play only SECONDS of the bag (from the start offset)")
     p.add_argument("--remap", action="append", metavar="FROM:=TO", help="publish topic FROM as TO (repeatable)")
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
     p.add_argument("--exclude", nargs="+", metavar="TOPIC", help="do not play these topics")
@@ -179,13 +210,33 @@ def split_ros_args(argv):
     return own, [argv[0]] + ros
 
 
+def nothing_selected(bag, node, opts):
+    """PlayError when the topics, offset and duration chosen leave no message to play."""
+    if node.selected(opts.start_offset, opts.playback_duration):
+        return
+    if not node.pubs and node.skipped:
+        return                           # Jazzy's player too: every topic ignored, nothing played, no error
+    if not node.pubs:
+        raise PlayError("no topic to play")
+    played = [m for m in bag.messages if m.topic in node.pubs]
+    if not played:
+        raise PlayError(f"no message on the {len(node.pubs)} topics to play")
+    length = (bag.messages[-1].t_ns - bag.messages[0].t_ns) / 1e9
+    last = (played[-1].t_ns - bag.messages[0].t_ns) / 1e9
+    window = f"--start-offset {opts.start_offset:g} s" + (
+        f" with --playback-duration {opts.playback_duration:g} s" if opts.playback_duration is not None else "")
+    raise PlayError(f"{window} selects no message: the bag is {length:.3f} s long, its last message to play "
+                    f"at {last:.3f} s")
+
+
 @command("player")
 def main(args=None):
     argv = sys.argv if args is None else args
     own, ros_argv = split_ros_args(argv)
     opts = parser().parse_args(own)
-    if opts.rate <= 0 or opts.start_offset < 0 or opts.delay < 0:
-        print("player: --rate must be positive, --start-offset and --delay not negative", file=sys.stderr)
+    if opts.rate <= 0 or opts.start_offset < 0 or opts.delay < 0 or (opts.playback_duration or 0) < 0:
+        print("player: --rate must be positive, --start-offset, --playback-duration and --delay not negative",
+              file=sys.stderr)
         return 2
     try:
         bag = bagio.open_bag(opts.bag)
@@ -200,6 +251,9 @@ def main(args=None):
     status = 0
     try:
         node = Player(bag, remaps=remaps, only=strip(opts.topics), exclude=strip(opts.exclude))
+        for topic, why in node.skipped.items():
+            print(f"player: skipping {topic}: {why}", file=sys.stderr)
+        nothing_selected(bag, node, opts)
         if not bag.finished:
             node.get_logger().warning(f"{bag.path}: the recording was not closed; playing it up to its last flush")
         if opts.wait_for and not node.wait_for(opts.wait_for, opts.wait_timeout):
@@ -207,13 +261,15 @@ def main(args=None):
         if opts.delay:
             time.sleep(opts.delay)
         from tqdm import tqdm
-        total = sum(msg.topic in node.pubs for msg in bag.messages)
+        total = len(node.selected(opts.start_offset, opts.playback_duration))
         t0 = time.monotonic()
         with tqdm(total=total, unit="msg", desc="playing", leave=False,
                   disable=opts.no_progress or not sys.stderr.isatty()) as bar:
             sent = node.play(rate=opts.rate, as_fast_as_possible=opts.as_fast_as_possible,
-                             start_offset=opts.start_offset, progress=bar.update)
-        node.get_logger().info(f"played {sent} messages on {len(node.pubs)} topics from {bag.path} "
+                             start_offset=opts.start_offset, duration=opts.playback_duration,
+                             progress=bar.update)
+        skipped = f", {len(node.skipped)} skipped" if node.skipped else ""
+        node.get_logger().info(f"played {sent} messages on {len(node.pubs)} topics{skipped} from {bag.path} "
                                f"in {time.monotonic() - t0:.2f} s")
     except PlayError as exc:
         print(f"player: {bag.path}: {exc}", file=sys.stderr)
