@@ -1,8 +1,8 @@
 """What the recorder writes, read back without irldc_ros.bagio (ARCHITECTURE.md "Topics", irldc_ros_base.topics).
 
 A bag recorded during the test from live publishers, checked against the contract and
-against what the live graph reports: every session topic with its QoS (history, depth,
-reliability, durability), its type and the RIHS01 type hash rclpy announces; metadata.yaml
+against what the live graph reports: every session topic with its publisher's offered QoS
+(the contract's reliability and durability), its type and the RIHS01 type hash rclpy announces; metadata.yaml
 as Jazzy's rosbag2 writes it (version 9, ros_distro jazzy, counts, times, files); the
 storage itself read by an independent reader (the sqlite3 tables by the stdlib, MCAP by
 Foxglove's ``mcap``), its messages decoded by rclpy to what was sent.
@@ -26,13 +26,17 @@ BEST_EFFORT = ("odom", "epuck/pose")      # sensor data: published once, counted
 
 
 def contract_qos(topic):
-    """The QoS the contract gives ``topic`` as rosbag2 writes it (keep-all stores depth 0)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+    """The reliability and durability the contract gives ``topic``, as rosbag2 writes them."""
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
     q = topic.qos
-    keep_all = q.history == HistoryPolicy.KEEP_ALL
-    return {"history": "keep_all" if keep_all else "keep_last", "depth": 0 if keep_all else q.depth,
-            "reliability": "best_effort" if q.reliability == ReliabilityPolicy.BEST_EFFORT else "reliable",
+    return {"reliability": "best_effort" if q.reliability == ReliabilityPolicy.BEST_EFFORT else "reliable",
             "durability": "transient_local" if q.durability == DurabilityPolicy.TRANSIENT_LOCAL else "volatile"}
+
+
+def offered(info):
+    """A live publisher's offer (rclpy TopicEndpointInfo) as rosbag2 stores it (DDS reports no history: unknown)."""
+    from irldc_ros import bag_qos
+    return bag_qos.dump_offers([bag_qos.bag_qos(info.qos_profile)])[0]
 
 
 def messages_for(name):
@@ -80,6 +84,8 @@ def record(node, processes, tmp_path, storage):
     assert wait_recorded(node, sum(SENT.values())), "the recorder's diagnostics never counted every message sent"
     live = {t.name: node.get_publishers_info_by_topic("/" + t.name)[0] for t in session}
     assert rec.stop() == 0, (tmp_path / "recorder.log").read_text()
+    # The contract's publishers offer what the recorder asked for from the start: nothing to re-adapt.
+    assert "re-subscribing" not in (tmp_path / "recorder.log").read_text()
     return bag_path, live, sent, t0, time.time_ns()
 
 
@@ -99,8 +105,9 @@ def test_a_recorded_bag_has_the_contract_qos_the_live_type_hashes_and_jazzy_meta
         module, cls = t.type.__module__.split(".")[0], t.type.__name__
         assert meta["type"] == f"{module}/msg/{cls}" and meta["serialization_format"] == "cdr", t.name
         assert meta["type_description_hash"] == str(live[t.name].topic_type_hash), t.name
-        qos, = meta["offered_qos_profiles"]
-        assert {k: qos[k] for k in ("history", "depth", "reliability", "durability")} == contract_qos(t), t.name
+        qos, = meta["offered_qos_profiles"]         # one publisher: its offer, as Jazzy's recorder stores it
+        assert qos == offered(live[t.name]) and qos["history"] == "unknown", t.name
+        assert {k: qos[k] for k in ("reliability", "durability")} == contract_qos(t), t.name
         if t.name in BEST_EFFORT:
             assert entry["message_count"] <= 1
         else:
@@ -156,6 +163,9 @@ def test_an_mcap_bag_read_by_foxglove_mcap_has_indexed_chunks_and_the_contract_p
         by_topic = {c.topic: c for c in summary.channels.values()}
         for t in info["topics_with_message_count"]:
             meta = t["topic_metadata"]
+            if not t["message_count"]:
+                assert meta["name"] not in by_topic      # a channel is written with its first message
+                continue
             channel = by_topic[meta["name"]]
             assert channel.message_encoding == "cdr" and summary.schemas[channel.schema_id].name == meta["type"]
             assert yaml.safe_load(channel.metadata["offered_qos_profiles"]) == meta["offered_qos_profiles"]

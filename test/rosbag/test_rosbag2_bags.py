@@ -82,12 +82,12 @@ def test_every_vendored_bag_plays_its_installed_topics_and_names_each_skipped_on
     assert player.main(["player", str(ROSBAG2 / name), "--as-fast-as-possible", "--no-progress"]) == 0
     err = capfd.readouterr().err
     skips = sorted(line for line in err.splitlines() if line.startswith("player: skipping "))
-    expected = sorted(t for t, msgtype in bag.topics.items() if player.normal_type(msgtype) not in INSTALLED)
+    expected = sorted(t for t, msgtype in bag.topics.items() if bagio.normal_type(msgtype) not in INSTALLED)
     assert [line.split()[2].rstrip(":") for line in skips] == expected
     for line in skips:
         topic = line.split()[2].rstrip(":")
         assert ("service event" in line) == ("/srv/" in bag.topics[topic]) and bag.topics[topic] in line
-    played = sum(player.normal_type(m.msgtype) in INSTALLED for m in bag.messages)
+    played = sum(bagio.normal_type(m.msgtype) in INSTALLED for m in bag.messages)
     assert f"played {played} messages on {len(bag.topics) - len(skips)} topics" in err
     assert "Traceback" not in err
 
@@ -97,3 +97,11 @@ def test_an_offset_past_the_end_says_so_and_fails(ros_domain, capfd):
     err = capfd.readouterr().err.strip().splitlines()
     assert err == [f"player: {ROSBAG2 / 'mcap_wbag'}: --start-offset 30 s selects no message: the bag is 0.000 s "
                    "long, its last message to play at 0.000 s"]
+
+
+def test_irldc_replay_of_a_bag_without_irldc_topics_says_so_first(capsys):
+    from irldc_ros import replay
+    assert replay.main([str(ROSBAG2 / "mcap_wbag"), "--json", "-", "--no-progress"]) == 1
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"irldc-replay: {ROSBAG2 / 'mcap_wbag'}: no irldc/experience topic: not a teaching-session recording "
+        "(its topics: AAA, BBB, CCC, DDD, EEE, ...)"]

@@ -88,3 +88,35 @@ def test_garbage_in_the_storage_file_is_a_bag_error_not_a_crash(tmp_path):
     db.write_bytes(os.urandom(db.stat().st_size))
     with pytest.raises(BagError, match="unreadable sqlite3 storage"):
         open_bag(bag)
+
+
+def test_an_mcap_cut_anywhere_reads_to_its_last_whole_chunk(tmp_path):
+    """Killed at any byte: the reader keeps the messages of the chunks that are whole (a chunk per flush), never
+    fewer as the cut moves on, never a traceback, and all of them once the last chunk is whole."""
+    import shutil
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+    from irldc_ros.bagio import SessionBagWriter, bag_qos, open_bag
+    writer = SessionBagWriter(tmp_path / "live", "mcap")
+    writer.add_topic("/chatter", "std_msgs/msg/String", bag_qos(10))
+    for i in range(40):
+        writer.write("/chatter", 10**9 + i, serialize_message(String(data="x" * (i % 7) * 50)))
+        if i % 4 == 3:
+            writer.flush(sync=i == 3)           # metadata.yaml: in progress, listing the first 4
+    whole = (tmp_path / "live" / "live.mcap").read_bytes()     # as a kill would leave it: no summary, no footer
+    bag = tmp_path / "cut"
+    shutil.copytree(tmp_path / "live", bag)
+    (bag / "live.mcap").unlink()
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())
+    meta["rosbag2_bagfile_information"]["message_count"] = 0
+    meta["rosbag2_bagfile_information"]["relative_file_paths"] = ["cut.mcap"]
+    (bag / "metadata.yaml").write_text(yaml.safe_dump(meta))
+    counts = []
+    for cut in range(8, len(whole) + 1, 23):
+        (bag / "cut.mcap").write_bytes(whole[:cut])
+        read = open_bag(bag)
+        assert not read.finished and all(m.t_ns == 10**9 + i for i, m in enumerate(read.messages))
+        counts.append(len(read.messages))
+    (bag / "cut.mcap").write_bytes(whole)
+    assert len(open_bag(bag).messages) == 40
+    assert counts == sorted(counts) and counts[0] == 0 and set(counts) == {0, 4, 8, 12, 16, 20, 24, 28, 32, 36, 40}

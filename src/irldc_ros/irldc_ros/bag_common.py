@@ -68,6 +68,25 @@ def message_class(msgtype: str):
     return bagcheck.message_class(msgtype)
 
 
+def normal_type(msgtype):
+    """``pkg/Type`` (the spelling of rosbag2 bags before Foxy) as ``pkg/msg/Type``."""
+    parts = msgtype.split("/")
+    return f"{parts[0]}/msg/{parts[1]}" if len(parts) == 2 else msgtype
+
+
+def skip_reason(topic, msgtype):
+    """Why a recorded topic is not played (None: it is), as Jazzy's player ignores it."""
+    if "/srv/" in msgtype or topic.endswith("/_service_event"):
+        return f"a service event topic ({msgtype}); services are not played"
+    if "/action/" in msgtype or "/_action/" in topic:
+        return f"an action topic ({msgtype}); actions are not played"
+    try:
+        message_class(normal_type(msgtype))
+    except (ImportError, AttributeError, ValueError):
+        return f"its type {msgtype} is not installed here"
+    return None
+
+
 def deserialize(bag_path, message, store=None):
     """The message as a rosbags dataclass; :class:`BagError` if its bytes are not its type."""
     store = store or typestore()

@@ -13,7 +13,8 @@ publisher). The rules here are rosbag2_storage's ``qos.cpp`` of Jazzy:
   durations of Foxy's RMW implementations are infinite.
 
 Two choices beyond Jazzy, for this project's lose-nothing topics: the recorder's subscription keeps all
-when a publisher says keep all, else keeps the last :data:`READER_DEPTH` (Jazzy: 10); the player keeps
+for a keep-all topic of the contract (``irldc/experience``), else keeps the last :data:`READER_DEPTH`
+(Jazzy: 10); the player keeps
 the recorded history when the offers know it (Jazzy resets it to keep last 10; DDS reports a remote
 publisher's history as unknown) and otherwise the one given (the contract's: ``irldc/experience`` keep all).
 """
@@ -137,16 +138,17 @@ def rclpy_qos(qos: Qos, history=None) -> QoSProfile:
                       avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
 
 
-def adapt_request_to_offers(offers: Sequence) -> QoSProfile:
-    """The subscription QoS that matches every publisher offering ``offers`` (rclpy profiles), rosbag2's rule;
-    keep all if a publisher says keep all, else keep last :data:`READER_DEPTH`."""
-    reliable = bool(offers) and all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+def adapt_request_to_offers(offers: Sequence, history=None) -> QoSProfile:
+    """The subscription QoS that matches every publisher offering ``offers`` (rclpy profiles), rosbag2's rule.
+    History (it does not decide matching; DDS reports a publisher's as unknown): ``history``'s (an rclpy profile,
+    the contract's) if given, else keep all if a publisher says keep all; keep last at least :data:`READER_DEPTH`."""
+    reliable = all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)      # none: Rosbag2QoS{}, reliable
     latched = bool(offers) and all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
-    keep_all = any(o.history == HistoryPolicy.KEEP_ALL for o in offers)
-    if not offers:
-        reliable = True                         # Rosbag2QoS{}: reliable, volatile
+    keep_all = (history.history == HistoryPolicy.KEEP_ALL if history is not None
+                else any(o.history == HistoryPolicy.KEEP_ALL for o in offers))
+    depths = [o.depth for o in offers] + ([history.depth] if history is not None else [])
     return QoSProfile(history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
-                      depth=max([READER_DEPTH] + [o.depth for o in offers]),
+                      depth=max([READER_DEPTH] + depths),
                       reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 

@@ -156,8 +156,19 @@ def _why(exc):
     return f"corrupt file? ({type(exc).__name__}{': ' + text if text else ''})"
 
 
+def _end(f, size):
+    """Whether the reader got to the end of the file."""
+    return f.tell() >= size
+
+
+class _Cut(Exception):
+    """The last record of the file is not whole (``mcap``'s reader hands a short read on at the end of a file)."""
+
+
 def _chunk_records(data_path, chunk: Chunk):
     """The records of a chunk, inflated within bounds, its CRC-32 checked (0: not computed)."""
+    if not chunk.compression and len(chunk.data) != chunk.uncompressed_size:
+        raise _Cut()
     if chunk.compression:
         inflate = bagcheck.DECOMPRESSORS.get(chunk.compression)
         if inflate is None:
@@ -200,22 +211,31 @@ def _read_mcap(bag, data_path, size):
             if record.channel_id in channels:
                 messages.append(BagMessage(*channels[record.channel_id], record.log_time, record.data))
 
+    f = open(data_path, "rb")
     try:
-        with open(data_path, "rb") as f:
-            for record in StreamReader(f, emit_chunks=True, record_size_limit=size).records:
-                if isinstance(record, Chunk):
-                    for inner in _chunk_records(data_path, record):
-                        handle(inner)
-                elif isinstance(record, DataEnd):
-                    in_summary = True           # what follows repeats the data section's schemas and channels
-                elif isinstance(record, Footer):
-                    closed = True
-                elif isinstance(record, Metadata):
-                    if record.name == "rosbag2":
-                        extra["metadata"] = record.metadata.get("serialized_metadata")
-                elif not in_summary:
-                    handle(record)
-    except (EndOfFile, RecordLengthLimitExceeded):
+        for record in StreamReader(f, emit_chunks=True, record_size_limit=size).records:
+            if isinstance(record, Chunk):
+                try:
+                    inner = _chunk_records(data_path, record)
+                except (_Cut, bagcheck.Refused, ValueError):
+                    if not _end(f, size) or closed or (record.compression == "" and len(record.data)
+                                                     == record.uncompressed_size):
+                        raise
+                    raise _Cut() from None          # a compressed chunk the kill cut short
+                for r in inner:
+                    handle(r)
+            elif isinstance(record, DataEnd):
+                in_summary = True           # what follows repeats the data section's schemas and channels
+            elif isinstance(record, Footer):
+                closed = True
+            elif isinstance(record, Metadata):
+                if record.name == "rosbag2":
+                    extra["metadata"] = record.metadata.get("serialized_metadata")
+            elif not in_summary:
+                handle(record)
+    except (EndOfFile, RecordLengthLimitExceeded, _Cut, struct.error) as exc:
+        if isinstance(exc, struct.error) and not (_end(f, size) and not closed):
+            raise BagError(bag, f"unreadable mcap storage: {_why(exc)}") from None
         if closed:
             raise BagError(bag, f"unreadable mcap storage: {data_path.name} ends after its footer") from None
         # No footer: its recorder never closed it. What was read is its complete records.
@@ -228,6 +248,8 @@ def _read_mcap(bag, data_path, size):
         raise
     except (McapError, OSError, ValueError, KeyError, IndexError, struct.error, UnicodeDecodeError) as exc:
         raise BagError(bag, f"unreadable mcap storage: {_why(exc)}") from None
+    finally:
+        f.close()
     return {t: m for t, m in channels.values()}, messages, closed, extra
 
 

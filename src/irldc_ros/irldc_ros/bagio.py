@@ -10,7 +10,7 @@
 """
 
 from .bag_common import (CAMERA_TOPICS, CONTRACT, SESSION_TOPICS, BagError, TopicSpec, contract_spec,  # noqa: F401
-                         deserialize, message_class, relative_name, typestore)
+                         deserialize, message_class, normal_type, relative_name, skip_reason, typestore)
 from .bag_qos import bag_qos, rclpy_qos  # noqa: F401
 from .bag_read import BagContents, BagMessage, open_bag  # noqa: F401
 from .bag_write import METADATA_VERSION, ROS_DISTRO, STORAGES, SessionBagWriter  # noqa: F401

@@ -61,25 +61,6 @@ def parse_remaps(items):
     return remaps
 
 
-def normal_type(msgtype):
-    """``pkg/Type`` (the spelling of rosbag2 bags before Foxy) as ``pkg/msg/Type``."""
-    parts = msgtype.split("/")
-    return f"{parts[0]}/msg/{parts[1]}" if len(parts) == 2 else msgtype
-
-
-def skip_reason(topic, msgtype):
-    """Why a recorded topic is not played (None: it is), as Jazzy's player ignores it."""
-    if "/srv/" in msgtype or topic.endswith("/_service_event"):
-        return f"a service event topic ({msgtype}); services are not played"
-    if "/action/" in msgtype or "/_action/" in topic:
-        return f"an action topic ({msgtype}); actions are not played"
-    try:
-        bagio.message_class(normal_type(msgtype))
-    except (ImportError, AttributeError, ValueError):
-        return f"its type {msgtype} is not installed here"
-    return None
-
-
 def publisher_qos(bag, topic, msgtype):
     """``(QoS to republish with, warning or None)``: Jazzy's rule on the recorded offers
     (:func:`irldc_ros.bag_qos.adapt_offer_to_recorded_offers`), the contract's history where they do not say it."""
@@ -104,7 +85,7 @@ class Player(Node):
             raise PlayError(f"--remap: the bag has no topic {', '.join(sorted(unknown))}")
         for topic in chosen:
             msgtype = bag.topics[topic]
-            why = skip_reason(topic, msgtype)
+            why = bagio.skip_reason(topic, msgtype)
             if why is not None:
                 self.skipped[topic] = why
                 continue
@@ -112,7 +93,7 @@ class Player(Node):
             if warning:
                 self.get_logger().warning(f"{topic}: {warning}")
             name = remaps.get(topic.lstrip("/"), topic.lstrip("/"))
-            self.pubs[topic] = self.create_publisher(bagio.message_class(normal_type(msgtype)), name, qos)
+            self.pubs[topic] = self.create_publisher(bagio.message_class(bagio.normal_type(msgtype)), name, qos)
             self.reliable[topic] = getattr(qos, "reliability", ReliabilityPolicy.RELIABLE) == ReliabilityPolicy.RELIABLE
 
     def selected(self, start_offset=0.0, duration=None):

@@ -374,6 +374,9 @@ def run(args):
         if others:
             raise bagio.BagError(bag.path, f"no {topics.EXPERIENCE.name} in namespace {args.namespace}; the bag "
                                            f"has it in {', '.join(others)}: pass --namespace")
+        shown = ", ".join(sorted(bag.topics)[:5]) + (", ..." if len(bag.topics) > 5 else "")
+        raise bagio.BagError(bag.path, f"no {topics.EXPERIENCE.name} topic: not a teaching-session recording "
+                                       f"(its topics: {shown or 'none'})")
     header = read_session_header(bag, names)
     domain_path = resolve_domain(bag.path, header, args.domain)
     try:

@@ -154,7 +154,7 @@ rosbag2_bagfile_information:
         lifespan:
           sec: 0
           nsec: 0
-        liveliness: automatic
+        liveliness: system_default
         liveliness_lease_duration:
           sec: 0
           nsec: 0
@@ -176,7 +176,7 @@ rosbag2_bagfile_information:
         lifespan:
           sec: 0
           nsec: 0
-        liveliness: automatic
+        liveliness: system_default
         liveliness_lease_duration:
           sec: 0
           nsec: 0
