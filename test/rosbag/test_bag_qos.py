@@ -78,3 +78,19 @@ def test_the_player_offers_the_recorded_profile_when_the_offers_agree_else_the_d
     q, _ = bag_qos.adapt_offer_to_recorded_offers([bag_qos.bag_qos(offer(RE, VO))], topics.EXPERIENCE.qos)
     assert q.history == HistoryPolicy.KEEP_ALL             # the contract's history where DDS did not tell it
     assert bag_qos.adapt_offer_to_recorded_offers([])[0].reliability == RE
+
+
+def test_the_player_republishes_a_foreign_bag_with_its_recorded_offer_and_a_session_with_the_contracts_history():
+    from irldc_ros import bagio, player
+    talker = bagio.open_bag(BAGS / "rosbag2" / "mcap_talker")
+    q, warning = player.publisher_qos(talker, "/rosout", "rcl_interfaces/msg/Log")
+    assert (q.reliability, q.durability, q.history, q.depth, q.lifespan.nanoseconds) == (
+        RE, TL, HistoryPolicy.KEEP_LAST, 10, 10 * 10**9) and warning is None
+    wbag = bagio.open_bag(BAGS / "rosbag2" / "mcap_wbag")          # no offers stored: rosbag2's default offer
+    q, _ = player.publisher_qos(wbag, "AAA", "std_msgs/msg/String")
+    assert (q.reliability, q.durability, q.depth) == (RE, VO, 10)
+    session = bagio.open_bag(BAGS / "grid_good")
+    q, _ = player.publisher_qos(session, "/irldc/experience", "std_msgs/msg/Int32MultiArray")
+    assert q.history == HistoryPolicy.KEEP_ALL and q.reliability == RE
+    q, _ = player.publisher_qos(session, "/irldc/session", "std_msgs/msg/String")
+    assert q.durability == TL
