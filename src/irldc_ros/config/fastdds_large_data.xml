@@ -1,8 +1,8 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!-- Fast DDS (the Jazzy default RMW) for camera images on one machine: a 32 MiB shared-memory segment
      per participant instead of the default 512 kB, so a 921 600-byte 640x480 rgb8 frame goes whole
-     through shared memory. Without it Fast DDS loses a quarter of such best-effort frames on a loaded
-     machine (docs/RESULTS.md, "Recording the camera"). Use it for every process of the graph:
+     through shared memory. Without it Fast DDS lost a quarter to a half of such best-effort frames on a
+     loaded machine (docs/RESULTS.md, "Recording the camera"). Use it for every process of the graph:
        export FASTRTPS_DEFAULT_PROFILES_FILE=$(ros2 pkg prefix irldc_ros)/share/irldc_ros/config/fastdds_large_data.xml
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
