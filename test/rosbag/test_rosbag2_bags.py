@@ -105,3 +105,16 @@ def test_irldc_replay_of_a_bag_without_irldc_topics_says_so_first(capsys):
     assert capsys.readouterr().err.strip().splitlines() == [
         f"irldc-replay: {ROSBAG2 / 'mcap_wbag'}: no irldc/experience topic: not a teaching-session recording "
         "(its topics: AAA, BBB, CCC, DDD, EEE, ...)"]
+
+
+@pytest.mark.parametrize("content, problem", [
+    (b"\0" * 64, "garbage.mcap is not an MCAP file"),
+    (b"\x89MCAP0\r\n" + bytes(range(256)) * 4, "no whole MCAP record after its magic"),
+    (None, "garbage.mcap is missing")])
+def test_a_bare_file_that_is_no_mcap_is_one_line(tmp_path, content, problem):
+    path = tmp_path / "garbage.mcap"
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(bagio.BagError, match=problem) as info:
+        bagio.open_bag(path)
+    assert str(info.value).startswith(f"{path}: ") and "\n" not in str(info.value)

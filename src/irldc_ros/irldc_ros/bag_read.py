@@ -124,6 +124,8 @@ def _open_file(path):
     """A bare ``.mcap``: its topics and QoS from the ``rosbag2`` metadata record Jazzy embeds, else its channels."""
     size = bagcheck.regular_file(path, path.name).st_size
     topics, messages, closed, extra = _read_mcap(path, path, size)
+    if not closed and not topics and extra["metadata"] is None:
+        raise BagError(path, "no whole MCAP record after its magic: a recording killed at once, or not an MCAP file")
     qos, version = extra["qos"], 0
     if extra["metadata"] is not None:
         meta = bagcheck.parse_metadata(extra["metadata"].encode("utf8"), what=f"{path.name}'s rosbag2 metadata",
