@@ -1,48 +1,27 @@
-"""``irldc-replay BAG``: re-estimate θ from a recorded teaching session, no live graph.
+"""``irldc-replay BAG``: re-estimate θ from a recorded teaching session, no live graph (docs/GUIDE.md,
+"Recording and replaying sessions").
 
-Reads ``irldc/experience`` and the session record (``irldc/session``: the
-domain file and its hash, the estimator's parameters) from the bag, validates
-every record against the contract with the estimator's own unpacking
-(:func:`irldc_ros.messages.unpack_experience`, steps strictly increasing) and
-runs MLIRLDC (ALGORITHM.md §5) on the estimator's inputs: demonstrations
-(``source 0``) and the learner's critiqued steps (``source 1``, critique ±1)
-as ``D_T ∪ D_L``, those critiques as ``F``.
-
+Reads ``irldc/experience`` and the session record (``irldc/session``: the domain file and its hash, the
+estimator's parameters) from the bag, validates every record with the estimator's own unpacking
+(:func:`irldc_ros.messages.unpack_experience`, steps strictly increasing) and runs MLIRLDC (ALGORITHM.md §5).
 ``--schedule estimator`` (default) drives the live ``reward_estimator``'s own
-:class:`irldc_core.estimator.Estimator` on the bag's records in bag order —
-an update after every ``batch`` learner steps (or critiques), one at each of
-the learner's mode changes to ``learn`` or ``satisfied`` in the experience
-stream, each warm-started and restarted as live (``restarts``, ``seed`` of the
-session record) — and ends with one on the full buffer, as
-``irldc/update_reward`` does: the θ of the live session, bit for bit (to the optimiser's tolerance when its
-estimator restarted mid-session: a restored estimator plans its first fit from cold).
-``--schedule final`` fits once, from θ = 0. A bag from an estimator before the
-ordered mode changes (no ``source 2`` records) gets them where that estimator
-acted: at the first record at least its ``settle`` seconds (bag time) after
-an ``irldc/mode`` of ``learn``/``satisfied``, or at the end.
+:class:`irldc_core.estimator.Estimator` on the bag's records in bag order, with its updates where the live
+one made them and one on the full buffer at the end, as ``irldc/update_reward`` does: the live session's θ,
+bit for bit (to the optimiser's tolerance when its estimator restarted mid-session). ``--schedule final``
+fits once, from θ = 0. A bag from an estimator before the ordered mode changes gets them where that
+estimator acted (``settle`` seconds after an ``irldc/mode`` of ``learn``/``satisfied``). An arena plans on
+the §7 model the session record names (checked by its SHA-256), or on ``--transition-model``.
 
-On an arena it plans, as the estimator did, on the §7 transition model the
-session record names (checked by its SHA-256; a model recorded on another
-machine is looked for among the models ``epuck_sim`` ships), or on the one
-``--transition-model`` gives.
-
-Prints θ per feature and, when the domain gives a true θ, the §8 score
-(raw and normalised), with a note for the steps the bag lacks (records carry
-consecutive step numbers from the session record's ``first_step``); writes the
-same as JSON, atomically, to ``out/replay/<bag>-<session id>.json`` or
-``--json FILE``. It never writes into the bag nor over a file that is not an
-earlier irldc-replay result (:data:`RESULT_MARKER`). A bad bag is one line,
-``irldc-replay: <bag>: <problem>``, and exit status 1; so is a refused output,
-``irldc-replay: <file>: <problem>``.
+Prints θ per feature and, when the domain gives a true θ, the §8 score, with a note for the steps the bag
+lacks; writes the same as JSON (:mod:`.replay_output`: atomically, never into the bag nor over a file that
+is not an earlier result). A bad bag is one line, ``irldc-replay: <bag>: <problem>``, and exit status 1; so
+is a refused output, ``irldc-replay: <file>: <problem>``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
-import re
-import stat
 import sys
 import time
 from pathlib import Path
@@ -53,29 +32,21 @@ import numpy as np
 from irldc_core import DomainError, Scorer, load_domain
 from irldc_core.domains.arena import ModelFileError, planning_mdp
 from irldc_core.domains.spec import builtin_domain_path
-from irldc_core.estimator import PARAMETERS, UPDATE_MODES, Estimator, ModeChange, parameters
+from irldc_core.estimator import PARAMETERS, Estimator, ModeChange, parameters
 from irldc_core.failures import argument_in_range, command
-from irldc_core.limits import write_replacing
 from irldc_ros_base import topics
 
 from . import bagio
 from . import messages as m
 from .packages import shipped_model
+# where a result goes and what it never writes over: its own module (re-exported)
+# the bag's records as the Estimator's stream, and the steps it lacks (re-exported)
+from .replay_stream import _check_type, legacy_stream, missing_note, missing_steps, read_events, stream  # noqa: F401
+from .replay_output import (DEFAULT_DIR, LEGACY_RESULT_KEYS, RESULT_FORMAT, RESULT_MARKER, OutputError,  # noqa: F401
+                            check_output, default_output, write_result)
 from .worlds import DomainNotSupported, file_sha256, load_world
 
 SCHEDULES = ("estimator", "final")
-RESULT_MARKER = "irldc_replay"          # the key that marks a result of this program; its value, the format
-RESULT_FORMAT = 1
-LEGACY_RESULT_KEYS = {"bag", "storage", "session", "schedule", "features", "theta", "log_likelihood"}  # unmarked
-MAX_RESULT_BYTES = 64 << 20             # a larger file is not taken for an earlier result
-DEFAULT_DIR = Path("out/replay")
-
-
-class OutputError(ValueError):
-    """A result file irldc-replay will not write; said as ``<path>: <problem>``."""
-
-    def __init__(self, path, problem):
-        super().__init__(f"{path}: {problem}")
 
 
 class Session(NamedTuple):
@@ -186,125 +157,6 @@ def resolve_model(bag_path, header, world, override=None):
         raise bagio.BagError(bag_path, f"--transition-model: tried {'; '.join(tried)}")
     raise bagio.BagError(bag_path, f"the session planned on the transition model {recorded}, not here: tried "
                                    f"{'; '.join(tried)}; pass --transition-model FILE (or nominal)")
-
-
-def read_events(bag, names, world, *, skip_invalid=False):
-    """The experience stream — records and the learner's mode changes (:class:`irldc_core.estimator.ModeChange`),
-    validated as the estimator validates them — and the teacher's ``irldc/mode`` messages, in bag order:
-    ``(kind, t_ns, value)`` with kind ``"experience"``, ``"mode_change"`` or ``"mode"``; the problems of the
-    records skipped (``skip_invalid``) and the step numbers those records carry (they are in the bag)."""
-    topic = names.get(topics.EXPERIENCE.name)
-    if topic is None:
-        raise bagio.BagError(bag.path, f"no {topics.EXPERIENCE.name} topic: not a teaching-session recording")
-    _check_type(bag, topic, topics.EXPERIENCE.name)
-    mode_topic = names.get(topics.MODE.name)
-    if mode_topic is not None:
-        _check_type(bag, mode_topic, topics.MODE.name)
-    store = bagio.typestore()
-    events, rejected, rejected_steps = [], [], []
-    last_step = -1
-    index = 0
-    for msg in bag.messages:
-        if msg.topic == mode_topic:
-            mode = bagio.deserialize(bag.path, msg, store).data.strip()
-            events.append(("mode", msg.t_ns, mode))
-            continue
-        if msg.topic != topic:
-            continue
-        index += 1
-        record = bagio.deserialize(bag.path, msg, store)
-        try:
-            e = m.unpack_experience(record, world.n_states, world.n_actions, topic=topic, mode_changes=True)
-            if e.step <= last_step:
-                raise m.MessageError("unknown_step", f"{topic}: step {e.step} is not after the last recorded "
-                                                     f"step {last_step} (steps strictly increase within a session)")
-        except m.MessageError as exc:
-            problem = f"experience record {index} (t={msg.t_ns} ns) breaks the contract: {exc}"
-            if not skip_invalid:
-                raise bagio.BagError(bag.path, problem) from None
-            rejected.append(problem)
-            if len(record.data):
-                rejected_steps.append(int(record.data[0]))
-            continue
-        last_step = e.step
-        events.append(("mode_change" if isinstance(e, ModeChange) else "experience", msg.t_ns, e))
-    if index == 0:
-        raise bagio.BagError(bag.path, f"no experience: {topic} holds no messages")
-    return events, rejected, rejected_steps
-
-
-def missing_steps(events, first=None, also_present=()):
-    """``[first, last]`` ranges of the step numbers the experience stream lacks: from ``first`` (the
-    session's first step; default: the first one recorded) to the last one recorded. ``also_present``: steps
-    of records in the bag that were skipped. Nothing can be said of steps after the last recorded one."""
-    steps = [value.step for kind, _, value in events if kind != "mode"]
-    if not steps:
-        return []
-    last = steps[-1]                                            # steps strictly increase in the stream
-    present = sorted(set(steps).union(s for s in also_present if 0 <= s <= last))
-    expected = present[0] if first is None else min(first, present[0])
-    gaps = []
-    for step in present:
-        if step > expected:
-            gaps.append([expected, step - 1])
-        expected = step + 1
-    return gaps
-
-
-def _steps(lo, hi):
-    return f"step {lo}" if lo == hi else f"steps {lo}–{hi}"
-
-
-def missing_note(result):
-    """The note for the steps the bag lacks (``result["missing_ranges"]``), as lines; none if it lacks none."""
-    gaps = list(result["missing_ranges"])
-    lines = []
-    if gaps and gaps[0][1] + 1 == result["first_recorded_step"]:    # before the first record: not recorded yet
-        lo, hi = gaps.pop(0)
-        why = (f"the session was resumed at step {hi + 1}; the earlier ones are in its session log"
-               if result["session_next_step"] == hi + 1 else "recorder started late?")
-        lines.append(f"  note: {_steps(lo, hi)} {'is' if lo == hi else 'are'} not in the bag ({why}): "
-                     "θ is fitted without them")
-    if gaps:
-        count = sum(hi - lo + 1 for lo, hi in gaps)
-        lines.append(f"  note: {count} step{'s' if count > 1 else ''} in {len(gaps)} gap{'s' if len(gaps) > 1 else ''} "
-                     f"{'are' if count > 1 else 'is'} not in the bag (first: {_steps(*gaps[0])}; recorder lost "
-                     "messages?): θ is fitted without them")
-    return lines
-
-
-def _check_type(bag, topic, relative):
-    want = bagio.CONTRACT[relative].msgtype
-    got = bag.topics[topic]
-    if got != want:
-        raise bagio.BagError(bag.path, f"{topic} has type {got}; the contract says {want}")
-
-
-def legacy_stream(events, settle):
-    """The ordered stream of a bag from an estimator before the ordered mode changes: a
-    :class:`ModeChange` where that estimator's settle timer fired — at the first record at least
-    ``settle`` s (bag time) after a ``learn``/``satisfied`` on ``irldc/mode`` — or at the end."""
-    settle_ns = int(round(float(settle) * 1e9))
-    out, pending, last_arrival = [], None, None
-    for kind, t_ns, value in events:
-        if kind == "experience":
-            if pending is not None and last_arrival is not None and t_ns - last_arrival >= settle_ns:
-                out.append(ModeChange(None, pending))
-                pending = None
-            out.append(value)
-            last_arrival = t_ns
-        elif kind == "mode" and value in UPDATE_MODES:
-            pending = value
-    if pending is not None:
-        out.append(ModeChange(None, pending))
-    return out
-
-
-def stream(events, settle):
-    """The Estimator's input: the bag's own ordered stream, or the legacy one (:func:`legacy_stream`)."""
-    if any(kind == "mode_change" for kind, _, _ in events):
-        return [value for kind, _, value in events if kind != "mode"]
-    return legacy_stream(events, settle)
 
 
 def estimate(world, events, params, schedule="estimator", progress=None, mdp=None) -> Estimate:
@@ -443,84 +295,6 @@ def main(argv=None):
         check_output(Path(args.json), args.bag)             # refused before the bag is read, and again at the end
     _write(args, run(args))
     return 0
-
-
-def earlier_result(path):
-    """The irldc-replay result (a dict) in the existing regular file ``path``, or None if it holds anything else."""
-    try:
-        if path.stat().st_size > MAX_RESULT_BYTES:
-            return None
-        doc = json.loads(path.read_bytes().decode("utf-8"))
-    except (ValueError, RecursionError):                       # not UTF-8, not JSON, nested too deeply
-        return None
-    if isinstance(doc, dict) and (isinstance(doc.get(RESULT_MARKER), int) or LEGACY_RESULT_KEYS <= doc.keys()):
-        return doc
-    return None
-
-
-def check_output(out, bag):
-    """The earlier result at ``out`` (None if there is no file): :class:`OutputError` if ``out`` is in the bag
-    ``bag`` (or in another rosbag2 directory), under a path that is not a directory, or holds anything but an
-    earlier irldc-replay result."""
-    parent = out.parent
-    while not parent.exists() and parent != parent.parent:    # the first existing folder on the way
-        parent = parent.parent
-    if not parent.is_dir():
-        raise OutputError(out, f"cannot write: {parent} is not a directory")
-    if (out.parent.resolve() / out.name).is_relative_to(Path(bag).resolve()):
-        raise OutputError(out, f"is in the bag {bag}: irldc-replay never writes into a recording")
-    if (out.parent / "metadata.yaml").is_file():
-        raise OutputError(out, f"is in the bag {out.parent}: irldc-replay never writes into a recording")
-    try:
-        mode = out.lstat().st_mode
-    except FileNotFoundError:
-        return None
-    if stat.S_ISLNK(mode):
-        raise OutputError(out, "is a symbolic link: not writing through it (pass the file it names)")
-    if not stat.S_ISREG(mode):
-        raise OutputError(out, f"exists and is {'a directory' if stat.S_ISDIR(mode) else 'not a regular file'}: "
-                               "not writing there")
-    previous = earlier_result(out)
-    if previous is None:
-        raise OutputError(out, "exists and is not an irldc-replay result: not writing over it (pass another --json)")
-    return previous
-
-
-def default_output(result):
-    """``out/replay/<bag>-<session id>.json`` (``<bag>.json`` without a session id); ``-2``, ``-3``, … when that
-    holds another bag's result or another file. The same bag's earlier result is replaced."""
-    name = Path(result["bag_dir"]).name or "bag"
-    session = re.sub(r"[^A-Za-z0-9._-]+", "_", str(result["session"] or ""))[:120].strip("._")
-    stem = name if not session or session == name else f"{name}-{session}"
-    for n in range(1, 1000):
-        out = DEFAULT_DIR / (f"{stem}.json" if n == 1 else f"{stem}-{n}.json")
-        try:
-            previous = check_output(out, result["bag"])
-        except OutputError:
-            if not os.path.lexists(out):                       # not a taken name: a path that cannot be written
-                raise
-            continue
-        if previous is None or _same_bag(previous, result["bag_dir"]):
-            return out
-    raise OutputError(DEFAULT_DIR / f"{stem}.json", "taken, and so are its 998 numbered variants: pass --json FILE")
-
-
-def _same_bag(previous, bag_dir):
-    recorded = previous.get("bag_dir")
-    if not isinstance(recorded, str):                          # a result from before bag_dir
-        recorded = str(Path(str(previous.get("bag"))).resolve())
-    return recorded == bag_dir
-
-
-def write_result(out, result, bag):
-    """``result`` as JSON in ``out``, atomically (a temporary file beside it, then ``os.replace``), after
-    :func:`check_output`; an OSError is ``<out>: cannot write: ...``."""
-    check_output(out, bag)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        write_replacing(out, json.dumps(result, indent=2).encode("utf-8"))
-    except OSError as exc:                  # said by the one rule as "irldc-replay: <out>: cannot write: ..."
-        raise OSError(exc.errno, f"cannot write: {exc.strerror or exc}", str(out)) from None
 
 
 def _write(args, result):
