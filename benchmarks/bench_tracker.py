@@ -25,9 +25,10 @@ from tqdm import tqdm
 
 from irldc_core import ArenaWorld
 from irldc_core.domains.arena import FORWARD, ROTATE_CCW, ROTATE_CW
-from epuck_sim import tracking
+from irldc_ros.epuck import tracking
 from epuck_sim.closed_loop import ClosedLoop
-from epuck_sim.simulation import MARKER_HEIGHT, ArenaSim
+from epuck_sim.simulation import ArenaSim
+from irldc_ros.epuck.robot import MARKER_HEIGHT
 
 
 def snake(world):

@@ -29,7 +29,7 @@ BAGS_README = ROOT / "test" / "bags" / "README.md"
 MODELS_README = ROOT / "src" / "epuck_sim" / "models" / "README.md"
 PROJECT_RUN = ["./project", "run"]
 RECORD, MAKE = "test/bags/record_fixture.py", "test/bags/make_fixtures.py"
-ROBOT = ("sim", "tracker", "collect_transitions")            # epuck_sim executables, started together
+ROBOT = ("sim", "tracker", "collect_transitions")            # the robot's executables, started together
 RUN_TIMEOUT = 60.0
 
 
@@ -112,6 +112,7 @@ def test_the_model_collection_commands_start_and_take_every_documented_parameter
     import rclpy
     from irldc_core.domains.arena import ArenaWorld, load_transition_model
     from irldc_ros.packages import executable
+    from irldc_ros.session_robot import ROBOT_PACKAGES
 
     argvs = {program(c): c[len(PROJECT_RUN):] for c in documented_commands(MODELS_README)}
     assert set(argvs) == set(ROBOT)
@@ -119,7 +120,7 @@ def test_the_model_collection_commands_start_and_take_every_documented_parameter
     moved = {"log": tmp_path / "triplets.csv", "model": tmp_path / "model.npz"}
     procs = {}
     for name in ROBOT:
-        argv = [str(executable(name, "epuck_sim"))] + [redirected(a, moved) for a in argvs[name][1:]]
+        argv = [str(executable(name, ROBOT_PACKAGES[name]))] + [redirected(a, moved) for a in argvs[name][1:]]
         procs[name] = subprocess.Popen(argv, stdout=open(tmp_path / f"{name}.log", "w"), stderr=subprocess.STDOUT)
     rclpy.init()
     node = rclpy.create_node("documented_commands_probe")

@@ -20,12 +20,11 @@ setup(
     zip_safe=True,
     maintainer="IRLDC team",
     maintainer_email="team@irldc.dev",
-    description="pybullet e-puck simulation, overhead camera and OpenCV tracker for IRLDC.",
+    description="pybullet e-puck simulation and its overhead camera for IRLDC (the tracker is irldc_ros's).",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "sim = epuck_sim.sim_node:main",
-            "tracker = epuck_sim.tracker_node:main",
             "collect_transitions = epuck_sim.collect_node:main",
         ],
     },

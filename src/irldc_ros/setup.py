@@ -32,6 +32,7 @@ setup(
             "player = irldc_ros.player:main",
             "irldc-session = irldc_ros.session:main",
             "irldc-replay = irldc_ros.replay:main",
+            "tracker = irldc_ros.epuck.tracker_node:main",
         ],
     },
 )

@@ -15,6 +15,6 @@ def arena_sim():
 
 @pytest.fixture(scope="module")
 def calibration(arena_sim):
-    from epuck_sim import tracking
+    from irldc_ros.epuck import tracking
     w = arena_sim.world
     return tracking.calibrate(arena_sim.render(), arena_sim.camera.K, (w.width, w.height))

@@ -15,7 +15,7 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from irldc_core import ArenaWorld
 from irldc_core.domains.arena import FORWARD
-from epuck_sim.arena_body import ArenaBody
+from irldc_ros.epuck.arena_body import ArenaBody
 from irldc_ros_base.conversions import quaternion_yaw
 from rosgraph import Processes, executable, set_parameter, spin_until
 
@@ -49,7 +49,7 @@ def graph(ros_domain):
 def test_sim_and_tracker_publish_every_topic_and_the_tracked_pose_matches_ground_truth(graph):
     procs, make_node = graph
     procs.start("epuck_sim", "sim", "real_time_factor:=1.0", "start:=[2, 3, 1]")
-    procs.start("epuck_sim", "tracker", "use_sim_time:=true")
+    procs.start("irldc_ros", "tracker", "use_sim_time:=true")
     node = make_node("probe")
     got = {"odom": [], "image": [], "info": [], "clock": [], "pose": [], "truth": {}}
     node.create_subscription(Odometry, "odom", got["odom"].append, SENSOR)
@@ -89,7 +89,7 @@ def test_sim_and_tracker_publish_every_topic_and_the_tracked_pose_matches_ground
 def test_a_covered_camera_stops_the_robot_within_half_a_second_and_the_action_resumes(graph):
     procs, make_node = graph
     procs.start("epuck_sim", "sim", "real_time_factor:=1.0", "start:=[1, 1, 0]", "wheel_slip:=0.0")
-    procs.start("epuck_sim", "tracker", "use_sim_time:=true")
+    procs.start("irldc_ros", "tracker", "use_sim_time:=true")
     node = make_node("learner_probe", sim_time=True)
     world = ArenaWorld("arena_a")
     body = ArenaBody(node, world)
@@ -120,7 +120,7 @@ def test_a_covered_camera_stops_the_robot_within_half_a_second_and_the_action_re
 def test_the_tracker_says_in_diagnostics_when_the_robot_is_not_found(graph):
     procs, make_node = graph
     procs.start("epuck_sim", "sim", "real_time_factor:=0.0", "camera_covered:=true")
-    procs.start("epuck_sim", "tracker", "use_sim_time:=true")
+    procs.start("irldc_ros", "tracker", "use_sim_time:=true")
     node = make_node("probe")
     poses, status = [], {}
 
@@ -151,7 +151,7 @@ def test_collect_transitions_logs_triplets_and_saves_the_section_7_model(graph, 
     from epuck_sim.collect_node import read_log
     procs, _ = graph
     procs.start("epuck_sim", "sim", "real_time_factor:=2.0", "start:=[2, 2, 0]")
-    procs.start("epuck_sim", "tracker", "use_sim_time:=true")
+    procs.start("irldc_ros", "tracker", "use_sim_time:=true")
     log, model = tmp_path / "triplets.csv", tmp_path / "model.npz"
     collector = procs.start("epuck_sim", "collect_transitions", "use_sim_time:=true", "actions:=6",
                             f"log:={log}", f"model:={model}")

@@ -1,8 +1,8 @@
 """Issue 29, the physical inputs: every velocity, pose, intrinsics and image is range-checked where it enters.
 
-Plain unit tests of :mod:`epuck_sim.inputs` (the hostile cases the testers found,
-and a fuzz: nothing but :class:`~epuck_sim.inputs.InputError` comes out), of the
-rate-limited refusals, and of :class:`~epuck_sim.arena_body.ArenaBody` on an
+Plain unit tests of :mod:`irldc_ros.epuck.inputs` (the hostile cases the testers found,
+and a fuzz: nothing but :class:`~irldc_ros.epuck.inputs.InputError` comes out), of the
+rate-limited refusals, and of :class:`~irldc_ros.epuck.arena_body.ArenaBody` on an
 injected clock: a body that loses its pose ends the action after ``pose_timeout``.
 """
 
@@ -19,11 +19,11 @@ from sensor_msgs.msg import CameraInfo, Image
 from irldc_core import ArenaWorld
 from irldc_core.domains.arena import FORWARD, STAY
 from irldc_ros_base.conversions import stamp, yaw_quaternion
-from epuck_sim import inputs
-from epuck_sim.arena_body import POSE_TIMEOUT, ArenaBody
-from epuck_sim.inputs import InputError
+from irldc_ros.epuck import inputs
+from irldc_ros.epuck.arena_body import POSE_TIMEOUT, ArenaBody
+from irldc_ros.epuck.inputs import InputError
 from irldc_ros_base.diagnostics import Refusals
-from epuck_sim.robot import TOP_SPEED, TOP_TURN
+from irldc_ros.epuck.robot import TOP_SPEED, TOP_TURN
 from epuck_sim.simulation import CameraModel, wheel_speeds
 
 WORLD = ArenaWorld("arena_a")

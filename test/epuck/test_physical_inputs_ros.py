@@ -46,7 +46,7 @@ def test_the_tracker_refuses_a_camera_info_scaled_by_1e300_and_keeps_the_last_go
     arena_sim.place(0.30, 0.42, 0.5)
     arena_sim.step(0.02)
     truth, rgb, K = arena_sim.ground_truth(), arena_sim.render(), arena_sim.camera.K
-    tracker = nodes.start("tracker", {}, package="epuck_sim")
+    tracker = nodes.start("tracker", {}, package="irldc_ros")
     pose, diag = probe.listen_topic(topics.POSE), probe.listen_topic(topics.DIAGNOSTICS)
     pub_info, pub_image = probe.publisher(topics.CAMERA_INFO), probe.publisher(topics.IMAGE)
     probe.wait_matched(pub_info)

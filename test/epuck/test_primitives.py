@@ -7,7 +7,7 @@ import pytest
 from irldc_core import ArenaWorld
 from irldc_core.domains.arena import BACKWARD, FORWARD, ROTATE_CCW, ROTATE_CW, STAY
 from epuck_sim.closed_loop import ClosedLoop
-from epuck_sim.primitives import LocalisationWatchdog, MotionPrimitive, PoseFuser, compose, relative
+from irldc_ros.epuck.primitives import LocalisationWatchdog, MotionPrimitive, PoseFuser, compose, relative
 from epuck_sim.simulation import ArenaSim
 
 WORLD = ArenaWorld("arena_a")

@@ -56,7 +56,7 @@ def test_every_stream_runs_forward_for_10_s_of_sim_time_at_real_time_factors_0_a
             ns_ = f"/rtf{rtf}"
             procs.start("epuck_sim", "sim", f"real_time_factor:={rtf}.0", "camera_rate:=5.0",
                         "start:=[2, 3, 1]", remap=[f"__ns:={ns_}"])
-            procs.start("epuck_sim", "tracker", remap=[f"__ns:={ns_}"])
+            procs.start("irldc_ros", "tracker", remap=[f"__ns:={ns_}"])
             for topic, cls, qos, key in (("clock", Clock, 10, lambda m: m.clock),
                                          ("odom", Odometry, SENSOR, lambda m: m.header.stamp),
                                          ("overhead_camera/image_raw", Image, SENSOR, lambda m: m.header.stamp),

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from epuck_sim import tracking
-from epuck_sim.simulation import MARKER_HEIGHT
+from irldc_ros.epuck import tracking
+from irldc_ros.epuck.robot import MARKER_HEIGHT
 
 
 def test_calibration_finds_the_camera_from_the_image_alone(arena_sim, calibration):

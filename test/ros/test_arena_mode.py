@@ -82,7 +82,7 @@ def forward_policy(world):
 def test_the_learner_stops_the_robot_when_poses_stop_for_half_a_second_and_resumes_when_they_return(nodes, probe):
     world = ArenaWorld("arena_a")
     nodes.start("sim", {"real_time_factor": 1.0, "start": "[1, 1, 0]", "wheel_slip": 0.0}, package="epuck_sim")
-    nodes.start("tracker", {"use_sim_time": True}, package="epuck_sim")
+    nodes.start("tracker", {"use_sim_time": True}, package="irldc_ros")
     learner = nodes.start("learner", {"domain_file": "arena_a", "domain_mode": "epuck", "use_sim_time": True,
                                       "mode": "learn", "exploration": "greedy", "critique_window": 0.05,
                                       "step_period": 0.0, "seed": 0})
@@ -181,7 +181,7 @@ def test_a_grid_domain_in_epuck_mode_is_refused_with_one_line(ros_domain):
 
 def test_the_learner_refuses_a_demonstration_while_the_robot_is_not_localised(nodes, probe):
     nodes.start("sim", {"real_time_factor": 1.0, "camera_covered": True}, package="epuck_sim")
-    nodes.start("tracker", {"use_sim_time": True}, package="epuck_sim")
+    nodes.start("tracker", {"use_sim_time": True}, package="irldc_ros")
     diag_name, experience_name, pub = start_learner(nodes, probe, {
         "domain_file": "arena_a", "domain_mode": "epuck", "use_sim_time": True, "mode": "demonstrate"})
     pub.publish(m.pack_action(FORWARD))

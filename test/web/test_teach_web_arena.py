@@ -13,7 +13,7 @@ pytestmark = pytest.mark.ros
 
 def test_the_page_shows_the_overhead_camera_with_the_tracked_pose(nodes, probe, browser_page):
     nodes.start("sim", {"domain_file": "arena_a", "real_time_factor": 1.0, "start": "[1, 1, 0]"}, package="epuck_sim")
-    nodes.start("tracker", {"domain_file": "arena_a", "use_sim_time": True}, package="epuck_sim")
+    nodes.start("tracker", {"domain_file": "arena_a", "use_sim_time": True}, package="irldc_ros")
     web, url = start_teach_web(nodes, probe, {"domain_file": "arena_a", "use_sim_time": True})
     page = browser_page
     open_page(page, url)

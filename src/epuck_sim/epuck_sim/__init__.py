@@ -1,1 +1,1 @@
-"""epuck_sim — a pybullet e-puck in a coloured arena, an overhead camera and an OpenCV tracker."""
+"""epuck_sim — a pybullet e-puck in a coloured arena, its overhead camera (the tracker is :mod:`irldc_ros.epuck`)."""

@@ -1,8 +1,8 @@
 """The whole perception–control loop in one process, without ROS.
 
 Camera frames rendered by :class:`~epuck_sim.simulation.ArenaSim`, poses from
-:mod:`epuck_sim.tracking`, fused with odometry and turned into wheel commands
-by :mod:`epuck_sim.primitives` — the same chain the ``sim`` and ``tracker``
+:mod:`irldc_ros.epuck.tracking`, fused with odometry and turned into wheel commands
+by :mod:`irldc_ros.epuck.primitives` — the same chain the ``sim`` and ``tracker``
 nodes and the arena body run over DDS, at the same rates, in lockstep. For
 tests, benchmarks and offline collection of ``(state, action, next_state)``
 triplets (ALGORITHM.md §7).
@@ -12,9 +12,9 @@ from __future__ import annotations
 
 from typing import NamedTuple, Optional
 
-from . import tracking
-from .primitives import LocalisationWatchdog, MotionPrimitive, PoseFuser, PrimitiveParams
-from .simulation import MARKER_HEIGHT
+from irldc_ros.epuck import tracking
+from irldc_ros.epuck.primitives import LocalisationWatchdog, MotionPrimitive, PoseFuser, PrimitiveParams
+from irldc_ros.epuck.robot import MARKER_HEIGHT
 
 
 class Outcome(NamedTuple):

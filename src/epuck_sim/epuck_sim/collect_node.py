@@ -1,10 +1,10 @@
 """``collect_transitions``: drive the e-puck to log ``(state, action, next_state)`` and save the §7 model.
 
 Runs beside ``sim`` and ``tracker`` (or a real e-puck and camera) and drives
-the robot through the arena body (:mod:`epuck_sim.arena_body`): at each
+the robot through the arena body (:mod:`irldc_ros.epuck.arena_body`): at each
 state it tries the action it has tried least there (ties at random), so the
 log covers the arena evenly. An action that ends without a pose
-(:data:`epuck_sim.arena_body.POSE_TIMEOUT`) is not logged. Every triplet is appended to ``log`` (CSV,
+(:data:`irldc_ros.epuck.arena_body.POSE_TIMEOUT`) is not logged. Every triplet is appended to ``log`` (CSV,
 flushed line by line) the moment it is observed, so a crash loses nothing
 and ``resume:=true`` continues a log; without it, a log that already holds
 triplets is refused (status 2), never truncated. At the end (``actions`` triplets, or
@@ -31,7 +31,7 @@ from irldc_core.transitions import count_triplets, logged_lines
 from irldc_ros_base.node_main import run_node
 from irldc_ros_base.params import MAX_COLLECT, ParameterError, declare
 
-from .arena_body import ArenaBody
+from irldc_ros.epuck.arena_body import ArenaBody
 
 
 class TripletLogError(ConfigError):

@@ -4,11 +4,13 @@ In: ``cmd_vel`` (geometry_msgs/Twist). Out: ``odom`` (nav_msgs/Odometry,
 stepper-count dead reckoning that drifts), ``overhead_camera/image_raw``
 (rgb8) and ``overhead_camera/camera_info``, ``sim/ground_truth``
 (PoseStamped, frame ``arena``: for tests and benchmarks only), ``clock`` and
-``diagnostics``. The simulation itself is :class:`epuck_sim.simulation.ArenaSim`.
+``diagnostics``. The simulation itself is :class:`epuck_sim.simulation.ArenaSim`;
+``camera_tilt``, ``lens_k1``, ``light``, ``colour_cast``, ``noise``, ``blur`` and
+``jpeg_quality`` make the camera a webcam's (:mod:`epuck_sim.webcam`).
 
 A ``cmd_vel`` beyond the e-puck's limits (``|linear.x| ≤ 0.13 m/s``,
 ``|angular.z| ≤ 4.9 rad/s``, every component finite:
-:func:`epuck_sim.inputs.check_twist`) is refused, counted in diagnostics
+:func:`irldc_ros.epuck.inputs.check_twist`) is refused, counted in diagnostics
 (``rejected cmd_vel <reason>``) with one warning per period, and the previous
 command holds (until ``cmd_vel_timeout`` stops the wheels).
 
@@ -48,8 +50,9 @@ from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
 from irldc_ros_base.params import declare
 
-from .inputs import InputError, check_twist
+from irldc_ros.epuck.inputs import InputError, check_twist
 from .simulation import ArenaSim, CameraModel
+from .webcam import Degradation, Webcam
 
 
 class SimNode(Node):
@@ -73,8 +76,30 @@ class SimNode(Node):
                                             read_only=True),
                              fov_deg=declare(self, "camera_fov", 46.0, "vertical field of view, degrees", lo=10.0,
                                              hi=120.0, read_only=True),
-                             camera_height=declare(self, "camera_height", 1.0, "camera above the floor, m",
-                                                   lo=0.3, hi=5.0, read_only=True))
+                             camera_height=declare(self, "camera_height", 1.0, "camera's distance from the "
+                                                   "arena centre (above it when not tilted), m", lo=0.3, hi=5.0,
+                                                   read_only=True),
+                             tilt_deg=declare(self, "camera_tilt", 0.0, "the camera's optical axis this many "
+                                              "degrees off the vertical (a webcam mounted askew)", lo=0.0, hi=45.0,
+                                              read_only=True),
+                             tilt_azimuth_deg=declare(self, "camera_tilt_azimuth", -90.0, "the direction (degrees "
+                                                      "from the arena's x axis) the tilted camera is moved "
+                                                      "towards", lo=-360.0, hi=360.0, read_only=True),
+                             k1=declare(self, "lens_k1", 0.0, "the lens's radial distortion k1 (plumb-bob, in "
+                                        "camera_info's D): < 0 barrel, > 0 pincushion", lo=-0.5, hi=0.5,
+                                        read_only=True))
+        degradation = Degradation(
+            light=declare(self, "light", 1.0, "brightness gain of the camera image", lo=0.05, hi=5.0, read_only=True),
+            cast=tuple(declare(self, "colour_cast", [1.0, 1.0, 1.0], "gains on the image's r, g, b (a colour "
+                               "cast), each 0.05..5", read_only=True)),
+            noise=declare(self, "noise", 0.0, "σ of the image's Gaussian noise, of 255", lo=0.0, hi=100.0,
+                          read_only=True),
+            blur=declare(self, "blur", 0.0, "length of a motion blur over the image, px (< 1: none)", lo=0.0,
+                         hi=50.0, read_only=True),
+            blur_angle=declare(self, "blur_angle", 0.0, "direction of the motion blur, degrees from the image's "
+                               "u axis", lo=-360.0, hi=360.0, read_only=True),
+            jpeg_quality=declare(self, "jpeg_quality", 0, "a JPEG round trip of each frame at this quality "
+                                 "(1..100); 0: none", lo=0, hi=100, read_only=True))
         wheel_slip = declare(self, "wheel_slip", 0.05, "relative wheel-speed noise (σ) that odometry does not "
                              "see", lo=0.0, hi=0.5, read_only=True)
         slip_time = declare(self, "slip_time", 0.5, "correlation time of the wheel slip, s", lo=0.0, hi=10.0,
@@ -90,6 +115,7 @@ class SimNode(Node):
         pose = None if min(start) < 0 else world.state_pose(world.state(*start))
         self.sim = ArenaSim(world, pose=pose, physics_rate=physics_rate, camera=camera, wheel_slip=wheel_slip,
                             slip_time=slip_time, seed=seed)
+        self.webcam = None if degradation.identity and camera.k1 == 0 else Webcam(camera, degradation, seed)
         self.world = world
         self.start_rng = np.random.default_rng(seed + 1)
 
@@ -197,7 +223,8 @@ class SimNode(Node):
         if self.covered:
             data = bytes(cam.width * cam.height * 3)
         else:
-            data = self.sim.render().tobytes()
+            rgb = self.sim.render()
+            data = (rgb if self.webcam is None else self.webcam(rgb)).tobytes()
         self.render_seconds += time.perf_counter() - started
         img = Image(height=cam.height, width=cam.width, encoding="rgb8", is_bigendian=0, step=cam.width * 3)
         img.header.stamp, img.header.frame_id = now, topics.CAMERA_FRAME
@@ -206,7 +233,7 @@ class SimNode(Node):
         K = cam.K
         info = CameraInfo(height=cam.height, width=cam.width, distortion_model="plumb_bob")
         info.header = img.header
-        info.d = [0.0] * 5
+        info.d = cam.D.tolist()
         info.k = K.ravel().tolist()
         info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
         info.p = [K[0, 0], 0.0, K[0, 2], 0.0, 0.0, K[1, 1], K[1, 2], 0.0, 0.0, 0.0, 1.0, 0.0]

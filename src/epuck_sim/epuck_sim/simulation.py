@@ -10,7 +10,7 @@ and tests and benchmarks drive it directly.
   ``ω_l,r = (v ∓ w·L/2) / r``, scaled together so neither exceeds the top
   speed (the curvature is kept, as the e-puck's firmware does). A command
   beyond ``|v| ≤ 0.13 m/s``, ``|w| ≤ 4.9 rad/s`` (or not finite) is refused
-  (:func:`epuck_sim.inputs.check_velocity`).
+  (:func:`irldc_ros.epuck.inputs.check_velocity`).
 - Wheel slip: the wheels' real speed is the commanded one times
   ``1 + wheel_slip · n``, with ``n`` a unit Ornstein-Uhlenbeck process of
   correlation time ``slip_time`` per wheel.
@@ -38,8 +38,8 @@ from typing import NamedTuple
 import numpy as np
 import pybullet
 
-from .inputs import check_velocity
-from .robot import MARKER_HEIGHT, TOP_SPEED, WHEEL_RADIUS, WHEEL_SEPARATION  # noqa: F401 (MARKER_HEIGHT: re-exported)
+from irldc_ros.epuck.inputs import check_velocity
+from irldc_ros.epuck.robot import MARKER_HEIGHT, TOP_SPEED, WHEEL_RADIUS, WHEEL_SEPARATION  # noqa: F401 (re-exported)
 
 FRAME_WIDTH = 0.03           # m, black frame around the arena (the tracker's calibration target)
 FLOOR_COLOURS = {            # rgb of the floor features
@@ -64,13 +64,50 @@ class Odometry(NamedTuple):
 
 @dataclass(frozen=True)
 class CameraModel:
-    """An ideal pinhole camera above the arena centre: ``K`` from the vertical field of view."""
+    """A pinhole camera ``camera_height`` from the arena centre, looking at it: ``K`` from the vertical field of view.
+
+    ``tilt_deg``: the optical axis this far from the vertical, the camera moved off the centre towards
+    ``tilt_azimuth_deg`` (from the arena's x axis) at the same distance from the centre; image-up stays
+    as near +y as the tilt allows. ``k1``: the lens's radial distortion (plumb-bob ``D = [k1, 0, 0, 0, 0]``),
+    applied to the rendered image by :class:`epuck_sim.webcam.Webcam`.
+    """
     width: int = 640
     height: int = 480
     fov_deg: float = 46.0            # vertical
-    camera_height: float = 1.0       # m above the floor
+    camera_height: float = 1.0       # m from the arena centre (above it when not tilted)
     near: float = 0.1
     far: float = 2.0
+    tilt_deg: float = 0.0
+    tilt_azimuth_deg: float = -90.0  # the camera moved towards -y: it looks a little "up" the image
+    k1: float = 0.0
+
+    @property
+    def D(self):
+        return np.array([self.k1, 0.0, 0.0, 0.0, 0.0])
+
+    def eye(self, target):
+        """The camera's position (m) looking at ``target`` ``(x, y)`` on the floor."""
+        tilt, az = math.radians(self.tilt_deg), math.radians(self.tilt_azimuth_deg)
+        d = self.camera_height
+        return np.array([target[0] + d * math.sin(tilt) * math.cos(az),
+                         target[1] + d * math.sin(tilt) * math.sin(az), d * math.cos(tilt)])
+
+    def extrinsics(self, target):
+        """``(R, t)``: arena → camera in OpenCV's convention (x right, y down, z along the optical axis)."""
+        eye = self.eye(target)
+        forward = np.array([target[0], target[1], 0.0]) - eye
+        forward /= np.linalg.norm(forward)
+        right = np.cross(forward, [0.0, 1.0, 0.0])
+        right /= np.linalg.norm(right)
+        R = np.array([right, np.cross(forward, right), forward])
+        return R, -R @ eye
+
+    def project(self, target, points):
+        """Arena points ``(N, 3)`` → ideal (undistorted) pixels ``(N, 2)``."""
+        R, t = self.extrinsics(target)
+        cam = np.asarray(points, np.float64) @ R.T + t
+        uv = cam @ self.K.T
+        return uv[:, :2] / uv[:, 2:3]
 
     @property
     def K(self):
@@ -161,8 +198,8 @@ class ArenaSim:
         for name in ("front_slider_joint", "rear_slider_joint"):
             pybullet.changeDynamics(self.robot, names[name], lateralFriction=0.0, rollingFriction=0.0,
                                     spinningFriction=0.0, physicsClientId=c)
-        cx, cy = w.width / 2, w.height / 2
-        self._view = pybullet.computeViewMatrix([cx, cy, self.camera.camera_height], [cx, cy, 0], [0, 1, 0],
+        self.target = (w.width / 2, w.height / 2)
+        self._view = pybullet.computeViewMatrix(self.camera.eye(self.target).tolist(), [*self.target, 0], [0, 1, 0],
                                                 physicsClientId=c)
         cam = self.camera
         self._projection = pybullet.computeProjectionMatrixFOV(cam.fov_deg, cam.width / cam.height, cam.near,
@@ -189,8 +226,8 @@ class ArenaSim:
     def command(self, v, w):
         """The latest ``cmd_vel``: forward speed (m/s) and turn rate (rad/s).
 
-        :class:`~epuck_sim.inputs.InputError` beyond the e-puck's limits
-        (:func:`~epuck_sim.inputs.check_velocity`); the previous command then holds.
+        :class:`~irldc_ros.epuck.inputs.InputError` beyond the e-puck's limits
+        (:func:`~irldc_ros.epuck.inputs.check_velocity`); the previous command then holds.
         """
         self._cmd = wheel_speeds(*check_velocity(v, w))
 
@@ -251,12 +288,12 @@ class ArenaSim:
         if full:
             return self._render_window(0, 0, cam.width, cam.height)
         x, y, _ = self.ground_truth()
-        K, depth = cam.K, cam.camera_height - 0.05
-        cx, cy = self.world.width / 2, self.world.height / 2
-        u, v = K[0, 0] * (x - cx) / depth + K[0, 2], -K[1, 1] * (y - cy) / depth + K[1, 2]
-        half = int(math.ceil(K[0, 0] * 0.05 / depth)) + 4          # body radius 35 mm + margin
-        c0, r0 = max(0, int(u) - half), max(0, int(v) - half)
-        c1, r1 = min(cam.width, int(u) + half), min(cam.height, int(v) + half)
+        r = 0.05                                                    # body radius 35 mm + margin
+        box = [(x + dx, y + dy, z) for dx in (-r, r) for dy in (-r, r) for z in (0.0, 0.06)]
+        uv = cam.project(self.target, box)
+        c0, r0 = np.maximum(0, np.floor(uv.min(axis=0)).astype(int) - 4)
+        c1, r1 = np.ceil(uv.max(axis=0)).astype(int) + 4
+        c1, r1 = min(cam.width, c1), min(cam.height, r1)
         image = self._background.copy()
         if c1 > c0 and r1 > r0:
             image[r0:r1, c0:c1] = self._render_window(c0, r0, c1 - c0, r1 - r0)

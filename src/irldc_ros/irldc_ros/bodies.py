@@ -27,7 +27,7 @@ constructor and creates its own subscriptions and publishers with
 :class:`GridBody` (``domain_mode: grid``) steps the grid world itself with
 :meth:`irldc_core.GridWorld.step`, so the whole teaching loop runs without a
 robot. ``domain_mode: epuck`` drives the e-puck (simulated or real) in an arena
-domain through :class:`epuck_sim.arena_body.ArenaBody` (closed-loop primitives
+domain through :class:`irldc_ros.epuck.arena_body.ArenaBody` (closed-loop primitives
 on ``epuck/pose``, stopped while localisation is lost).
 
 :class:`HighwayBody` (``domain_mode: highway``) steps the road of paper §5.2 the
@@ -132,6 +132,5 @@ def make_body(domain_mode, world, node=None, rng=None, **options):
         return HighwayBody(world, rng)
     if node is None:
         raise ValueError("domain_mode epuck: the arena body needs the node (epuck/pose in, cmd_vel out)")
-    # Imported here: epuck_sim is only needed on a robot, and it must never import irldc_ros.
-    from epuck_sim.arena_body import ArenaBody
+    from .epuck.arena_body import ArenaBody         # here: rclpy messages only a robot needs
     return ArenaBody(node, world, rng, **options)

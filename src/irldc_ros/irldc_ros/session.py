@@ -93,6 +93,7 @@ from irldc_ros_base.node_main import BackgroundSpin, Stop, raise_stop
 from .domain_ids import claim_domain_id
 from .packages import config_dir, executable
 from .session_monitor import Monitor
+from .session_robot import ROBOT_PACKAGES
 from .session_plan import (ARENA_DEFAULTS, GRID_DEFAULTS, NODES, ROBOT_NODES, TEACHERS, Plan, node_parameters, pace,
                            person_parameters)
 from .supervisor import Children, SessionFailed, node_argv
@@ -528,7 +529,7 @@ def start_robot(args, plan, world, mdp, children, out, log_dir, bars):
     """Arena: start ``sim`` and ``tracker``, and first collect the §7 model with ``--collect``; the planning MDP."""
     params = node_parameters(args, plan, log_dir.resolve())
     for name in ROBOT_NODES:
-        children.start(name, node_argv(executable(name, "epuck_sim"), [], params[name],
+        children.start(name, node_argv(executable(name, ROBOT_PACKAGES[name]), [], params[name],
                                        out / "params" / f"{name}.yaml"), out / f"{name}.log")
     if not plan.collect:
         return mdp

@@ -10,8 +10,8 @@ from __future__ import annotations
 import sys
 import time
 
-from epuck_sim.figures import camera_figure, reward_figure
-from epuck_sim.tracking import TrackingError
+from .epuck.figures import camera_figure, reward_figure
+from .epuck.tracking import TrackingError
 
 CAPTURE_TIMEOUT = 30.0          # seconds to wait for a frame with a tracked pose
 

@@ -10,7 +10,7 @@ live over one websocket:
 - the world: on an arena the ``overhead_camera/image_raw`` frame as JPEG (at
   most ``camera_fps`` a second, the latest frame only, so a slow browser never
   queues) with the tracked ``epuck/pose`` drawn in it
-  (:func:`epuck_sim.tracking.draw_pose`, calibrated from the frame as the
+  (:func:`irldc_ros.epuck.tracking.draw_pose`, calibrated from the frame as the
   tracker is); on the grid and the highway the world drawn from
   ``irldc/state`` and ``irldc/decision``;
 - the learned reward per cell (:func:`irldc_ros.reward_map.cell_rewards` of
@@ -549,8 +549,8 @@ class CameraFeed:
 
     def on_image(self, msg):
         import cv2
-        from epuck_sim import tracking
-        from epuck_sim.simulation import MARKER_HEIGHT
+        from .epuck import tracking
+        from .epuck.robot import MARKER_HEIGHT
         now = time.monotonic()
         self.credit = min(2.0, self.credit + (now - self.last_image) * self.node.camera_fps)
         self.last_image = now

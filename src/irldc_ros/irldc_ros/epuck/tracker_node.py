@@ -3,12 +3,12 @@
 In: ``overhead_camera/image_raw`` (rgb8 or bgr8) and
 ``overhead_camera/camera_info``. Out: ``epuck/pose`` (PoseStamped, frame
 ``arena``, stamped with the image's time) and ``diagnostics``. The image
-processing is :mod:`epuck_sim.tracking`; the calibration comes from the
+processing is :mod:`irldc_ros.epuck.tracking`; the calibration comes from the
 image (the arena's black frame) and ``camera_info`` (the intrinsics), never
 from the simulator, so the node works unchanged on a real camera over a real
 arena with the same frame and markers.
 
-Inputs are range-checked where they enter (:mod:`epuck_sim.inputs`): a
+Inputs are range-checked where they enter (:mod:`irldc_ros.epuck.inputs`): a
 ``camera_info`` whose ``K`` is not a plausible camera for its image size is
 refused and the last good one stays in use; an image of another encoding, an
 inconsistent size, or a size other than the ``camera_info``'s is refused. A
@@ -17,7 +17,7 @@ warning per period (:class:`irldc_ros_base.diagnostics.Refusals`).
 
 When the robot is not found (a covered lens, the robot carried off, the frame
 out of view), or the pose found lies off the arena by more than
-:data:`~epuck_sim.inputs.POSE_MARGIN` (a bad calibration), nothing is
+:data:`~irldc_ros.epuck.inputs.POSE_MARGIN` (a bad calibration), nothing is
 published, the miss is counted and diagnostics turn WARN with the reason.
 """
 

@@ -9,10 +9,10 @@ A timer on the node's clock (so ``use_sim_time`` holds) runs the state
 machine at ``control_rate``:
 
 - *idle*: nothing to do; ``state()`` is the discrete state of the fused pose
-  (:class:`~epuck_sim.primitives.PoseFuser`), or None while localisation is
+  (:class:`~irldc_ros.epuck.primitives.PoseFuser`), or None while localisation is
   lost.
 - *running*: ``execute(action)`` started a
-  :class:`~epuck_sim.primitives.MotionPrimitive`; every tick sends its
+  :class:`~irldc_ros.epuck.primitives.MotionPrimitive`; every tick sends its
   Twist. When it is done the wheels are stopped, the state is read from the
   pose and ``poll()`` returns it once.
 - *lost*: no ``epuck/pose`` for ``lost_timeout`` s (0.5 s): a zero Twist at
@@ -30,7 +30,7 @@ machine at ``control_rate``:
   way ``observed`` is False: the next state was not seen (the transition
   collector does not log it).
 
-Inputs are range-checked where they enter (:mod:`epuck_sim.inputs`): an
+Inputs are range-checked where they enter (:mod:`irldc_ros.epuck.inputs`): an
 ``epuck/pose`` off the arena by more than ``pose_margin`` (0.10 m), with a
 quaternion that is not a unit one, or not finite, is refused (no fix, so it
 cannot keep the robot localised), as is an ``odom`` out of range; each

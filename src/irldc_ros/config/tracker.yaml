@@ -1,4 +1,4 @@
-# ros2 run epuck_sim tracker --ros-args --params-file config/tracker.yaml
+# ros2 run irldc_ros tracker --ros-args --params-file config/tracker.yaml
 tracker:
   ros__parameters:
     use_sim_time: true

@@ -13,8 +13,8 @@ The bounds:
 - ``cmd_vel`` (:func:`check_twist`, and :meth:`ArenaSim.command
   <epuck_sim.simulation.ArenaSim.command>` through :func:`check_velocity`):
   all six components finite; ``|linear.x| ≤ 0.13 m/s`` (the e-puck's top
-  speed, :data:`~epuck_sim.robot.TOP_SPEED`) and ``|angular.z| ≤ 4.9 rad/s``
-  (:data:`~epuck_sim.robot.TOP_TURN`: both wheels at top speed, opposite ways).
+  speed, :data:`~irldc_ros.epuck.robot.TOP_SPEED`) and ``|angular.z| ≤ 4.9 rad/s``
+  (:data:`~irldc_ros.epuck.robot.TOP_TURN`: both wheels at top speed, opposite ways).
   Within both, a pair that asks one wheel for more than its top speed is
   scaled down with the curvature kept, as the e-puck's firmware does
   (:func:`epuck_sim.simulation.wheel_speeds`); the other four components are
@@ -31,7 +31,7 @@ The bounds:
   the driver started, and a real driver keeps counting when a person carries
   the robot back to a start, so over a session it wanders far off the arena;
   1000 m is two hours at top speed. Only differences of odometry are used
-  (:class:`~epuck_sim.primitives.PoseFuser`).
+  (:class:`~irldc_ros.epuck.primitives.PoseFuser`).
 - ``overhead_camera/camera_info`` (:func:`check_camera_info`): width and
   height 1..4096 px (:data:`MAX_IMAGE_SIDE`); ``K`` finite, of the form
   ``[[fx, s, cx], [0, fy, cy], [0, 0, 1]]`` with ``|s| ≤ fx``; ``fx`` and

@@ -12,7 +12,7 @@ notebook or a test draws the same pictures from saved θ and frames.
   stays.
 - :func:`camera_figure`: an ``overhead_camera/image_raw`` frame with the arena
   outline and the ``epuck/pose`` of that frame drawn on it
-  (:func:`epuck_sim.tracking.draw_pose`).
+  (:func:`irldc_ros.epuck.tracking.draw_pose`).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from irldc_core.domains.arena import N_HEADINGS, ArenaWorld, encode_state
 from irldc_core.evaluation import greedy_policy
 
 from . import tracking
-from .simulation import MARKER_HEIGHT
+from .robot import MARKER_HEIGHT
 
 
 def greedy_moves(world: ArenaWorld, policy):

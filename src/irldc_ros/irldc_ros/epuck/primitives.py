@@ -1,6 +1,6 @@
 """The arena's five actions as closed-loop motion primitives (paper §5.3; ALGORITHM.md §12).
 
-Plain Python (no rclpy): the arena body (:mod:`epuck_sim.arena_body`) feeds
+Plain Python (no rclpy): the arena body (:mod:`irldc_ros.epuck.arena_body`) feeds
 them poses and sends their commands; tests drive pybullet through them
 directly.
 
