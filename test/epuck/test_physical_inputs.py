@@ -189,7 +189,8 @@ def test_an_image_is_checked_for_encoding_size_and_the_camera_infos_size():
     intrinsics = inputs.check_camera_info(camera_info())
     assert inputs.check_image(image(), intrinsics).shape == (480, 640, 3)
     assert inputs.check_image(image(encoding="bgr8", step=640 * 3 + 64)).shape == (480, 640, 3)
-    assert reason(inputs.check_image, image(encoding="mono8")) == "bad_encoding"
+    assert inputs.check_image(image(encoding="mono8", step=640)).shape == (480, 640, 3)
+    assert reason(inputs.check_image, image(encoding="16UC1")) == "bad_encoding"
     assert reason(inputs.check_image, image(step=100)) == "bad_size"
     assert reason(inputs.check_image, image(size=10)) == "bad_size"
     assert reason(inputs.check_image, image(width=0, height=0)) == "bad_size"

@@ -113,3 +113,48 @@ class Webcam:
                                     [cv2.IMWRITE_JPEG_QUALITY, d.jpeg_quality])
             out = cv2.cvtColor(cv2.imdecode(data, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
         return np.ascontiguousarray(out)
+
+
+SKIN = (224, 172, 120)       # rgb of a hand over the arena
+
+
+def hand(rgb, centre_uv, radius_px, offset_px, angle):
+    """A copy of ``rgb`` with a skin-coloured hand (an ellipse) ``offset_px`` from ``centre_uv`` towards ``angle``."""
+    out = rgb.copy()
+    u = int(round(centre_uv[0] + offset_px * math.cos(angle)))
+    v = int(round(centre_uv[1] + offset_px * math.sin(angle)))
+    cv2.ellipse(out, (u, v), (int(radius_px), int(0.6 * radius_px)), math.degrees(angle), 0, 360, SKIN, -1,
+                cv2.LINE_AA)
+    return out
+
+
+# The degradation suite (issue 33's targets): what a webcam over a real arena gives, each alone and together.
+# name -> (CameraModel fields, Degradation). The camera is 1.05 m from the arena centre so that a 15° tilt
+# and a pincushion lens still show the whole frame, as a person would mount it.
+SUITE = {
+    "ideal": ({}, Degradation()),
+    "tilt 15°": ({"tilt_deg": 15.0}, Degradation()),
+    "tilt 15° sideways": ({"tilt_deg": 15.0, "tilt_azimuth_deg": 30.0}, Degradation()),
+    "barrel k1 -0.25": ({"k1": -0.25}, Degradation()),
+    "pincushion k1 +0.25": ({"k1": 0.25}, Degradation()),
+    "light x0.6": ({}, Degradation(light=0.6)),
+    "light x1.4": ({}, Degradation(light=1.4)),
+    "warm cast": ({}, Degradation(cast=(1.2, 1.0, 0.8))),
+    "cold cast": ({}, Degradation(cast=(0.8, 1.0, 1.2))),
+    "noise 8": ({}, Degradation(noise=8.0)),
+    "blur 7 px": ({}, Degradation(blur=7.0, blur_angle=30.0)),
+    "jpeg 60": ({}, Degradation(jpeg_quality=60)),
+    "webcam": ({"tilt_deg": 12.0, "tilt_azimuth_deg": -60.0, "k1": -0.2},
+               Degradation(light=0.8, cast=(1.1, 1.0, 0.9), noise=8.0, blur=5.0, blur_angle=-20.0, jpeg_quality=60)),
+    "webcam dim": ({"tilt_deg": 15.0, "k1": 0.25},
+                   Degradation(light=0.6, noise=8.0, blur=7.0, blur_angle=90.0, jpeg_quality=60)),
+    "webcam bright": ({"tilt_deg": 15.0, "tilt_azimuth_deg": 45.0, "k1": -0.25},
+                      Degradation(light=1.4, cast=(0.9, 1.0, 1.1), noise=8.0, blur=7.0, jpeg_quality=60)),
+}
+SUITE_CAMERA_HEIGHT = 1.05   # m
+
+
+def suite_camera(name, **fields):
+    """The :class:`~epuck_sim.simulation.CameraModel` of suite condition ``name``."""
+    from .simulation import CameraModel
+    return CameraModel(**{"camera_height": SUITE_CAMERA_HEIGHT, **SUITE[name][0], **fields})

@@ -528,7 +528,7 @@ class CameraFeed:
 
     def __init__(self, node: TeachWeb):
         self.node = node
-        self.K = None
+        self.intrinsics = None
         self.calibration = None
         self.retry_in = 0
         self.pose = None
@@ -540,7 +540,14 @@ class CameraFeed:
         topics.subscription(node, topics.POSE, self.on_pose)
 
     def on_camera_info(self, msg):
-        self.K = np.array(msg.k, dtype=float).reshape(3, 3)
+        from .epuck import inputs
+        try:
+            intrinsics = inputs.check_camera_info(msg, topics.CAMERA_INFO.name)
+        except inputs.InputError as exc:
+            self.node.diag.reject(topics.CAMERA_INFO.name, exc)
+            return
+        if not intrinsics.same(self.intrinsics):
+            self.intrinsics, self.calibration = intrinsics, None
 
     def on_pose(self, msg):
         p = msg.pose
@@ -549,27 +556,28 @@ class CameraFeed:
 
     def on_image(self, msg):
         import cv2
-        from .epuck import tracking
+
+        from .epuck import inputs, tracking
         from .epuck.robot import MARKER_HEIGHT
         now = time.monotonic()
         self.credit = min(2.0, self.credit + (now - self.last_image) * self.node.camera_fps)
         self.last_image = now
         if self.node.web.n_clients == 0 or self.credit < 1.0:
             return
-        if msg.encoding != "rgb8" or len(msg.data) != msg.step * msg.height or msg.step < 3 * msg.width:
-            self.node.diag.reject(IMAGE_TOPIC, m.MessageError(
-                "bad_layout", f"{IMAGE_TOPIC}: expected rgb8 of {msg.height} rows of {msg.step} bytes"))
+        try:
+            rgb = inputs.check_image(msg, self.intrinsics, IMAGE_TOPIC)
+        except inputs.InputError as exc:
+            self.node.diag.reject(IMAGE_TOPIC, exc)
             return
         self.credit -= 1.0
-        rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)
-        rgb = rows[:, :3 * msg.width].reshape(msg.height, msg.width, 3)
-        if self.calibration is None and self.K is not None:
+        if self.calibration is None and self.intrinsics is not None:
             if self.retry_in > 0:
                 self.retry_in -= 1
             else:
                 world = self.node.world
                 try:
-                    self.calibration = tracking.calibrate(rgb, self.K, (world.width, world.height))
+                    self.calibration = tracking.calibrate(rgb, self.intrinsics.K, (world.width, world.height),
+                                                          self.intrinsics.D)
                 except tracking.TrackingError as exc:
                     self.node.get_logger().warning(f"camera frame not calibrated (pose not drawn): {exc}")
                     self.retry_in = self.RECALIBRATE

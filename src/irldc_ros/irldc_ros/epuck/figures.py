@@ -81,15 +81,16 @@ def reward_figure(path, world: ArenaWorld, theta, *, mdp=None, title=None):
     return path
 
 
-def camera_figure(path, rgb, K, world: ArenaWorld, pose, *, marker_height=MARKER_HEIGHT):
+def camera_figure(path, rgb, K, world: ArenaWorld, pose, *, marker_height=MARKER_HEIGHT, D=None):
     """Write a PNG of the camera frame ``rgb (h, w, 3)`` with ``pose (x, y, yaw)`` drawn; returns ``path``.
 
     The calibration comes from the frame itself (the arena's black frame) and
-    ``K``, as in the tracker node.
+    ``K`` (and the lens's ``D``, if any), as in the tracker node.
     """
     import cv2
 
-    calibration = tracking.calibrate(rgb, np.asarray(K, dtype=float).reshape(3, 3), (world.width, world.height))
+    calibration = tracking.calibrate(rgb, np.asarray(K, dtype=float).reshape(3, 3), (world.width, world.height),
+                                     D)
     out = tracking.draw_pose(rgb, calibration, pose, marker_height)
     if pose is not None:
         text = f"{world.describe(world.pose_to_state(*pose))}  ({pose[0]:.3f}, {pose[1]:.3f}) m"

@@ -39,10 +39,21 @@ The bounds:
   height (``0.044 ≤ fx/width, fy/height ≤ 57``, :data:`FIELD_OF_VIEW`) and
   square-ish pixels (``0.5 ≤ fx/fy ≤ 2``); the principal point on the image.
   A refused ``camera_info`` leaves the last good one in use.
-- ``overhead_camera/image_raw`` (:func:`check_image`): ``rgb8`` or ``bgr8``;
-  1..4096 px a side; ``3·width ≤ step ≤ 6·width`` (row padding up to the
-  row's own size); exactly ``step·height`` bytes; and the size of the
-  ``camera_info`` in use, whose ``K`` is meant for it.
+  Its distortion: ``plumb_bob`` (5 coefficients) or ``rational_polynomial``
+  (8), each finite and within ±:data:`MAX_DISTORTION`; an empty or all-zero
+  ``D`` is none; another model (``equidistant``: a fisheye) is refused.
+- ``overhead_camera/image_raw`` (:func:`check_image`): ``rgb8``, ``bgr8``,
+  ``rgba8``, ``bgra8``, ``mono8``, ``yuv422`` (UYVY) or ``yuv422_yuy2``
+  (YUYV, an even width); 1..4096 px a side; ``b·width ≤ step ≤ 2·b·width``
+  for ``b`` bytes a pixel (row padding up to the row's own size); exactly
+  ``step·height`` bytes; and the size of the ``camera_info`` in use, whose
+  ``K`` is meant for it.
+- ``overhead_camera/image_raw/compressed`` (:func:`check_compressed`): a
+  ``format`` naming JPEG or PNG (image_transport's ``"rgb8; jpeg compressed
+  bgr8"``, or just ``"jpeg"``); 1 byte..:data:`MAX_COMPRESSED_BYTES`; the size
+  its header gives read *before* decoding (1..4096 px a side: no decompression
+  bomb is decoded), then decoded by OpenCV (a file it cannot decode is refused)
+  and held to the ``camera_info``'s size as a raw image is.
 """
 
 from __future__ import annotations
@@ -52,6 +63,7 @@ import numbers
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import cv2
 import numpy as np
 
 from irldc_core.limits import shown
@@ -64,7 +76,10 @@ ODOM_RANGE = 1000.0              # m from odometry's origin
 MAX_IMAGE_SIDE = 4096            # px
 FIELD_OF_VIEW = (1.0, 170.0)     # degrees across a side of the image
 PIXEL_ASPECT = (0.5, 2.0)        # fx / fy
-ENCODINGS = ("rgb8", "bgr8")
+ENCODINGS = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1, "yuv422": 2, "yuv422_yuy2": 2}  # bytes/px
+DISTORTION_MODELS = {"plumb_bob": 5, "rational_polynomial": 8}
+MAX_DISTORTION = 100.0           # |D[i]|
+MAX_COMPRESSED_BYTES = 32 * 2**20
 ARENA_FRAME = "arena"            # irldc_ros_base.topics.ARENA_FRAME (not imported: this module has no ROS)
 
 
@@ -92,6 +107,14 @@ class Intrinsics(NamedTuple):
     K: np.ndarray     # (3, 3)
     width: int        # px
     height: int       # px
+    D: np.ndarray | None = None     # plumb-bob (5) or rational (8) distortion; None: none
+
+    def same(self, other):
+        """The same camera: size, ``K`` and ``D``."""
+        def d(x):
+            return np.zeros(0) if x.D is None else x.D
+        return (other is not None and (self.width, self.height) == (other.width, other.height)
+                and np.array_equal(self.K, other.K) and np.array_equal(d(self), d(other)))
 
 
 @dataclass(frozen=True)
@@ -236,23 +259,92 @@ def check_camera_info(msg, topic="overhead_camera/camera_info") -> Intrinsics:
     if not (0.0 <= cx <= width and 0.0 <= cy <= height):
         raise InputError("principal_point_off_image", f"{topic}: principal point ({shown(cx)}, {shown(cy)}) px is "
                          f"off the {width}x{height} image")
-    return Intrinsics(K, width, height)
+    return Intrinsics(K, width, height, _distortion(msg, topic))
+
+
+def _distortion(msg, topic):
+    values = [finite(topic, f"d[{i}]", v) for i, v in enumerate(msg.d)]
+    if not any(values):
+        return None
+    model = msg.distortion_model
+    if model not in DISTORTION_MODELS:
+        raise InputError("unsupported_distortion", f"{topic}: distortion_model {shown(model)}: expected "
+                         f"{' or '.join(DISTORTION_MODELS)} (a fisheye lens: calibrate it as plumb_bob)")
+    if len(values) != DISTORTION_MODELS[model]:
+        raise InputError("unsupported_distortion", f"{topic}: {model} with {len(values)} coefficients, "
+                         f"{DISTORTION_MODELS[model]} expected")
+    if max(abs(v) for v in values) > MAX_DISTORTION:
+        raise InputError("unsupported_distortion", f"{topic}: a distortion coefficient beyond ±{MAX_DISTORTION:g}")
+    return np.array(values)
 
 
 def check_image(msg, intrinsics: Intrinsics | None = None, topic="overhead_camera/image_raw"):
-    """A sensor_msgs/Image as ``(height, width, 3)`` uint8 RGB (a view of its data), by the bounds above.
+    """A sensor_msgs/Image as ``(height, width, 3)`` uint8 RGB, by the bounds above (rgb8: a view of its data).
 
     With ``intrinsics``, the image must have their size (their ``K`` is for that size).
     """
     if msg.encoding not in ENCODINGS:
-        raise InputError("bad_encoding", f"{topic}: encoding {shown(msg.encoding)}: expected {' or '.join(ENCODINGS)}")
+        raise InputError("bad_encoding", f"{topic}: encoding {shown(msg.encoding)}: expected one of "
+                         f"{', '.join(ENCODINGS)}")
+    b = ENCODINGS[msg.encoding]
     width, height = _side(topic, "width", msg.width), _side(topic, "height", msg.height)
-    if not 3 * width <= msg.step <= 6 * width or len(msg.data) != msg.step * height:
+    if not b * width <= msg.step <= 2 * b * width or len(msg.data) != msg.step * height:
         raise InputError("bad_size", f"{topic}: {width}x{height}, step {msg.step}, {len(msg.data)} bytes: expected "
-                         f"a step of {3 * width}..{6 * width} and step x height bytes")
+                         f"a step of {b * width}..{2 * b * width} and step x height bytes")
+    if b == 2 and width % 2:
+        raise InputError("bad_size", f"{topic}: {msg.encoding} of an odd width {width}: pixels come in pairs")
+    _same_size(topic, width, height, intrinsics)
+    rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(height, msg.step)
+    pixels = rows[:, :b * width].reshape(height, width, b)
+    if msg.encoding == "rgb8":
+        return pixels
+    code = {"bgr8": cv2.COLOR_BGR2RGB, "rgba8": cv2.COLOR_RGBA2RGB, "bgra8": cv2.COLOR_BGRA2RGB,
+            "mono8": cv2.COLOR_GRAY2RGB, "yuv422": cv2.COLOR_YUV2RGB_UYVY,
+            "yuv422_yuy2": cv2.COLOR_YUV2RGB_YUY2}[msg.encoding]
+    return cv2.cvtColor(np.ascontiguousarray(pixels), code)
+
+
+def _same_size(topic, width, height, intrinsics):
     if intrinsics is not None and (width, height) != (intrinsics.width, intrinsics.height):
         raise InputError("size_mismatch", f"{topic}: {width}x{height}, but camera_info is for "
                          f"{intrinsics.width}x{intrinsics.height}")
-    rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(height, msg.step)
-    rgb = rows[:, :3 * width].reshape(height, width, 3)
-    return rgb[:, :, ::-1] if msg.encoding == "bgr8" else rgb
+
+
+def compressed_size(data):
+    """``(kind, width, height)`` from a PNG's or JPEG's header, without decoding it; None if neither."""
+    if data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) >= 24 and data[12:16] == b"IHDR":
+        return "png", int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    if data[:2] != b"\xff\xd8":
+        return None
+    i = 2
+    while i + 9 < len(data):                      # JPEG markers up to the first start of frame
+        if data[i] != 0xFF:
+            return None
+        marker = data[i + 1]
+        if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7 or marker == 0xFF:
+            i += 1 if marker == 0xFF else 2
+            continue
+        if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
+            return "jpeg", int.from_bytes(data[i + 7:i + 9], "big"), int.from_bytes(data[i + 5:i + 7], "big")
+        i += 2 + int.from_bytes(data[i + 2:i + 4], "big")
+    return None
+
+
+def check_compressed(msg, intrinsics: Intrinsics | None = None, topic="overhead_camera/image_raw/compressed"):
+    """A sensor_msgs/CompressedImage (JPEG or PNG) as ``(height, width, 3)`` uint8 RGB, by the bounds above."""
+    fmt = str(msg.format).lower()
+    if not any(k in fmt for k in ("jpeg", "jpg", "png")):
+        raise InputError("bad_format", f"{topic}: format {shown(msg.format)}: expected JPEG or PNG")
+    data = bytes(msg.data)
+    if not 1 <= len(data) <= MAX_COMPRESSED_BYTES:
+        raise InputError("bad_size", f"{topic}: {len(data)} bytes: expected 1..{MAX_COMPRESSED_BYTES}")
+    header = compressed_size(data)
+    if header is None:
+        raise InputError("undecodable", f"{topic}: the data is neither a PNG nor a JPEG file")
+    _, width, height = header
+    _side(topic, "width", width), _side(topic, "height", height)
+    _same_size(topic, width, height, intrinsics)
+    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    if bgr is None or bgr.shape[:2] != (height, width):
+        raise InputError("undecodable", f"{topic}: OpenCV cannot decode this {header[0]} ({width}x{height})")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)

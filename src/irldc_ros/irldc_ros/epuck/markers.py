@@ -51,7 +51,8 @@ def _disc_area(calibration, uv, radius, height):
     centre = calibration.to_arena([uv], height)[0]
     ring = centre + radius * np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
     p = calibration.to_image(ring, height)
-    return 0.5 * abs(np.cross(p[0] - p[2], p[1] - p[3])) * math.pi / 2.0   # the rhombus' area × π/2
+    (a, b), (c, d) = p[0] - p[2], p[1] - p[3]
+    return 0.5 * abs(a * d - b * c) * math.pi / 2.0            # the rhombus' area × π/2
 
 
 def find_markers(rgb, calibration=None, height=0.0, *, colours=MarkerColours()):

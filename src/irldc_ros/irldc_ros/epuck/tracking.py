@@ -63,6 +63,9 @@ class Calibration:
     t: np.ndarray                   # (3,) arena origin in the camera frame, m
     corners: np.ndarray             # (4, 2) undistorted image corners: (0,0), (W,0), (W,H), (0,H) of the arena
     D: Optional[np.ndarray] = None  # plumb-bob distortion of the image, None: none
+    probes: Optional[np.ndarray] = None   # (N, 2) int pixels across the frame's inner edge, as the camera shows them
+    probe_dark: Optional[np.ndarray] = None   # (N,) bool: that probe lies on the frame (else on the floor)
+    threshold: float = 0.0          # the frame's threshold on max(r, g, b)
 
     def plane_homography(self, height):
         """Arena ``(x, y, 1)`` at ``height`` above the floor → image ``(u, v, 1)``."""
@@ -93,12 +96,26 @@ class Calibration:
     def to_image(self, xy, height=0.0):
         """Arena points ``(N, 2)`` at ``height`` → image points ``(N, 2)``, distorted as the camera shows them."""
         pts = np.asarray(xy, dtype=np.float64).reshape(-1, 1, 2)
-        uv = cv2.perspectiveTransform(pts, self.plane_homography(height)).reshape(-1, 2)
-        if self.D is None:
-            return uv
-        normalised = cv2.undistortPoints(uv.reshape(-1, 1, 2), self.K, None)          # K⁻¹, no distortion
-        xyz = cv2.convertPointsToHomogeneous(normalised)
-        return cv2.projectPoints(xyz, np.zeros(3), np.zeros(3), self.K, self.D)[0].reshape(-1, 2)
+        return _distort(self.K, self.D, cv2.perspectiveTransform(pts, self.plane_homography(height)).reshape(-1, 2))
+
+    def frame_holds(self, rgb, fraction=0.8):
+        """Whether the arena's frame is still where this calibration puts it (the camera was not moved).
+
+        Pixels 4 px either side of the frame's inner edge must still be dark and bright: a shift of a
+        few pixels (a few mm) fails it, a hand over part of one side does not."""
+        if self.probes is None:
+            return True
+        u, v = self.probes[:, 0], self.probes[:, 1]
+        dark = rgb[v, u].max(axis=1) < self.threshold
+        return float(np.mean(dark == self.probe_dark)) >= fraction
+
+
+def _distort(K, D, uv):
+    """Ideal (pinhole) image points ``(N, 2)`` → as a camera of distortion ``D`` shows them."""
+    if D is None:
+        return uv
+    xyz = cv2.convertPointsToHomogeneous(cv2.undistortPoints(uv.reshape(-1, 1, 2), K, None))   # K⁻¹
+    return cv2.projectPoints(xyz, np.zeros(3), np.zeros(3), K, D)[0].reshape(-1, 2)
 
 
 DARK_FRACTION = 0.3              # the frame's threshold: this far from the dark level to the floor's
@@ -114,8 +131,9 @@ def calibrate(rgb, K, arena_size, D=None) -> Calibration:
     """
     K = np.asarray(K, dtype=np.float64)
     D = None if D is None or not np.any(D) else np.asarray(D, dtype=np.float64).ravel()
-    if D is not None:
-        rgb = cv2.undistort(rgb, K, D)
+    if D is not None:                # the edges replicated: no black border to take for the arena's frame
+        maps = cv2.initUndistortRectifyMap(K, D, None, K, (rgb.shape[1], rgb.shape[0]), cv2.CV_16SC2)
+        rgb = cv2.remap(rgb, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     bright = cv2.max(cv2.max(rgb[:, :, 0], rgb[:, :, 1]), rgb[:, :, 2])
     bright = cv2.medianBlur(bright, 5)
     dark_level, floor_level = np.percentile(bright, [2, 50])
@@ -124,25 +142,58 @@ def calibrate(rgb, K, arena_size, D=None) -> Calibration:
                             "a covered lens or no light")
     threshold = dark_level + DARK_FRACTION * (floor_level - dark_level)
     dark = (bright < threshold).astype(np.uint8) * 255
-    contours, hierarchy = cv2.findContours(dark, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
-    if hierarchy is None:
-        raise TrackingError("no dark frame around the arena in the image")
-    holes = [c for c, h in zip(contours, hierarchy[0]) if h[3] >= 0]
-    if not holes:
-        raise TrackingError("the dark frame around the arena is not closed in the image (a side out of view or "
-                            "covered)")
-    hole = max(holes, key=cv2.contourArea)
-    if cv2.contourArea(hole) < 0.05 * rgb.shape[0] * rgb.shape[1]:
-        raise TrackingError("the arena covers less than 5 % of the image")
-    approx = cv2.approxPolyDP(hole, 0.02 * cv2.arcLength(hole, True), True).reshape(-1, 2)
-    if len(approx) != 4:
-        raise TrackingError(f"the arena's outline has {len(approx)} corners, not 4 (covered, or out of view)")
+    approx = _outline(dark)
     corners = _order_corners(_refine_corners(bright.astype(np.float32), approx.astype(np.float64)))
     w, h = arena_size
     arena = np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]])
     H = cv2.getPerspectiveTransform(arena.astype(np.float32), corners.astype(np.float32)).astype(np.float64)
     R, t = _decompose(K, H)
-    return Calibration(K, H, R, t, corners, D)
+    probes, dark = _probes(corners, K, D, rgb.shape)
+    return Calibration(K, H, R, t, corners, D, probes, dark, float(threshold))
+
+
+def _probes(corners, K, D, shape, per_side=16, offset=4.0):
+    """Pixels ``offset`` px outside (dark: the frame) and inside (the floor) each side, in the camera's image."""
+    centre = corners.mean(axis=0)
+    points, dark = [], []
+    for i in range(4):
+        a, b = corners[i], corners[(i + 1) % 4]
+        normal = np.array([b[1] - a[1], a[0] - b[0]]) / np.linalg.norm(b - a)
+        if normal @ (centre - a) < 0:
+            normal = -normal
+        for s in np.linspace(0.15, 0.85, per_side):
+            p = a + s * (b - a)
+            points += [p - offset * normal, p + offset * normal]
+            dark += [True, False]
+    uv = np.round(_distort(K, D, np.array(points))).astype(int)
+    inside = (uv[:, 0] >= 0) & (uv[:, 0] < shape[1]) & (uv[:, 1] >= 0) & (uv[:, 1] < shape[0])
+    return uv[inside], np.array(dark)[inside]
+
+
+def _outline(dark):
+    """The arena's four corners (rough): the innermost large hole in the dark mask that has four."""
+    contours, hierarchy = cv2.findContours(dark, cv2.RETR_TREE, cv2.CHAIN_APPROX_NONE)
+    if hierarchy is None:
+        raise TrackingError("no dark frame around the arena in the image")
+    parent = hierarchy[0][:, 3]
+
+    def depth(i):
+        d = 0
+        while parent[i] >= 0:
+            i, d = parent[i], d + 1
+        return d
+    large = [i for i in range(len(contours)) if depth(i) % 2 == 1
+             and cv2.contourArea(contours[i]) >= 0.05 * dark.shape[0] * dark.shape[1]]
+    if not large:
+        raise TrackingError("no closed dark frame around an arena covering 5 % of the image (a side out of "
+                            "view or covered?)")
+    found = []
+    for i in sorted(large, key=lambda i: (-depth(i), -cv2.contourArea(contours[i]))):
+        approx = cv2.approxPolyDP(contours[i], 0.02 * cv2.arcLength(contours[i], True), True).reshape(-1, 2)
+        if len(approx) == 4 and cv2.isContourConvex(approx):
+            return approx
+        found.append(len(approx))
+    raise TrackingError(f"the arena's outline has {found[0]} corners, not 4 (covered, or out of view?)")
 
 
 def _refine_corners(bright, approx):
