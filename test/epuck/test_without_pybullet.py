@@ -22,15 +22,19 @@ MODULES = ("irldc_ros.bodies", "irldc_ros.teach_web", "irldc_ros.session", "irld
            "irldc_ros.epuck.figures", "irldc_ros.learner")
 
 
+def block(folder, pythonpath):
+    """``pythonpath`` with a first entry in ``folder`` on which importing pybullet or epuck_sim fails."""
+    root = folder / "blocked"
+    for name in BLOCKED:
+        (root / name).mkdir(parents=True, exist_ok=True)
+        (root / name / "__init__.py").write_text(f"raise ImportError('{name} is blocked in this test')\n")
+    return os.pathsep.join([str(root)] + [p for p in [pythonpath] if p])
+
+
 @pytest.fixture
 def blocked(tmp_path, monkeypatch):
-    """A PYTHONPATH entry on which importing pybullet or epuck_sim fails; set for the child processes."""
-    root = tmp_path / "blocked"
-    for name in BLOCKED:
-        (root / name).mkdir(parents=True)
-        (root / name / "__init__.py").write_text(f"raise ImportError('{name} is blocked in this test')\n")
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(root)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
-    return root
+    """pybullet and epuck_sim unimportable in the child processes (their PYTHONPATH)."""
+    monkeypatch.setenv("PYTHONPATH", block(tmp_path, os.environ.get("PYTHONPATH")))
 
 
 def test_irldc_ros_imports_and_builds_its_arena_body_without_pybullet(blocked, ros_domain):
@@ -89,7 +93,7 @@ def test_the_tracker_and_the_page_run_without_pybullet(blocked, nodes, probe, tm
         assert reply.status == 200 and b"<html" in reply.read().lower()
     for proc in (tracker, web):
         assert proc.poll() is None, nodes.log(proc)
-        assert "blocked" not in nodes.log(proc)
+        assert "is blocked in this test" not in nodes.log(proc)
 
 
 def _page_url(log):

@@ -93,8 +93,9 @@ from irldc_ros_base.node_main import BackgroundSpin, Stop, raise_stop
 from .domain_ids import claim_domain_id
 from .packages import config_dir, executable
 from .session_monitor import Monitor
-from .session_robot import ROBOT_PACKAGES
-from .session_plan import (ARENA_DEFAULTS, GRID_DEFAULTS, NODES, ROBOT_NODES, TEACHERS, Plan, node_parameters, pace,
+from .session_robot import (ROBOT_PACKAGES, add_robot_arguments, robot_nodes, robot_parameters, robot_problem,
+                            robot_remaps, sim_time)
+from .session_plan import (ARENA_DEFAULTS, GRID_DEFAULTS, NODES, TEACHERS, Plan, node_parameters, pace,
                            person_parameters)
 from .supervisor import Children, SessionFailed, node_argv
 from .web_server import page_url
@@ -137,6 +138,7 @@ def parser():
         "simulated_teacher; on an arena also sim and tracker, as separate processes on simulated time); "
         "ends with the score table."))
     p.add_argument("--processes", action="store_true", help="run every node as its own process (the built executables)")
+    add_robot_arguments(p)
     p.add_argument("--teacher", choices=tuple(TEACHERS), default="simulated",
                    help="who teaches: the simulated teacher (default), a person at the web page teach_web serves "
                         "(its URL is printed), or a person at this terminal (teleop_key)")
@@ -236,7 +238,7 @@ def prepare(args):
                       "and arena domains" + (" (the highway: irldc-highway)" if world.spec.kind == "highway" else ""))
     if world.true_theta is None:
         raise Refused(f"{world.spec.source}: true_theta: missing (the simulated teacher needs it)")
-    bad = plan.check(args)
+    bad = plan.check(args) or robot_problem(args, plan)
     if bad is not None:
         raise Refused(bad)
     if args.teacher == "web":
@@ -370,7 +372,7 @@ def start_recorder(args, plan, children, out, nodes):
         return None
     bag = bag_path(out)
     params = {"output": str(bag.resolve()), "exclude": list(BAG_EXCLUDE)}
-    if plan.arena:
+    if sim_time(args, plan):
         params["use_sim_time"] = True
     if plan.processes:
         children.start("recorder", node_argv(executable("recorder"), [], params, out / "params" / "recorder.yaml"),
@@ -430,7 +432,7 @@ def run(args, world, plan, mdp):
     out = Path(args.out)
     log_dir = out / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
-    ros_args = ros_arguments(args)
+    ros_args = ros_arguments(args) + robot_remaps(args)
     nodes, bars = [], []
     executor = spinner = bag = None
     previous = signal.signal(signal.SIGTERM, raise_stop)
@@ -449,9 +451,9 @@ def run(args, world, plan, mdp):
         bag = start_recorder(args, plan, children, out, nodes)     # first: it comes up while the graph does
         if plan.arena:
             mdp = start_robot(args, plan, world, mdp, children, out, log_dir, bars)
-        params = node_parameters(args, plan, log_dir.resolve())
+        params = robot_parameters(args, plan, node_parameters(args, plan, log_dir.resolve()))
         scorer = Scorer(mdp, world.true_theta)
-        monitor = Monitor(world, scorer, sim_time=plan.arena)
+        monitor = Monitor(world, scorer, sim_time=sim_time(args, plan))
         executor = SingleThreadedExecutor() if plan.processes else MultiThreadedExecutor(num_threads=4)
         # the recorder hears every record: no teacher acts (and nothing here spins) before it reads them
         ready = (lambda: wait_for_recorder(children, monitor)) if bag is not None else (lambda: None)
@@ -527,8 +529,8 @@ def remove_empty_bag(bag):
 
 def start_robot(args, plan, world, mdp, children, out, log_dir, bars):
     """Arena: start ``sim`` and ``tracker``, and first collect the §7 model with ``--collect``; the planning MDP."""
-    params = node_parameters(args, plan, log_dir.resolve())
-    for name in ROBOT_NODES:
+    params = robot_parameters(args, plan, node_parameters(args, plan, log_dir.resolve()))
+    for name in robot_nodes(args):
         children.start(name, node_argv(executable(name, ROBOT_PACKAGES[name]), [], params[name],
                                        out / "params" / f"{name}.yaml"), out / f"{name}.log")
     if not plan.collect:
@@ -573,7 +575,8 @@ def start_nodes(args, plan, params, ros_args, children, out, nodes, *, before_te
 
 def announce(args, world, plan, teacher):
     """The session's first line: the domain, the plan, the graph and the ROS domain id."""
-    graph = (f"sim, tracker, learner, reward_estimator, {teacher} as separate processes on sim time"
+    graph = (f"{', '.join(robot_nodes(args))}, learner, reward_estimator, {teacher} as separate processes on "
+             + ("sim time" if args.robot == "sim" else "the wall clock (a real e-puck)")
              if plan.arena else "separate processes" if plan.processes else "one process")
     person = person_parameters(args)
     plan_text = (f"demonstrations {plan.demos}, budget {plan.budget} critiques"
