@@ -24,6 +24,9 @@ def add_robot_arguments(p):
                    help="arena: the pybullet e-puck and camera (sim, default) or a real e-puck and webcam (real: "
                         "the tracker on --camera-topic, the learner on --cmd-vel-topic and --odom-topic, no "
                         "simulator)")
+    p.add_argument("--sim-webcam", default=None, metavar="CONDITION",
+                   help="--robot sim: render the camera as a webcam would see it, one condition of the degradation "
+                        "suite (epuck_sim.webcam.SUITE: e.g. 'webcam', tilted 12°, k1 -0.2, noise, blur, JPEG 60)")
     p.add_argument("--camera-topic", default="overhead_camera/image_raw",
                    help="--robot real: the webcam's raw image topic; its /compressed is used if that is what "
                         "speaks (default: %(default)s)")
@@ -49,6 +52,15 @@ def robot_problem(args, plan):
             ("camera_topic", "overhead_camera/image_raw"), ("camera_info_topic", "overhead_camera/camera_info"),
             ("camera_transport", "auto"), ("cmd_vel_topic", "cmd_vel"), ("odom_topic", "odom"))):
         return "--camera-*, --cmd-vel-topic and --odom-topic are for --robot real (the sim has its own topics)"
+    if args.sim_webcam is not None:
+        if real:
+            return "--sim-webcam: a condition of the simulated camera; --robot real has its own camera"
+        try:
+            from epuck_sim.webcam import SUITE
+        except ImportError:
+            return "--sim-webcam: needs epuck_sim (the simulator) installed"
+        if args.sim_webcam not in SUITE:
+            return f"--sim-webcam {args.sim_webcam!r}: expected one of {', '.join(repr(n) for n in SUITE)}"
     return None
 
 
@@ -65,7 +77,12 @@ def robot_nodes(args):
 def robot_parameters(args, plan, params):
     """``params`` (:func:`~irldc_ros.session_plan.node_parameters`) for the robot in use: on a real one, no
     simulator, the wall clock, episodes from where the robot stands and the tracker on the webcam's topics."""
-    if not plan.arena or args.robot == "sim":
+    if not plan.arena:
+        return params
+    if args.robot == "sim":
+        if args.sim_webcam is not None:
+            from epuck_sim.webcam import sim_parameters
+            params["sim"].update(sim_parameters(args.sim_webcam))
         return params
     params.pop("sim", None)
     for node in params.values():
