@@ -36,6 +36,24 @@ def test_the_sim_as_a_webcam_is_tracked_within_a_few_mm(nodes, probe):
         assert proc.poll() is None, nodes.log(proc)
 
 
+@pytest.mark.parametrize("params, words", [({"webcam": "fisheye"}, "webcam 'fisheye': expected one of"),
+                                           ({"colour_cast": [1.0, 9.0, 1.0]}, "cast:")])
+def test_a_webcam_the_sim_does_not_know_is_refused_in_one_line(params, words):
+    import subprocess
+    from rosgraph import executable
+    argv = [executable("epuck_sim", "sim"), "--ros-args"] + [a for k, v in params.items() for a in
+                                                             ("-p", f"{k}:={v}".replace(" ", ""))]
+    run = subprocess.run(argv, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2 and words in run.stderr and "Traceback" not in run.stderr, run.stderr
+
+
+def test_the_sim_as_the_suites_webcam_publishes_its_lens(nodes, probe):
+    nodes.start("sim", {"real_time_factor": 1.0, "webcam": "webcam"}, package="epuck_sim")
+    info = probe.listen_topic(topics.CAMERA_INFO)
+    probe.wait_for(lambda: probe.messages(info), 60, "camera_info")
+    assert list(probe.messages(info)[-1].d) == pytest.approx([-0.2, 0, 0, 0, 0])
+
+
 def test_a_compressed_stream_is_found_on_the_topic_and_a_bump_is_recalibrated(nodes, probe):
     from test_webcam import render
     camera, first, shots = render("webcam", [(0.30, 0.45, 1.0)])

@@ -48,11 +48,11 @@ from irldc_ros_base import topics
 from irldc_ros_base.conversions import stamp, yaw_quaternion
 from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
-from irldc_ros_base.params import declare
+from irldc_ros_base.params import ParameterError, declare
 
 from irldc_ros.epuck.inputs import InputError, check_twist
 from .simulation import ArenaSim, CameraModel
-from .webcam import Degradation, Webcam
+from .webcam import Degradation, Webcam, condition
 
 
 class SimNode(Node):
@@ -88,7 +88,7 @@ class SimNode(Node):
                              k1=declare(self, "lens_k1", 0.0, "the lens's radial distortion k1 (plumb-bob, in "
                                         "camera_info's D): < 0 barrel, > 0 pincushion", lo=-0.5, hi=0.5,
                                         read_only=True))
-        degradation = Degradation(
+        degradation = _degradation(
             light=declare(self, "light", 1.0, "brightness gain of the camera image", lo=0.05, hi=5.0, read_only=True),
             cast=tuple(declare(self, "colour_cast", [1.0, 1.0, 1.0], "gains on the image's r, g, b (a colour "
                                "cast), each 0.05..5", read_only=True)),
@@ -111,6 +111,14 @@ class SimNode(Node):
         self.covered = declare(self, "camera_covered", False, "cover the lens: publish black frames (for "
                                "localisation-loss tests)")
 
+        webcam = declare(self, "webcam", "", "a condition of the degradation suite (epuck_sim.webcam.SUITE, e.g. "
+                         "'webcam'): its camera and image in place of the parameters above; empty: those",
+                         read_only=True)
+        if webcam:
+            try:
+                camera, degradation = condition(webcam, camera)
+            except ValueError as exc:
+                raise ParameterError(str(exc)) from None
         world = ArenaWorld(domain)
         pose = None if min(start) < 0 else world.state_pose(world.state(*start))
         self.sim = ArenaSim(world, pose=pose, physics_rate=physics_rate, camera=camera, wheel_slip=wheel_slip,
@@ -246,6 +254,13 @@ class SimNode(Node):
     def close(self):
         """Disconnect the simulation (:func:`irldc_ros_base.node_main.run_node` calls it at the end)."""
         self.sim.close()
+
+
+def _degradation(**values):
+    try:
+        return Degradation(**values)
+    except ValueError as exc:                 # colour_cast: a list the declaration cannot range-check
+        raise ParameterError(str(exc)) from None
 
 
 def main(args=None):

@@ -160,11 +160,12 @@ def suite_camera(name, **fields):
     return CameraModel(**{"camera_height": SUITE_CAMERA_HEIGHT, **SUITE[name][0], **fields})
 
 
-def sim_parameters(name):
-    """The ``sim`` node's parameters that give suite condition ``name``'s camera (KeyError if unknown)."""
-    camera_fields, d = SUITE[name]
-    names = {"tilt_deg": "camera_tilt", "tilt_azimuth_deg": "camera_tilt_azimuth", "k1": "lens_k1"}
-    params = {"camera_height": SUITE_CAMERA_HEIGHT, **{names[k]: float(v) for k, v in camera_fields.items()}}
-    params.update(light=float(d.light), colour_cast=[float(g) for g in d.cast], noise=float(d.noise),
-                  blur=float(d.blur), blur_angle=float(d.blur_angle), jpeg_quality=int(d.jpeg_quality))
-    return params
+
+def condition(name, camera):
+    """``(camera, degradation)`` of suite condition ``name`` on ``camera`` (its other fields kept); ValueError if
+    ``name`` is not one."""
+    if name not in SUITE:
+        raise ValueError(f"webcam {name!r}: expected one of {', '.join(repr(n) for n in SUITE)}")
+    from dataclasses import replace
+    fields, degradation = SUITE[name]
+    return replace(camera, camera_height=SUITE_CAMERA_HEIGHT, **fields), degradation

@@ -52,15 +52,8 @@ def robot_problem(args, plan):
             ("camera_topic", "overhead_camera/image_raw"), ("camera_info_topic", "overhead_camera/camera_info"),
             ("camera_transport", "auto"), ("cmd_vel_topic", "cmd_vel"), ("odom_topic", "odom"))):
         return "--camera-*, --cmd-vel-topic and --odom-topic are for --robot real (the sim has its own topics)"
-    if args.sim_webcam is not None:
-        if real:
-            return "--sim-webcam: a condition of the simulated camera; --robot real has its own camera"
-        try:
-            from epuck_sim.webcam import SUITE
-        except ImportError:
-            return "--sim-webcam: needs epuck_sim (the simulator) installed"
-        if args.sim_webcam not in SUITE:
-            return f"--sim-webcam {args.sim_webcam!r}: expected one of {', '.join(repr(n) for n in SUITE)}"
+    if args.sim_webcam is not None and real:
+        return "--sim-webcam: a condition of the simulated camera; --robot real has its own camera"
     return None
 
 
@@ -80,9 +73,8 @@ def robot_parameters(args, plan, params):
     if not plan.arena:
         return params
     if args.robot == "sim":
-        if args.sim_webcam is not None:
-            from epuck_sim.webcam import sim_parameters
-            params["sim"].update(sim_parameters(args.sim_webcam))
+        if args.sim_webcam is not None:           # the sim knows its suite (and refuses a name it does not)
+            params["sim"]["webcam"] = args.sim_webcam
         return params
     params.pop("sim", None)
     for node in params.values():
