@@ -31,6 +31,7 @@ from epuck_sim.simulation import ArenaSim
 from epuck_sim.webcam import SUITE, Webcam, hand, suite_camera
 from irldc_core import ArenaWorld
 from irldc_ros.epuck import tracking
+from irldc_ros.epuck.layout import arena_layout
 from irldc_ros.epuck.robot import MARKER_HEIGHT
 
 
@@ -40,7 +41,8 @@ def run_condition(world, name, n, seed, with_hand=False):
     webcam = Webcam(camera, SUITE[name][1], seed)
     rng = np.random.default_rng(seed)
     with ArenaSim(world, pose=(0.36, 0.36, 0.0), camera=camera, wheel_slip=0.0, seed=seed) as sim:
-        calibration = tracking.calibrate(webcam(sim.render()), camera.K, (world.width, world.height), camera.D)
+        calibration = tracking.calibrate(webcam(sim.render()), camera.K, (world.width, world.height), camera.D,
+                                         arena_layout(world.spec))
         errors, lost, frames = [], 0, []
         for _ in range(n):
             x, y = rng.uniform(0.035, world.width - 0.035, 2)

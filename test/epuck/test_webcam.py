@@ -14,6 +14,7 @@ import pytest
 
 from irldc_core import ArenaWorld
 from irldc_ros.epuck import tracking
+from irldc_ros.epuck.layout import arena_layout
 from irldc_ros.epuck.robot import MARKER_HEIGHT
 
 CONDITIONS = ("webcam", "webcam dim", "webcam bright", "pincushion k1 +0.25", "tilt 15° sideways")
@@ -41,8 +42,11 @@ def suite():
     return {name: render(name) for name in CONDITIONS}
 
 
+LAYOUT = arena_layout(ArenaWorld("arena_a").spec)
+
+
 def calibrate(camera, rgb, D="given"):
-    return tracking.calibrate(rgb, camera.K, (0.72, 0.72), camera.D if D == "given" else D)
+    return tracking.calibrate(rgb, camera.K, (0.72, 0.72), camera.D if D == "given" else D, LAYOUT)
 
 
 @pytest.mark.parametrize("name", CONDITIONS)
@@ -140,3 +144,27 @@ def test_markers_of_the_wrong_size_are_not_taken_for_the_robot(suite):
     cv2.circle(far, (fu + 30, fv + 30), 5, (217, 0, 217), -1)
     pose = tracking.estimate_pose(far, cal, MARKER_HEIGHT)
     assert pose is None or 1000 * math.hypot(pose.x - truth.x, pose.y - truth.y) <= 5.0
+
+
+@pytest.mark.parametrize("turns", [1, 2, 3])
+def test_a_camera_turned_by_quarter_turns_is_read_the_right_way_round_from_the_cells(suite, turns):
+    # The frame alone cannot tell a square arena's (0, 0): turned by 90° the image looks like an arena.
+    # Without the layout the pose comes out turned with it (metres off); with it, right.
+    camera, first, shots = suite["webcam bright"]
+    truth, rgb = shots[0]                   # near a corner: a turned reading is far off
+    turned = np.ascontiguousarray(np.rot90(rgb, turns))
+    fx, fy, cx, cy, w, h = camera.K[0, 0], camera.K[1, 1], camera.K[0, 2], camera.K[1, 2], 640, 480
+    for _ in range(turns):                  # the same camera, its image turned a quarter anticlockwise
+        fx, fy, cx, cy, w, h = fy, fx, cy, w - 1 - cx, h, w
+    K = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
+    blind = tracking.estimate_pose(turned, tracking.calibrate(turned, K, (0.72, 0.72)), MARKER_HEIGHT)
+    assert 1000 * math.hypot(blind.x - truth.x, blind.y - truth.y) > 100
+    pose = tracking.estimate_pose(turned, tracking.calibrate(turned, K, (0.72, 0.72), None, LAYOUT), MARKER_HEIGHT)
+    assert 1000 * math.hypot(pose.x - truth.x, pose.y - truth.y) <= 7.0          # without its D: a few mm
+    assert abs(math.remainder(pose.yaw - truth.yaw, 2 * math.pi)) <= math.radians(5)
+
+
+def test_another_arenas_floor_is_refused_with_its_reason(suite):
+    camera, first, shots = suite["webcam"]
+    with pytest.raises(tracking.TrackingError, match="do not show this domain's layout"):
+        tracking.calibrate(first, camera.K, (0.72, 0.72), camera.D, arena_layout(ArenaWorld("arena_b").spec))

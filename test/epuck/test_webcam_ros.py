@@ -26,12 +26,16 @@ def test_the_sim_as_a_webcam_is_tracked_within_a_few_mm(nodes, probe):
                               "jpeg_quality": 60}, package="epuck_sim")
     tracker = nodes.start("tracker", {"use_sim_time": True})
     info, pose, truth = (probe.listen_topic(t) for t in (topics.CAMERA_INFO, topics.POSE, topics.GROUND_TRUTH))
-    probe.wait_for(lambda: len(probe.messages(pose)) >= 10, 60, "ten tracked poses")
+
+    def errors():
+        """mm, each tracked pose against the ground truth of its stamp."""
+        truths = {(m.header.stamp.sec, m.header.stamp.nanosec): m.pose.position for m in probe.messages(truth)}
+        return [1000 * math.hypot(p.pose.position.x - t.x, p.pose.position.y - t.y) for p in probe.messages(pose)
+                if (t := truths.get((p.header.stamp.sec, p.header.stamp.nanosec))) is not None]
+    probe.wait_for(lambda: len(errors()) >= 5, 60, "five tracked poses with their ground truth")
+    probe.wait_for(lambda: probe.messages(info), 30, "camera_info")        # best effort: it may come late
     assert list(probe.messages(info)[-1].d) == pytest.approx([-0.2, 0, 0, 0, 0])
-    truths = {(m.header.stamp.sec, m.header.stamp.nanosec): m.pose.position for m in probe.messages(truth)}
-    errors = [1000 * math.hypot(p.pose.position.x - t.x, p.pose.position.y - t.y) for p in probe.messages(pose)
-              if (t := truths.get((p.header.stamp.sec, p.header.stamp.nanosec))) is not None]
-    assert len(errors) >= 5 and max(errors) <= 5.0, errors
+    assert max(errors()) <= 5.0, errors()
     for proc in (sim, tracker):
         assert proc.poll() is None, nodes.log(proc)
 

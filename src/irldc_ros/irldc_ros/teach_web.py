@@ -558,6 +558,7 @@ class CameraFeed:
         import cv2
 
         from .epuck import inputs, tracking
+        from .epuck.layout import arena_layout
         from .epuck.robot import MARKER_HEIGHT
         now = time.monotonic()
         self.credit = min(2.0, self.credit + (now - self.last_image) * self.node.camera_fps)
@@ -577,7 +578,7 @@ class CameraFeed:
                 world = self.node.world
                 try:
                     self.calibration = tracking.calibrate(rgb, self.intrinsics.K, (world.width, world.height),
-                                                          self.intrinsics.D)
+                                                          self.intrinsics.D, arena_layout(world.spec))
                 except tracking.TrackingError as exc:
                     self.node.get_logger().warning(f"camera frame not calibrated (pose not drawn): {exc}")
                     self.retry_in = self.RECALIBRATE

@@ -25,6 +25,7 @@ from irldc_core.domains.arena import N_HEADINGS, ArenaWorld, encode_state
 from irldc_core.evaluation import greedy_policy
 
 from . import tracking
+from .layout import arena_layout
 from .robot import MARKER_HEIGHT
 
 
@@ -90,7 +91,7 @@ def camera_figure(path, rgb, K, world: ArenaWorld, pose, *, marker_height=MARKER
     import cv2
 
     calibration = tracking.calibrate(rgb, np.asarray(K, dtype=float).reshape(3, 3), (world.width, world.height),
-                                     D)
+                                     D, arena_layout(world.spec))
     out = tracking.draw_pose(rgb, calibration, pose, marker_height)
     if pose is not None:
         text = f"{world.describe(world.pose_to_state(*pose))}  ({pose[0]:.3f}, {pose[1]:.3f}) m"

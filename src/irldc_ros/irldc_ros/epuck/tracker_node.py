@@ -56,6 +56,7 @@ from irldc_ros_base.params import ParameterError, declare
 
 from . import inputs, tracking
 from .inputs import ArenaBounds
+from .layout import arena_layout
 from .robot import MARKER_HEIGHT
 
 TRANSPORTS = ("auto", "raw", "compressed")
@@ -89,6 +90,7 @@ class TrackerNode(Node):
             raise DomainError(spec.source, "kind", f"{spec.kind!r}: the tracker needs an arena")
         self.arena_size = (spec.cols * spec.cell_size, spec.rows * spec.cell_size)
         self.bounds = ArenaBounds(*self.arena_size)
+        self.layout = arena_layout(spec)     # which way round the arena lies, read from its cells
         self.intrinsics = None             # the last good camera_info (a bad one is refused, this one kept)
         self.calibration = None
         self.since_calibration = 0
@@ -169,7 +171,7 @@ class TrackerNode(Node):
     def calibrate(self, rgb, why):
         """Try a calibration of ``rgb``; True when one is in use that fits this frame."""
         try:
-            new = tracking.calibrate(rgb, self.K, self.arena_size, self.intrinsics.D)
+            new = tracking.calibrate(rgb, self.K, self.arena_size, self.intrinsics.D, self.layout)
         except tracking.TrackingError as exc:
             self.diag.count("calibration failures")
             self.diag.set("last miss", f"no calibration: {exc}")

@@ -33,12 +33,13 @@ the magenta centroid, both undistorted and mapped through ``H_h``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple, Optional
 
 import cv2
 import numpy as np
 
+from .layout import best_turn, smooth
 from .markers import MarkerColours, find_markers
 
 __all__ = ["Calibration", "MarkerColours", "Pose2D", "TrackingError", "calibrate", "draw_pose", "estimate_pose",
@@ -123,11 +124,13 @@ PROFILE_HALF = 10.0             # px each side of a side's first guess searched 
 MIN_CONTRAST = 25.0             # grey levels between the frame and the floor for a profile to count
 
 
-def calibrate(rgb, K, arena_size, D=None) -> Calibration:
+def calibrate(rgb, K, arena_size, D=None, layout=None) -> Calibration:
     """The :class:`Calibration` of one frame; :class:`TrackingError` (saying why) if the arena frame is not seen.
 
     ``rgb``: ``(h, w, 3)`` uint8; ``K``: ``(3, 3)`` and ``D`` (plumb-bob, None or zeros: none) from
     ``camera_info``; ``arena_size``: ``(width, height)`` in metres (``cols·cell``, ``rows·cell``).
+    ``layout``: the domain's cells (rows × cols of feature names, row 0 at ``y = 0``): which way round the
+    arena lies is then read from the floor (:mod:`.layout`), else taken from the mounting (image-up +y).
     """
     K = np.asarray(K, dtype=np.float64)
     D = None if D is None or not np.any(D) else np.asarray(D, dtype=np.float64).ravel()
@@ -146,10 +149,16 @@ def calibrate(rgb, K, arena_size, D=None) -> Calibration:
     corners = _order_corners(_refine_corners(bright.astype(np.float32), approx.astype(np.float64)))
     w, h = arena_size
     arena = np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]])
-    H = cv2.getPerspectiveTransform(arena.astype(np.float32), corners.astype(np.float32)).astype(np.float64)
-    R, t = _decompose(K, H)
+
+    def calibration(corners, D=None):
+        H = cv2.getPerspectiveTransform(arena.astype(np.float32), corners.astype(np.float32)).astype(np.float64)
+        R, t = _decompose(K, H)
+        return Calibration(K, H, R, t, corners, D)
+    if layout is not None:
+        turn, _ = best_turn(smooth(rgb), corners, calibration, layout, w / len(layout[0]))
+        corners = np.roll(corners, -turn, axis=0)
     probes, dark = _probes(corners, K, D, rgb.shape)
-    return Calibration(K, H, R, t, corners, D, probes, dark, float(threshold))
+    return replace(calibration(corners, D), probes=probes, probe_dark=dark, threshold=float(threshold))
 
 
 def _probes(corners, K, D, shape, per_side=16, offset=4.0):
