@@ -13,6 +13,8 @@ out) and ``usb_cam`` / ``v4l2_camera`` (``image_raw``, ``image_raw/compressed``,
 
 from __future__ import annotations
 
+from .session_plan import ROBOT_NODES
+
 SIM_PACKAGE = "epuck_sim"
 ROBOT_PACKAGES = {"sim": SIM_PACKAGE, "tracker": "irldc_ros", "collect_transitions": SIM_PACKAGE}
 ROBOTS = ("sim", "real")
@@ -64,7 +66,7 @@ def sim_time(args, plan):
 
 def robot_nodes(args):
     """The robot's nodes the session starts (each from :data:`ROBOT_PACKAGES`)."""
-    return ("sim", "tracker") if args.robot == "sim" else ("tracker",)
+    return ROBOT_NODES if args.robot == "sim" else tuple(n for n in ROBOT_NODES if ROBOT_PACKAGES[n] != SIM_PACKAGE)
 
 
 def robot_parameters(args, plan, params):
