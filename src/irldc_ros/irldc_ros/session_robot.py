@@ -88,8 +88,12 @@ def robot_parameters(args, plan, params):
 
 
 def robot_remaps(args):
-    """``-r`` rules for every node of a session on a real robot: the driver's ``cmd_vel`` and ``odom``."""
+    """``-r`` rules for every node process of a session on a real robot: the driver's ``cmd_vel`` and ``odom``,
+    and the webcam's topics (for the teaching page's camera view; the tracker is told them by parameter)."""
     if args.robot != "real":
         return []
-    rules = [("cmd_vel", args.cmd_vel_topic), ("odom", args.odom_topic)]
+    rules = [("cmd_vel", args.cmd_vel_topic), ("odom", args.odom_topic),
+             ("overhead_camera/image_raw", args.camera_topic),
+             ("overhead_camera/image_raw/compressed", args.camera_topic + "/compressed"),
+             ("overhead_camera/camera_info", args.camera_info_topic)]
     return [a for name, topic in rules if topic != name for a in ("-r", f"{name}:={topic}")]

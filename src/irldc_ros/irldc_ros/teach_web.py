@@ -525,6 +525,7 @@ class CameraFeed:
     """Arena: the overhead camera as JPEG with the tracked pose drawn, at most ``camera_fps`` a second."""
 
     RECALIBRATE = 30           # frames to wait before trying again when the arena frame is not found
+    COMPRESSED = IMAGE_TOPIC + "/compressed"       # image_transport's name for the JPEG/PNG stream
 
     def __init__(self, node: TeachWeb):
         self.node = node
@@ -535,7 +536,10 @@ class CameraFeed:
         # A token bucket of two frames: frames that arrive unevenly (a loaded sim) still go out at
         # min(source rate, camera_fps); a plain "period since the last one" would drop every late one.
         self.credit, self.last_image = 0.0, time.monotonic()
+        self.source = None         # the raw or the compressed image, whichever speaks first (as the tracker)
         topics.subscription(node, topics.IMAGE, self.on_image)
+        from sensor_msgs.msg import CompressedImage
+        node.create_subscription(CompressedImage, self.COMPRESSED, self.on_compressed, topics.IMAGE.qos)
         topics.subscription(node, topics.CAMERA_INFO, self.on_camera_info)
         topics.subscription(node, topics.POSE, self.on_pose)
 
@@ -555,22 +559,35 @@ class CameraFeed:
         self.node.web.send("pose", {"x": p.position.x, "y": p.position.y, "yaw": self.pose[2]})
 
     def on_image(self, msg):
+        from .epuck import inputs
+        self.frame(msg, IMAGE_TOPIC, inputs.check_image)
+
+    def on_compressed(self, msg):
+        from .epuck import inputs
+        self.frame(msg, self.COMPRESSED, inputs.check_compressed)
+
+    def frame(self, msg, topic, check):
         import cv2
 
         from .epuck import inputs, tracking
         from .epuck.layout import arena_layout
         from .epuck.robot import MARKER_HEIGHT
+        if self.source not in (None, topic):
+            return
+        self.source = topic
         now = time.monotonic()
         self.credit = min(2.0, self.credit + (now - self.last_image) * self.node.camera_fps)
         self.last_image = now
         if self.node.web.n_clients == 0 or self.credit < 1.0:
-            return
+            return                 # before decoding: a frame nobody sees costs nothing
         try:
-            rgb = inputs.check_image(msg, self.intrinsics, IMAGE_TOPIC)
+            rgb = check(msg, self.intrinsics, topic)
         except inputs.InputError as exc:
-            self.node.diag.reject(IMAGE_TOPIC, exc)
+            self.node.diag.reject(topic, exc)
             return
         self.credit -= 1.0
+        if self.calibration is not None and not self.calibration.frame_holds(rgb):
+            self.calibration, self.retry_in = None, 0           # the camera moved: calibrate again
         if self.calibration is None and self.intrinsics is not None:
             if self.retry_in > 0:
                 self.retry_in -= 1
