@@ -39,7 +39,7 @@ import numpy as np
 import pybullet
 
 from irldc_ros.epuck.inputs import check_velocity
-from irldc_ros.epuck.robot import MARKER_HEIGHT, TOP_SPEED, WHEEL_RADIUS, WHEEL_SEPARATION  # noqa: F401 (re-exported)
+from irldc_ros.epuck.robot import TOP_SPEED, WHEEL_RADIUS, WHEEL_SEPARATION
 
 FRAME_WIDTH = 0.03           # m, black frame around the arena (the tracker's calibration target)
 FLOOR_COLOURS = {            # rgb of the floor features
