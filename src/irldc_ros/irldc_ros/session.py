@@ -53,6 +53,7 @@ from .packages import config_dir
 from .session_bag import remove_empty_bag, start_recorder, stop_recorder, wait_for_recorder
 from .session_monitor import Monitor
 from .session_out import make_out, remove_empty_session_logs, write_results
+from .session_robot import add_robot_arguments, robot_parameters, robot_problem, robot_remaps, sim_time
 from .session_plan import (ARENA_DEFAULTS, GRID_DEFAULTS, NODES, PROG, REFUSALS, TEACHERS, Plan, Refused,  # noqa: F401
                            node_parameters, pace)
 from .session_teach import announce, start_nodes, start_robot, teach, wait_for_page
@@ -71,6 +72,7 @@ def parser():
         "simulated_teacher; on an arena also sim and tracker, as separate processes on simulated time); "
         "ends with the score table."))
     p.add_argument("--processes", action="store_true", help="run every node as its own process (the built executables)")
+    add_robot_arguments(p)
     p.add_argument("--teacher", choices=tuple(TEACHERS), default="simulated",
                    help="who teaches: the simulated teacher (default), a person at the web page teach_web serves "
                         "(its URL is printed), or a person at this terminal (teleop_key)")
@@ -172,7 +174,7 @@ def prepare(args):
                       + f" domains (the {world.spec.kind}: {runner})")
     if world.true_theta is None:
         raise Refused(f"{world.spec.source}: true_theta: missing (the simulated teacher needs it)")
-    bad = plan.check(args)
+    bad = plan.check(args) or robot_problem(args, plan)
     if bad is not None:
         raise Refused(bad)
     if args.teacher == "web":
@@ -245,7 +247,7 @@ def run(args, world, plan, mdp):
     out = Path(args.out)
     log_dir = out / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
-    ros_args = ros_arguments(args)
+    ros_args = ros_arguments(args) + robot_remaps(args)
     nodes, bars = [], []
     executor = spinner = bag = None
     previous = signal.signal(signal.SIGTERM, raise_stop)
@@ -264,9 +266,9 @@ def run(args, world, plan, mdp):
         bag = start_recorder(args, plan, children, out, nodes)     # first: it comes up while the graph does
         if plan.arena:
             mdp = start_robot(args, plan, world, mdp, children, out, log_dir, bars)
-        params = node_parameters(args, plan, log_dir.resolve())
+        params = robot_parameters(args, plan, node_parameters(args, plan, log_dir.resolve()))
         scorer = Scorer(mdp, world.true_theta)
-        monitor = Monitor(world, scorer, sim_time=plan.arena)
+        monitor = Monitor(world, scorer, sim_time=sim_time(args, plan))
         executor = SingleThreadedExecutor() if plan.processes else MultiThreadedExecutor(num_threads=4)
         # the recorder hears every record: no teacher acts (and nothing here spins) before it reads them
         ready = (lambda: wait_for_recorder(children, monitor)) if bag is not None else (lambda: None)

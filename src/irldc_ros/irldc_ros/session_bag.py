@@ -13,6 +13,7 @@ from irldc_core.failures import CONFIG_ERROR_STATUS
 from irldc_ros_base import topics
 
 from .packages import executable
+from .session_robot import sim_time
 from .supervisor import SessionFailed, node_argv
 
 # The session's bag: every contract topic but the ones derived from θ (policy, reward map) and the sim's odometry
@@ -37,7 +38,7 @@ def start_recorder(args, plan, children, out, nodes):
         return None
     bag = bag_path(out)
     params = {"output": str(bag.resolve()), "exclude": list(BAG_EXCLUDE)}
-    if plan.arena:
+    if sim_time(args, plan):
         params["use_sim_time"] = True
     if plan.processes:
         children.start("recorder", node_argv(executable("recorder"), [], params, out / "params" / "recorder.yaml"),

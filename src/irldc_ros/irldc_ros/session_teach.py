@@ -17,7 +17,8 @@ from irldc_core.estimator import LEARN, PAUSE, SATISFIED
 from irldc_core.failures import CONFIG_ERROR_STATUS
 
 from .packages import executable
-from .session_plan import NODES, PROG, ROBOT_NODES, TEACHERS, node_parameters, person_parameters
+from .session_plan import NODES, PROG, TEACHERS, node_parameters, person_parameters
+from .session_robot import ROBOT_PACKAGES, robot_nodes, robot_parameters
 from .supervisor import SessionFailed, node_argv
 
 # Seconds (wall clock) after the learner's "satisfied" before the final request is made without the
@@ -30,9 +31,9 @@ STALLED_REPLY_S = 120.0
 
 def start_robot(args, plan, world, mdp, children, out, log_dir, bars):
     """Arena: start ``sim`` and ``tracker``, and first collect the §7 model with ``--collect``; the planning MDP."""
-    params = node_parameters(args, plan, log_dir.resolve())
-    for name in ROBOT_NODES:
-        children.start(name, node_argv(executable(name, "epuck_sim"), [], params[name],
+    params = robot_parameters(args, plan, node_parameters(args, plan, log_dir.resolve()))
+    for name in robot_nodes(args):
+        children.start(name, node_argv(executable(name, ROBOT_PACKAGES[name]), [], params[name],
                                        out / "params" / f"{name}.yaml"), out / f"{name}.log")
     if not plan.collect:
         return mdp
@@ -76,7 +77,8 @@ def start_nodes(args, plan, params, ros_args, children, out, nodes, *, before_te
 
 def announce(args, world, plan, teacher):
     """The session's first line: the domain, the plan, the graph and the ROS domain id."""
-    graph = (f"sim, tracker, learner, reward_estimator, {teacher} as separate processes on sim time"
+    graph = (f"{', '.join(robot_nodes(args))}, learner, reward_estimator, {teacher} as separate processes on "
+             + ("sim time" if args.robot == "sim" else "the wall clock (a real e-puck)")
              if plan.arena else "separate processes" if plan.processes else "one process")
     person = person_parameters(args)
     plan_text = (f"demonstrations {plan.demos}, budget {plan.budget} critiques"

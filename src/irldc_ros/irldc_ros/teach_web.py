@@ -1,22 +1,14 @@
 """The web teacher: a live teaching page in the browser, a teacher like ``teleop_key`` (docs/GUIDE.md,
-"Teaching from the browser").
+"Teaching from the browser"; "Security notes" for its defaults: 127.0.0.1, Origin and Host checked, a token
+on any other host).
 
-``teach_web`` serves one page (``irldc_ros/web/``) on ``http://127.0.0.1:8080/`` (``host``, ``port``)
-and publishes what the person does there on the teacher's topics (``irldc/mode``,
-``irldc/teacher_action``, ``irldc/critique``), exactly as the keyboard teacher does: the key tables
-are the domain registry's (:func:`irldc_ros.web_commands.key_map`), every command from the page is
-checked by :func:`irldc_ros.web_commands.parse_command` and a critique credited to the decision the
-person saw (:func:`irldc_core.teaching.meant_step`). The page shows, live over one websocket, the
-world (an arena's camera frames with the tracked pose, or the grid and the highway drawn from
-``irldc/state``), the learned reward and greedy moves, the current decision with its countdown, every
-refusal in words, and the learning curve from ``irldc/estimator_status``.
-
-Threads: tornado's IOLoop runs in its own thread (:mod:`irldc_ros.web_server`); rclpy spins in the
-main one, and every publish and diagnostics count happens on the executor's thread. Safe by default
-(docs/GUIDE.md, "Security notes"): bound to 127.0.0.1, Origin and Host checked, a token required on
-any other host. A malformed websocket message is rejected with a warning, counted (``rejected
-websocket <reason>``) and answered with an error; the node runs on. On exit it publishes mode
-``pause`` and a zero ``cmd_vel``, as teleop_key does.
+It publishes what the person does on the teacher's topics exactly as the keyboard teacher does: the keys
+are the domain registry's, every command from the page is checked by :mod:`.web_commands`, and a critique
+is credited to the decision the person saw (:func:`irldc_core.teaching.meant_step`). The page shows the
+world (an arena's camera through :mod:`.camera_feed`), the learned reward, the decision with its
+countdown, every refusal in words and the curve of ``irldc/estimator_status``. Tornado runs in its own
+thread (:mod:`.web_server`); every publish and count happens on the executor's thread. On exit it
+publishes mode ``pause`` and a zero ``cmd_vel``, as teleop_key does.
 """
 
 from __future__ import annotations
@@ -37,7 +29,6 @@ from irldc_core.domains.arena import planning_mdp
 from irldc_core.domains import registry
 from irldc_core.estimator import Parameter
 from irldc_ros_base import topics
-from irldc_ros_base.conversions import quaternion_yaw
 from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
 from irldc_ros_base.params import declare_table
@@ -46,9 +37,9 @@ from . import messages as m
 from .reward_map import cell_rewards
 from .web_commands import WS_TOPIC, _refusal, key_map, parse_command  # noqa: F401 (the page's commands)
 from .web_server import WebServer, is_loopback
+from .camera_feed import CameraFeed
 from .worlds import load_world
 
-IMAGE_TOPIC = topics.IMAGE.name
 NO_PAGE_PAUSE = 3.0                # s with no page open before the robot pauses (a reload takes less)
 PARAMETERS = (                     # all read-only
     Parameter("domain_file", "grid_10x10", "domain YAML file, or a shipped domain's name"),
@@ -156,13 +147,6 @@ class TeachWeb(Node):
                        goal=list(spec.goal))
         return out
 
-    def view(self, state):
-        """Where the robot is, for the page to draw: cell (and heading), or the car on the road."""
-        return self.world.view(state)
-
-    def words(self, state, action=None):
-        return self.world.describe(state, action)
-
     # ------------------------------------------------------------ from the graph
     def on_decision(self, msg):
         try:
@@ -175,7 +159,7 @@ class TeachWeb(Node):
             self.critiqued.clear()              # ... nor their answers
         self.recent_steps.append(d.step)
         self.web.send("decision", {"step": d.step, "state": d.state, "action": d.action,
-                                   "words": self.words(d.state, d.action), "view": self.view(d.state),
+                                   "words": self.world.describe(d.state, d.action), "view": self.world.view(d.state),
                                    "greedy": self.greedy(d.state), "asking": self.requests.get(d.step),
                                    "budget": bool(self.requests)})
 
@@ -192,8 +176,8 @@ class TeachWeb(Node):
         except m.MessageError as exc:
             self.diag.reject(topics.STATE.name, exc)
             return
-        self.web.send("state", {"state": self.state, "words": self.words(self.state), "view": self.view(self.state),
-                                "greedy": self.greedy(self.state)})
+        self.web.send("state", {"state": self.state, "words": self.world.describe(self.state),
+                                "view": self.world.view(self.state), "greedy": self.greedy(self.state)})
 
     def on_mode(self, msg):
         try:
@@ -404,67 +388,6 @@ class TeachWeb(Node):
     def destroy_node(self):
         self.web.stop()
         super().destroy_node()
-
-
-class CameraFeed:
-    """Arena: the overhead camera as JPEG with the tracked pose drawn, at most ``camera_fps`` a second."""
-
-    RECALIBRATE = 30           # frames to wait before trying again when the arena frame is not found
-
-    def __init__(self, node: TeachWeb):
-        self.node = node
-        self.K = None
-        self.calibration = None
-        self.retry_in = 0
-        self.pose = None
-        # A token bucket of two frames: frames that arrive unevenly (a loaded sim) still go out at
-        # min(source rate, camera_fps); a plain "period since the last one" would drop every late one.
-        self.credit, self.last_image = 0.0, time.monotonic()
-        topics.subscription(node, topics.IMAGE, self.on_image)
-        topics.subscription(node, topics.CAMERA_INFO, self.on_camera_info)
-        topics.subscription(node, topics.POSE, self.on_pose)
-
-    def on_camera_info(self, msg):
-        self.K = np.array(msg.k, dtype=float).reshape(3, 3)
-
-    def on_pose(self, msg):
-        p = msg.pose
-        self.pose = (p.position.x, p.position.y, quaternion_yaw(p.orientation))
-        self.node.web.send("pose", {"x": p.position.x, "y": p.position.y, "yaw": self.pose[2]})
-
-    def on_image(self, msg):
-        import cv2
-        from epuck_sim import tracking
-        from epuck_sim.simulation import MARKER_HEIGHT
-        now = time.monotonic()
-        self.credit = min(2.0, self.credit + (now - self.last_image) * self.node.camera_fps)
-        self.last_image = now
-        if self.node.web.n_clients == 0 or self.credit < 1.0:
-            return
-        if msg.encoding != "rgb8" or len(msg.data) != msg.step * msg.height or msg.step < 3 * msg.width:
-            self.node.diag.reject(IMAGE_TOPIC, m.MessageError(
-                "bad_layout", f"{IMAGE_TOPIC}: expected rgb8 of {msg.height} rows of {msg.step} bytes"))
-            return
-        self.credit -= 1.0
-        rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)
-        rgb = rows[:, :3 * msg.width].reshape(msg.height, msg.width, 3)
-        if self.calibration is None and self.K is not None:
-            if self.retry_in > 0:
-                self.retry_in -= 1
-            else:
-                world = self.node.world
-                try:
-                    self.calibration = tracking.calibrate(rgb, self.K, (world.width, world.height))
-                except tracking.TrackingError as exc:
-                    self.node.get_logger().warning(f"camera frame not calibrated (pose not drawn): {exc}")
-                    self.retry_in = self.RECALIBRATE
-        if self.calibration is not None:
-            rgb = tracking.draw_pose(rgb, self.calibration, self.pose, MARKER_HEIGHT)
-        ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
-                                [cv2.IMWRITE_JPEG_QUALITY, self.node.jpeg_quality])
-        if ok:
-            self.node.web.send_frame(jpeg.tobytes())
-            self.node.diag.count("camera frames sent")
 
 
 def main(args=None):

@@ -12,7 +12,7 @@ notebook or a test draws the same pictures from saved θ and frames.
   stays.
 - :func:`camera_figure`: an ``overhead_camera/image_raw`` frame with the arena
   outline and the ``epuck/pose`` of that frame drawn on it
-  (:func:`epuck_sim.tracking.draw_pose`).
+  (:func:`irldc_ros.epuck.tracking.draw_pose`).
 """
 
 from __future__ import annotations
@@ -25,7 +25,8 @@ from irldc_core.domains.arena import N_HEADINGS, ArenaWorld, encode_state
 from irldc_core.evaluation import greedy_policy
 
 from . import tracking
-from .simulation import MARKER_HEIGHT
+from .layout import arena_layout
+from .robot import MARKER_HEIGHT
 
 
 def greedy_moves(world: ArenaWorld, policy):
@@ -81,15 +82,16 @@ def reward_figure(path, world: ArenaWorld, theta, *, mdp=None, title=None):
     return path
 
 
-def camera_figure(path, rgb, K, world: ArenaWorld, pose, *, marker_height=MARKER_HEIGHT):
+def camera_figure(path, rgb, K, world: ArenaWorld, pose, *, marker_height=MARKER_HEIGHT, D=None):
     """Write a PNG of the camera frame ``rgb (h, w, 3)`` with ``pose (x, y, yaw)`` drawn; returns ``path``.
 
     The calibration comes from the frame itself (the arena's black frame) and
-    ``K``, as in the tracker node.
+    ``K`` (and the lens's ``D``, if any), as in the tracker node.
     """
     import cv2
 
-    calibration = tracking.calibrate(rgb, np.asarray(K, dtype=float).reshape(3, 3), (world.width, world.height))
+    calibration = tracking.calibrate(rgb, np.asarray(K, dtype=float).reshape(3, 3), (world.width, world.height),
+                                     D, arena_layout(world.spec))
     out = tracking.draw_pose(rgb, calibration, pose, marker_height)
     if pose is not None:
         text = f"{world.describe(world.pose_to_state(*pose))}  ({pose[0]:.3f}, {pose[1]:.3f}) m"
