@@ -152,16 +152,18 @@ def test_the_shipped_domains_still_load():
     ("--epsilon", "1", "a number in 0..0.99"),
     ("--batch", "0", "an integer in 1..100000"), ("--batch", "100001", "an integer in 1..100000"),
 ])
-def test_a_flag_of_the_estimator_out_of_its_range_is_one_line(prog, module, flag, value, expected):
+def test_a_flag_of_the_estimator_out_of_its_range_is_one_line(prog, module, flag, value, expected, capsys):
     """The flags share the estimator's parameter ranges (irldc_core.estimator.PARAMETERS, as the nodes declare them):
-    one line naming the flag, exit 2, before anything is built."""
-    argv = [sys.executable, "-c", f"import sys; from {module} import {'teach_main' if prog == 'irldc-teach' else 'main'}"
-            f" as main; sys.exit(main(sys.argv[1:]))", f"{flag}={value}"]
-    proc = subprocess.run(argv, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2
+    one line naming the flag, exit 2, before anything is built. In this process through the program's own
+    ``main(argv)`` (what its console script calls); test_the_highway_cli_says_one_line_for_a_bad_file runs one
+    program as its own process."""
+    import importlib
+    entry = getattr(importlib.import_module(module), "teach_main" if prog == "irldc-teach" else "main")
+    assert entry([f"{flag}={value}"]) == 2
+    captured = capsys.readouterr()
     parsed = int(value) if flag == "--batch" else float(value)
-    assert proc.stderr.strip().splitlines() == [f"{prog}: {flag}: expected {expected}, got {parsed!r}"]
-    assert proc.stdout == ""                    # refused before the domain is loaded or a fit runs
+    assert captured.err.strip().splitlines() == [f"{prog}: {flag}: expected {expected}, got {parsed!r}"]
+    assert captured.out == ""                   # refused before the domain is loaded or a fit runs
 
 
 def test_irldc_teach_refuses_a_seed_or_an_out_folder_it_cannot_use_before_it_runs(tmp_path, capsys):
