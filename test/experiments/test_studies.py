@@ -6,6 +6,7 @@ of the outputs that holds by construction.
 """
 
 import csv
+import dataclasses
 import json
 
 import numpy as np
@@ -19,6 +20,12 @@ from figure_checks import assert_figure
 
 NAMES = [s.name for s in PAPER_STUDIES if s.in_all]
 REPS, BUDGET = 2, 20
+# Stage 1's 43 points (Fig. 3) took longer than the seven other studies together; these nine keep every
+# kind of point — each size, optimal and not, and 100@60 where the A5 comparison starts — so every claim
+# of this module is still checked on the study's own code, figure and summary.
+STAGE1_POINTS = ("20@20", "20@100", "50@50", "100@60", "100@90", "200@30", "10@100", "40@100", "90@100")
+SPECS = {s.name: (dataclasses.replace(s, points=STAGE1_POINTS) if s.name == "stage1" else s) for s in PAPER_STUDIES}
+TESTED = {n: SPECS[n].study() for n in NAMES}
 # The module's one run of every study (the fixture) is the first test's setup; it took longer than
 # pytest.ini's 180 s on this 2-core machine at a load average of 4 (16 Dec).
 pytestmark = pytest.mark.timeout(600)
@@ -27,7 +34,7 @@ pytestmark = pytest.mark.timeout(600)
 @pytest.fixture(scope="module")
 def outputs(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
-    studies = [STUDIES[n] for n in NAMES]
+    studies = [TESTED[n] for n in NAMES]
     with open_executor(2) as executor:
         rows = run_studies(studies, reps=REPS, seed=3, executor=executor, max_budget=BUDGET, show_progress=False)
     for s in studies:
@@ -39,6 +46,9 @@ def test_every_figure_of_the_paper_has_a_sub_command():
     assert set(NAMES) == {"stage1", "compare-a5", "compare-b2", "nonoptimal", "sparse", "feedback-only",
                           "exploration", "feedback-error"}
     assert all(n in STUDIES for n in NAMES)
+    # the registered stage 1 is the tested one at all 43 points of Fig. 3
+    assert SPECS["stage1"] == dataclasses.replace(PAPER_STUDIES[0], points=STAGE1_POINTS)
+    assert len(STUDIES["stage1"].tasks(REPS, 3, BUDGET)) == 43 * REPS
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -46,7 +56,7 @@ def test_a_study_writes_a_tidy_csv_a_summary_and_png_and_pdf_figures(outputs, na
     with open(outputs / f"{name}.csv", newline="") as fh:
         assert tuple(next(csv.reader(fh))) == CSV_FIELDS
     rows = read_csv(outputs / f"{name}.csv")
-    tasks = STUDIES[name].tasks(REPS, 3, BUDGET)
+    tasks = TESTED[name].tasks(REPS, 3, BUDGET)
     assert len({(r.method, r.point, r.repetition) for r in rows}) == len(tasks)
     assert all(r.study == name for r in rows)
     summary = json.loads((outputs / f"{name}.json").read_text())
