@@ -11,7 +11,17 @@ def assert_png(path, min_pixels=(200, 300)):
     image = cv2.imread(str(path))
     assert image is not None, f"{path}: not a readable image"
     assert image.shape[0] >= min_pixels[0] and image.shape[1] >= min_pixels[1], f"{path}: {image.shape}"
-    assert np.unique(image.reshape(-1, image.shape[-1]), axis=0).shape[0] >= 3, f"{path}: a blank canvas"
+    assert distinct_colours(image) >= 3, f"{path}: a blank canvas"
+
+
+def distinct_colours(image):
+    """How many colours an 8-bit image holds: each pixel's channels packed into one integer (``np.unique`` of
+    pixel rows with ``axis=0`` takes seconds on a figure; this takes milliseconds)."""
+    pixels = image.reshape(-1, image.shape[-1] if image.ndim == 3 else 1).astype(np.uint64)
+    codes = np.zeros(len(pixels), dtype=np.uint64)
+    for channel in pixels.T:
+        codes = (codes << np.uint64(8)) | channel
+    return np.unique(codes).size
 
 
 def assert_pdf(path):
