@@ -16,8 +16,8 @@ EXPLORATION_ARMS = ["IRLDC, probabilistic", "IRLDC, random"]
 ERROR_ARMS = ["IRLDC, ε = 0.1", "IRLDC, ε = 0.3"]
 
 
-def _csv(tmp_path, name, executor, seed=5, study="compare-b2", methods=None):
-    rows = run_studies([STUDIES[study]], reps=2, seed=seed, executor=executor, max_budget=20, methods=methods,
+def _csv(tmp_path, name, executor, seed=5, study="compare-b2", methods=None, budget=20):
+    rows = run_studies([STUDIES[study]], reps=2, seed=seed, executor=executor, max_budget=budget, methods=methods,
                        show_progress=False)[study]
     return write_csv(tmp_path / name, rows).read_bytes()
 
@@ -55,16 +55,19 @@ def test_a_different_seed_gives_different_results(tmp_path):
 
 def test_the_result_does_not_depend_on_the_number_of_workers(tmp_path):
     with open_executor(1) as one:
-        a = _csv(tmp_path, "one.csv", one, study="feedback-error", methods=ERROR_ARMS)
+        a = _csv(tmp_path, "one.csv", one, study="feedback-error", methods=ERROR_ARMS, budget=10)
     with open_executor(2) as two:
-        b = _csv(tmp_path, "two.csv", two, study="feedback-error", methods=ERROR_ARMS)
-    assert a == b
+        b = _csv(tmp_path, "two.csv", two, study="feedback-error", methods=ERROR_ARMS, budget=10)
+    assert a == b and a.count(b"\n") == 1 + 2 * 2 * 2       # header + arms × repetitions × budgets (0, 10)
 
 
 @pytest.mark.parametrize("address", ["tcp://127.0.0.1:9", "nonsense"])   # nothing listening; no port at all
 def test_an_unreachable_scheduler_is_a_message_and_exit_2_without_traceback(address):
-    proc = subprocess.run([sys.executable, "-c", "import sys; from irldc_core.experiments.cli import main; "
-                           "sys.exit(main(['compare-b2', '--reps', '1', '--scheduler', sys.argv[2], "
+    # The program's own process (a Dask client left half-made stays in it), told to give up after 1 s instead of
+    # its 10 s: Dask retries a refused connection until then, and the message is the same.
+    proc = subprocess.run([sys.executable, "-c", "import functools, sys; import irldc_core.experiments.cli as cli; "
+                           "cli.open_executor = functools.partial(cli.open_executor, connect_timeout=1); "
+                           "sys.exit(cli.main(['compare-b2', '--reps', '1', '--scheduler', sys.argv[2], "
                            "'--no-progress', '--out', sys.argv[1]]))", "/tmp/irldc-exp-unused", address],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
@@ -122,7 +125,7 @@ def test_method_runs_only_the_arms_named(tmp_path, capsys):
 def test_a_run_with_other_settings_never_replaces_an_earlier_one(tmp_path, capsys):
     """A quick try (fewer repetitions, another seed or --max-budget) into the folder of a long run is refused,
     its files kept; the same settings again are a re-run, which replaces its own."""
-    quick = ["feedback-only", "--max-budget", "10", "--no-progress", "--out", str(tmp_path)]
+    quick = ["feedback-only", "--max-budget", "0", "--no-progress", "--out", str(tmp_path)]
     assert main(quick + ["--reps", "2"]) == 0
     before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
     for other, said in ((["--reps", "1"], "reps 2"), (["--reps", "2", "--seed", "5"], "seed 0")):
