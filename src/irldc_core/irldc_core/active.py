@@ -183,7 +183,6 @@ import inspect
 from typing import NamedTuple
 
 import numpy as np
-from scipy.special import expit
 
 from .feedback import (DEFAULT_XI, ESTIMATE, dc_table, dc_weight_table, observed_epsilon, resolve_epsilon,
                        validate_critiques)
@@ -590,6 +589,7 @@ class QueryTable:
         if d is None:
             self.info = information_gain(self.share, self.epsilon, self.bad_weight)
         else:                                            # step 6
+            from scipy.special import expit              # here, not at import: scipy.special is ~0.1 s
             delta = expit(d.log_odds)                    # the chance the critiques there mislead
             self.share[d.states] = (1.0 - delta[:, None]) * self.share[d.states] + delta[:, None] * d.alternative
             self.info = information_gain(self.share, self.epsilon, self.bad_weight)

@@ -59,7 +59,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from .likelihood import DEFAULT_BETA, FitResult, SlipTable, fit_from, fit_table, validate_pairs, validate_weights
 from .mdp import TabularMDP
@@ -181,6 +180,7 @@ def estimate_epsilon(critiques, prior=EPSILON_PRIOR) -> float:
         a, b0 = prior
         return float(np.clip((a - 1) / (a + b0 - 2), lo, hi))
     g, b = goods[repeated], bads[repeated]
+    from scipy.optimize import minimize_scalar      # here, not at import (see likelihood.fit_from)
     res = minimize_scalar(lambda e: -epsilon_log_posterior(e, g, b, prior)[0], bounds=(lo, hi), method="bounded",
                           options={"xatol": 1e-5})
     return float(res.x)

@@ -56,7 +56,6 @@ import zlib
 from typing import Callable, NamedTuple, Optional
 
 import numpy as np
-import scipy.optimize as so
 
 from .mdp import TabularMDP
 from .planning import SoftSolution, soft_solve
@@ -299,6 +298,8 @@ def fit_from(mdp: TabularMDP, C, beta, theta0, *, method="lbfgs", l2=DEFAULT_L2,
             L, g, _ = evaluate(theta)
             obj = L - 0.5 * lam * theta @ theta
             return -obj * scale, -(g - lam * theta) * scale
+
+        import scipy.optimize as so       # here, not at import: ~0.4 s that a node which never fits does not pay
 
         res = so.minimize(neg, theta0, jac=True, method="L-BFGS-B", bounds=[(-bound, bound)] * m,
                           options={"maxiter": max_iter, "ftol": tol * 1e-2, "gtol": tol})
