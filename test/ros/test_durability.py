@@ -31,6 +31,19 @@ def session_records(n_demos=20, n_own=40, seed=3):
     return records
 
 
+def uninterrupted(records, **params):
+    """The update reply of an estimator fed ``records`` with no stop (``params`` beside the tests' batch of 10):
+    the node's own core, :class:`irldc_core.estimator.Estimator`, in this process — the node is its adapter (its
+    θ on a recorded session is the replay's, test/rosbag), so a second process to run it is not needed."""
+    from irldc_core.estimator import Estimator as CoreEstimator
+    core = CoreEstimator(GridWorld().mdp, {"batch": 10, **params})
+    for r in records:
+        core.add(r)
+    core.update("request")
+    return {"records": len(core.experience), "critiques": core.data_sizes()[1], "updates": core.updates,
+            "theta": core.theta.tolist()}
+
+
 class Estimator:
     """One reward_estimator process on ``log_dir``, fed through the probe."""
 
@@ -72,14 +85,7 @@ def test_sigkill_mid_session_loses_no_record_and_gives_the_same_theta(nodes, pro
     records = session_records()
     cut = 35          # after the update at the 10th own step, before the next one
 
-    # the uninterrupted run
-    a = Estimator(nodes, probe, tmp_path / "uninterrupted", "a")
-    a.feed(records)
-    expected = a.update()
-    a.proc.send_signal(signal.SIGINT)
-    a.proc.wait(timeout=30)
-    probe.wait_for(lambda: a.pub.get_subscription_count() == 0, 60, "the first estimator gone")
-    probe.received.clear()
+    expected = uninterrupted(records)
 
     # the run that is killed
     b = Estimator(nodes, probe, tmp_path / "killed", "b")
@@ -118,10 +124,7 @@ def test_a_session_resumed_under_other_defaults_keeps_its_own_parameters(nodes, 
     weight: its record has none, which replays as 1) and resumed by an estimator at the default ¼ goes
     on fitting at 1, so that its replay still gives its live θ; the node says so."""
     records = session_records()
-    a = Estimator(nodes, probe, tmp_path / "paper", "p", params={"demo_weight": 1.0})
-    a.feed(records)
-    expected = a.update()
-    stop(a, probe)
+    expected = uninterrupted(records, demo_weight=1.0)
 
     b = Estimator(nodes, probe, tmp_path / "resumed", "q", params={"demo_weight": 1.0})
     b.feed(records[:35])
@@ -135,12 +138,7 @@ def test_a_session_resumed_under_other_defaults_keeps_its_own_parameters(nodes, 
     np.testing.assert_allclose(got["theta"], expected["theta"], rtol=0, atol=1e-7)
     assert "demo_weight 1.0 (this node: 0.25)" in nodes.log(b.proc)
     # ... and the default ¼ would have given another θ on these records
-    from irldc_core.estimator import Estimator as CoreEstimator
-    core = CoreEstimator(GridWorld().mdp, {"batch": 10})
-    for r in records:
-        core.add(r)
-    core.update()
-    assert not np.allclose(core.theta, expected["theta"], atol=1e-3)
+    assert not np.allclose(uninterrupted(records)["theta"], expected["theta"], atol=1e-3)
 
 
 def test_reset_rotates_to_a_new_session_log_and_keeps_the_old_one(nodes, probe, tmp_path):
