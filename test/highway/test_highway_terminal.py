@@ -111,13 +111,15 @@ def test_without_a_terminal_it_says_so_and_exits_2(tmp_path):
     assert "needs an interactive terminal" in proc.stderr and "Traceback" not in proc.stderr
 
 
-def test_a_bad_domain_file_is_named_without_a_traceback(tmp_path):
+def test_a_bad_domain_file_is_named_without_a_traceback(tmp_path, capsys):
+    """Through the program's ``main(argv)`` in this process (the file is read before the terminal is looked at;
+    test_without_a_terminal_it_says_so_and_exits_2 runs the installed program itself)."""
+    from irldc_core.domains.highway_cli import main
     bad = tmp_path / "road.yaml"
     bad.write_text("name: road\nkind: highway\nwindow: 1\n")
-    proc = subprocess.run([_find_program(), "--domain", str(bad)], stdin=subprocess.DEVNULL,
-                          capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 2
-    assert str(bad) in proc.stderr and "features: missing" in proc.stderr and "Traceback" not in proc.stderr
+    assert main(["--domain", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and "features: missing" in err and "Traceback" not in err
 
 
 def test_an_unwritable_session_file_is_named_and_exits_1(terminal, tmp_path):
