@@ -20,7 +20,6 @@ measurements behind the defaults):
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import expit
 
 from .feedback import DEFAULT_XI, ESTIMATE, dc_table, observed_epsilon, resolve_epsilon, validate_critiques
 from .likelihood import DEFAULT_L2, SlipTable, effective_table
@@ -186,6 +185,7 @@ class QueryTable:
         if d is None:
             self.info = information_gain(self.share, self.epsilon, self.bad_weight)
         else:                                            # step 6
+            from scipy.special import expit              # here, not at import: scipy.special is ~0.1 s
             delta = expit(d.log_odds)                    # the chance the critiques there mislead
             self.share[d.states] = (1.0 - delta[:, None]) * self.share[d.states] + delta[:, None] * d.alternative
             self.info = information_gain(self.share, self.epsilon, self.bad_weight)
