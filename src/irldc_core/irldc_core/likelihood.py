@@ -253,6 +253,9 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTART
 
     if not screen_iter:
         return best_of_starts(fit, theta0, starts)
+    from . import coarse
+    if coarse.applies(mdp):         # a large map screens its starts on a coarsened one (irldc_core.coarse)
+        return coarse.screen(mdp, C, beta, first, starts, screen_iter, options)
     best = fit(theta0, True)
     short = [fit_from(mdp, C, beta, start, **dict(options, max_iter=int(screen_iter))) for start in starts]
     spent = [best] + short

@@ -54,6 +54,11 @@ SWEEP_UNTIL = 1e-3
 MAX_SWEEPS = 20_000
 NEWTON_TRIES = 40
 NONMONOTONE = 100.0
+# The sparse LU's fill-reducing ordering: minimum degree on the pattern of Aᵀ + A (a map's Jacobian is
+# near-symmetric in pattern), pivoting off the diagonal only below 1 % of the column's largest entry (full
+# partial pivoting undoes the ordering: 5 M entries of fill instead of 0.4 M on 100×100 in the saturated
+# regime). On the 100×100 grid: 40 % less fill than COLAMD, about 1.5× faster (docs/RESULTS.md, "Performance").
+SPARSE_LU = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01, options={"SymmetricMode": True})
 
 
 class ConvergenceWarning(RuntimeWarning):
@@ -146,7 +151,7 @@ class LinearSolver:
         else:
             Wm = sp.csr_matrix((W.ravel(), np.arange(n * k), np.arange(0, n * k + 1, k)), shape=(n, n * k))
             A = sp.identity(n, format="csc") - mdp.gamma * (Wm @ mdp.P).tocsc()
-            self._lu = spla.splu(A, permc_spec="COLAMD")
+            self._lu = spla.splu(A, **SPARSE_LU)
             self.dense = False
 
     @staticmethod
@@ -465,6 +470,8 @@ def hard_q(mdp: TabularMDP, R, *, max_iter=200):
                                                  np.ascontiguousarray(R), policy, int(max_iter))
         if done:
             return Q, pol
+    if n > DENSE_MAX_STATES:      # a large map: value sweeps first, so that few exact solves remain
+        policy = _swept_policy(mdp, R)
     for _ in range(max_iter):                           # from the start: the compiled call gave up
         V = policy_evaluation(mdp, R, policy)
         Q = R + mdp.gamma * (mdp.P @ V).reshape(n, k)
@@ -477,6 +484,22 @@ def hard_q(mdp: TabularMDP, R, *, max_iter=200):
         policy = np.where(improve, Q.argmax(axis=1), policy)
     warnings.warn("hard_q: policy iteration hit its cap", ConvergenceWarning, stacklevel=2)
     return Q, policy
+
+
+def _swept_policy(mdp, R, rtol=1e-6, max_sweeps=2000):
+    """The greedy policy after hard value sweeps ``V ← max_a (R + γ P V)`` from ``max_a R`` until the change
+    is below ``rtol`` × |V|: policy iteration started there needs a few exact solves, where from the greedy
+    policy of ``R`` it needs about as many as the map is wide (12 s on 100×100, each a sparse LU)."""
+    n, k = R.shape
+    V = R.max(axis=1)
+    for _ in range(max_sweeps):
+        Q = R + mdp.gamma * (mdp.P @ V).reshape(n, k)
+        V_new = Q.max(axis=1)
+        change = np.abs(V_new - V).max()
+        V = V_new
+        if change <= rtol * max(1.0, np.abs(V).max()):
+            break
+    return Q.argmax(axis=1)
 
 
 def optimal_action_sets(Q, rtol=1e-8):
