@@ -76,12 +76,12 @@ def test_a_failed_compiled_newton_hands_over_to_the_general_solver(python_path):
     from irldc_core import ConvergenceWarning
     mdp, rng = random_mdp(12, 3, 2, 1)
     theta = rng.normal(size=2)
-    # one Newton step is not enough from V = 0: the compiled call gives up and the general path
-    # (Anderson sweeps, then Newton) runs under the same cap, exactly as without the kernels
+    # no Newton step allowed from the sweeps' iterate (residual 1e-3·|V|): the compiled call gives up and
+    # the general path runs under the same cap, exactly as without the kernels
     with pytest.warns(ConvergenceWarning):
-        fast = planning.soft_solve(mdp, theta, 3.0, max_iter=1)
+        fast = planning.soft_solve(mdp, theta, 3.0, max_iter=0)
     with pytest.warns(ConvergenceWarning):
-        slow = python_path(planning.soft_solve, mdp, theta, 3.0, max_iter=1)
+        slow = python_path(planning.soft_solve, mdp, theta, 3.0, max_iter=0)
     assert not fast.converged and fast.iterations == slow.iterations
     np.testing.assert_array_equal(fast.Q, slow.Q)
 

@@ -50,7 +50,11 @@ import scipy.sparse.linalg as spla
 from .mdp import TabularMDP
 
 DENSE_MAX_STATES = 800
-SWEEP_UNTIL = 1e-3
+# Plain sweeps before Newton (irldc_core.sweeps, "Which fixed point"): to SWEEP_UNTIL·|V| from a start
+# farther than SWEEP_NEAR·|V| from its fixed point. At 1e-3 Newton still ended at another, near-degenerate
+# fixed point 0.6 from the sweeps' on one map of test/core/test_fixed_point.py; at 1e-5 on none.
+SWEEP_UNTIL = 1e-5
+SWEEP_NEAR = 1e-3
 MAX_SWEEPS = 20_000
 NEWTON_TRIES = 40
 NONMONOTONE = 100.0
@@ -108,7 +112,8 @@ def soft_solve(mdp: TabularMDP, theta, beta, *, warm=None, tol=1e-10, max_iter=N
     if method == "newton":
         sol = _newton(mdp, R, beta, V0, factor, tol, 100 if max_iter is None else max_iter, jacobian)
     elif method == "sweep":
-        sol = _sweep(mdp, R, beta, V0, tol, 100_000 if max_iter is None else max_iter, jacobian)
+        from .sweeps import recursion
+        sol = recursion(mdp, R, beta, V0, tol, 100_000 if max_iter is None else max_iter, jacobian)
     else:
         raise ValueError(f"method: expected 'newton' or 'sweep', got {method!r}")
     if not sol.converged:
@@ -228,40 +233,51 @@ def _newton_local(mdp, R, beta, V, tol, max_iter, solver=None, slack=NONMONOTONE
 
 
 def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
-    """The soft fixed point for reward ``R``: sweeps, Newton, and accelerated sweeps.
+    """The soft fixed point for reward ``R`` that the sweeps from ``V0`` reach (:mod:`irldc_core.sweeps`,
+    "Which fixed point"), accelerated.
 
-    1. From a cold start on a large map, cheap fused sweeps until the residual is
-       ``SWEEP_UNTIL``·|V| (far from the solution Newton behaves like policy iteration,
-       needing about as many steps as the map is wide; a sweep costs far less).
-    2. Newton (:func:`_newton_local`), quadratic once in its basin, for up to
-       ``NEWTON_TRIES`` steps.
-    3. The Boltzmann backup is not a contraction for every β (Asadi & Littman 2017):
-       near-degenerate fixed points exist whose Newton basin is tiny. There, sweeps
-       with Anderson acceleration (:func:`_anderson_sweeps`) still make steady
-       progress; they run to the tolerance (at most ``MAX_SWEEPS``) and Newton polishes.
+    1. Plain sweeps from the start (``V0``, else 0), at least ``sweeps.MIN_SWEEPS``: until the residual
+       is ``SWEEP_UNTIL``·|V|, or ``SWEEP_NEAR``·|V| when the start was that near already (a warm start
+       for a nearby θ). Far from the solution Newton behaves like policy iteration, needing about as many
+       steps as the map is wide, and may end at another fixed point; a sweep costs far less.
+    2. :func:`_accelerated` from there: Newton, and Anderson-accelerated sweeps where Newton fails.
+    3. Its answer is kept if it lies within :func:`irldc_core.sweeps.drift_bound` of the sweep iterate;
+       else the sweeps go on to a residual a hundred times smaller and 2. runs again, down to ``tol``.
     ``max_iter`` caps the Newton steps; the reported ``iterations`` add the sweeps.
     """
-    from . import _kernels                # numba: imported on first use, as the sweeps import it
+    from . import sweeps
+    V = np.zeros(R.shape[0]) if V0 is None else V0
+    V, swept, res, rate = sweeps.until(mdp, R, beta, V, SWEEP_NEAR, MAX_SWEEPS)
+    residual = SWEEP_NEAR if swept <= sweeps.MIN_SWEEPS else SWEEP_UNTIL    # a start near the fixed point
+    while True:
+        if res > max(residual, tol) * max(1.0, np.abs(V).max()):
+            V, used, res, rate = sweeps.until(mdp, R, beta, V, max(residual, tol), MAX_SWEEPS)
+            swept += used
+        sol = _accelerated(mdp, R, beta, V, factor, tol, max_iter, jacobian)
+        if residual <= tol or np.abs(sol.V - V).max() <= sweeps.drift_bound(res, rate, mdp.gamma):
+            return sol._replace(iterations=sol.iterations + swept)
+        residual *= 1e-2
+
+
+def _accelerated(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
+    """Steps 2–3 of the solve from a sweep iterate ``V0``: Newton (:func:`_newton_local`, compiled on a
+    dense map: :func:`_newton_compiled`), quadratic once in its basin, for up to ``NEWTON_TRIES`` steps.
+    The Boltzmann backup is not a contraction for every β (Asadi & Littman 2017): near-degenerate fixed
+    points exist whose Newton basin is tiny. There, sweeps with Anderson acceleration
+    (:func:`irldc_core.sweeps.anderson_sweeps`) from ``V0`` still make steady progress; they run to the
+    tolerance (at most ``MAX_SWEEPS``) and Newton polishes."""
+    from . import _kernels, sweeps        # numba: imported on first use
     n, k = R.shape
     if n <= DENSE_MAX_STATES and _kernels.COMPILED:
         sol = _newton_compiled(mdp, R, beta, V0, factor, tol, min(max_iter, NEWTON_TRIES), jacobian)
         if sol is not None:
             return sol
-    V = np.zeros(n) if V0 is None else V0.copy()
     solver = None if factor is None or factor.dense else factor
-    sweeps = 0
-    if V0 is None and n > DENSE_MAX_STATES:     # small maps: Newton steps cost less than sweeps
-        _, _, _, BV = _backup(mdp, R, V, beta)
-        scale = max(1.0, np.abs(BV).max())
-        if np.abs(V - BV).max() > SWEEP_UNTIL * scale:
-            V, sweeps = _anderson_sweeps(mdp, R, beta, BV, SWEEP_UNTIL * scale, MAX_SWEEPS, memory=0)
-    out = _newton_local(mdp, R, beta, V, tol, min(max_iter, NEWTON_TRIES), solver)
-    iterations = out.iterations
+    out = _newton_local(mdp, R, beta, V0.copy(), tol, min(max_iter, NEWTON_TRIES), solver)
+    iterations, swept = out.iterations, 0
     if not out.converged and iterations < max_iter:
         scale = max(1.0, np.abs(out.BV).max())
-        start = out.V if out.residual < np.abs(V - _backup(mdp, R, V, beta)[3]).max() else V
-        V, used = _anderson_sweeps(mdp, R, beta, start, tol * scale, MAX_SWEEPS)
-        sweeps += used
+        V, swept = sweeps.anderson_sweeps(mdp, R, beta, V0, tol * scale, MAX_SWEEPS)
         out = _newton_local(mdp, R, beta, V, tol, max_iter - iterations, out.solver, slack=1.0)
         iterations += out.iterations
     dQ = None
@@ -272,7 +288,7 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
         Phi = mdp.features
         dV, solver = _jacobian_solve(mdp, W, np.einsum("sa,sam->sm", W, Phi), solver)
         dQ = Phi + mdp.gamma * (mdp.P @ dV).reshape(n, k, -1)
-    return SoftSolution(out.Q, dQ, out.pi, out.log_pi, out.BV, iterations + sweeps, out.converged,
+    return SoftSolution(out.Q, dQ, out.pi, out.log_pi, out.BV, iterations + swept, out.converged,
                         float(out.residual), solver)
 
 
@@ -309,56 +325,6 @@ def _newton_compiled(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
         return None
     return SoftSolution(Q, dQ if jacobian else None, pi, log_pi, BV, int(it), True, float(res),
                         DenseFactors(mdp, lu, piv) if jacobian and lu.shape == (n, n) else None)
-
-
-def _anderson_sweeps(mdp, R, beta, V, until, max_iter, memory=6):
-    """Fused value sweeps ``V ← B(V)`` with Anderson acceleration (Walker & Ni 2011)
-    until ``|B(V) − V| ≤ until``; returns ``(V, sweeps used)``.
-
-    Plain sweeps shrink the residual by about γ each and much less near a
-    near-degenerate fixed point; mixing the last ``memory`` iterates by least squares
-    restores fast convergence. A mixed step that grows the residual restarts the history.
-    """
-    from ._kernels import soft_sweep      # numba: compiled (or loaded from cache) on first use
-
-    n, k = R.shape
-    P = mdp.P
-    R = np.ascontiguousarray(R)
-    Q, pi, none = np.zeros((n, k)), np.empty((n, k)), np.empty((n, k, 0))
-    out = np.empty((n, 1))
-
-    def backup(v):
-        soft_sweep(P.indptr, P.indices, P.data, k, mdp.gamma, beta, R, none, v.reshape(n, 1), out, Q, none, pi, False)
-        return out[:, 0].copy()
-
-    dG, dF = [], []
-    g_prev = f_prev = None
-    best = np.inf
-    for it in range(1, max_iter + 1):
-        g = backup(V)
-        f = g - V
-        res = np.abs(f).max()
-        if res <= until:
-            return g, it
-        if res > 10 * best:                   # the mixture went astray: restart from here
-            dG.clear()
-            dF.clear()
-            g_prev = None
-        best = min(best, res)
-        if g_prev is not None:
-            dG.append(g - g_prev)
-            dF.append(f - f_prev)
-            if len(dG) > memory:
-                dG.pop(0)
-                dF.pop(0)
-        g_prev, f_prev = g, f
-        if dF and memory:
-            Fm = np.column_stack(dF)
-            coef, *_ = np.linalg.lstsq(Fm, f, rcond=None)
-            V = g - np.column_stack(dG) @ coef
-        else:
-            V = g
-    return V, max_iter
 
 
 def _factor(mdp, W):
@@ -399,110 +365,4 @@ def _jacobian_solve(mdp, W, b, solver, rtol=1e-13, max_refine=25):
     return solver.solve(b), solver
 
 
-def _sweep(mdp, R, beta, V0, tol, max_iter, jacobian):
-    """The §2 recursion as written: one fused pass over ``P`` advances ``[V | dV]``."""
-    from ._kernels import soft_sweep
-
-    n, k = R.shape
-    m = mdp.n_features
-    P = mdp.P
-    X = np.zeros((n, 1 + m if jacobian else 1))
-    if V0 is not None:
-        X[:, 0] = V0
-    X_out = np.empty_like(X)
-    Q = np.full((n, k), np.inf)
-    dQ = np.full((n, k, m), np.inf) if jacobian else np.empty((n, k, 0))
-    pi = np.empty((n, k))
-    R = np.ascontiguousarray(R)
-    converged = False
-    res = np.inf
-    it = 0
-    while it < max_iter:
-        it += 1
-        q_change, q_abs, dq_change, dq_abs = soft_sweep(
-            P.indptr, P.indices, P.data, k, mdp.gamma, beta, R, mdp.features, X, X_out, Q, dQ, pi, jacobian)
-        X, X_out = X_out, X
-        res = q_change / max(1.0, q_abs)
-        if jacobian:
-            res = max(res, dq_change / max(1.0, dq_abs))
-        if res <= tol:
-            converged = True
-            break
-    log_pi = beta * Q - beta * Q.max(axis=1, keepdims=True)
-    log_pi -= np.log(np.exp(log_pi).sum(axis=1, keepdims=True))
-    return SoftSolution(Q, dQ if jacobian else None, pi, log_pi, X[:, 0].copy(), it, bool(converged), float(res))
-
-
-# ----------------------------------------------------------------- hard planning (§8)
-
-def policy_evaluation(mdp: TabularMDP, R, policy):
-    """``V^π`` for reward ``R (n, k)`` and a policy given as ``(n, k)`` probabilities
-    or ``(n,)`` action indices: the linear solve ``(I − γ P_π) V = R_π`` (§8)."""
-    policy = _policy_table(mdp, policy)
-    return LinearSolver(mdp, policy).solve(np.einsum("sa,sa->s", policy, R))
-
-
-def _policy_table(mdp, policy):
-    policy = np.asarray(policy)
-    if policy.ndim == 1:
-        table = np.zeros((mdp.n_states, mdp.n_actions))
-        table[np.arange(mdp.n_states), policy.astype(int)] = 1.0
-        return table
-    return policy.astype(float)
-
-
-def hard_q(mdp: TabularMDP, R, *, max_iter=200):
-    """Optimal ``Q*`` for reward ``R (n, k)`` by policy iteration (exact solves).
-
-    Returns ``(Q, policy)`` with ``policy (n,)`` the greedy action (lowest index on ties).
-    """
-    from . import _kernels
-    R = np.asarray(R, dtype=float)
-    n, k = R.shape
-    if R.shape != (mdp.n_states, mdp.n_actions):
-        raise ValueError(f"R: expected shape ({mdp.n_states}, {mdp.n_actions}), got {R.shape}")
-    if int(max_iter) < 1:
-        raise ValueError(f"max_iter: must be ≥ 1, got {max_iter}")
-    policy = R.argmax(axis=1)
-    if n <= DENSE_MAX_STATES and _kernels.COMPILED:     # the same iteration, compiled
-        P = mdp.P
-        Q, pol, done = _kernels.policy_iteration(P.indptr, P.indices, P.data, k, float(mdp.gamma),
-                                                 np.ascontiguousarray(R), policy, int(max_iter))
-        if done:
-            return Q, pol
-    if n > DENSE_MAX_STATES:      # a large map: value sweeps first, so that few exact solves remain
-        policy = _swept_policy(mdp, R)
-    for _ in range(max_iter):                           # from the start: the compiled call gave up
-        V = policy_evaluation(mdp, R, policy)
-        Q = R + mdp.gamma * (mdp.P @ V).reshape(n, k)
-        best = Q.max(axis=1)
-        # Keep the current action unless another is better beyond rounding: stops cycling on ties.
-        current = Q[np.arange(n), policy]
-        improve = best > current + 1e-10 * max(1.0, np.abs(best).max())
-        if not improve.any():
-            return Q, policy
-        policy = np.where(improve, Q.argmax(axis=1), policy)
-    warnings.warn("hard_q: policy iteration hit its cap", ConvergenceWarning, stacklevel=2)
-    return Q, policy
-
-
-def _swept_policy(mdp, R, rtol=1e-6, max_sweeps=2000):
-    """The greedy policy after hard value sweeps ``V ← max_a (R + γ P V)`` from ``max_a R`` until the change
-    is below ``rtol`` × |V|: policy iteration started there needs a few exact solves, where from the greedy
-    policy of ``R`` it needs about as many as the map is wide (12 s on 100×100, each a sparse LU)."""
-    n, k = R.shape
-    V = R.max(axis=1)
-    for _ in range(max_sweeps):
-        Q = R + mdp.gamma * (mdp.P @ V).reshape(n, k)
-        V_new = Q.max(axis=1)
-        change = np.abs(V_new - V).max()
-        V = V_new
-        if change <= rtol * max(1.0, np.abs(V).max()):
-            break
-    return Q.argmax(axis=1)
-
-
-def optimal_action_sets(Q, rtol=1e-8):
-    """Boolean (n, k): the actions within rounding of the best in each state (ties kept)."""
-    best = Q.max(axis=1, keepdims=True)
-    return Q >= best - rtol * max(1.0, np.abs(Q).max())
+from .hard_planning import hard_q, optimal_action_sets, policy_evaluation  # noqa: E402,F401 -- §8, re-exported
