@@ -51,8 +51,10 @@ from .mdp import TabularMDP
 
 DENSE_MAX_STATES = 800
 # Plain sweeps before Newton (irldc_core.sweeps, "Which fixed point"): to SWEEP_UNTIL·|V| from a start
-# farther than SWEEP_NEAR·|V| from its fixed point. At 1e-3 Newton still ended at another, near-degenerate
-# fixed point 0.6 from the sweeps' on one map of test/core/test_fixed_point.py; at 1e-5 on none.
+# farther than SWEEP_NEAR·|V| from its fixed point, on a map of up to DENSE_MAX_STATES states (above, to
+# SWEEP_NEAR: where the sweeps contract slowly, 1e-5 cost 230 s for the cold fit on 100×100 against 30 s).
+# At 1e-3 Newton still ended at another, near-degenerate fixed point 0.54 from the sweeps' on one map of
+# test/core/test_fixed_point.py; at 1e-5 on none.
 SWEEP_UNTIL = 1e-5
 SWEEP_NEAR = 1e-3
 MAX_SWEEPS = 20_000
@@ -237,8 +239,8 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
     "Which fixed point"), accelerated.
 
     1. Plain sweeps from the start (``V0``, else 0), at least ``sweeps.MIN_SWEEPS``: until the residual
-       is ``SWEEP_UNTIL``·|V|, or ``SWEEP_NEAR``·|V| when the start was that near already (a warm start
-       for a nearby θ). Far from the solution Newton behaves like policy iteration, needing about as many
+       is ``SWEEP_UNTIL``·|V| (``SWEEP_NEAR`` on a map above ``DENSE_MAX_STATES``), or ``SWEEP_NEAR``·|V|
+       when the start was that near already (a warm start for a nearby θ). Far from the solution Newton behaves like policy iteration, needing about as many
        steps as the map is wide, and may end at another fixed point; a sweep costs far less.
     2. :func:`_accelerated` from there: Newton, and Anderson-accelerated sweeps where Newton fails.
     3. Its answer is kept if it lies within :func:`irldc_core.sweeps.drift_bound` of the sweep iterate;
@@ -248,7 +250,8 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
     from . import sweeps
     V = np.zeros(R.shape[0]) if V0 is None else V0
     V, swept, res, rate = sweeps.until(mdp, R, beta, V, SWEEP_NEAR, MAX_SWEEPS)
-    residual = SWEEP_NEAR if swept <= sweeps.MIN_SWEEPS else SWEEP_UNTIL    # a start near the fixed point
+    far = SWEEP_UNTIL if R.shape[0] <= DENSE_MAX_STATES else SWEEP_NEAR     # large maps: sweeps cost more
+    residual = SWEEP_NEAR if swept <= sweeps.MIN_SWEEPS else far             # a start near the fixed point
     while True:
         if res > max(residual, tol) * max(1.0, np.abs(V).max()):
             V, used, res, rate = sweeps.until(mdp, R, beta, V, max(residual, tol), MAX_SWEEPS)
