@@ -76,13 +76,18 @@ def main():
         rows.append((n, figures))
         print(f"{size}x{size:<4} {n:>7} " + " ".join(f"{figures[c]:>15.4f}" for c in COLUMNS)
               + f"  {fit.starts > 1}, {fit.best_start > 0}", flush=True)
+        if len(rows) > 1:      # after every row: a run cut short still says what it measured
+            summary(rows)
+    print(f"load average at the end: {os.getloadavg()[0]:.2f}")
+
+
+def summary(rows):
     n = np.log([r[0] for r in rows])
-    print("fitted exponent b of t ≈ a·n^b: " + ", ".join(
+    print(f"  fitted exponent b of t ≈ a·n^b over {len(rows)} maps: " + ", ".join(
         f"{c} {np.polyfit(n, np.log([r[1][c] for r in rows]), 1)[0]:.2f}" for c in COLUMNS))
     first, last = rows[0], rows[-1]
-    print(f"ratio largest/smallest ({last[0]} / {first[0]} states): " + ", ".join(
-        f"{c} {last[1][c] / first[1][c]:.0f}×" for c in COLUMNS))
-    print(f"load average at the end: {os.getloadavg()[0]:.2f}")
+    print(f"  ratio largest/smallest ({last[0]} / {first[0]} states): " + ", ".join(
+        f"{c} {last[1][c] / first[1][c]:.0f}×" for c in COLUMNS), flush=True)
 
 
 if __name__ == "__main__":

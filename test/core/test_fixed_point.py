@@ -99,3 +99,14 @@ def test_a_large_map_solves_to_the_sweeps_fixed_point_cold_and_warm():
     for V0 in (None, near.V):
         worst, converged = disagreement(world, theta, 5.0, V0)
         assert converged and worst <= AGREE, worst
+
+
+def test_the_random_50x50_map_at_its_true_theta_cold_solves_to_the_sweeps_fixed_point():
+    """bench_core.py section 2's case (the 100×100 one alike): with sweeps to 1e-3 before Newton, Newton
+    ended 2.4e-3 (relative ΔQ) from the sweeps' fixed point; the cold start sweeps to 1e-5 since."""
+    world = GridWorld.random(50, 50, seed=1)
+    newton = soft_solve(world.mdp, world.true_theta, 5.0, tol=1e-12, jacobian=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        ref = soft_solve(world.mdp, world.true_theta, 5.0, tol=1e-10, method="sweep", jacobian=False)
+    assert newton.converged and np.abs(newton.Q - ref.Q).max() / np.abs(ref.Q).max() < 1e-7

@@ -51,8 +51,9 @@ from .mdp import TabularMDP
 
 DENSE_MAX_STATES = 800
 # Plain sweeps before Newton (irldc_core.sweeps, "Which fixed point"): to SWEEP_UNTIL·|V| from a start
-# farther than SWEEP_NEAR·|V| from its fixed point, on a map of up to DENSE_MAX_STATES states (above, to
-# SWEEP_NEAR: where the sweeps contract slowly, 1e-5 cost 230 s for the cold fit on 100×100 against 30 s).
+# farther than SWEEP_NEAR·|V| from its fixed point: cold, or on a map of up to DENSE_MAX_STATES states (a
+# warm start on a larger map sweeps to SWEEP_NEAR: where the sweeps contract slowly, 1e-5 made the cold fit
+# on 100×100, whose L-BFGS steps start warm but far, 230 s against 30 s).
 # At 1e-3 Newton still ended at another, near-degenerate fixed point 0.54 from the sweeps' on one map of
 # test/core/test_fixed_point.py; at 1e-5 on none.
 SWEEP_UNTIL = 1e-5
@@ -239,8 +240,8 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
     "Which fixed point"), accelerated.
 
     1. Plain sweeps from the start (``V0``, else 0), at least ``sweeps.MIN_SWEEPS``: until the residual
-       is ``SWEEP_UNTIL``·|V| (``SWEEP_NEAR`` on a map above ``DENSE_MAX_STATES``), or ``SWEEP_NEAR``·|V|
-       when the start was that near already (a warm start for a nearby θ). Far from the solution Newton behaves like policy iteration, needing about as many
+       is ``SWEEP_UNTIL``·|V| (``SWEEP_NEAR`` from a warm start on a map above ``DENSE_MAX_STATES``), or
+       ``SWEEP_NEAR``·|V| when the start was that near already (a warm start for a nearby θ). Far from the solution Newton behaves like policy iteration, needing about as many
        steps as the map is wide, and may end at another fixed point; a sweep costs far less.
     2. :func:`_accelerated` from there: Newton, and Anderson-accelerated sweeps where Newton fails.
     3. Its answer is kept if it lies within :func:`irldc_core.sweeps.drift_bound` of the sweep iterate;
@@ -250,7 +251,7 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
     from . import sweeps
     V = np.zeros(R.shape[0]) if V0 is None else V0
     V, swept, res, rate = sweeps.until(mdp, R, beta, V, SWEEP_NEAR, MAX_SWEEPS)
-    far = SWEEP_UNTIL if R.shape[0] <= DENSE_MAX_STATES else SWEEP_NEAR     # large maps: sweeps cost more
+    far = SWEEP_UNTIL if V0 is None or R.shape[0] <= DENSE_MAX_STATES else SWEEP_NEAR   # warm, large: cost
     residual = SWEEP_NEAR if swept <= sweeps.MIN_SWEEPS else far             # a start near the fixed point
     while True:
         if res > max(residual, tol) * max(1.0, np.abs(V).max()):

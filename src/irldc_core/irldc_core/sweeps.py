@@ -18,7 +18,8 @@ import numpy as np
 
 from .planning import SoftSolution
 
-DRIFT = 4.0         # Newton's answer may lie this many times the sweeps' own distance estimate from them
+DRIFT = 2.0         # how many times the sweeps' own estimate of their distance to the limit Newton may lie away
+# (4 let Newton take the other fixed point of GridWorld.random(100, 100, seed=1) at its true θ, 3.7 away)
 FASTEST_RATE = 0.999
 MIN_SWEEPS = 2       # sweeps before Newton even from a warm start: they measure the rate the bound uses
 
