@@ -245,7 +245,8 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
        steps as the map is wide, and may end at another fixed point; a sweep costs far less.
     2. :func:`_accelerated` from there: Newton, and Anderson-accelerated sweeps where Newton fails.
     3. Its answer is kept if it lies within :func:`irldc_core.sweeps.drift_bound` of the sweep iterate;
-       else the sweeps go on to a residual a hundred times smaller and 2. runs again, down to ``tol``.
+       else the sweeps go on to a residual a hundred times smaller and 2. runs again, down to ``tol`` (or
+       until the sweeps hit ``MAX_SWEEPS``: then the last answer stands).
     ``max_iter`` caps the Newton steps; the reported ``iterations`` add the sweeps.
     """
     from . import sweeps
@@ -253,12 +254,14 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
     V, swept, res, rate = sweeps.until(mdp, R, beta, V, SWEEP_NEAR, MAX_SWEEPS)
     far = SWEEP_UNTIL if V0 is None or R.shape[0] <= DENSE_MAX_STATES else SWEEP_NEAR   # warm, large: cost
     residual = SWEEP_NEAR if swept <= sweeps.MIN_SWEEPS else far             # a start near the fixed point
+    capped = swept >= MAX_SWEEPS
     while True:
-        if res > max(residual, tol) * max(1.0, np.abs(V).max()):
+        if res > max(residual, tol) * max(1.0, np.abs(V).max()) and not capped:
             V, used, res, rate = sweeps.until(mdp, R, beta, V, max(residual, tol), MAX_SWEEPS)
             swept += used
+            capped = used >= MAX_SWEEPS          # the sweeps do not get there: no tighter iterate to offer
         sol = _accelerated(mdp, R, beta, V, factor, tol, max_iter, jacobian)
-        if residual <= tol or np.abs(sol.V - V).max() <= sweeps.drift_bound(res, rate, mdp.gamma):
+        if residual <= tol or capped or np.abs(sol.V - V).max() <= sweeps.drift_bound(res, rate, mdp.gamma):
             return sol._replace(iterations=sol.iterations + swept)
         residual *= 1e-2
 
