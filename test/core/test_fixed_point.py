@@ -54,6 +54,25 @@ def test_newton_and_the_sweeps_agree_where_they_once_did_not(size, seed, beta, t
     assert converged and worst <= AGREE, worst
 
 
+# (map size, map seed, β, θ, the θ of the warm start): found by the search (seed 11) with two cheaper rules
+# for warm starts — Newton at once, or sweeps to 1e-3 first — which ended 4.5e-3 and 6.2e-3 (ΔQ) from the
+# sweeps' fixed point; a warm start on a dense map sweeps to 1e-5 since.
+FOUND_WARM = [
+    (12, 334, 1.0, [9.6102, 7.5609, -5.5477, 14.4637, -12.9946], [9.8907, 7.6115, -5.1547, 13.7122, -13.5624]),
+    (10, 144, 1.0, [-0.0205, 2.6661, 11.0901, -3.8423, 0.2372], [0.8998, 2.5332, 10.7635, -3.7811, 0.7466]),
+]
+
+
+@pytest.mark.parametrize("size, seed, beta, theta, near", FOUND_WARM)
+def test_from_a_warm_start_newton_and_the_sweeps_agree_where_cheaper_rules_did_not(size, seed, beta, theta, near):
+    world = GridWorld.random(size, size, seed=seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        warm = soft_solve(world.mdp, np.array(near), beta, method="sweep", tol=1e-12, jacobian=False).V
+    worst, converged = disagreement(world, np.array(theta), beta, warm)
+    assert converged and worst <= AGREE, worst
+
+
 def test_newton_alone_from_zero_ends_elsewhere_there_so_the_rule_matters():
     size, seed, beta, theta = FOUND[2]
     world = GridWorld.random(size, size, seed=seed)
