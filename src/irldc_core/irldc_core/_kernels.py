@@ -111,6 +111,32 @@ def soft_sweep(indptr, indices, data, k, gamma, beta, R, Phi, X, X_out, Q, dQ, p
 
 
 @njit(cache=True, nogil=True)
+def _tally(res, size, d, v):
+    """The running ``(max |V − BV|, max |BV|)`` of a backup with one more state's ``d = |V − BV|`` and ``v = BV``
+    (NaN wins, so that a NaN anywhere shows)."""
+    if d > res or d != d:
+        res = d
+    if abs(v) > size or v != v:
+        size = abs(v)
+    return res, size
+
+
+@njit(cache=True, nogil=True)
+def _q_row(indptr, indices, data, k, gamma, R, V, s, q):
+    """``q[a] = R[s, a] + γ Σ_s' P[s, a, s'] V[s']`` for the ``k`` actions of state ``s``; returns max q."""
+    qmax = -np.inf
+    for a in range(k):
+        row = s * k + a
+        acc = 0.0
+        for p in range(indptr[row], indptr[row + 1]):
+            acc += data[p] * V[indices[p]]
+        q[a] = R[s, a] + gamma * acc
+        if q[a] > qmax:
+            qmax = q[a]
+    return qmax
+
+
+@njit(cache=True, nogil=True)
 def _soft_backup(indptr, indices, data, k, gamma, beta, R, V, Q, pi, log_pi, BV):
     """``Q = R + γ P V``, the max-shifted Boltzmann ``π``, ``log π`` and ``BV = Σ π Q`` into the
     given arrays (:func:`irldc_core.planning._backup`); returns ``(max |V − BV|, max |BV|)``,
@@ -119,17 +145,7 @@ def _soft_backup(indptr, indices, data, k, gamma, beta, R, V, Q, pi, log_pi, BV)
     res = 0.0
     size = 0.0
     for s in range(n):
-        qmax = -np.inf
-        for a in range(k):
-            row = s * k + a
-            acc = 0.0
-            for p in range(indptr[row], indptr[row + 1]):
-                acc += data[p] * V[indices[p]]
-            q = R[s, a] + gamma * acc
-            Q[s, a] = q
-            if q > qmax:
-                qmax = q
-        zmax = beta * qmax
+        zmax = beta * _q_row(indptr, indices, data, k, gamma, R, V, s, Q[s])
         Z = 0.0
         for a in range(k):
             z = beta * Q[s, a] - zmax
@@ -144,11 +160,7 @@ def _soft_backup(indptr, indices, data, k, gamma, beta, R, V, Q, pi, log_pi, BV)
             log_pi[s, a] -= lz
             v += pi[s, a] * Q[s, a]
         BV[s] = v
-        d = abs(V[s] - v)
-        if d > res or d != d:
-            res = d
-        if abs(v) > size or v != v:
-            size = abs(v)
+        res, size = _tally(res, size, abs(V[s] - v), v)
     return res, size
 
 
@@ -331,15 +343,37 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
 
 
 @njit(cache=True, nogil=True)
+def _value_backup(indptr, indices, data, k, gamma, beta, R, V, q, e, BV):
+    """``BV = B(V)`` alone, the arithmetic of :func:`_soft_backup` (bit for bit) without storing ``Q``,
+    ``π`` or ``log π``; ``q``, ``e`` are scratch rows of ``k``. Returns ``(max |V − BV|, max |BV|)``."""
+    n = V.shape[0]
+    res = 0.0
+    size = 0.0
+    for s in range(n):
+        zmax = beta * _q_row(indptr, indices, data, k, gamma, R, V, s, q)
+        Z = 0.0
+        for a in range(k):
+            e[a] = np.exp(beta * q[a] - zmax)
+            Z += e[a]
+        v = 0.0
+        for a in range(k):
+            v += (e[a] / Z) * q[a]
+        BV[s] = v
+        res, size = _tally(res, size, abs(V[s] - v), v)
+    return res, size
+
+
+@njit(cache=True, nogil=True)
 def sweep_until(indptr, indices, data, k, gamma, beta, R, V, until, min_sweeps, max_sweeps, Q, pi, log_pi, BV):
-    """Plain sweeps ``V ← B(V)`` in place (:func:`_soft_backup`) until ``max|B(V) − V| ≤ until ·
-    max(1, max|B(V)|)`` (after at least ``min_sweeps``) or ``max_sweeps``; ``V`` ends as the last iterate, ``BV`` as its backup. Returns
+    """Plain sweeps ``V ← B(V)`` in place (:func:`_value_backup`) until ``max|B(V) − V| ≤ until ·
+    max(1, max|B(V)|)`` (after at least ``min_sweeps``) or ``max_sweeps``; ``V`` ends as the last iterate,
+    ``BV`` as its backup (``Q``, ``π`` and ``log π`` are scratch). Returns
     ``(sweeps, residual, rate)``: ``rate`` is the residual's last ratio (``gamma`` if no sweep ran)."""
     rate = gamma
     prev = np.inf
     sweeps = 0
     while True:
-        res, size = _soft_backup(indptr, indices, data, k, gamma, beta, R, V, Q, pi, log_pi, BV)
+        res, size = _value_backup(indptr, indices, data, k, gamma, beta, R, V, Q[0], pi[0], BV)
         if sweeps > 0 and prev > 0.0:
             rate = res / prev
         if res != res or (res <= until * max(1.0, size) and sweeps >= min_sweeps) or sweeps >= max_sweeps:
