@@ -6,6 +6,7 @@ session log deleted while it is open is put back at its path from the open file 
 """
 
 import os
+import re
 import subprocess
 import time
 
@@ -136,12 +137,16 @@ def test_the_logs_folder_deleted_mid_session_is_restored_and_the_session_stops_s
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize("bag, problem", [(["--no-bag"], "session-"), ([], "bag/bag.mcap: cannot write the bag")])
+# which file of the bag meets the full disk first (its MCAP or its metadata.yaml, rewritten whole at each full
+# flush) is the disk's timing; the line names that one
+@pytest.mark.parametrize("bag, problem", [(["--no-bag"], r"logs/session-"),
+                                          ([], r"bag/(bag\.mcap|metadata\.yaml): cannot write the bag")])
 def test_a_full_disk_in_one_process_is_one_line_naming_the_file(ros_domain, small_disk, bag, problem):
     out = small_disk("8k") / "s"
     code, line = one_line(session(out, "--budget", "100", *bag))
     assert code == 1
-    assert line.startswith(f"irldc-session: {out}/") and problem in line and "No space left on device (ENOSPC)" in line
+    assert line.startswith(f"irldc-session: {out}/") and re.search(problem, line), line
+    assert "No space left on device (ENOSPC)" in line
 
 
 @pytest.mark.timeout(180)
