@@ -175,3 +175,25 @@ def test_a_child_on_the_terminal_that_refuses_is_not_said_to_have_a_log(tmp_path
     proc.wait(timeout=30)
     assert str(children.refused("teleop_key")) == "teleop_key refused its configuration (it wrote to the terminal)"
     assert not (tmp_path / "teleop_key.log").exists()
+
+
+def test_what_the_session_holds_is_read_from_its_own_log_not_from_the_monitor(tmp_path):
+    """run.json's demonstrations come from the session's log (its name is the session's id; the header's "id"
+    is null in the file), so a monitor whose reader missed the first records does not make them 0."""
+    from types import SimpleNamespace
+
+    from irldc_core import experience_log as xlog
+    from irldc_core.estimator import Experience
+    from irldc_ros.session_out import session_held
+
+    log = xlog.ExperienceLog.create(tmp_path, {"id": None, "domain": "grid_10x10"})
+    for step in range(3):
+        log.append_experience(Experience(step, step, 3, step + 1, 0, 0))
+    log.append_mode(3, "learn")
+    log.append_experience(Experience(4, 4, 3, 5, 1, 1))
+    log.close()
+    other = xlog.ExperienceLog.create(tmp_path, {"id": None, "domain": "grid_10x10"})    # a later session's log
+    other.close()
+    missed = SimpleNamespace(demonstrations=0, records=0)
+    assert session_held(tmp_path, {"session": log.path.stem}, missed) == (3, 5)
+    assert session_held(tmp_path, {"session": "../elsewhere"}, missed) == (0, 0)    # not a log's name: the monitor

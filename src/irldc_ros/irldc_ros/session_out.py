@@ -88,11 +88,14 @@ def session_held(log_dir, final, monitor):
     """``(demonstrations, events)``: the demonstration records the estimator holds and its records and mode changes
     together, counted in its session log (the monitor's counts if the log is not this session's or cannot be read)."""
     from irldc_core import experience_log as xlog
-    try:
-        loaded = xlog.load(xlog.latest_session(log_dir))
-    except (OSError, ValueError, TypeError):
-        loaded = None
-    if loaded is None or loaded.header.get("id") != final.get("session"):
+    sid = final.get("session")              # the session's id is its log's name (irldc_core.teaching.sessions)
+    loaded = None
+    if isinstance(sid, str) and sid == Path(sid).name and sid not in ("", ".", ".."):
+        try:
+            loaded = xlog.load(Path(log_dir) / f"{sid}{xlog.SUFFIX}")
+        except (OSError, ValueError, TypeError):
+            loaded = None
+    if loaded is None:
         return monitor.demonstrations, monitor.records
     return (sum(1 for ev in loaded.events if ev[0] != "mode" and ev[1].source == DEMONSTRATION),
             len(loaded.events))
