@@ -29,7 +29,7 @@ from irldc_ros_base.log_levels import log_at
 from irldc_ros_base.clock_guard import SteadyTime
 from irldc_ros_base.diagnostics import Diagnostics
 from irldc_ros_base.node_main import run_node
-from irldc_ros_base.params import declare, guard_choices
+from irldc_ros_base.params import declare, declare_table, guard_choices
 
 from . import messages as m
 from .bodies import DOMAIN_MODES, make_body
@@ -46,10 +46,8 @@ class Learner(Node):
                                    "e-puck in an arena domain (epuck/pose and odom in, cmd_vel out)",
                                    choices=DOMAIN_MODES, read_only=True)
         declare(self, "mode", m.PAUSE, "mode until irldc/mode says otherwise", choices=m.MODES, read_only=True)
-        for spec in acting.PARAMETERS:          # those that may change while it runs (irldc_core.acting)
-            declare(self, spec.name, spec.default, spec.description, lo=spec.lo, hi=spec.hi, choices=spec.choices)
-        fixed = {spec.name: declare(self, spec.name, spec.default, spec.description, lo=spec.lo, hi=spec.hi,
-                                    read_only=True) for spec in acting.STARTUP_PARAMETERS}
+        declare_table(self, acting.PARAMETERS)        # those that may change while it runs (irldc_core.teaching)
+        fixed = declare_table(self, acting.STARTUP_PARAMETERS, read_only=True)
         self.wait_for_estimator, self.episode_length = fixed["wait_for_estimator"], fixed["episode_length"]
         seed = fixed["seed"]
         guard_choices(self, {"exploration": EXPLORATION})

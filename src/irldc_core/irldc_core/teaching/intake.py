@@ -19,14 +19,12 @@ estimator restarted mid-session"):
 
 from __future__ import annotations
 
-from typing import Callable, Dict, List, Optional, Tuple
+from typing import Callable, Dict, List, Optional
 
 from ..estimator import StepOrderError
 
 ASK_EVERY = 0.5         # s between two asks for the same missing records
 RESUME_ASKS = 10.0      # s a resumed session keeps asking for the records after its log's end
-
-Line = Tuple[str, str]  # (level, text) for the node's log
 
 
 class Intake:
@@ -47,7 +45,6 @@ class Intake:
         self.asking = False                       # this session has asked for records: the resend topic is read
         self.again_upto = -1                      # the last step taken from the resend topic
         self.resume_until: Optional[float] = None
-        self.requests = 0                         # asks made (diagnostics)
 
     # ------------------------------------------------------------ session
     def start(self, resumed: bool):
@@ -133,7 +130,6 @@ class Intake:
     def _ask_again(self, now):
         self.asked = now
         self.asking = True
-        self.requests += 1
         self._ask()
 
     def _release(self):
