@@ -58,4 +58,8 @@ def test_when_the_session_ends_the_page_says_where_its_results_are(nodes, probe,
     page.wait_for_function("teach.connected === false", timeout=30_000)
     assert page.inner_text("#link") == f"session ended — results in {tmp_path / 'run 3'}"
     assert page.inner_text("#notice") == f"session ended — results in {tmp_path / 'run 3'}"
+    assert page.inner_text("#next") == (f"The session has ended; its results are in {tmp_path / 'run 3'}. "
+                                        "Start a new session to teach on.")
     screenshot(page, "teach_web_session_ended.png")
+    page.keyboard.press("2")                 # a key after the end: said in words, not sent
+    assert page.inner_text("#notice") == "the session has ended: nothing was sent"

@@ -360,15 +360,17 @@ class ActingLoop:
         self.publish_state()
 
     def say_slip(self, p):
-        """A grid move that ended elsewhere than its action leads (the domain's ``failure``), in words."""
+        """A grid move that ended elsewhere than its action leads (the domain's ``failure``), in words:
+        the learner's own decision, or the teacher's demonstrated move ("your right slipped")."""
         intended = getattr(self.world, "next_cell", None)
-        if intended is None or p.next_state is None or p.source != OWN:
+        if intended is None or p.next_state is None:
             return
         meant = int(intended[p.state, p.action])
         if meant != p.next_state:
             action = self.world.spec.actions[p.action].replace("_", " ")
+            whose = action if p.source == OWN else f"your {action}"
             self.event("slip", step=p.step, action=p.action, state=p.state, next_state=int(p.next_state),
-                       words=f"step {p.step}: {action} slipped: the robot went to cell "
+                       source=int(p.source), words=f"step {p.step}: {whose} slipped: the robot went to cell "
                              f"{self.world.row_col(p.next_state)}, not {self.world.row_col(meant)} "
                              f"(moves fail {self.world.failure:.0%} of the time)")
 

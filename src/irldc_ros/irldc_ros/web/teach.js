@@ -72,7 +72,7 @@ function receive(msg) {
     case "event": learnerEvent(msg); break;
     case "learner": learnerHeard(msg.listening); break;
     case "ended": teach.ended = msg; notify("session ended" + (msg.results ? ` — results in ${msg.results}` : ""),
-                                           "ended"); break;
+                                           "ended"); showMode(); break;
     case "estimate": teach.estimate = msg; drawMap(true); break;
     case "progress": teach.progress = msg; drawCurve(); break;
     case "pose": teach.pose = msg; showWhere(); break;
@@ -96,7 +96,7 @@ function setup(config) {
     const kbd = document.createElement("kbd");
     kbd.textContent = modeKey[mode] === " " ? "space" : (modeKey[mode] || "");
     b.append(kbd);
-    b.onclick = () => send({type: "mode", mode});
+    b.onclick = () => teach.ended ? notify("the session has ended: nothing was sent", "mode") : send({type: "mode", mode});
     modes.append(b);
   }
   const actions = $("actions");
@@ -167,6 +167,7 @@ function asks(step) {
 function refusal(type) {
   const words = teach.config.refusals[type] || {};
   const mode = teach.mode || "pause";
+  if (teach.ended) return "the session has ended: nothing was sent";
   if (words[mode]) return words[mode];
   if (teach.listening === false) return "no learner is listening: nothing was sent";
   if (type !== "critique") return null;
@@ -242,7 +243,7 @@ document.addEventListener("keydown", (event) => {
   if (event.repeat) return;                    // a held key is one press
   if (k.type === "critique") critique(k.value, event);
   else if (k.type === "action") demonstrate(k.action);
-  else if (k.type === "mode") send({type: "mode", mode: k.mode});
+  else if (k.type === "mode") teach.ended ? notify("the session has ended: nothing was sent", "mode") : send({type: "mode", mode: k.mode});
 });
 
 function critiqued(msg) {
@@ -334,10 +335,14 @@ const NEXT = {
   satisfied: "You said you are satisfied: the session saves its results. Press 2 to teach on.",
 };
 
+// after the session: nothing more is taught on this page
+const ENDED = () => "The session has ended" + (teach.ended.results ? `; its results are in ${teach.ended.results}` : "") +
+                    ". Start a new session to teach on.";
+
 function showMode() {
   for (const b of document.querySelectorAll("#modes button")) b.classList.toggle("on", b.dataset.mode === teach.mode);
   for (const b of document.querySelectorAll("button.action")) b.disabled = refusal("action") !== null;
-  $("next").textContent = NEXT[teach.mode] || NEXT.null;
+  $("next").textContent = teach.ended ? ENDED() : NEXT[teach.mode] || NEXT.null;
   showDecision();
 }
 
