@@ -100,6 +100,19 @@ def test_keys_become_messages_and_the_terminal_is_restored(probe, tmp_path):
                        "two rejections in the teleop's diagnostics")
         assert "step 12" not in term.read(0.2) and "step 12" not in term.plain
 
+        # an answer ends its countdown at once: no "s left to answer" for a step already answered
+        requests.publish(m.pack_critique_request(m.CritiqueRequest(13, True)))
+        decisions.publish(m.pack_decision(m.Decision(13, 23, 3)))
+        term.wait_for_text("step 13: cell (2, 3) on ground: right")
+        events.publish(m.pack_learner_event("window", step=13, window=8.0, grace=1.0))
+        term.wait_for_text("step 13: 8 s left to answer", timeout=10)
+        time.sleep(0.6)                  # past a reaction time: the key answers step 13, not the one before
+        term.press("g")
+        term.wait_for_text("critique: step 13 good")
+        term.read(0.8)
+        after = term.plain.rsplit("critique: step 13 good", 1)[1]
+        assert "s left to answer" not in after, after
+
         term.press("s")
         probe.wait_for(lambda: probe.messages(mode)[-1].data == "satisfied", 30, "mode satisfied")
         term.press("q")

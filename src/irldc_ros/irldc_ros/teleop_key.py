@@ -310,6 +310,9 @@ class TeleopKey(Node):
                 self.show_road(d.state, d.action, step=d.step, critique=value,
                                words=f"step {d.step}: {self.describe(d.state, d.action)}   critique: {word}")
             else:
+                if self.window is not None and self.window[0] == step:
+                    self.window = None
+                    self.set_status("")      # answered: its countdown is over
                 self.say(f"critique: step {step} {word}")
         elif key in MODE_KEYS:
             self.pub_mode.publish(m.pack_mode(MODE_KEYS[key]))
