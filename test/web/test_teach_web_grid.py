@@ -44,6 +44,8 @@ def test_clicks_and_keys_on_the_page_are_the_critiques_the_estimator_records(nod
     probe.wait_for(lambda: estimator_diag(probe).get("records") == "0", 60, "the estimator's diagnostics")
     open_page(page, url)
     page.wait_for_function("teach.state !== null && teach.estimate !== null", timeout=30_000)
+    # θ = 0 prefers no move: no arrows drawn (not "up" everywhere, the first of five tied actions)
+    assert page.evaluate("teach.estimate.moves === undefined")
 
     # demonstrate: the mode button, then an arrow key (→ is 'right' on a grid)
     page.click("#mode-demonstrate")
@@ -84,6 +86,7 @@ def test_clicks_and_keys_on_the_page_are_the_critiques_the_estimator_records(nod
     page.wait_for_function(f"teach.progress && teach.progress.updates === {reply['updates']}", timeout=30_000)
     drawn = np.array(page.evaluate("teach.mapValues"))
     np.testing.assert_allclose(drawn, cell_rewards(world, reply["theta"]), atol=1e-9)
+    page.wait_for_function("teach.estimate.moves !== undefined", timeout=30_000)   # a fitted θ prefers moves
     assert page.evaluate("teach.progress.curve.length") >= 2          # a point per update since learn mode
     # the page node's diagnostics come once a period: wait for the one that counts both critiques
     probe.wait_for(lambda: web_diag(probe).get("critiques") == "2", 30, "the page node's diagnostics")

@@ -240,7 +240,7 @@ class TeachWeb(Node):
         out = {"theta": [float(v) for v in self.theta]}
         if self.hw is None:
             out["cells"] = cell_rewards(self.world, self.theta).tolist()
-            if self.pi is not None:
+            if self.pi is not None and np.ptp(self.pi, axis=1).max() > 1e-9:     # uniform: no move preferred yet
                 out["moves"] = self.greedy_moves(np.argmax(self.pi, axis=1)).tolist()
         if self.state is not None:
             out["greedy"] = self.greedy(self.state)
