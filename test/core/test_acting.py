@@ -9,7 +9,7 @@ from irldc_core import GridWorld, load_domain
 from irldc_core.estimator import DEMONSTRATION, LEARN, OWN, Experience, ModeChange
 from irldc_core.limits import INT32_MAX
 from irldc_core.teaching.acting import ActingLoop
-from irldc_core.teaching.settings import BatchWait, Settings
+from irldc_core.teaching.settings import Settings
 from irldc_core.teaching.stream import RecordStream
 from irldc_ros.bodies import GridBody
 
@@ -36,7 +36,7 @@ class SlowBody(GridBody):
 
 
 def loop(mode="demonstrate", body=None, **settings):
-    s = Settings(**{"critique_window": 5.0, "step_period": 0.0, "policy_timeout": 2.0, **settings})
+    s = Settings(**{"critique_window": 5.0, "step_period": 0.0, **settings})
     return ActingLoop(WORLD, body or GridBody(WORLD, 0), np.random.default_rng(0), mode=mode, settings=s)
 
 
@@ -84,29 +84,62 @@ def test_an_action_while_the_last_one_runs_is_refused_as_busy_and_the_estimator_
 
 def test_learn_mode_waits_for_the_policy_of_the_demonstrations_then_decides():
     lp = loop("demonstrate")
-    lp.on_mode(LEARN, now=0.0)
-    assert [type(r) for r in said(lp, "record")] == [ModeChange]     # the change is in the stream
+    lp.on_teacher_action(1, now=0.0)
+    lp.on_policy(UNIFORM, now=0.0, fitted_through=-1)                 # the estimator's opening policy
+    lp.on_mode(LEARN, now=0.5)
+    records = said(lp, "record")
+    assert [type(r) for r in records] == [Experience, ModeChange]     # the change is in the stream
+    change = records[-1].step
     lp.tick(1.0)
     assert not said(lp, "decision")                                   # no policy yet: waiting, said once
-    lp.on_policy(UNIFORM, now=1.5)
+    lp.on_status(next_step=change + 1, fitted_through=change, now=1.2)
+    lp.tick(1.3)
+    assert not said(lp, "decision")                                   # it fitted there: its policy is due
+    lp.on_policy(UNIFORM, now=1.5, fitted_through=change)
     lp.tick(1.6)
-    assert len(said(lp, "decision")) == 1                             # the fresh policy ends the wait
+    assert len(said(lp, "decision")) == 1                             # the stamped policy ends the wait
 
 
-def test_without_a_fresh_policy_the_learner_acts_on_the_last_one_after_policy_timeout():
+def test_entering_learn_mode_with_nothing_new_to_fit_acts_on_the_policy_held():
+    lp = loop("pause")
+    lp.on_policy(UNIFORM, now=0.0, fitted_through=-1)
+    lp.on_mode(LEARN, now=1.0)
+    (change,) = [r.step for r in said(lp, "record")]
+    lp.tick(1.05)
+    assert not said(lp, "decision")
+    lp.on_status(next_step=change + 1, fitted_through=-1, now=1.1)    # taken, no update (no data to fit)
+    lp.tick(1.2)
+    assert len(said(lp, "decision")) == 1
+
+
+def test_without_word_from_the_estimator_the_learner_keeps_waiting_and_says_for_what():
+    lp = loop("pause")
+    lp.on_policy(UNIFORM, now=0.0, fitted_through=-1)
+    lp.on_mode(LEARN, now=1.0)
+    (change,) = [p.step for k, p in lp.out if k == "record"]
+    for t in range(2, 3600, 7):                                        # an hour: no timer acts on the old policy
+        lp.tick(float(t))
+    out = list(lp.out)
+    assert not [p for k, p in out if k == "decision"]
+    logs = [text for k, (level, text) in ((k, p) for k, p in out if k == "log")]
+    assert logs[1:] == [f"waiting for the estimator (fit through step {change}): it has not said it took that step "
+                    "(is reward_estimator running?)"]                  # once in the log ...
+    waiting = events([p for k, p in out if k == "event"], "waiting")
+    assert len(waiting) > 500 and f"fit through step {change}" in waiting[0]["words"]   # ... every 5 s to the teachers
+    assert lp.counts["waits for the estimator"] == 1
+
+
+def test_an_unstamped_policy_a_tools_is_acted_on_as_it_comes():
     lp = loop("pause")
     lp.on_policy(UNIFORM, now=0.0)
     lp.on_mode(LEARN, now=1.0)
-    lp.tick(2.9)
-    assert not said(lp, "decision")
-    lp.tick(3.1)
+    lp.tick(1.1)
     assert len(said(lp, "decision")) == 1
 
 
 def test_a_critique_lands_on_its_decision_and_the_record_waits_for_its_window():
     lp = loop("learn", advance_on_critique=False)
     lp.on_policy(UNIFORM, now=0.0)
-    lp.awaiting_policy_since = None
     lp.tick(0.0)
     (step, _, _), = said(lp, "decision")
     assert lp.on_critique(step, +1, now=1.0).accepted
@@ -121,7 +154,6 @@ def test_a_critique_lands_on_its_decision_and_the_record_waits_for_its_window():
 def test_an_uncritiqued_decision_leaves_after_its_grace_and_a_late_answer_is_refused():
     lp = loop("learn", critique_grace=1.0)
     lp.on_policy(UNIFORM, now=0.0)
-    lp.awaiting_policy_since = None
     lp.tick(0.0)
     (step, _, _), = said(lp, "decision")
     lp.tick(5.0)                                                      # its window closes: the action ends
@@ -136,7 +168,6 @@ def test_an_uncritiqued_decision_leaves_after_its_grace_and_a_late_answer_is_ref
 def test_records_leave_in_step_order_and_the_mode_change_after_the_decision_in_flight():
     lp = loop("learn")
     lp.on_policy(UNIFORM, now=0.0)
-    lp.awaiting_policy_since = None
     lp.tick(0.0)
     (step, _, _), = said(lp, "decision")
     lp.on_mode("pause", now=1.0)             # the window still open takes the critique in flight
@@ -163,47 +194,77 @@ def test_the_last_int32_step_is_used_then_everything_is_refused_without_overflow
     assert [r.step for r in said(lp, "record")] == [INT32_MAX]
 
 
-def test_sync_batch_waits_after_a_critiqued_batch_for_the_next_policy():
-    lp = loop("learn", sync_batch=2, critique_window=1.0, critique_grace=0.0, policy_timeout=30.0)
-    lp.on_policy(UNIFORM, now=0.0)
-    lp.awaiting_policy_since = None
-    t = 0.0
-    for _ in range(2):
+def test_follow_fits_acts_on_the_fit_of_every_record_sent_whatever_the_estimators_batch():
+    lp = loop("learn", follow_fits=True, critique_window=1.0, critique_grace=0.0)
+    lp.on_policy(UNIFORM, now=0.0, fitted_through=-1)
+    lp.tick(0.0)
+    (first, _, _), = said(lp, "decision")
+    lp.on_critique(first, +1, now=0.1)
+    assert [r.step for r in said(lp, "record")] == [first]
+    for t in (0.2, 5.0, 50.0):
         lp.tick(t)
-        (step, _, _), = said(lp, "decision")
-        lp.on_critique(step, +1, now=t + 0.1)
-        t += 1.0
-    for _ in range(5):
-        lp.tick(t)
-        t += 1.0
-    assert not said(lp, "decision") and lp.counts["batch waits"] == 1
-    lp.on_policy(UNIFORM, now=t)
-    lp.tick(t)
+    assert not said(lp, "decision")                                   # the estimator has not said it took it
+    lp.on_status(next_step=first + 1, fitted_through=-1, now=50.1)    # taken, not fitted (mid-batch)
+    lp.tick(50.2)
+    (second, _, _), = said(lp, "decision")
+    lp.on_critique(second, -1, now=50.3)
+    lp.on_status(next_step=second + 1, fitted_through=second, now=50.4)   # taken and fitted: a batch ended
+    lp.tick(50.5)
+    assert not said(lp, "decision")
+    lp.on_policy(UNIFORM, now=50.6, fitted_through=first)             # a late policy of an older fit: still waiting
+    lp.tick(50.7)
+    assert not said(lp, "decision")
+    lp.on_policy(UNIFORM, now=50.8, fitted_through=second)
+    lp.tick(50.9)
     assert len(said(lp, "decision")) == 1
 
 
-def test_the_wait_ends_at_a_policy_newer_than_the_batch_and_a_late_one_costs_one_batch_at_most():
-    sync = BatchWait()
-    assert not any(sync.step(True, 3, policies=0, now=0.0) for _ in range(2))
-    assert sync.step(True, 3, policies=0, now=1.0) and sync.waiting(0)       # 3 steps: wait for policy 1
-    assert not sync.waiting(1) and sync.since is None
-    # A batch ends while a restart's second policy (2) of the last update is still on its way: that
-    # policy ends the wait early ...
-    assert [sync.step(True, 3, policies=1, now=2.0 + t) for t in range(3)] == [False, False, True]
-    assert not sync.waiting(2)
-    # ... and the next batch waits for one newer than its own end, though the update's came meanwhile.
-    assert [sync.step(False, 3, policies=3, now=3.0), sync.step(True, 3, policies=3, now=3.1),
-            sync.step(False, 3, policies=3, now=3.2)] == [False, False, True]
-    assert sync.waiting(3) and not sync.waiting(4)
-    assert not any(sync.step(False, 3, policies=4, now=4.0 + t) for t in range(3))   # nothing critiqued
-    assert not sync.waiting(4)
-    assert not sync.step(True, 0, policies=4, now=5.0)                               # sync_batch 0: off
+def test_an_active_learner_waits_for_the_query_of_its_policys_fit_and_asks_by_the_estimators_information():
+    n, k = WORLD.n_states, WORLD.n_actions
+    lp = loop("learn", exploration="active", ask_threshold=0.5, critique_window=1.0, critique_grace=0.0)
+    U = np.zeros((n, k))
+    U[:, 3] = 1.0                                                     # U says: act 3
+    info = np.zeros((n, k))                                           # I_w says: nothing worth asking
+    lp.on_query(U, info, fitted_through=-1)
+    lp.on_policy(UNIFORM, now=0.0, fitted_through=6)                  # a new fit: its query is on its way
+    lp.on_status(next_step=7, fitted_through=6, now=0.0)
+    lp.tick(0.0)
+    assert not said(lp, "decision")
+    lp.on_query(U, info, fitted_through=6)
+    lp.tick(0.1)
+    out = list(lp.out)
+    lp.out.clear()
+    (step, _, action), = [p for kind, p in out if kind == "decision"]
+    assert action == 3 and [p for kind, p in out if kind == "request"] == [(step, False)]   # I_w 0 < 0.5: not asked
+    info[:, 3] = 2.0
+    lp.on_query(U, info, fitted_through=6)                            # the refresh after a critique
+    lp.tick(1.3)
+    assert [p[1] for kind, p in lp.out if kind == "request"] == [True]
+    lp.tick(2.5)                                                      # its window closes
+    lp.out.clear()
+    lp.on_query(U, None, fitted_through=6)                            # an estimator that sends U only
+    lp.tick(2.6)
+    assert [p[1] for kind, p in lp.out if kind == "request"] == [True]  # asked: nothing is recovered or guessed
+    assert any(k == "log" and "no information table" in p[1] for k, p in lp.out)
+
+
+def test_an_active_learner_on_a_resumed_estimators_policy_acts_by_the_table_it_has_or_the_policy():
+    """A policy whose fit the estimator did not make in its process (a resumed log's θ) gets no query."""
+    lp = loop("learn", exploration="active", critique_window=0.0, critique_grace=0.0)
+    lp.on_policy(UNIFORM, now=0.0, fitted_through=9)
+    lp.on_status(next_step=10, fitted_through=9, now=0.0, fitted_here=False)
+    lp.tick(0.0)
+    assert len(said(lp, "decision")) == 1                             # by the policy: no query comes for it
+    U = np.zeros((WORLD.n_states, WORLD.n_actions))
+    U[:, 4] = 1.0
+    lp.on_query(U, U, fitted_through=3)                               # an older table: the latest there is
+    lp.tick(0.1)
+    assert [a for _, _, a in said(lp, "decision")] == [4]
 
 
 def test_shutdown_sends_the_records_still_in_their_grace():
     lp = loop("learn")
     lp.on_policy(UNIFORM, now=0.0)
-    lp.awaiting_policy_since = None
     lp.tick(0.0)
     lp.tick(5.0)                             # its window closed: the record waits in the grace
     assert not said(lp, "record")

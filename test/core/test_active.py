@@ -412,19 +412,6 @@ def test_the_budget_rule_asks_where_a_critique_is_worth_the_threshold():
         active.worth_asking(0.3, -0.1)
 
 
-@pytest.mark.parametrize("discount", [0.0, active.QUERY_DISCOUNT])
-def test_the_information_is_recovered_from_the_query_table_alone(grid_problem, discount):
-    """What the learner node receives (U on irldc/query) gives back I_w, the goal's restart included."""
-    g, C, fit = grid_problem
-    q = active.query_table(g.mdp, C, BETA, fit.theta, warm=fit.solution, rng=3, discount=discount)
-    assert active.absorbing_states(g.mdp).any() and q.info.max() > 0.1
-    np.testing.assert_allclose(active.information_from_table(g.mdp, q.table, discount), q.info, atol=1e-6)
-    q.observe([[int(np.argmax(q.info.max(axis=1))), 0, 1]])                # after a critique, too
-    np.testing.assert_allclose(active.information_from_table(g.mdp, q.table, discount), q.info, atol=1e-6)
-    with pytest.raises(ValueError, match="shape"):
-        active.information_from_table(g.mdp, q.table[:-1], discount)
-
-
 def test_run_teaching_in_budget_mode_asks_less_than_it_decides_and_still_learns():
     from irldc_core import IRLDCLearner, Scorer, SimulatedTeacher, run_teaching
     from irldc_core.teachers import optimal_actions

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from std_msgs.msg import Float64MultiArray
 
+from irldc_core import GridWorld
 from irldc_ros import messages as m
 from irldc_ros_base import topics
 
@@ -28,13 +29,14 @@ def table(best):
 
 def test_the_learner_acts_by_the_latest_query_table(nodes, probe):
     learner = nodes.start("learner", {"mode": "learn", "exploration": "active", "critique_window": 0.0,
-                                      "step_period": 0.0, "seed": 5, "policy_timeout": 10.0}, namespace="/al")
+                                      "step_period": 0.0, "seed": 5}, namespace="/al")
     diag = probe.listen_topic(topics.DIAGNOSTICS, "/al")
     decisions = probe.listen_topic(topics.DECISION, "/al")
     policy = probe.publisher(topics.POLICY, "/al")
     query = probe.publisher(topics.QUERY, "/al")
-    probe.wait_matched(policy)
-    probe.wait_matched(query)
+    status = probe.publisher(topics.ESTIMATOR_STATUS, "/al")
+    for pub in (policy, query, status):
+        probe.wait_matched(pub)
     probe.wait_for(lambda: probe.diag(diag, "/al/learner"), 30, "learner diagnostics")
 
     def decided_after(i, count):
@@ -42,9 +44,20 @@ def test_the_learner_acts_by_the_latest_query_table(nodes, probe):
                               60, f"{count} decisions after the {i}th")
         return [m.unpack_decision(msg, N, K) for msg in msgs[i:i + count]]
 
-    # A new fit's policy first: the learner waits for its query table (policy_timeout), then follows it.
-    policy.publish(m.pack_policy(np.full((N, K), 1.0 / K)))
-    query.publish(m.pack_query(table(lambda s: (s + 2) % K)))
+    # A new fit's policy (stamped: through step 5; the estimator's status says it fitted there) while the query
+    # held is an older fit's (step 2): the learner waits for the query of its policy's fit, by the stamps (no
+    # timer), then follows it.
+    query.publish(m.pack_query(table(lambda s: 0), np.zeros((N, K)), fitted_through=2))
+    probe.wait_for(lambda: int((probe.diag(diag, "/al/learner") or {}).get("query tables received", 0)) == 1,
+                   30, "the older fit's table received")
+    counts = {"records": 6, "demonstrations": 6, "critiques": 0, "updates": 1, "next_step": 6, "records_missed": 0}
+    status.publish(m.pack_estimator_status(session="s", counts=counts, mode="learn", fitted_through=5,
+                                           theta=[0.0] * len(GridWorld().feature_names), log_likelihood=-3.0))
+    policy.publish(m.pack_policy(np.full((N, K), 1.0 / K), fitted_through=5))
+    probe.wait_for(lambda: int((probe.diag(diag, "/al/learner") or {}).get("waits for the estimator", 0)) == 1,
+                   30, "the learner waiting for the query of the fit through step 5")
+    assert not probe.messages(decisions)
+    query.publish(m.pack_query(table(lambda s: (s + 2) % K), np.zeros((N, K)), fitted_through=5))
     first = decided_after(0, 20)
     assert all(d.action == (d.state + 2) % K for d in first), first
 
@@ -54,8 +67,8 @@ def test_the_learner_acts_by_the_latest_query_table(nodes, probe):
     probe.wait_for(lambda: int((probe.diag(diag, "/al/learner") or {}).get("rejected irldc/query out_of_range", 0)) == 1,
                    30, "the rejection counted")
     # The next table (the estimator's refresh after a critique) takes over.
-    query.publish(m.pack_query(table(lambda s: (3 * s + 1) % K)))
-    probe.wait_for(lambda: int((probe.diag(diag, "/al/learner") or {}).get("query tables received", 0)) == 2,
+    query.publish(m.pack_query(table(lambda s: (3 * s + 1) % K), np.zeros((N, K)), fitted_through=5))
+    probe.wait_for(lambda: int((probe.diag(diag, "/al/learner") or {}).get("query tables received", 0)) == 3,
                    30, "the second table received")
     start = len(probe.messages(decisions))
     later = decided_after(start + 2, 20)           # skip the decisions in flight when it arrived
@@ -103,8 +116,10 @@ def test_the_estimator_serves_query_tables_and_the_learner_follows_them(nodes, p
     tables, followed, decided = [], 0, 0
     for kind, msg in list(stream):
         if kind == "query":
-            t = m.unpack_query(msg, N, K)
-            assert np.all(np.isfinite(t)) and np.all(t >= 0)
+            q = m.unpack_query_tables(msg, N, K)     # U, and the estimator's I_w beside it, stamped with its fit
+            assert q.info is not None and q.fitted_through is not None and q.fitted_through >= 0
+            t = q.table
+            assert np.all(np.isfinite(t)) and np.all(t >= 0) and np.all(q.info <= t + 1e-9)
             tables.append(t)
             continue
         d = m.unpack_decision(msg, N, K)
@@ -175,13 +190,13 @@ def test_active_exploration_on_the_highway(nodes, probe, tmp_path):
 
 def test_in_budget_mode_the_learner_asks_only_where_a_critique_is_worth_the_threshold(nodes, probe):
     """``ask_threshold`` > 0: before each decision the learner says on irldc/critique_request whether it
-    asks — exactly where the rule (irldc_core.active.worth_asking) on the information recovered from
-    the query table says so; a requested step waits for its critique (the probe answers "good"), the
-    others are recorded at once with none, far inside the 30 s window."""
+    asks — exactly where the rule (irldc_core.active.worth_asking) on the estimator's information I_w,
+    sent beside U on irldc/query, says so (here drawn apart from U: nothing is recovered from U); a
+    requested step waits for its critique (the probe answers "good"), the others are recorded at once
+    with none, far inside the 30 s window."""
     import time
-    from irldc_core import GridWorld, active
-    U = np.random.default_rng(3).uniform(0.0, 1.0, (N, K))
-    info = active.information_from_table(GridWorld().mdp, U)
+    rng = np.random.default_rng(3)
+    U, info = rng.uniform(0.0, 1.0, (N, K)), rng.uniform(0.0, 1.0, (N, K))
     threshold = float(np.median(info[np.arange(N), U.argmax(axis=1)]))    # about half the states ask
     ns = "/ab"
     diag = probe.listen_topic(topics.DIAGNOSTICS, ns)
@@ -192,15 +207,14 @@ def test_in_budget_mode_the_learner_asks_only_where_a_critique_is_worth_the_thre
             topic.type, f"{ns}/{topic.name}", lambda msg, kind=kind: stream.append((time.monotonic(), kind, msg)),
             topic.qos))
     learner = nodes.start("learner", {"mode": "learn", "exploration": "active", "ask_threshold": threshold,
-                                      "critique_window": 30.0, "step_period": 0.0, "seed": 5,
-                                      "policy_timeout": 10.0}, namespace=ns)
+                                      "critique_window": 30.0, "step_period": 0.0, "seed": 5}, namespace=ns)
     policy, query = probe.publisher(topics.POLICY, ns), probe.publisher(topics.QUERY, ns)
     critique = probe.publisher(topics.CRITIQUE, ns)
     for pub in (policy, query, critique):
         probe.wait_matched(pub)
     probe.wait_for(lambda: probe.diag(diag, f"{ns}/learner"), 30, "learner diagnostics")
-    policy.publish(m.pack_policy(np.full((N, K), 1.0 / K)))
-    query.publish(m.pack_query(U))
+    policy.publish(m.pack_policy(np.full((N, K), 1.0 / K), fitted_through=-1))
+    query.publish(m.pack_query(U, info, fitted_through=-1))
 
     def of(kind):
         return [(t, msg) for t, k, msg in list(stream) if k == kind]

@@ -1,8 +1,8 @@
 """A simulated teacher's pace, over real DDS (docs/GUIDE.md, "A scripted teacher outpaces the fits").
 
-1. ``sync_batch``: the learner acts each batch on the fit of the batches before it (ALGORITHM.md §6):
-   after a critiqued batch it waits for the estimator's next ``irldc/policy``; a batch nobody critiqued
-   changes no data, so it does not wait (the rule itself: test/core/test_acting.py).
+1. ``follow_fits``: the learner acts each batch on the fit of the batches before it (ALGORITHM.md §6):
+   after every record it waits for the estimator's status to say it took it and, if it fitted there, for
+   the ``irldc/policy`` stamped with that fit (the rule itself: test/core/test_acting.py).
 2. ``publish_warm``: an update whose restarts run publishes the warm optimum first (a person sees the
    robot answer at once), or — ``false``, for a simulated teacher that judges every estimate — only its
    final θ.
@@ -13,42 +13,64 @@ import time
 import numpy as np
 import pytest
 
+from irldc_core import GridWorld
 from irldc_ros import messages as m
 from irldc_ros_base import topics
 
 pytestmark = pytest.mark.ros
 N, K = 100, 5
-BATCH = 4
 
 
-def test_after_a_critiqued_batch_the_learner_waits_for_the_next_policy(nodes, probe):
-    nodes.start("learner", {"mode": "learn", "sync_batch": BATCH, "critique_window": 1.5, "step_period": 0.0,
-                            "seed": 3, "policy_timeout": 60.0}, namespace="/bs")
-    diag = probe.listen_topic(topics.DIAGNOSTICS, "/bs")
-    decisions = probe.listen_topic(topics.DECISION, "/bs")
-    policy = probe.publisher(topics.POLICY, "/bs")
-    critique = probe.publisher(topics.CRITIQUE, "/bs")
-    probe.wait_matched(policy)
-    probe.wait_matched(critique)
-    probe.wait_for(lambda: probe.diag(diag, "/bs/learner"), 30, "learner diagnostics")
-    uniform = m.pack_policy(np.full((N, K), 1.0 / K))
-    policy.publish(uniform)
+def test_following_the_fits_the_learner_waits_for_the_estimators_word_and_its_stamped_policy(nodes, probe):
+    """The probe stands in for the estimator: it reads the records and says, on irldc/estimator_status, what
+    it took and fitted; its policies carry the fit's stamp. No timer: the learner waits as long as it is told."""
+    ns = "/bs"
+    nodes.start("learner", {"mode": "learn", "follow_fits": True, "critique_window": 1.5, "step_period": 0.0,
+                            "seed": 3}, namespace=ns)
+    diag = probe.listen_topic(topics.DIAGNOSTICS, ns)
+    decisions = probe.listen_topic(topics.DECISION, ns)
+    experience = probe.listen_topic(topics.EXPERIENCE, ns)
+    policy = probe.publisher(topics.POLICY, ns)
+    status = probe.publisher(topics.ESTIMATOR_STATUS, ns)
+    critique = probe.publisher(topics.CRITIQUE, ns)
+    for pub in (policy, status, critique):
+        probe.wait_matched(pub)
+    probe.wait_for(lambda: probe.diag(diag, f"{ns}/learner"), 30, "learner diagnostics")
+    uniform = np.full((N, K), 1.0 / K)
+    features = len(GridWorld().feature_names)
+
+    def say(next_step, fitted_through):
+        counts = {"records": next_step, "demonstrations": 0, "critiques": next_step, "updates": 0,
+                  "next_step": next_step, "records_missed": 0}
+        status.publish(m.pack_estimator_status(session="s", counts=counts, mode=None, fitted_through=fitted_through,
+                                               theta=[0.0] * features, log_likelihood=None))
 
     def decision(i):
         msgs = probe.wait_for(lambda: len(probe.messages(decisions)) > i and probe.messages(decisions), 60,
                               f"decision {i + 1}")
         return m.unpack_decision(msgs[i], N, K)
 
-    for i in range(BATCH):                      # a critiqued batch ...
+    def answered(i):
+        """Critique decision i; once its record is out, no next decision until the estimator speaks."""
         critique.publish(m.pack_critique(m.Critique(decision(i).step, m.GOOD)))
-    time.sleep(3.0)                             # ... and no decision until the estimator's next policy
-    assert len(probe.messages(decisions)) == BATCH
-    assert int(probe.diag(diag, "/bs/learner").get("batch waits", 0)) == 1
-    policy.publish(uniform)
-    for i in range(BATCH, 2 * BATCH):          # the next batch goes uncritiqued: nothing to fit, no wait
-        decision(i)
-    decision(2 * BATCH)
-    assert int(probe.diag(diag, "/bs/learner").get("batch waits", 0)) == 1
+        probe.wait_for(lambda: len(probe.messages(experience)) > i, 30, f"record {i}")
+        time.sleep(2.0)
+        assert len(probe.messages(decisions)) == i + 1
+        return decision(i).step
+
+    say(0, -1)
+    policy.publish(m.pack_policy(uniform, fitted_through=-1))
+    first = answered(0)
+    say(first + 1, -1)                          # taken, not fitted: the next decision comes at once
+    second = answered(1)
+    say(second + 1, second)                     # taken and fitted: its policy is due ...
+    time.sleep(2.0)
+    assert len(probe.messages(decisions)) == 2
+    values = probe.diag(diag, f"{ns}/learner")
+    # its first policy, records 0 and 1 taken, the fit through 1's policy
+    assert int(values.get("waits for the estimator", 0)) == 4, values
+    policy.publish(m.pack_policy(uniform, fitted_through=second))      # ... and ends the wait
+    decision(2)
 
 
 @pytest.mark.parametrize("publish_warm", [True, False])

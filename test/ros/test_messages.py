@@ -26,6 +26,46 @@ def test_the_policy_carries_state_and_action_dims():
     np.testing.assert_array_equal(m.unpack_policy(msg, 100, 5), pi)
 
 
+def test_the_policy_carries_its_fits_stamp_before_the_table_and_an_unstamped_one_still_reads():
+    pi = np.full((100, 5), 0.2)
+    msg = m.pack_policy(pi, fitted_through=41)
+    assert msg.layout.data_offset == 1 and msg.data[0] == 41.0 and len(msg.data) == 501
+    assert [(d.label, d.size) for d in msg.layout.dim] == [("state", 100), ("action", 5)]   # the layout as before
+    got, through = m.unpack_stamped_policy(msg, 100, 5)
+    np.testing.assert_array_equal(got, pi)
+    assert through == 41 and m.unpack_stamped_policy(m.pack_policy(pi), 100, 5)[1] is None   # a tool's, an old bag's
+    for offset, data, reason in ((2, [0.0] * 502, "bad_layout"), (1, [0.5] + [0.2] * 500, "bad_value"),
+                                 (1, [-2.0] + [0.2] * 500, "bad_value"), (1, [0.2] * 500, "wrong_length")):
+        bad = m.pack_policy(pi)
+        bad.data, bad.layout.data_offset = data, offset
+        with pytest.raises(m.MessageError) as err:
+            m.unpack_stamped_policy(bad, 100, 5)
+        assert err.value.reason == reason
+
+
+def test_the_query_carries_the_information_beside_the_table_and_a_table_alone_still_reads():
+    rng = np.random.default_rng(0)
+    U, info = rng.random((100, 5)) + 1.0, rng.random((100, 5))
+    msg = m.pack_query(U, info, fitted_through=7)
+    assert [(d.label, d.size, d.stride) for d in msg.layout.dim] == [
+        ("query,information", 2, 1000), ("state", 100, 500), ("action", 5, 5)]
+    q = m.unpack_query_tables(msg, 100, 5)
+    np.testing.assert_array_equal(q.table, U)
+    np.testing.assert_array_equal(q.info, info)
+    assert q.fitted_through == 7
+    np.testing.assert_array_equal(m.unpack_query(msg, 100, 5), U)
+    old = m.unpack_query_tables(m.pack_query(U), 100, 5)           # an older estimator's: U only, unstamped
+    assert old.info is None and old.fitted_through is None
+    np.testing.assert_array_equal(old.table, U)
+    bad = m.pack_query(U, -info, fitted_through=7)
+    with pytest.raises(m.MessageError, match="negative"):
+        m.unpack_query_tables(bad, 100, 5)
+    bad = m.pack_query(U, info)
+    bad.layout.dim[0].label = "query,guess"
+    with pytest.raises(m.MessageError, match="layout"):
+        m.unpack_query_tables(bad, 100, 5)
+
+
 def test_the_reward_is_labelled_with_the_feature_names():
     msg = m.pack_reward([1.0, -2.0], ["grass", "goal"])
     assert msg.layout.dim[0].label == "grass,goal"

@@ -309,26 +309,3 @@ def worth_asking(information, threshold=ASK_THRESHOLD):
 def anything_to_ask(information, threshold=ASK_THRESHOLD) -> bool:
     """Whether some pair of the information table ``I_w (n, k)`` is worth a critique (step 5)."""
     return bool(np.any(worth_asking(information, threshold)))
-
-
-def information_from_table(mdp: TabularMDP, table, discount=QUERY_DISCOUNT, *, restart=True):
-    """``I_w (n, k)`` recovered from the query table ``U`` of :func:`steer` (step 4 inverted):
-
-        I(s, a) = U(s, a) − γ_q Σ_s' T[s, a, s'] V(s'),   V(s) = max_b U(s, b)
-
-    with ``V(s) = Σ μ0 V`` at the absorbing states (``restart``, as :class:`QueryTable` steers).
-    ``U`` is the fixed point to the tolerance of :func:`steer`, so the recovery is exact to
-    ``γ_q · tol · scale · (1 − γ_q)`` (below 1e-6 bit at its defaults); clipped at 0. It needs the
-    MDP the estimator planned on: with another transition model it is off by ``γ_q (T − T') V``.
-    """
-    U = np.asarray(table, dtype=float)
-    n, k = mdp.n_states, mdp.n_actions
-    if U.shape != (n, k):
-        raise ValueError(f"query table: expected shape ({n}, {k}), got {U.shape}")
-    if discount == 0:
-        return U.copy()
-    V = U.max(axis=1)
-    ends = absorbing_states(mdp) if restart else None
-    if ends is not None and np.any(ends):
-        V[ends] = mdp.start @ V
-    return np.maximum(U - float(discount) * np.asarray(mdp.P @ V).reshape(n, k), 0.0)

@@ -9,8 +9,7 @@
     advance_on_critique: true      # end the window as soon as the critique arrives
     critique_grace: 1.0            # seconds after the window that a critique naming its step is still taken
     step_period: 0.5               # minimum seconds between two decisions
-    policy_timeout: 5.0            # seconds to wait for a fresh policy on entering learn mode (or after a batch)
-    sync_batch: 0                  # wait for the estimator's policy after every this many own steps; 0: never
+    follow_fits: false             # after every record, wait for the estimator's fit of it (entering learn: always)
     wait_for_estimator: true       # keep records (refuse demonstrations) until irldc/policy's publisher reads them
     episode_length: 50             # steps before an episode restarts (also at the goal)
     seed: -1                       # -1: a fresh random seed

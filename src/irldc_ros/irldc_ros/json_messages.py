@@ -113,3 +113,12 @@ def unpack_estimator_status(msg, n_features, topic="irldc/estimator_status") -> 
     if obj.get("mode") is not None and obj.get("mode") not in MODES:
         raise MessageError("bad_value", f"{topic}: mode is {_shown(obj.get('mode'))}")
     return obj
+
+
+def take_estimator_status(msg, n_features, diag, topic="irldc/estimator_status"):
+    """A reader's :func:`unpack_estimator_status`: the status, or ``None`` after a malformed one was rejected."""
+    try:
+        return unpack_estimator_status(msg, n_features, topic)
+    except MessageError as exc:
+        diag.reject(topic, exc)
+        return None

@@ -4,7 +4,8 @@ The rules of every step — the modes, the critique windows, the order of the re
 :class:`irldc_core.teaching.acting.ActingLoop` (its docstring says them), and the experience stream's
 (held for the estimator, kept, sent again) :class:`irldc_core.teaching.stream.RecordStream`. This
 node is their adapter: it unpacks ``irldc/mode``, ``irldc/teacher_action``, ``irldc/critique``,
-``irldc/policy``, ``irldc/query`` and ``irldc/session`` into the loop, runs it on a timer
+``irldc/policy`` (stamped with the last step its fit covers), ``irldc/query`` (U and I_w),
+``irldc/estimator_status`` and ``irldc/session`` into the loop, runs it on a timer
 (``tick``) with the node clock as a timeline that never runs back, and publishes what the loop
 says (``irldc/experience``, ``irldc/decision``, ``irldc/critique_request``, ``irldc/state``,
 ``irldc/learner_events``, ``cmd_vel``). The body is pluggable (:mod:`irldc_ros.bodies`).
@@ -79,6 +80,7 @@ class Learner(Node):
         topics.subscription(self, topics.POLICY, self.on_policy)
         topics.subscription(self, topics.CRITIQUE, self.on_critique)
         topics.subscription(self, topics.SESSION, self.on_session)
+        topics.subscription(self, topics.ESTIMATOR_STATUS, self.on_status)
         self.query_sub = None            # subscribed once exploration is active (the estimator fits it for readers)
         self.subscribe_query()
         self.timer = self.create_timer(fixed["tick"], self.on_tick)
@@ -136,21 +138,29 @@ class Learner(Node):
 
     def on_policy(self, msg):
         try:
-            pi = m.unpack_policy(msg, self.n, self.k)
+            pi, through = m.unpack_stamped_policy(msg, self.n, self.k)
         except m.MessageError as exc:
             self.diag.reject(topics.POLICY.name, exc)
             return
-        self.loop.on_policy(pi, self.now())
+        self.loop.on_policy(pi, self.now(), through)
         self.carry()
 
     def on_query(self, msg):
         try:
-            table = m.unpack_query(msg, self.n, self.k)
+            query = m.unpack_query_tables(msg, self.n, self.k)
         except m.MessageError as exc:
             self.diag.reject(topics.QUERY.name, exc)
             return
-        self.loop.on_query(table)
+        self.loop.on_query(*query)
         self.carry()
+
+    def on_status(self, msg):
+        """What the estimator took and fitted through: the loop waits on it for the fit of its records."""
+        status = m.take_estimator_status(msg, len(self.world.feature_names), self.diag, topics.ESTIMATOR_STATUS.name)
+        if status is not None:
+            self.loop.on_status(status["next_step"], status["fitted_through"], self.now(),
+                                fitted_here=status["log_likelihood"] is not None)
+            self.carry()
 
     def on_session(self, msg):
         """The estimator's session: continue at its ``next_step`` (docs/CONTRACT.md, "Additions to the contract")."""

@@ -12,8 +12,10 @@ Layouts (every multi-array carries ``layout.dim[0].label`` naming its fields):
     irldc/experience  Int32MultiArray    [step, state, action, next_state, critique, source]
                                          a mode change, ordered with the records: [step, -1, mode, -1, 0, 2]
     irldc/reward      Float64MultiArray  θ, label = the feature names
-    irldc/policy      Float64MultiArray  π_θ (n × k) row-major, dims "state" (n) and "action" (k)
-    irldc/query       Float64MultiArray  the query table U (n × k) of active critiques, as irldc/policy
+    irldc/policy      Float64MultiArray  π_θ (n × k) row-major, dims "state" (n) and "action" (k); data_offset 1:
+                                         data[0] the last step its fit covers (the fit's stamp)
+    irldc/query       Float64MultiArray  U then I_w (2 × n × k) of active critiques, dims "query,information" (2),
+                                         state, action, after the stamp as irldc/policy
     irldc/mode        String             demonstrate | learn | pause | satisfied
     irldc/teacher_action  UInt8          action index
     irldc/state       Int32              the learner's current state
@@ -29,7 +31,7 @@ The same ranges hold for the records read back from files:
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from typing import NamedTuple, Optional, Sequence
 
 import numpy as np
 from std_msgs.msg import (Float64MultiArray, Int32, Int32MultiArray, MultiArrayDimension, String,
@@ -51,6 +53,7 @@ DECISION_FIELDS = ("step", "state", "action")
 CRITIQUE_FIELDS = ("step", "value")
 EXPERIENCE_FIELDS = ("step", "state", "action", "next_state", "critique", "source")
 LATEST = -1                 # critique step meaning "the latest decision"
+QUERY_TABLES = "query,information"   # irldc/query's leading dim: U, then I_w
 
 
 class Decision(NamedTuple):
@@ -106,16 +109,31 @@ def pack_reward(theta, feature_names: Sequence[str]) -> Float64MultiArray:
     return _layout(msg, [(",".join(feature_names), len(theta), len(theta))])
 
 
-def pack_policy(pi) -> Float64MultiArray:
-    pi = np.asarray(pi, dtype=float)
-    n, k = pi.shape
-    msg = Float64MultiArray(data=pi.ravel().tolist())
-    return _layout(msg, [("state", n, n * k), ("action", k, k)])
+def _stamped(tables, dims, fitted_through):
+    """``tables`` row-major after the stamp: ``layout.data_offset`` 1 and ``data[0]`` the last step the fit covers
+    (docs/CONTRACT.md, "Additions to the contract"); ``None``, no stamp (offset 0, the layout before)."""
+    data = np.concatenate([np.asarray(t, dtype=float).ravel() for t in tables])
+    if fitted_through is not None:
+        data = np.concatenate([[float(int(fitted_through))], data])
+    msg = _layout(Float64MultiArray(data=data.tolist()), dims)
+    msg.layout.data_offset = 0 if fitted_through is None else 1
+    return msg
 
 
-def pack_query(table) -> Float64MultiArray:
-    """The query table ``U (n, k)`` of :class:`irldc_core.active.QueryTable`, laid out as irldc/policy."""
-    return pack_policy(table)
+def pack_policy(pi, fitted_through=None) -> Float64MultiArray:
+    """π_θ ``(n, k)``, stamped with the last step its fit covers (``None``: unstamped, as a tool sends it)."""
+    n, k = np.shape(pi)
+    return _stamped([pi], [("state", n, n * k), ("action", k, k)], fitted_through)
+
+
+def pack_query(table, info=None, fitted_through=None) -> Float64MultiArray:
+    """The query table ``U (n, k)`` of :class:`irldc_core.active.QueryTable`, laid out as irldc/policy; with
+    ``info``, ``I_w (n, k)`` beside it (dims ``query,information`` 2, state, action)."""
+    n, k = np.shape(table)
+    if info is None:
+        return _stamped([table], [("state", n, n * k), ("action", k, k)], fitted_through)
+    return _stamped([table, info], [(QUERY_TABLES, 2, 2 * n * k), ("state", n, n * k), ("action", k, k)],
+                    fitted_through)
 
 
 def pack_mode(mode: str) -> String:
@@ -204,31 +222,62 @@ def _floats(msg, expected, topic):
     return arr
 
 
-def _state_action_table(msg, n_states, n_actions, topic, what):
-    """A finite, non-negative ``(n, k)`` table in the irldc/policy layout."""
-    arr = _floats(msg, n_states * n_actions, topic)
-    dims = msg.layout.dim
-    if dims and (len(dims) != 2 or (dims[0].label, dims[0].size, dims[1].label, dims[1].size)
-                 != ("state", n_states, "action", n_actions)):
-        raise MessageError("bad_layout", f"{topic}: layout is not state ({n_states}) × action ({n_actions})")
-    table = arr.reshape(n_states, n_actions)
-    if np.any(table < 0):
+def _state_action_tables(msg, n_states, n_actions, topic, what, names=None):
+    """``(tables (t, n, k), fitted_through or None)``: finite, non-negative ``(n, k)`` tables in the irldc/policy
+    layout, after the fit's stamp when ``layout.data_offset`` is 1; ``names``: a leading dim of the tables
+    (``query,information``) is accepted too."""
+    dims, offset = msg.layout.dim, msg.layout.data_offset
+    if offset not in (0, 1):
+        raise MessageError("bad_layout", f"{topic}: data_offset {offset}, expected 0 or 1 (the fit's stamp)")
+    lead = names is not None and len(dims) == 3 and (dims[0].label, dims[0].size) == (names, 2)
+    if dims and (len(dims) != 2 + lead or (dims[lead].label, dims[lead].size, dims[lead + 1].label,
+                                           dims[lead + 1].size) != ("state", n_states, "action", n_actions)):
+        raise MessageError("bad_layout", f"{topic}: layout is not " + (f"{names} (2) × " if names else "")
+                           + f"state ({n_states}) × action ({n_actions})")
+    t = 2 if lead else 1
+    arr = _floats(msg, offset + t * n_states * n_actions, topic)
+    through = None
+    if offset:
+        through = arr[0]
+        if not (through == int(through) and -1 <= through <= INT32_MAX):
+            raise MessageError("bad_value", f"{topic}: fit stamp {through:g} is not a step (-1..{INT32_MAX})")
+        through = int(through)
+    tables = arr[offset:].reshape(t, n_states, n_actions)
+    if np.any(tables < 0):
         raise MessageError("out_of_range", f"{topic}: negative {what}")
-    return table
+    return tables, through
 
 
-def unpack_policy(msg, n_states, n_actions, topic="irldc/policy", atol=1e-6):
-    """``π (n, k)``: finite, non-negative, rows summing to 1."""
-    pi = _state_action_table(msg, n_states, n_actions, topic, "probability")
+def unpack_stamped_policy(msg, n_states, n_actions, topic="irldc/policy", atol=1e-6):
+    """``(π (n, k), fitted_through or None)``: π finite, non-negative, rows summing to 1; the stamp the last step its
+    fit covers (None: an unstamped policy, a tool's or an older estimator's)."""
+    (pi,), through = _state_action_tables(msg, n_states, n_actions, topic, "probability")
     bad = np.flatnonzero(np.abs(pi.sum(axis=1) - 1.0) > atol)
     if bad.size:
         raise MessageError("out_of_range", f"{topic}: row of state {bad[0]} sums to {pi[bad[0]].sum():.6g}, not 1")
-    return pi
+    return pi, through
+
+
+def unpack_policy(msg, n_states, n_actions, topic="irldc/policy", atol=1e-6):
+    """``π (n, k)`` of :func:`unpack_stamped_policy`."""
+    return unpack_stamped_policy(msg, n_states, n_actions, topic, atol)[0]
+
+
+class QueryTables(NamedTuple):
+    table: np.ndarray               # U (n, k), what the learner acts by
+    info: Optional[np.ndarray]      # I_w (n, k), whether a critique is worth asking; None from an older estimator
+    fitted_through: Optional[int]   # the last step the fit it derives from covers; None unstamped
+
+
+def unpack_query_tables(msg, n_states, n_actions, topic="irldc/query") -> QueryTables:
+    """The query of active critiques: ``U`` and, beside it, ``I_w`` (bits), finite and non-negative, and its stamp."""
+    tables, through = _state_action_tables(msg, n_states, n_actions, topic, "value", names=QUERY_TABLES)
+    return QueryTables(tables[0], tables[1] if len(tables) == 2 else None, through)
 
 
 def unpack_query(msg, n_states, n_actions, topic="irldc/query"):
-    """``U (n, k)``: the query table of active critiques, finite and non-negative (bits)."""
-    return _state_action_table(msg, n_states, n_actions, topic, "value")
+    """``U (n, k)`` of :func:`unpack_query_tables`."""
+    return unpack_query_tables(msg, n_states, n_actions, topic).table
 
 
 def unpack_reward(msg, feature_names: Sequence[str], topic="irldc/reward"):
@@ -336,4 +385,5 @@ def take_request(requests: dict, msg, diag, topic="irldc/critique_request"):
 
 # irldc/learner_events and irldc/estimator_status: JSON objects on std_msgs/String, in their own module.
 from .json_messages import (LEARNER_EVENTS, STATUS_COUNTS, pack_estimator_status, pack_learner_event,  # noqa: E402,F401
-                            take_learner_event, unpack_estimator_status, unpack_learner_event)
+                            take_estimator_status, take_learner_event, unpack_estimator_status,
+                            unpack_learner_event)

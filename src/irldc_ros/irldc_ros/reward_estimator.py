@@ -61,8 +61,7 @@ class RewardEstimator(Node):
         self.pub_session = topics.publisher(self, topics.SESSION)
         self.pub_query = topics.publisher(self, topics.QUERY)
         self.pub_status = topics.publisher(self, topics.ESTIMATOR_STATUS)     # what it holds and fitted (JSON)
-        self.queries = None
-        self._warm_published = None     # θ of the warm fit published during the running update
+        self.queries, self._warm_published = None, None    # the query tables; θ of the warm fit of the running update
         # irldc/experience is read from the publisher first taken (the learner): irldc_ros.publisher_tie
         self.tie = tied_subscription(self, topics.EXPERIENCE, self.diag, self.on_experience)
         topics.subscription(self, topics.EXPERIENCE_AGAIN, lambda msg: self.on_experience(msg, again=True))
@@ -152,8 +151,7 @@ class RewardEstimator(Node):
             self.publish_query(rebuild=False)
 
     def on_mode(self, msg):
-        # The teacher's mode, for diagnostics: updates follow the learner's mode changes, which come
-        # in order with the experience (a change on this topic has no order with that stream).
+        # The teacher's mode, for diagnostics: updates follow the learner's mode changes in the experience stream.
         try:
             mode = m.unpack_mode(msg)
         except m.MessageError as exc:
@@ -201,12 +199,12 @@ class RewardEstimator(Node):
     def publish_warm(self, update):
         """The warm start's optimum, before the restarts run (not logged: the log holds each update's final θ);
         :meth:`publish_update` publishes again only if a restart finds a better optimum."""
-        self.publish_estimate(update.fit.solution.pi, update.fit.theta)
+        self.publish_estimate(update.fit.solution.pi, update.fit.theta, through=self.est.next_step - 1)
         self._warm_published = np.array(update.fit.theta, dtype=float)
         self.diag.count("warm estimates published")
 
     def publish_query(self, rebuild):
-        """``irldc/query``: the last fit's active-critique table, its draws reweighted by the critiques since."""
+        """``irldc/query``: the last fit's table U (its draws reweighted by the critiques since) and I_w, stamped."""
         if self.pub_query.get_subscription_count() == 0 or self.est.last_fit is None:
             self.queries = None
             return
@@ -218,16 +216,18 @@ class RewardEstimator(Node):
             self.diag.set("doubted states", 0 if doubt is None else len(doubt.states))
             if doubt is not None:
                 self.get_logger().info(doubt.words())
-        since_fit = self.est.data()[1][self.est.fitted_data[1]:]
-        self.pub_query.publish(m.pack_query(self.queries.observe(since_fit)))
+        q = self.queries
+        q.observe(self.est.data()[1][self.est.fitted_data[1]:])           # the critiques since the fit
+        self.pub_query.publish(m.pack_query(q.table, q.info, self.session.fitted_through))
         self.diag.count("query tables published")
 
-    def publish_estimate(self, pi, theta=None):
+    def publish_estimate(self, pi, theta=None, through=None):
+        """θ and π, π stamped with the last step its fit covers (``through``: a warm fit's; else the session's)."""
         theta = self.est.theta if theta is None else theta
         # θ before π: a scripted teacher judges the new θ before the learner can act on its policy (a
         # decision critiqued in between goes into the session's final refit after the teacher is satisfied)
         self.pub_reward.publish(m.pack_reward(theta, self.world.feature_names))
-        self.pub_policy.publish(m.pack_policy(pi))
+        self.pub_policy.publish(m.pack_policy(pi, self.session.fitted_through if through is None else through))
         if registry.kind(self.world.spec).cells:      # a map of cells (grid, arena); the highway has none
             self.pub_map.publish(reward_map(self.world, theta, frame_id=self.p["frame_id"], cell=self.cell,
                                             stamp=self.get_clock().now().to_msg()))

@@ -33,6 +33,8 @@ class Monitor(Node):
         self.critiques = 0
         self.demonstrations = 0
         self.records = 0
+        self.last_step = -1            # the last step seen on irldc/experience (a record or a mode change)
+        self.estimator_next = 0        # the first step the estimator lacks (its irldc/estimator_status)
         self.mode = None
         self.learner_mode = None
         self.estimator_mode = None     # the learner's mode as the estimator has read it (its irldc/estimator_status)
@@ -63,6 +65,7 @@ class Monitor(Node):
             e = m.unpack_experience(msg, self.world.n_states, self.world.n_actions, mode_changes=True)
         except m.MessageError:
             return
+        self.last_step = max(self.last_step, e.step)
         if isinstance(e, m.ModeChange):
             self.learner_mode = e.mode        # in order: every record of the learner is before it
             return
@@ -78,6 +81,7 @@ class Monitor(Node):
         if status["mode"]:
             self.estimator_mode = status["mode"]
         self.estimator_missed = status["records_missed"]
+        self.estimator_next = status["next_step"]
 
     def on_decision(self, msg):
         try:

@@ -141,7 +141,7 @@ def node_parameters(args, plan, log_dir):
                     "critique_window": args.critique_window,
                     "step_period": args.step_period, "seed": args.seed, **clock,
                     # a simulated teacher outpaces the fits: act each batch on the fit before it (§6)
-                    "sync_batch": args.batch if args.teacher == "simulated" else 0},
+                    "follow_fits": args.teacher == "simulated"},
         "reward_estimator": {"domain_file": args.domain, "epsilon": args.epsilon, "batch": args.batch,
                              "publish_warm": args.teacher != "simulated",
                              "batch_mode": "steps", "log_dir": str(log_dir), "resume": False, **model, **clock},
@@ -153,9 +153,6 @@ def node_parameters(args, plan, log_dir):
                               **person_parameters(args), **model, **clock},
     }
     if plan.arena:
-        # Entering learn mode the estimator refits on the demonstrations; sim time runs faster than the
-        # wall clock here, so give it more simulated seconds before the learner acts on the old policy.
-        params["learner"]["policy_timeout"] = 30.0
         # Each episode starts on a start state of the domain (the sim puts the robot there, as a person
         # would): short episodes spread the demonstrations and the critiques over the arena.
         params["learner"]["respawn_service"] = "sim/respawn"

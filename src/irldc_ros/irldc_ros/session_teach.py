@@ -21,12 +21,8 @@ from .session_plan import NODES, PROG, TEACHERS, node_parameters, person_paramet
 from .session_robot import ROBOT_PACKAGES, robot_nodes, robot_parameters
 from .supervisor import SessionFailed, node_argv
 
-# Seconds (wall clock) after the learner's "satisfied" before the final request is made without the
-# estimator's irldc/estimator_status saying it has read that far (it comes with every record it takes).
-ESTIMATOR_SILENT_S = 10.0
-# Seconds (wall clock) of replies that hold the same records, fewer than the monitor counted, after which the
-# session takes the estimator's word (longer than any one fit: restarts on a 100 × 100 map take tens of seconds).
-STALLED_REPLY_S = 120.0
+# Seconds (wall clock) after the end before the session says, once, what it waits for (it decides nothing by it).
+SAY_WAITING_S = 10.0
 
 
 def start_robot(args, plan, world, mdp, children, out, log_dir, bars):
@@ -149,7 +145,7 @@ def teach(args, plan, monitor, children, bars, spin=None):
     future = None
     satisfied_at = None          # when the monitor read the learner's "satisfied"
     left_at = None               # when the person's teacher exited with status 0 (the person ended the session)
-    last_reply, last_reply_at = None, None
+    last_reply, waiting_said = None, False
     while True:
         time.sleep(0.05)
         if monitor.demonstrations > shown_demos:
@@ -170,25 +166,23 @@ def teach(args, plan, monitor, children, bars, spin=None):
         if spin is not None:
             spin.check()
         children.check(f"mode {monitor.mode}, {monitor.critiques} critiques; learner {monitor.learner_mode}, "
-                       f"estimator {monitor.estimator_mode}, {monitor.records} records seen, last reply "
+                       f"estimator {monitor.estimator_mode}, {monitor.records} records seen (last step "
+                       f"{monitor.last_step}), the estimator read to step {monitor.estimator_next - 1}, last reply "
                        f"{'none' if last_reply is None else last_reply['records']} records")
         if future is not None and future.done():
-            reply = json.loads(future.result().message)
+            last_reply = reply = json.loads(future.result().message)
             future = None
-            if last_reply is None or reply["records"] != last_reply["records"]:
-                last_reply, last_reply_at = reply, time.monotonic()
-            # the estimator has everything the learner did (or has said the same for STALLED_REPLY_S: the
-            # monitor's count can be off when its reader missed a record; the estimator's log is the record)
-            if reply["records"] >= monitor.records or time.monotonic() - last_reply_at > STALLED_REPLY_S:
+            # the estimator holds every step the session saw (its next_step is past the learner's last record;
+            # the monitor's record count can be low when its reader missed some, the steps cannot be passed)
+            if reply["next_step"] > monitor.last_step:
                 if bar is not None:
                     bar.update(max(0, min(reply["critiques"], plan.budget) - shown))
                     bar.close()
                 return reply
         # The learner's "satisfied" comes after its last record on the experience stream. Ask only once the
         # estimator has read it there (its irldc/estimator_status says so): a request while it still reads the records
-        # would fit part of a batch early and shift every batch after it, a fit no replay of the bag makes.
-        # The reply counts what the estimator holds; the request is repeated until that is everything (and
-        # made anyway after ESTIMATOR_SILENT_S without word from the estimator's status).
+        # would fit part of a batch early and shift every batch after it, a fit no replay of the bag makes. No timer
+        # asks instead: an estimator that exits ends the session (children.check, spin.check) with its log's tail.
         # The estimator's word counts too, and the teacher's: the monitor may have missed the few records of a
         # short session (under load its reader can be matched after the learner's first messages).
         if SATISFIED in (monitor.learner_mode, monitor.estimator_mode, monitor.mode) and satisfied_at is None:
@@ -202,9 +196,12 @@ def teach(args, plan, monitor, children, bars, spin=None):
         # A person who left: the estimator has read the learner's last mode change (pause) once its word for
         # the learner's mode is the monitor's, so it holds every record.
         left_read = left_at is not None and monitor.learner_mode in (None, PAUSE, SATISFIED) and \
-            monitor.estimator_mode == monitor.learner_mode
+            monitor.estimator_mode == monitor.learner_mode and monitor.estimator_next > monitor.last_step
         ended_at = satisfied_at if satisfied_at is not None else left_at
-        if (future is None and ended_at is not None and monitor.update_client.service_is_ready()
-                and (monitor.estimator_mode == SATISFIED or left_read
-                     or time.monotonic() - ended_at > ESTIMATOR_SILENT_S)):
+        read = monitor.estimator_mode == SATISFIED or left_read
+        if future is None and ended_at is not None and read and monitor.update_client.service_is_ready():
             future = monitor.update_client.call_async(Trigger.Request())
+        if ended_at is not None and not read and not waiting_said and time.monotonic() - ended_at > SAY_WAITING_S:
+            waiting_said = True
+            print(f"{PROG}: waiting for the reward estimator to read the learner's last record (step "
+                  f"{monitor.last_step}; its status says it read to step {monitor.estimator_next - 1})", flush=True)

@@ -9,7 +9,7 @@ The keyboard teacher needs its own terminal:
 ``ros2 run irldc_ros teleop_key --ros-args -r __ns:=/robot1``.
 Parameters come from ``config/<node>.yaml``; ``teacher:=simulated`` adds
 ``config/headless.yaml`` (a short critique window; the learner waits for each batch's fit,
-``sync_batch``, and the estimator publishes final estimates only, ``publish_warm: false``).
+``follow_fits``, and the estimator publishes final estimates only, ``publish_warm: false``).
 """
 
 import os

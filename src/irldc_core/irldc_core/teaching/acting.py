@@ -1,9 +1,10 @@
 """The learner's acting loop (ALGORITHM.md §6), as plain logic on an injected clock.
 
-Events in: a mode, a policy, a query table, a critique, a teacher action, a tick; each call passes
-``now`` (seconds of a clock that never runs back). What the loop wants said goes out in order on
-:attr:`ActingLoop.out` as ``(kind, payload)`` pairs, for the caller to carry (the learner node
-publishes them; a test reads them):
+Events in: a mode, a policy stamped with the last step its fit covers, a query (U and I_w, stamped so),
+the estimator's status (the steps it took, the last one its latest fit covers), a critique, a teacher
+action, a tick; each call passes ``now`` (seconds of a clock that never runs back). What the loop
+wants said goes out in order on :attr:`ActingLoop.out` as ``(kind, payload)`` pairs, for the caller
+to carry (the learner node publishes them; a test reads them):
 
 - ``("record", Experience | ModeChange)``: the experience stream, in step order;
 - ``("decision", (step, state, action))``, ``("request", (step, asks))``, ``("state", s)``;
@@ -11,51 +12,42 @@ publishes them; a test reads them):
 - ``("stop", None)``: halt the robot now (a zero Twist);
 - ``("log", (level, text))``.
 
-Counters for diagnostics are in :attr:`ActingLoop.counts`. The loop owns the *body* (the interface of
-``irldc_ros.bodies``: ``reset``, ``state``, ``execute``, ``poll``, ``stop``, ``is_terminal``) and the
-critique windows (:class:`irldc_core.teaching.CritiqueWindows`), so every rule of a step —
-which input is taken, when the next decision comes, when a record leaves — is here and tested
-without a graph (test/core/test_acting.py).
+Counters for diagnostics are in :attr:`ActingLoop.counts`. The loop owns the *body* (``irldc_ros.bodies``'
+interface) and the critique windows (:class:`irldc_core.teaching.CritiqueWindows`), so every rule of a
+step is here and tested without a graph (test/core/test_acting.py).
 
 Modes (``irldc/mode``):
 
-- ``demonstrate``: every ``irldc/teacher_action`` is executed by the body and
-  published on ``irldc/experience`` as a demonstration (``source 0``, critique 0);
-- ``learn``: choose an action from the latest ``irldc/policy`` by the
-  ``exploration`` policy (probabilistic, greedy, random;
-  :func:`irldc_core.framework.choose_action`) — or, ``active``, by the latest
-  ``irldc/query`` table of the estimator (:mod:`irldc_core.active`: where a
-  critique teaches the most; while it has none, by the policy) — publish ``irldc/decision``
-  ``[step, state, action]``, execute it, wait up to ``critique_window``
-  seconds (node clock, so ``use_sim_time`` works) for an ``irldc/critique``
-  ``[step, ±1]`` (``step -1`` = the latest decision), then publish
-  ``irldc/experience`` with the critique received (or 0, ``source 1``).
-  Active, with ``ask_threshold`` > 0 (budget mode): a critique is requested only
-  where its expected information reaches the threshold
-  (:func:`irldc_core.active.worth_asking`), said on ``irldc/critique_request``
-  before the decision; elsewhere the step is recorded at once with no critique;
+- ``demonstrate``: every ``irldc/teacher_action`` is executed by the body and published on
+  ``irldc/experience`` as a demonstration (``source 0``, critique 0);
+- ``learn``: choose an action from the latest ``irldc/policy`` by the ``exploration`` policy
+  (probabilistic, greedy, random; :func:`irldc_core.framework.choose_action`) — or, ``active``, by
+  the estimator's latest ``irldc/query`` table U (:mod:`irldc_core.active`; while it has none, by the
+  policy) — publish ``irldc/decision`` ``[step, state, action]``, execute it, wait up to
+  ``critique_window`` seconds for an ``irldc/critique`` ``[step, ±1]`` (``step -1`` = the latest
+  decision), then publish ``irldc/experience`` with the critique received (or 0, ``source 1``).
+  Active, with ``ask_threshold`` > 0 (budget mode): a critique is requested only where the estimator's
+  I_w reaches the threshold (:func:`irldc_core.active.worth_asking`), said on
+  ``irldc/critique_request`` before the decision; elsewhere the step is recorded at once, uncritiqued;
 - ``pause``, ``satisfied``: stand still.
+
+The fits it acts on (:meth:`ActingLoop.fit_wait`): entering learn mode — and, ``follow_fits``, after
+every record — it decides only once the estimator's status says it took that step and, if it fitted
+there, the policy stamped with that fit (or a later one) has come; an active learner then waits for
+the query of that fit too. No timer: while the estimator says nothing it waits and says so. A policy
+without a stamp (a tool's) is acted on as it comes.
 
 Every mode change is also told, in order, on ``irldc/experience`` (``source 2``,
 ``[step, -1, mode, -1, 0, 2]``; docs/CONTRACT.md, "Additions to the contract"), once the
-running action's record is out: the estimator sees "the demonstrations are
-all in" where it happens in the stream, with no timer. Steps continue the
-estimator's session (``next_step`` of ``irldc/session``), so a learner started
-again never sends steps an old session already holds. A record that DDS
-refuses to take (a full history under back-pressure) is kept and sent again,
-in order, on the next tick; nothing is dropped. The records of the session are kept:
-an estimator that lacks some (restarted mid-session, or started after they went out)
-says so on ``irldc/session`` (``next_step``), and they go again, in order, on
-``irldc/experience_again`` (docs/GUIDE.md, "The estimator restarted mid-session").
+running action's record is out: the estimator sees "the demonstrations are all in" where it
+happens in the stream, with no timer. Steps continue the estimator's session (``next_step`` of
+``irldc/session``); the records are kept, and sent again when it asks (the node's
+:class:`irldc_core.teaching.stream.RecordStream`; docs/GUIDE.md, "The estimator restarted mid-session").
 
-After each step it publishes ``irldc/state`` (the state the next action starts
-from); an episode restarts at a goal or after ``episode_length`` steps. The
-body is pluggable (:mod:`irldc_ros.bodies`): ``domain_mode: grid`` steps the
-grid world in-process; ``domain_mode: epuck`` drives the e-puck in an arena
-domain — the five actions as closed-loop primitives on ``epuck/pose``
-(odometry between camera fixes), the state numbered as in ARCHITECTURE.md.
-While the body reports no state (localisation lost for more than 0.5 s: the
-body has already sent a zero Twist) the learner neither decides nor accepts
+After each step it publishes ``irldc/state`` (the state the next action starts from); an episode
+restarts at a goal or after ``episode_length`` steps. The body is pluggable (:mod:`irldc_ros.bodies`:
+the grid in-process, the e-puck on ``epuck/pose``, the highway). While the body reports no state
+(localisation lost: it has already sent a zero Twist) the learner neither decides nor accepts
 demonstrations; it resumes, and publishes ``irldc/state``, when poses return.
 """
 
@@ -69,7 +61,7 @@ from ..estimator import DEMONSTRATION, LEARN, NO_CRITIQUE, OWN, PAUSE, SATISFIED
 from ..framework import choose_action
 from ..limits import INT32_MAX
 from . import rules as teaching
-from .settings import BatchWait, Pending, Settings
+from .settings import Pending, Settings
 
 
 class ActingLoop:
@@ -83,13 +75,12 @@ class ActingLoop:
         self.out = deque()
         self.counts = Counter()
         self.mode = mode
-        self.pi = None
-        self.query = None                # the latest query table (active exploration)
-        self.query_info = None           # its information table I_w, recovered when budget mode needs it
-        self.query_due_since = None      # a new fit's policy came; its query table follows
-        self.awaiting_policy_since = None
-        self.policies = 0
-        self.batch = BatchWait()
+        self.pi, self.pi_through = None, None        # the latest policy and its fit's stamp (None: unstamped)
+        self.query = None                # the latest irldc/query (active exploration): U, I_w, stamp
+        self.taken, self.fitted = None, -1           # the estimator's status: last step taken, last one fitted
+        self.fitted_here = None          # the last step its latest fit in its process covers (one has a query)
+        self.said_through = None         # the step of the last record said
+        self.learn_from = None           # the step of the last change to learn said
         self.pending: Optional[Pending] = None
         self.windows = teaching.CritiqueWindows(window=self.settings.critique_window)
         self.tune_windows()
@@ -99,7 +90,7 @@ class ActingLoop:
         self.mode_change = None          # a mode change still to be told on the experience stream
         self.published_state = None
         self.warned = set()
-        self.waiting_said = None
+        self.waiting_said, self.waiting_for = None, None
         body.reset()
         self.publish_state()
 
@@ -124,10 +115,7 @@ class ActingLoop:
             return
         self.log("info", f"mode {self.mode} -> {mode}")
         self.mode = self.mode_change = mode
-        if mode == LEARN:
-            self.awaiting_policy_since = now
-            self.batch = BatchWait()     # the estimator's batches count from its update at this change
-        else:
+        if mode != LEARN:
             # no grace now; a window still open takes the critique in flight (it goes before the mode change)
             self.windows.end_graces(now)
         if mode in (PAUSE, SATISFIED):
@@ -137,18 +125,22 @@ class ActingLoop:
                 self.interrupted(self.pending)
         self.tick(now)                   # tell the change now if nothing is running
 
-    def on_policy(self, pi, now):
-        self.pi = pi
-        self.awaiting_policy_since = None
-        self.policies += 1
+    def on_policy(self, pi, now, fitted_through=None):
+        """π_θ of the estimator, stamped with the last step its fit covers (``None``: unstamped)."""
+        self.pi, self.pi_through = pi, fitted_through
         self.counts["policies received"] += 1
-        if self.settings.exploration == "active":
-            self.query_due_since = now
 
-    def on_query(self, table):
-        self.query, self.query_info = table, None
-        self.query_due_since = None
+    def on_query(self, table, info=None, fitted_through=None):
+        """The query of active critiques: U, what to act by, I_w beside it (``None``: an estimator that sends U only),
+        stamped as its fit's policy."""
+        self.query = (table, info, fitted_through)
         self.counts["query tables received"] += 1
+
+    def on_status(self, next_step, fitted_through, now, fitted_here=True):
+        """The estimator's status: the first step it lacks, the last step its latest fit covers (-1: none), and
+        whether it made that fit in its process (``log_likelihood`` known; a resumed log's θ has no query)."""
+        self.taken, self.fitted = next_step - 1, fitted_through
+        self.fitted_here = fitted_through if fitted_here else None
 
     def on_teacher_action(self, action, now) -> Optional[str]:
         """Start a demonstration of ``action``; the reason of :data:`irldc_core.teaching.REFUSALS` it is
@@ -215,8 +207,7 @@ class ActingLoop:
             self.say("record", e._replace(critique=critique))
             self.counts["experience published"] += 1
             self.event("closed", step=step, critique=critique)
-            if self.batch.step(critique != NO_CRITIQUE, self.settings.sync_batch, self.policies, now):
-                self.counts["batch waits"] += 1
+            self.said_through = step
 
     def steps_used_up(self):
         """Whether the session's step numbers (int32, ARCHITECTURE.md) are used up: then nothing more is
@@ -237,25 +228,11 @@ class ActingLoop:
         if self.last_start is not None and now - self.last_start < s.step_period:
             return
         if self.pi is None:
-            self.warn_once("no_policy", "learn mode but no irldc/policy yet: waiting for the estimator")
-            if self.waiting_said is None or now - self.waiting_said >= 5.0:       # the teachers are told too
-                self.waiting_said = now
-                self.event("waiting", words="waiting for the reward estimator's policy before deciding "
-                                            "(is reward_estimator running?)")
+            self.say_waiting(now, "waiting for the reward estimator's policy before deciding (is reward_estimator "
+                                  "running?)", "no_policy")
             return
-        if self.awaiting_policy_since is not None:
-            # Entering learn mode, the estimator refits on the demonstrations: act on that policy.
-            if now - self.awaiting_policy_since < s.policy_timeout:
-                return
-            self.log("warning", "no fresh policy since entering learn mode: acting on the last one")
-            self.awaiting_policy_since = None
-        if self.batch.waiting(self.policies):
-            if now - self.batch.since < s.policy_timeout:
-                return
-            self.log("warning", f"no irldc/policy within policy_timeout after a batch of {s.sync_batch} steps: "
-                                "acting on the last one")
-            self.counts["batch waits timed out"] += 1
-            self.batch.since = None
+        if self.mode_change is not None or self.fit_wait(now):     # the change is in the stream first
+            return
         state = self.body.state()
         if state is None:
             return
@@ -268,30 +245,63 @@ class ActingLoop:
         a = choose_action(self.rng, exploration, row, q_row)
         self.start(a, OWN, now, requested=self.asks(state, a, exploration))
 
+    def say_waiting(self, now, words, key=None):
+        """Waiting for the estimator, said: a log line once per thing waited for, the teachers every 5 s."""
+        if key is not None and key != self.waiting_for:
+            self.waiting_for = key
+            self.counts["waits for the estimator"] += 1
+            self.log("info", words)
+        if self.waiting_said is None or now - self.waiting_said >= 5.0:
+            self.waiting_said = now
+            self.event("waiting", words=words)
+
+    def fit_wait(self, now) -> bool:
+        """Whether the next decision waits for the estimator: entering learn mode (``follow_fits``: after every
+        record) until its status says it took that step and, if it fitted there, the policy stamped with that fit
+        (or a later one) is here. A policy without a stamp is acted on as it comes."""
+        step = self.said_through if self.settings.follow_fits else self.learn_from
+        if step is None or self.pi_through is None or self.pi_through >= step:
+            return False
+        if self.taken is None or self.taken < step:
+            self.say_waiting(now, f"waiting for the estimator (fit through step {step}): it has not said it took "
+                                  f"that step{'' if self.taken is not None else ' (is reward_estimator running?)'}",
+                             ("taken", step))
+            return True
+        if self.fitted >= step:
+            self.say_waiting(now, f"waiting for the estimator (fit through step {step}): its policy of that fit",
+                             ("policy", step))
+            return True
+        return False                         # taken, not fitted on (no update due): the policy held is its fit
+
     def asks(self, s, a, exploration):
         """Whether the decision ``(s, a)`` asks for a critique: always, unless acting by the query table
         in budget mode (``ask_threshold`` > 0), where :func:`irldc_core.active.worth_asking` decides on the
-        information recovered from that table."""
+        estimator's information I_w sent beside that table (an estimator that sends none: always)."""
         threshold = self.settings.ask_threshold
         if threshold <= 0 or exploration != "active":
             return True
-        if self.query_info is None:
-            self.query_info = active.information_from_table(self.world.mdp, self.query)
-        return bool(active.worth_asking(self.query_info[s, a], threshold))
+        info = self.query[1]
+        if info is None:
+            self.warn_once("no_information", "irldc/query carries no information table I_w (an older estimator): "
+                                             "asking at every decision")
+            return True
+        return bool(active.worth_asking(info[s, a], threshold))
 
     def query_choice(self, s, now):
         """``(exploration, row)`` for active exploration: the query table's row of ``s``; ``None`` while
-        the table of the latest fit is on its way (at most ``policy_timeout``); the policy while there
-        is no table (an estimator without irldc/query, or before its first fit)."""
-        if self.query_due_since is not None:
-            if now - self.query_due_since < self.settings.policy_timeout:
-                return None, None
-            self.query_due_since = None
-        if self.query is None:
+        the query of the policy's fit is on its way (the estimator's status says it fitted there); the policy
+        while there is none (an estimator without irldc/query, or before its first fit)."""
+        through, query = self.pi_through, self.query
+        due = None not in (through, self.fitted_here) and self.fitted_here >= through
+        if due and (query is None or (query[2] is not None and query[2] < through)):
+            self.say_waiting(now, f"waiting for the estimator (fit through step {through}): its query table of "
+                                  "that fit", ("query", through))
+            return None, None
+        if query is None:
             self.warn_once("no_query", "active exploration but no irldc/query from the estimator: acting by the "
                                        "policy (probabilistic) until one comes")
             return "probabilistic", self.pi[s]
-        return "active", self.query[s]
+        return "active", query[0][s]
 
     def budget_mode(self):
         """Active critiques asked only where they matter (docs, "Active critiques")."""
@@ -306,6 +316,9 @@ class ActingLoop:
         self.next_step += 1
         self.mode_change = None
         self.say("record", change)
+        self.said_through = change.step
+        if change.mode == LEARN:
+            self.learn_from = change.step
         self.counts["mode changes published"] += 1
 
     def start(self, action, source, now, requested=True):
@@ -347,6 +360,7 @@ class ActingLoop:
             self.release(now)
         else:
             self.say("record", e)
+            self.said_through = e.step
             self.counts["experience published"] += 1
         self.say_slip(p)
         self.t += 1

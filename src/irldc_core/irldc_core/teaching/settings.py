@@ -1,5 +1,5 @@
-"""The learner's run-time parameters (:data:`PARAMETERS`, their values :class:`Settings`), the step being
-executed (:class:`Pending`) and the acting side of the estimator's batch schedule (:class:`BatchWait`)."""
+"""The learner's run-time parameters (:data:`PARAMETERS`, their values :class:`Settings`) and the step being
+executed (:class:`Pending`)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 from .. import active
-from ..estimator import Parameter, UpdateSchedule
+from ..estimator import Parameter
 from ..framework import EXPLORATION
 from ..limits import INT32_MAX, MAX_SECONDS
 from .rules import GRACE
@@ -28,15 +28,12 @@ PARAMETERS = (
               "answer begun just before the next decision appeared; irldc_core.teaching); the decision's record "
               "waits that long", 0.0, MAX_SECONDS),
     Parameter("step_period", 0.5, "minimum seconds between the starts of two decisions", 0.0, MAX_SECONDS),
-    Parameter("policy_timeout", 5.0,
-              "seconds to wait for a fresh policy on entering learn mode (or after a batch, sync_batch) before "
-              "acting on the last one", 0.0, 600.0),
-    Parameter("sync_batch", 0,
-              "after every this many of its own steps in learn mode (one of them critiqued), wait for the "
-              "estimator's next irldc/policy, at most policy_timeout, before deciding again: ALGORITHM.md §6's "
-              "loop, each batch acted on the fit of the batches before it. Set it to the estimator's batch "
-              "(batch_mode: steps) when a simulated teacher answers faster than the estimator fits; 0 never waits "
-              "(a robot taught by a person acts on the latest policy)", 0, 100000),
+    Parameter("follow_fits", False,
+              "after every record in learn mode, decide only once the estimator's irldc/estimator_status says it "
+              "took it and, if it fitted there, its policy of that fit (stamped) has come: ALGORITHM.md §6's loop, "
+              "each batch acted on the fit of the batches before it, whatever the estimator's batch. For a "
+              "simulated teacher that answers faster than the estimator fits; false: only entering learn mode "
+              "(a robot taught by a person acts on the latest policy)"),
 )
 
 # Those read once, at start (the node declares them read-only).
@@ -66,8 +63,7 @@ class Settings:
     advance_on_critique: bool = PARAMETERS[3].default
     critique_grace: float = PARAMETERS[4].default
     step_period: float = PARAMETERS[5].default
-    policy_timeout: float = PARAMETERS[6].default
-    sync_batch: int = PARAMETERS[7].default
+    follow_fits: bool = PARAMETERS[6].default
     episode_length: int = STARTUP_PARAMETERS[1].default
 
 
@@ -78,40 +74,3 @@ class Pending:
         self.step, self.state, self.action, self.source = step, state, action, source
         self.started = started
         self.next_state: Optional[int] = None
-
-
-class BatchWait:
-    """``sync_batch``: the estimator's batch schedule (:class:`irldc_core.estimator.UpdateSchedule`,
-    ``steps``) counted on the acting side, and the wait for the policy that follows a batch.
-
-    A batch with no critique changes none of the fit's data, so it is not fitted and nothing is waited
-    for. The wait ends at the first policy received after the batch's last record was sent; a restart's
-    late second policy may end the next batch's wait early, and the batch after that waits again, so the
-    learner is at most one batch ahead of the estimator and back in step one batch later.
-    """
-
-    def __init__(self):
-        self.schedule, self.critiqued = None, False
-        self.policies, self.since = 0, None        # policies received when the wait began; its start time
-
-    def step(self, critiqued, size, policies, now):
-        """Count one own step; True when it ends a batch that waits for the estimator's policy."""
-        if size <= 0:
-            return False
-        if self.schedule is None or self.schedule.batch != size:
-            self.schedule = UpdateSchedule("steps", size)
-        self.critiqued = self.critiqued or critiqued
-        if not self.schedule.add(True, critiqued):
-            return False
-        wait, self.critiqued = self.critiqued, False
-        self.schedule.reset()
-        if wait:
-            self.policies, self.since = policies, now
-        return wait
-
-    def waiting(self, policies):
-        if self.since is not None and policies > self.policies:
-            self.since = None
-        return self.since is not None
-
-
