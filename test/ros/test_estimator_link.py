@@ -145,6 +145,9 @@ def test_an_estimator_restarted_mid_session_gets_every_record_it_was_sent_while_
             last[0] = time.monotonic()
         return len(sent()) >= 3
     probe.wait_for(three_demonstrations, 60, "three demonstrations")
+
+    def three_demonstrations_more(since):
+        return lambda: three_demonstrations() and len(sent()) >= since + 3
     switch(m.LEARN)
     probe.wait_for(lambda: len(sent()) >= 10, 60, "the learner acting on est-0's policy")
 
@@ -161,9 +164,11 @@ def test_an_estimator_restarted_mid_session_gets_every_record_it_was_sent_while_
     second.send_signal(signal.SIGINT)
     assert second.wait(timeout=30) == 0
     probe.wait_for(lambda: not readers(), 60, "est-1 gone from the graph")
-    switch(m.LEARN)                                   # the mode change and what follows reach no estimator
+    # The mode change and what follows reach no estimator: demonstrations (in learn mode the learner would wait
+    # for the estimator's fit of the change, and say so: test/core/test_acting.py).
+    switch(m.DEMONSTRATE)
     stopped_at = len(sent())
-    probe.wait_for(lambda: len(sent()) >= stopped_at + 3, 30, "records sent while no estimator runs")
+    probe.wait_for(three_demonstrations_more(stopped_at), 30, "records sent while no estimator runs")
     switch(m.PAUSE)                                   # and then nothing: only est-2's ask at its start helps
     third = start_estimator("est-2")
     probe.wait_for(lambda: holds_all() and estimator().get("learner mode") == m.PAUSE, 60,
