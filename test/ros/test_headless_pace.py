@@ -54,7 +54,7 @@ def test_following_the_fits_the_learner_waits_for_the_estimators_word_and_its_st
         """Critique decision i; once its record is out, no next decision until the estimator speaks."""
         critique.publish(m.pack_critique(m.Critique(decision(i).step, m.GOOD)))
         probe.wait_for(lambda: len(probe.messages(experience)) > i, 30, f"record {i}")
-        time.sleep(2.0)
+        time.sleep(1.0)                         # 100 of the learner's ticks
         assert len(probe.messages(decisions)) == i + 1
         return decision(i).step
 
@@ -64,7 +64,7 @@ def test_following_the_fits_the_learner_waits_for_the_estimators_word_and_its_st
     say(first + 1, -1)                          # taken, not fitted: the next decision comes at once
     second = answered(1)
     say(second + 1, second)                     # taken and fitted: its policy is due ...
-    time.sleep(2.0)
+    time.sleep(1.0)
     assert len(probe.messages(decisions)) == 2
     values = probe.diag(diag, f"{ns}/learner")
     # its first policy, records 0 and 1 taken, the fit through 1's policy
