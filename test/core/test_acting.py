@@ -219,6 +219,21 @@ def test_follow_fits_acts_on_the_fit_of_every_record_sent_whatever_the_estimator
     assert len(said(lp, "decision")) == 1
 
 
+def test_the_round_trip_of_every_step_is_counted_not_said_and_a_longer_wait_is_said():
+    lp = loop("learn", follow_fits=True, critique_window=0.0, critique_grace=0.0)
+    lp.on_policy(UNIFORM, now=0.0, fitted_through=-1)
+    lp.tick(0.0)                                                      # decision 0, its record out at once
+    lp.tick(0.01)
+    lp.on_status(next_step=1, fitted_through=-1, now=0.02)            # the estimator's word, 20 ms later
+    lp.tick(0.03)
+    assert lp.counts["waits for the estimator"] == 1 and lp.counts["decisions"] == 2
+    assert not [p for k, p in lp.out if k == "log" or (k == "event" and p[0] == "waiting")]
+    lp.tick(0.04)                                                     # decision 1's record out: waiting again
+    lp.tick(0.6)                                                      # ... not taken for 0.56 s: said
+    assert [p[1] for k, p in lp.out if k == "log"] == [
+        "waiting for the estimator (fit through step 1): it has not said it took that step"]
+
+
 def test_an_active_learner_waits_for_the_query_of_its_policys_fit_and_asks_by_the_estimators_information():
     n, k = WORLD.n_states, WORLD.n_actions
     lp = loop("learn", exploration="active", ask_threshold=0.5, critique_window=1.0, critique_grace=0.0)

@@ -63,6 +63,8 @@ from ..limits import INT32_MAX
 from . import rules as teaching
 from .settings import Pending, Settings
 
+SAY_WAIT_S = 0.5     # seconds a wait for the estimator lasts before it is said (the words only; nothing acts on it)
+
 
 class ActingLoop:
     """The step machine of the learner node (its module docstring says the modes)."""
@@ -77,10 +79,9 @@ class ActingLoop:
         self.mode = mode
         self.pi, self.pi_through = None, None        # the latest policy and its fit's stamp (None: unstamped)
         self.query = None                # the latest irldc/query (active exploration): U, I_w, stamp
-        self.taken, self.fitted = None, -1           # the estimator's status: last step taken, last one fitted
-        self.fitted_here = None          # the last step its latest fit in its process covers (one has a query)
-        self.said_through = None         # the step of the last record said
-        self.learn_from = None           # the step of the last change to learn said
+        # the estimator's status: the last step taken, the last one fitted, and that if fitted in its process (a query)
+        self.taken, self.fitted, self.fitted_here = None, -1, None
+        self.said_through = self.learn_from = None     # the steps of the last record and last change to learn said
         self.pending: Optional[Pending] = None
         self.windows = teaching.CritiqueWindows(window=self.settings.critique_window)
         self.tune_windows()
@@ -90,7 +91,7 @@ class ActingLoop:
         self.mode_change = None          # a mode change still to be told on the experience stream
         self.published_state = None
         self.warned = set()
-        self.waiting_said, self.waiting_for = None, None
+        self.waiting_said, self.waiting_for, self.waiting_since = None, None, None
         body.reset()
         self.publish_state()
 
@@ -104,10 +105,10 @@ class ActingLoop:
     def log(self, level, text):
         self.say("log", (level, text))
 
-    def warn_once(self, key, text):
+    def warn_once(self, key, text, level="warning"):
         if key not in self.warned:
             self.warned.add(key)
-            self.log("warning", text)
+            self.log(level, text)
 
     # ------------------------------------------------------------ events in
     def on_mode(self, mode, now):
@@ -115,8 +116,7 @@ class ActingLoop:
             return
         self.log("info", f"mode {self.mode} -> {mode}")
         self.mode = self.mode_change = mode
-        if mode != LEARN:
-            # no grace now; a window still open takes the critique in flight (it goes before the mode change)
+        if mode != LEARN:       # no grace now; a window still open takes the critique in flight (before the change)
             self.windows.end_graces(now)
         if mode in (PAUSE, SATISFIED):
             self.body.stop()
@@ -245,12 +245,15 @@ class ActingLoop:
         a = choose_action(self.rng, exploration, row, q_row)
         self.start(a, OWN, now, requested=self.asks(state, a, exploration))
 
-    def say_waiting(self, now, words, key=None):
-        """Waiting for the estimator, said: a log line once per thing waited for, the teachers every 5 s."""
-        if key is not None and key != self.waiting_for:
-            self.waiting_for = key
+    def say_waiting(self, now, words, key):
+        """Waiting for the estimator (counted), said once it lasts ``SAY_WAIT_S`` (not the round trip of every
+        step, following the fits): a log line once per thing waited for, the teachers every 5 s."""
+        if key != self.waiting_for:
+            self.waiting_for, self.waiting_since = key, now
             self.counts["waits for the estimator"] += 1
-            self.log("info", words)
+        if now - self.waiting_since < SAY_WAIT_S:
+            return
+        self.warn_once(key, words, "info")
         if self.waiting_said is None or now - self.waiting_said >= 5.0:
             self.waiting_said = now
             self.event("waiting", words=words)
@@ -303,10 +306,6 @@ class ActingLoop:
             return "probabilistic", self.pi[s]
         return "active", query[0][s]
 
-    def budget_mode(self):
-        """Active critiques asked only where they matter (docs, "Active critiques")."""
-        return self.settings.exploration == "active" and self.settings.ask_threshold > 0
-
     def tell_mode_change(self, now):
         """The pending mode change as a record of the experience stream, after every record before it."""
         self.release(now)
@@ -329,7 +328,7 @@ class ActingLoop:
         self.pending = Pending(step, s, int(action), source, now)
         self.last_start = now
         if source == OWN:
-            if self.budget_mode():           # said before the decision it is about
+            if self.settings.exploration == "active" and self.settings.ask_threshold > 0:   # budget mode: said first
                 self.say("request", (step, requested))
             self.tune_windows()
             self.windows.open(step, now, asks=requested)
