@@ -376,10 +376,8 @@ class ActingLoop:
         """A grid move that ended elsewhere than its action leads (the domain's ``failure``), in words:
         the learner's own decision, or the teacher's demonstrated move ("your right slipped")."""
         intended = getattr(self.world, "next_cell", None)
-        if intended is None or p.next_state is None:
-            return
-        meant = int(intended[p.state, p.action])
-        if meant != p.next_state:
+        meant = None if intended is None or p.next_state is None else int(intended[p.state, p.action])
+        if meant is not None and meant != p.next_state:
             action = self.world.spec.actions[p.action].replace("_", " ")
             whose = action if p.source == OWN else f"your {action}"
             self.event("slip", step=p.step, action=p.action, state=p.state, next_state=int(p.next_state),
