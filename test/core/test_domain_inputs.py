@@ -205,13 +205,16 @@ def test_irldc_teach_never_replaces_a_run_with_other_settings(tmp_path, capsys):
 
     run = ["--budget", "10", "--no-progress", "--out", str(tmp_path)]
     assert teach_main(run) == 0
-    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    def files():                                                   # run.json, curve.png and the event log
+        return {str(p.relative_to(tmp_path)): p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+
+    before = files()
     capsys.readouterr()
     assert teach_main(run[:1] + ["20"] + run[2:]) == 2
     assert capsys.readouterr().err.strip().splitlines() == [
         f"irldc-teach: --out: {tmp_path / 'run.json'} holds a run with other settings (budget 10); this run would "
         "replace it: choose another --out"]
-    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+    assert files() == before
     assert teach_main(run) == 0                                    # the same settings: a re-run
 
 

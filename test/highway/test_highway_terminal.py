@@ -123,11 +123,21 @@ def test_a_bad_domain_file_is_named_without_a_traceback(tmp_path, capsys):
 
 
 def test_an_unwritable_session_file_is_named_and_exits_1(terminal, tmp_path):
-    blocker = tmp_path / "file"
-    blocker.write_text("")
-    term = terminal(["--out", str(blocker / "session.json"), "--pace", "0", "--no-colour"])
+    term = terminal(["--out", str(tmp_path / "file" / "session.json"), "--log-dir", str(tmp_path / "logs"),
+                     "--pace", "0", "--no-colour"])
     term.read_until("you drive:")
+    (tmp_path / "file").write_text("")          # the record's folder cannot be made now
     term.send("q")
     assert term.wait() == 1
     assert term.attrs() == term.initial_attrs
     assert "cannot write the session" in term.output and "Traceback" not in term.output
+
+
+def test_a_log_folder_it_cannot_make_is_one_line_before_the_terminal_is_taken(terminal, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    term = terminal(["--out", str(tmp_path / "session.json"), "--log-dir", str(blocker / "logs"), "--no-colour"])
+    assert term.wait() == 2
+    assert term.attrs() == term.initial_attrs
+    assert f"irldc-highway: --log-dir: log_dir {blocker / 'logs'}: cannot be created" in term.output
+    assert "Traceback" not in term.output and not (tmp_path / "session.json").exists()

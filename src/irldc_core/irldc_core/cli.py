@@ -3,7 +3,9 @@
 ``irldc-teach`` (``python -m irldc_core.cli teach``): the grid-world teaching
 loop of ALGORITHM.md §6 with a simulated teacher — stage 1 from a demonstration
 point (A5 by default), then critiques — with a progress bar, a score table and
-a PNG learning curve.
+a PNG learning curve. It runs the graph's own code in one process
+(:mod:`irldc_core.teaching.local`: the learner's acting loop, the reward estimator's
+session and its log, in ``<out>/sessions/``), so its θ is the graph's.
 """
 
 from __future__ import annotations
@@ -17,14 +19,17 @@ from pathlib import Path
 import numpy as np
 
 from .domains.gridworld import GridWorld
-from .estimator import add_flag, flag_problem
-from .feedback import ESTIMATE
 from .domains.spec import DomainError
+from .estimator import DEMONSTRATE, LEARN, SATISFIED, add_flag, flag_problem, parameters
 from .evaluation import Scorer
-from .framework import EXPLORATION, IRLDCLearner, run_teaching
-from .failures import command, replaces_other_run
+from .failures import ConfigError, command, replaces_other_run
+from .feedback import ESTIMATE
+from .framework import EXPLORATION
 from .points import parse_point
 from .teachers import SimulatedTeacher, demonstrations, optimal_actions
+from .teaching.bodies import GridBody
+from .teaching.local import SIMULATED, LocalSession, open_local_session
+from .teaching.settings import Settings
 
 
 def teach_parser():
@@ -83,7 +88,8 @@ def teach_main(argv=None):
     rng = np.random.default_rng(args.seed)
     demos = demonstrations(world, optimal, point.steps, point.optimality, rng)
     teacher = SimulatedTeacher(optimal, args.epsilon, rng=rng.integers(2**32))
-    learner = IRLDCLearner(mdp, beta=args.beta, epsilon=args.epsilon, demo_weight=args.demo_weight)
+    params = parameters({"beta": args.beta, "epsilon": args.epsilon, "demo_weight": args.demo_weight,
+                         "batch": args.batch, "batch_mode": "steps", "epsilon_mode": ESTIMATE})
 
     print(f"domain {world.name}: {mdp.n_states} states, {mdp.n_actions} actions, features {', '.join(world.feature_names)}")
     print(f"stage 1: {len(demos.pairs)} demonstration steps at point {point.name} "
@@ -91,17 +97,15 @@ def teach_main(argv=None):
           f"ε = {args.epsilon}, {args.exploration} exploration")
     bar = _progress(args.budget, args.no_progress)
     t0 = time.perf_counter()
-    done = [0]
-
-    def tick(n):
-        bar.update(n - done[0])
-        done[0] = n
-
-    run = run_teaching(world, learner, teacher, demos.pairs, budget=args.budget, batch=args.batch,
-                       exploration=args.exploration, scorer=scorer, rng=rng.integers(2**32), progress=tick)
+    try:
+        session = open_local_session(world, params, out / "sessions", "irldc-teach")
+    except ConfigError as exc:
+        print(f"irldc-teach: {exc}", file=sys.stderr)
+        return 2
+    records = teach(world, session, demos.pairs, teacher, args.budget, args.exploration, rng, scorer, bar)
     bar.close()
     seconds = time.perf_counter() - t0
-    crit, score = run.curve()
+    crit, score = (np.array([r[i] for r in records]) for i in (0, 1))
     base = scorer.baselines
 
     print()
@@ -118,12 +122,48 @@ def teach_main(argv=None):
         "exploration": args.exploration, "batch": args.batch, "budget": args.budget,
         "teacher_score": base.teacher, "random_score": base.random,
         "curve": [{"critiques": int(c), "normalised_score": float(s)} for c, s in zip(crit, score)],
-        "final_theta": dict(zip(world.feature_names, map(float, run.records[-1].theta))),
-        "seconds": seconds,
+        "final_theta": dict(zip(world.feature_names, map(float, records[-1][2]))),
+        "seconds": seconds, "event_log": str(session.log.path),
     }
     (out / "run.json").write_text(json.dumps(summary, indent=2))
-    print(f"wrote {out / 'curve.png'} and {out / 'run.json'}")
+    print(f"wrote {out / 'curve.png'} and {out / 'run.json'}; the event log {session.log.path}")
     return 0
+
+
+def teach(world, session, demos, teacher, budget, exploration, rng, scorer, bar):
+    """Algorithm 1 (§6) through the graph's own loop and estimator in this process (:mod:`irldc_core.teaching.local`):
+    the demonstrations, taught from where each was drawn, then the teacher's critiques of the learner's
+    decisions until ``budget`` are given, then ``satisfied``. ``[(critiques, normalised score, θ)]`` after
+    each update: stage 1's fit first."""
+    records = []
+
+    def updated(update):
+        crit = session.est.counts["critiques"]
+        records.append((crit, scorer.normalised(update.fit.theta), session.est.theta.copy()))
+        bar.update(crit - bar.n)
+
+    local = LocalSession(world, session, GridBody(world, rng.integers(2**32)), np.random.default_rng(rng.integers(2**32)),
+                         Settings(exploration=exploration, **SIMULATED), on_update=updated)
+    local.set_mode(DEMONSTRATE)
+    for s, a in demos:
+        if local.body.state() != s:
+            local.body.place(s)
+        refused = local.demonstrate(a)
+        if refused:
+            raise RuntimeError(f"the acting loop refused a demonstration: {refused}")
+    local.set_mode(LEARN)
+    if not records:                      # no demonstrations: stage 1 is θ = 0
+        records.append((0, scorer.normalised(session.est.theta), session.est.theta.copy()))
+    given = steps = 0
+    while given < budget and steps < 200 * budget:
+        d = local.next_decision()
+        steps += 1
+        f = teacher.critique(d.state, d.action)
+        if f is not None and local.critique(d.step, f).accepted:
+            given += 1
+    local.set_mode(SATISFIED)            # the last batch's fit, if it was not a whole batch
+    local.close()
+    return records
 
 
 def score_table(crit, score, base, scorer, rows=10):

@@ -26,7 +26,8 @@ constructor and creates its own subscriptions and publishers with
 
 :class:`GridBody` (``domain_mode: grid``) steps the grid world itself with
 :meth:`irldc_core.GridWorld.step`, so the whole teaching loop runs without a
-robot. ``domain_mode: epuck`` drives the e-puck (simulated or real) in an arena
+robot (it and :class:`HighwayBody` are :mod:`irldc_core.teaching.bodies`'s: ``irldc-teach``
+and ``irldc-highway`` drive them in one process). ``domain_mode: epuck`` drives the e-puck (simulated or real) in an arena
 domain through :class:`irldc_ros.epuck.arena_body.ArenaBody` (closed-loop primitives
 on ``epuck/pose``, stopped while localisation is lost).
 
@@ -36,81 +37,13 @@ same way. Loading a domain file as a world is :mod:`irldc_ros.worlds`.
 
 from __future__ import annotations
 
-from typing import Optional
-
-import numpy as np
-
-from irldc_core import GridWorld
-from irldc_core.domains.highway import HighwayWorld
+# the simulated bodies need no ROS: they are the core's (the one-process programs use them too); re-exported
+from irldc_core.teaching.bodies import GridBody, HighwayBody  # noqa: F401
 
 from .worlds import DomainNotSupported
 
 DOMAIN_MODES = ("grid", "epuck", "highway")
 BODY_KIND = {"grid": "grid", "epuck": "arena", "highway": "highway"}   # domain_mode -> the domain kind it drives
-
-
-class GridBody:
-    """A simulated grid-world body: actions sampled from ``T[s, a, ·]`` (ALGORITHM.md §11)."""
-
-    def __init__(self, world: GridWorld, rng=None):
-        self.world = world
-        self.n_states, self.n_actions = world.n_states, world.n_actions
-        self.rng = np.random.default_rng(rng)
-        self._state = None
-        self._next = None
-
-    def reset(self):
-        self._state = self.world.sample_start(self.rng)
-        self._next = None
-        return self._state
-
-    def state(self) -> Optional[int]:
-        return self._state
-
-    def execute(self, action):
-        if self._state is None:
-            raise RuntimeError(f"{type(self).__name__}.execute before reset")
-        self._next = self.world.step(self._state, int(action), self.rng)
-
-    def poll(self) -> Optional[int]:
-        if self._next is None:
-            return None
-        self._state, self._next = self._next, None
-        return self._state
-
-    def stop(self):
-        pass            # a grid step is instantaneous: nothing is ever left moving
-
-    def is_terminal(self, state):
-        return self.world.is_terminal(state)
-
-    def describe(self, state, action=None):
-        return self.world.describe(state, action)
-
-
-class HighwayBody(GridBody):
-    """A simulated car on the highway (``domain_mode: highway``): each decision samples ``T[s, a, ·]``.
-
-    Like :class:`GridBody` it steps its domain itself —
-    :meth:`irldc_core.domains.highway.HighwayWorld.step` samples the next traffic
-    snapshot from the exact model — so the whole teaching loop (learner, estimator,
-    a teacher at ``teleop_key`` or the simulated teacher) runs over the ROS graph
-    without a simulator process. The road is a continuing task: no state is
-    terminal, the learner's ``episode_length`` cuts episodes, and a new episode
-    starts from a random collision-free snapshot (the domain's start distribution).
-    State and action numbering are the domain's (ARCHITECTURE.md,
-    :meth:`~irldc_core.domains.highway.HighwayWorld.encode`).
-    """
-
-    def __init__(self, world: HighwayWorld, rng=None):
-        if not isinstance(world, HighwayWorld):
-            raise TypeError(f"HighwayBody drives a HighwayWorld, got {type(world).__name__}")
-        super().__init__(world, rng)
-
-    def execute(self, action):
-        if not 0 <= int(action) < self.n_actions:
-            raise ValueError(f"action {action} is outside 0..{self.n_actions - 1}")
-        super().execute(action)
 
 
 def make_body(domain_mode, world, node=None, rng=None, **options):

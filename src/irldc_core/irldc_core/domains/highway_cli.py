@@ -8,7 +8,9 @@ every ``--batch`` decisions that drew a critique the learner re-estimates θ
 with MLIRLDC (§5) and re-plans. The road is redrawn once per decision.
 
 On exit (``q``, Ctrl-C or an error) the terminal is restored and the session —
-demonstrations, experience, critiques, θ — is written as JSON to ``--out``.
+demonstrations, experience, critiques, θ — is written as JSON to ``--out``. The loop and the
+estimator are the graph's own (:class:`HighwayTeaching`), so the session's event log (``--log-dir``)
+replays to its θ bit for bit.
 """
 
 from __future__ import annotations
@@ -27,12 +29,15 @@ from typing import List, Optional
 
 import numpy as np
 
-from ..estimator import BAD, DEMONSTRATE, GOOD, LEARN, add_flag, flag_problem, parameter
-from ..feedback import DEMO_WEIGHT
+from ..estimator import BAD, DEMONSTRATE, GOOD, LEARN, add_flag, flag_problem, parameter, parameters
 from ..evaluation import Scorer
-from ..failures import command
+from ..failures import ConfigError, command
+from ..feedback import DEMO_WEIGHT
 from ..limits import write_replacing
-from ..framework import IRLDCLearner, choose_action
+from ..teaching.bodies import HighwayBody
+from ..teaching.local import SIMULATED, LocalSession, open_local_session
+from ..teaching.rules import refusal_words
+from ..teaching.settings import Settings
 from .highway import LEFT, NO_OP, RIGHT, SLOW_DOWN, SPEED_UP, HighwayWorld
 from .highway_view import render_road
 from .spec import DomainError
@@ -102,34 +107,51 @@ class Session:
 
 
 class HighwayTeaching:
-    """The teaching loop over a terminal: ``run()`` until the person quits."""
+    """The teaching loop over a terminal: ``run()`` until the person quits.
+
+    The graph's own code in this process (:mod:`irldc_core.teaching.local`): the learner's acting loop drives
+    a :class:`~irldc_core.teaching.bodies.HighwayBody`, the reward estimator's session takes its records into
+    its Estimator and its log (in ``log_dir``, default ``sessions/`` beside ``out``); the clock is simulated,
+    moved by the person's keys (an unanswered decision's window ends when the next key or ``pace`` comes)."""
 
     def __init__(self, world, keys, out, *, beta=5.0, epsilon=0.0, batch=10, pace=0.0, episode_len=50,
-                 colour=True, seed=0, scorer=None, demo_weight=DEMO_WEIGHT):
+                 colour=True, seed=0, scorer=None, demo_weight=DEMO_WEIGHT, log_dir=None):
         self.world, self.keys, self.out = world, keys, out
         self._saved = False                         # the record is written (then only this file is replaced)
-        self.batch, self.pace, self.episode_len, self.colour = batch, pace, episode_len, colour
+        self.pace, self.episode_len, self.colour = pace, episode_len, colour
         self.scorer = scorer
         self.rng = np.random.default_rng(seed)
-        self.learner = IRLDCLearner(world.mdp, beta=beta, epsilon=epsilon, demo_weight=demo_weight)
-        self.learner_ready = False
+        self.params = parameters({"beta": beta, "epsilon": epsilon, "batch": batch, "batch_mode": "steps",
+                                  "demo_weight": demo_weight})
+        self.log_dir = Path(out).parent / "sessions" if log_dir is None else Path(log_dir)
+        self.local: Optional[LocalSession] = None   # opened by run(): its session log is made then
         self.session = Session()
         self.mode = DEMONSTRATE
         self.decision = 0
-        self.state, self.t = world.sample_start(self.rng), 0
         self.message = ""
-        self._critiques_at_update = 0      # critiques and decision count at the last update
-        self._decision_at_update = 0
+
+    @property
+    def est(self):
+        return None if self.local is None else self.local.est
+
+    def open(self):
+        """The estimator's session (its log) and the learner's loop, in demonstrate mode."""
+        session = open_local_session(self.world, self.params, self.log_dir, "irldc-highway")
+        body = HighwayBody(self.world, self.rng.integers(2**32))
+        self.local = LocalSession(self.world, session, body, np.random.default_rng(self.rng.integers(2**32)),
+                                  Settings(episode_length=self.episode_len, **SIMULATED), on_update=self._updated)
+        self.local.set_mode(DEMONSTRATE)
 
     # ---- drawing
-    def draw(self, action=None, critique=None):
+    def draw(self, state=None, action=None, critique=None):
         title = f"IRLDC highway - {'you drive' if self.mode == DEMONSTRATE else 'the learner drives'}"
         demos, _, crit = self.session.arrays()
         status = (f" demonstrations {len(demos)}   critiques {len(crit)} "
                   f"(bad {int((crit[:, 2] < 0).sum()) if len(crit) else 0})   updates {self.session.updates}")
-        if self.scorer is not None and self.learner_ready:
-            status += f"   score {self.scorer.normalised(self.learner.theta):.2f}"
-        lines = render_road(self.world, self.state, action, step=self.decision, critique=critique,
+        if self.scorer is not None and self.session.updates:
+            status += f"   score {self.scorer.normalised(self.est.theta):.2f}"
+        state = self.local.body.state() if state is None else state
+        lines = render_road(self.world, state, action, step=self.decision, critique=critique,
                             colour=self.colour, title=title, status=status)
         lines += ["", HELP[self.mode], self.message]
         sys.stdout.write("\x1b[H\x1b[2J" + "\r\n".join(lines) + "\r\n")
@@ -137,6 +159,8 @@ class HighwayTeaching:
 
     # ---- the loop
     def run(self):
+        if self.local is None:
+            self.open()
         self.draw()
         while True:
             if self.mode == DEMONSTRATE:
@@ -145,12 +169,10 @@ class HighwayTeaching:
             elif not self._learn_once():
                 return
 
-    def _advance(self, action):
-        self.state = self.world.step(self.state, action, self.rng)
-        self.decision += 1
-        self.t += 1
-        if self.t >= self.episode_len:
-            self.state, self.t = self.world.sample_start(self.rng), 0
+    def close(self):
+        """The loop stops (a decision still in its window is recorded) and the log is closed."""
+        if self.local is not None:
+            self.local.close()
 
     def _demonstrate_once(self):
         key = self.keys.get()
@@ -159,10 +181,14 @@ class HighwayTeaching:
         if key == "l":
             self._hand_over()
         elif key in DRIVE_KEYS:
-            action = DRIVE_KEYS[key]
-            self.session.demos.append((self.state, action))
-            self.message = f"you: {self.world.describe(self.state, action)}"
-            self._advance(action)
+            action, state = DRIVE_KEYS[key], self.local.body.state()
+            refused = self.local.demonstrate(action)
+            if refused is None:
+                self.session.demos.append((state, action))
+                self.message = f"you: {self.world.describe(state, action)}"
+                self.decision += 1
+            else:
+                self.message = refusal_words(refused, mode=self.mode, what="action")
         self.draw()
         return True
 
@@ -170,47 +196,38 @@ class HighwayTeaching:
         self.mode = LEARN
         self.message = "learning from your demonstrations ..."
         self.draw()
-        demos, experience, critiques = self.session.arrays()
-        if self.learner_ready:
-            self.learner.update(demos, experience, critiques)
-        else:
-            self.learner.start(demos)
-            self.learner_ready = True
-        self.session.updates += 1
+        self.local.set_mode(LEARN)          # the estimator fits on the demonstrations (ordered stream)
         self.message = "the learner drives: judge each decision"
 
     def _learn_once(self):
-        sol_pi, sol_q = self.learner.act_policy(), self.learner.greedy_q()
-        action = choose_action(self.rng, "probabilistic", sol_pi[self.state], sol_q[self.state])
-        self.draw(action)
+        d = self.local.next_decision()      # chosen by the loop from the estimator's latest policy, and executed
+        self.draw(d.state, d.action)
         key = self.keys.get(self.pace if self.pace > 0 else None)
         if key == "q":
             return False
         if key == "t":
+            self.decision += 1
             self.mode = DEMONSTRATE
+            self.local.set_mode(DEMONSTRATE)
+            self.local.tick()               # the decision's window ends: its record goes before the change
             self.message = "you drive again"
             self.draw()
             return True
         critique = CRITIQUE_KEYS.get(key)
-        if critique is not None:
-            self.session.experience.append((self.state, action))
-            self.session.critiques.append((self.state, action, critique))
-            self.draw(action, critique)
-        self._advance(action)
-        pending = len(self.session.critiques) - self._critiques_at_update
-        if key == "u" or (pending and self.decision - self._decision_at_update >= self.batch):
-            self._update()
+        if critique is not None and self.local.critique(d.step, critique).accepted:
+            self.session.experience.append((d.state, d.action))
+            self.session.critiques.append((d.state, d.action, critique))
+            self.draw(d.state, d.action, critique)
+        self.decision += 1
+        if key == "u":
+            self.message = "updating the reward (MLIRLDC) ..."
+            self.draw(d.state, d.action)
+            self.local.update("request")      # the node's irldc/update_reward: logged, so a replay makes it too
         return True
 
-    def _update(self):
-        self.message = "updating the reward (MLIRLDC) ..."
-        self.draw()
-        demos, experience, critiques = self.session.arrays()
-        self.learner.update(demos, experience, critiques)
-        self.session.updates += 1
-        self._critiques_at_update = len(critiques)
-        self._decision_at_update = self.decision
-        self.message = f"updated with {len(critiques)} critiques"
+    def _updated(self, update):
+        self.session.updates = self.est.updates
+        self.message = f"updated with {self.est.counts['critiques']} critiques"
 
     # ---- the record
     def save(self):
@@ -219,13 +236,14 @@ class HighwayTeaching:
             "domain": self.world.spec.source, "domain_sha256": self.world.spec.sha256,
             "feature_names": list(self.world.feature_names), "action_names": list(self.world.action_names),
             "demos": demos.tolist(), "experience": experience.tolist(), "critiques": critiques.tolist(),
-            "theta": self.learner.theta.tolist() if self.learner_ready else None,
+            "theta": self.est.theta.tolist() if self.session.updates else None,
             "updates": self.session.updates, "decisions": self.decision,
-            "beta": self.learner.beta, "epsilon": self.learner.epsilon, "demo_weight": self.learner.demo_weight,
+            "beta": self.params["beta"], "epsilon": self.params["epsilon"], "demo_weight": self.params["demo_weight"],
+            "event_log": None if self.local is None else str(self.local.session.log.path),
         }
-        if self.scorer is not None and self.learner_ready:
+        if self.scorer is not None and self.session.updates:
             record["style"] = self.world.style
-            record["normalised_score"] = self.scorer.normalised(self.learner.theta)
+            record["normalised_score"] = self.scorer.normalised(self.est.theta)
         self.out.parent.mkdir(parents=True, exist_ok=True)
         data = json.dumps(record).encode("utf-8")
         if self._saved:                             # this session's own record, brought up to date atomically
@@ -266,6 +284,9 @@ def parser():
     p.add_argument("--out", default=None,
                    help="session record, a new file: an existing one is refused, never overwritten "
                         "(default: out/highway/session-<UTC time>.json)")
+    p.add_argument("--log-dir", default=None,
+                   help="folder of the session's event log, the reward estimator's log (default: sessions/ beside "
+                        "--out); irldc_core.teaching.sessions.replay_log refits θ from it")
     p.add_argument("--no-colour", action="store_true", help="no ANSI colours")
     return p
 
@@ -297,9 +318,14 @@ def main(argv=None):
     teaching = HighwayTeaching(world, KeyReader(fd), Path(args.out), beta=args.beta, epsilon=args.epsilon,
                                batch=args.batch, pace=args.pace, episode_len=args.episode_len,
                                colour=not args.no_colour, seed=args.seed, scorer=scorer,
-                               demo_weight=args.demo_weight)
+                               demo_weight=args.demo_weight, log_dir=args.log_dir)
+    try:
+        teaching.open()                        # the session log, before the terminal is taken
+    except ConfigError as exc:
+        print(f"irldc-highway: --log-dir: {exc}", file=sys.stderr)
+        return 2
     saved = termios.tcgetattr(fd)
-    interrupted, record, save_error = False, None, None
+    interrupted, record, save_error, log_error = False, None, None, None
     try:
         tty.setcbreak(fd)
         sys.stdout.write("\x1b[?25l")          # hide the cursor while the road is drawn
@@ -310,6 +336,10 @@ def main(argv=None):
         termios.tcsetattr(fd, termios.TCSADRAIN, saved)
         sys.stdout.write("\x1b[?25h\r\n")
         sys.stdout.flush()
+        try:                                   # the decision still in its window goes into the log
+            teaching.close()
+        except OSError as exc:                 # the log failed (irldc_core.experience_log.LogWriteError): said below
+            log_error = exc
         try:                                   # whatever ended the session, keep what was taught
             record = teaching.save()
         except OSError as exc:
@@ -317,6 +347,9 @@ def main(argv=None):
     if save_error is not None:
         print(f"irldc-highway: {teaching.out}: cannot write the session: {save_error.strerror or save_error}",
               file=sys.stderr)
+        return 1
+    if log_error is not None:
+        print(f"irldc-highway: {log_error}", file=sys.stderr)
         return 1
     demos, critiques = record["demos"], record["critiques"]
     print(f"irldc-highway: {'interrupted; ' if interrupted else ''}saved {len(demos)} demonstrations and "

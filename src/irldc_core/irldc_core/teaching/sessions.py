@@ -137,6 +137,43 @@ def log_events(events):
         yield ModeChange(ev[1], ev[2]) if ev[0] == "mode" else ev[1]
 
 
+def refit(est: Estimator, events, asked=(), progress: Optional[Callable[[int], None]] = None) -> Estimator:
+    """Drive ``est`` through a session's ``events`` in order (:class:`Experience` / :class:`ModeChange`) as the
+    live estimator took them: its schedule's updates where they fall, and an update asked for
+    (``irldc/update_reward``) wherever ``asked`` — record counts, e.g. of a log's update lines — has one the
+    schedule did not make. The same fits in the same order, each warm-started where the live one was: the
+    live θ, bit for bit. ``progress(1)`` after each event."""
+    asked, fitted = sorted(set(asked)), set()
+
+    def owed():                       # a requested update at the records taken so far, before the next record
+        n = len(est.experience)
+        while asked and asked[0] <= n:
+            if asked.pop(0) == n and n not in fitted and est.update("request") is not None:
+                fitted.add(n)
+
+    for ev in events:
+        if isinstance(ev, ModeChange):
+            update = est.mode(ev)
+        else:
+            owed()
+            update = est.add(ev)
+        if update is not None:
+            fitted.add(update.records)
+        if progress is not None:
+            progress(1)
+    owed()
+    return est
+
+
+def replay_log(path, mdp) -> Estimator:
+    """The Estimator of a session log refitted from its first record (:func:`refit`, at the parameters its
+    header recorded): what a reward estimator given the same stream computes."""
+    loaded = xlog.load(path, n_states=mdp.n_states, n_actions=mdp.n_actions, n_features=mdp.n_features)
+    first = loaded.header.get("first_step", 0)
+    est = Estimator(mdp, recorded_parameters(loaded.header), first_step=first if type(first) is int else 0)
+    return refit(est, log_events(loaded.events), [u.records for u in loaded.updates])
+
+
 def open_session(mdp, params: dict, log_dir, node: str, new_header: dict, *, resume: bool, first_step: int = 0,
                  on_warm_fit: Optional[Callable] = None) -> EstimatorSession:
     """The estimator's session: its latest log in ``log_dir`` resumed (``resume``), or a new log whose header
