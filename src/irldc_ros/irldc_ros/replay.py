@@ -34,6 +34,7 @@ from irldc_core.domains.arena import ModelFileError, planning_mdp
 from irldc_core.domains.spec import builtin_domain_path
 from irldc_core.estimator import PARAMETERS, Estimator, ModeChange, parameters
 from irldc_core.failures import argument_in_range, command
+from irldc_core.teaching.sessions import refit
 from irldc_ros_base import topics
 
 from . import bagio
@@ -165,14 +166,15 @@ def estimate(world, events, params, schedule="estimator", progress=None, mdp=Non
     mdp = world.mdp if mdp is None else mdp
     t0 = time.perf_counter()
     est = Estimator(mdp, params)
-    for item in stream(events, params.get("settle", 0.0)):
-        if isinstance(item, ModeChange):
-            if schedule == "estimator":
-                est.mode(item)
-        else:
-            est.add(item, fit=schedule == "estimator")
-        if progress is not None:
-            progress(1)
+    records = stream(events, params.get("settle", 0.0))
+    if schedule == "estimator":             # as the live estimator took them (irldc_core.teaching.sessions)
+        refit(est, records, progress=progress)
+    else:
+        for item in records:
+            if not isinstance(item, ModeChange):
+                est.add(item, fit=False)
+            if progress is not None:
+                progress(1)
     est.update("end of the recording")      # what irldc/update_reward does at the end of a session
     pairs, critiques = est.data_sizes()
     return Estimate(est.theta, float(est.last_fit.log_likelihood), est.updates, pairs, critiques,
