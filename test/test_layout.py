@@ -14,7 +14,7 @@ MODULES = sorted(p for p in SRC.glob("*/*/**/*.py") if "/build/" not in str(p))
 MAX_LINES = 400
 NODE_LIMITS = {"irldc_ros/irldc_ros/learner.py": 250, "irldc_ros/irldc_ros/reward_estimator.py": 250}
 DOMAIN_KINDS = ("grid", "arena", "highway")
-REGISTRY = "irldc_core/irldc_core/domains/"       # the registry, its parser and the domains' own modules
+REGISTRY = "irldc_core/irldc_core/domains/registry.py"      # the one table of kinds
 
 
 def rel(path):
@@ -53,9 +53,11 @@ def kind_comparisons(path):
 
 
 def test_nothing_outside_the_registry_dispatches_on_a_domain_kind():
-    found = {f"{rel(p)}:{n}": text for p in MODULES if not rel(p).startswith(REGISTRY)
-             for n, text in kind_comparisons(p)}
+    """Neither in the nodes nor in irldc_core.domains itself: the parser reads a kind's file by its row's format
+    (spec.FileFormat), a world checks its own kind against its format, not a name."""
+    found = {f"{rel(p)}:{n}": text for p in MODULES if rel(p) != REGISTRY for n, text in kind_comparisons(p)}
     assert not found, f"dispatch on a domain's kind outside irldc_core.domains.registry: {found}"
+    assert any(rel(p).startswith("irldc_core/irldc_core/domains/") for p in MODULES if rel(p) != REGISTRY)
 
 
 def test_the_kind_check_finds_a_dispatch(tmp_path):

@@ -88,8 +88,8 @@ def test_start_list_gives_a_point_distribution(tmp_path):
 def test_every_kind_is_one_row_of_the_registry_with_a_world_that_describes_and_views_its_states():
     import subprocess
     import sys
-    from irldc_core.domains import registry, spec
-    assert tuple(registry.KINDS) == spec.KINDS
+    from irldc_core.domains import registry
+    assert all(row.name == name == row.format.kind for name, row in registry.KINDS.items())
     for name, row in registry.KINDS.items():
         world = registry.load_world({"grid": "grid_10x10", "arena": "arena_a", "highway": "highway"}[name])
         assert registry.kind(world.spec) is row and isinstance(world, registry.World)

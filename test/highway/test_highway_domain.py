@@ -6,7 +6,8 @@ import yaml
 
 from irldc_core import DomainError, load_domain
 from irldc_core.domains.highway import LEFT, NO_OP, RIGHT, SLOW_DOWN, SPEED_UP, HighwayWorld, perceive
-from irldc_core.domains.spec import builtin_domain_path, parse_domain
+from irldc_core.domains.registry import parse_domain
+from irldc_core.domains.spec import builtin_domain_path
 from irldc_core.evaluation import greedy_policy
 
 LOW, HIGH = 0, 1

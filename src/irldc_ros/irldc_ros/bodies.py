@@ -38,31 +38,31 @@ same way. Loading a domain file as a world is :mod:`irldc_ros.worlds`.
 from __future__ import annotations
 
 # the simulated bodies need no ROS: they are the core's (the one-process programs use them too); re-exported
+from irldc_core.domains import registry
 from irldc_core.teaching.bodies import GridBody, HighwayBody  # noqa: F401
 
 from .worlds import DomainNotSupported
 
-DOMAIN_MODES = ("grid", "epuck", "highway")
-BODY_KIND = {"grid": "grid", "epuck": "arena", "highway": "highway"}   # domain_mode -> the domain kind it drives
+# domain_mode -> its body: the simulated ones in this process; "epuck", the robot's body on the graph (below)
+SIMULATED = {"grid": GridBody, "highway": HighwayBody}
+DOMAIN_MODES = tuple(row.domain_mode for row in registry.KINDS.values())     # the registry says which kind each drives
 
 
 def make_body(domain_mode, world, node=None, rng=None, **options):
-    """The body for ``domain_mode``; ``DomainNotSupported`` if it does not fit the domain's kind.
+    """The body for ``domain_mode``; ``DomainNotSupported`` if it does not fit the domain's kind (its row of
+    :data:`irldc_core.domains.registry.KINDS` names the domain_mode that drives it).
 
     ``options`` go to the arena body (``respawn_service``, ``lost_timeout``, ...).
     """
-    want = BODY_KIND.get(domain_mode)
-    if want is None:
+    drives = {row.domain_mode: row.name for row in registry.KINDS.values()}
+    if domain_mode not in drives:
         raise DomainNotSupported(f"domain_mode {domain_mode!r}: expected one of {', '.join(DOMAIN_MODES)}")
-    if world.spec.kind != want:
-        fits = [m for m, k in BODY_KIND.items() if k == world.spec.kind]
-        raise DomainNotSupported(f"{world.spec.source}: domain_mode {domain_mode} drives {want} domains, "
-                                 f"this one is a {world.spec.kind} domain"
-                                 + (f" (use domain_mode {fits[0]})" if fits else ""))
-    if domain_mode == "grid":
-        return GridBody(world, rng)
-    if domain_mode == "highway":
-        return HighwayBody(world, rng)
+    fits = registry.kind(world.spec).domain_mode
+    if fits != domain_mode:
+        raise DomainNotSupported(f"{world.spec.source}: domain_mode {domain_mode} drives {drives[domain_mode]} "
+                                 f"domains, this one is a {world.spec.kind} domain (use domain_mode {fits})")
+    if domain_mode in SIMULATED:
+        return SIMULATED[domain_mode](world, rng)
     if node is None:
         raise ValueError("domain_mode epuck: the arena body needs the node (epuck/pose in, cmd_vel out)")
     from .epuck.arena_body import ArenaBody         # here: rclpy messages only a robot needs

@@ -31,13 +31,16 @@ import scipy.sparse as sp
 from ..failures import ConfigError
 from ..mdp import TabularMDP
 from .base import SampledDomain
-from .spec import N_HEADINGS, DomainSpec, load_domain, state_count
+from .spec import MAP_KEYS, N_HEADINGS, FileFormat, world_spec
 
 HEADING_VECTORS = ((0, 1), (1, 0), (0, -1), (-1, 0))     # heading -> (d_row, d_col)
 HEADING_WORDS = ("east", "north", "west", "south")       # +x, +y, −x, −y
 HEADINGS = ("east (+x)", "north (+y)", "west (-x)", "south (-y)")   # what a person reads: the word and its axis
 ACTION_WORDS = ("forward", "backward", "rotate clockwise", "rotate counter-clockwise", "stay")
 FORWARD, BACKWARD, ROTATE_CW, ROTATE_CCW, STAY = range(5)
+# an arena file: a drawn map with its cell size in metres, a state per cell and heading, the robot's five actions
+FORMAT = FileFormat("arena", keys=MAP_KEYS + ("cell_size",), actions=("forward", "backward", "rotate_cw",
+                    "rotate_ccw", "stay"), headings=N_HEADINGS, cell_size=True)
 
 
 def encode_state(row, col, heading, cols):
@@ -61,9 +64,7 @@ class ArenaWorld(SampledDomain):
     """
 
     def __init__(self, domain="arena_a", *, failure=None, gamma=None):
-        spec = domain if isinstance(domain, DomainSpec) else load_domain(domain)
-        if spec.kind != "arena":
-            raise ValueError(f"{spec.source}: kind is {spec.kind!r}, ArenaWorld needs 'arena'")
+        spec = world_spec(domain, FORMAT, "ArenaWorld")
         self.spec = spec
         self.name = spec.name
         self.rows, self.cols = spec.rows, spec.cols
@@ -76,7 +77,7 @@ class ArenaWorld(SampledDomain):
             raise ValueError(f"failure: must be a probability, got {self.failure}")
         self.gamma = spec.gamma if gamma is None else float(gamma)
         n_cells = self.rows * self.cols
-        self.n_states, self.n_actions = state_count(spec.kind, self.rows, self.cols), len(ACTION_WORDS)
+        self.n_states, self.n_actions = FORMAT.states(self.rows, self.cols), len(ACTION_WORDS)
         index = {f: i for i, f in enumerate(self.feature_names)}
         cell_feature = np.array([index[spec.cell(c // self.cols, c % self.cols)] for c in range(n_cells)])
         self.cell_feature = np.repeat(cell_feature, N_HEADINGS)           # (n,) per state

@@ -16,10 +16,12 @@ import scipy.sparse as sp
 
 from ..mdp import TabularMDP
 from .base import SampledDomain
-from .spec import DomainSpec, load_domain, state_count
+from .spec import FileFormat, parse_domain, world_spec
 
 MOVES = {0: (1, 0), 1: (-1, 0), 2: (0, -1), 3: (0, 1), 4: (0, 0)}   # action -> (d_row, d_col)
 ACTION_WORDS = ("up", "down", "left", "right", "stay")
+# a grid file: a drawn map, one state per cell, the five moves, 10 % of actions failing unless it says
+FORMAT = FileFormat("grid", actions=ACTION_WORDS, failure=0.1)
 
 
 def encode_state(row, col, cols):
@@ -41,9 +43,7 @@ class GridWorld(SampledDomain):
     """
 
     def __init__(self, domain="grid_10x10", *, failure=None, gamma=None):
-        spec = domain if isinstance(domain, DomainSpec) else load_domain(domain)
-        if spec.kind != "grid":
-            raise ValueError(f"{spec.source}: kind is {spec.kind!r}, GridWorld needs 'grid'")
+        spec = world_spec(domain, FORMAT, "GridWorld")
         self.spec = spec
         self.name = spec.name
         self.rows, self.cols = spec.rows, spec.cols
@@ -51,7 +51,7 @@ class GridWorld(SampledDomain):
         self.action_names = spec.actions
         self.failure = spec.failure if failure is None else float(failure)
         self.gamma = spec.gamma if gamma is None else float(gamma)
-        n = state_count(spec.kind, self.rows, self.cols)
+        n = FORMAT.states(self.rows, self.cols)
         self.n_states, self.n_actions = n, len(MOVES)
         index = {f: i for i, f in enumerate(self.feature_names)}
         self.cell_feature = np.array([index[spec.cell(*decode_state(s, self.cols))] for s in range(n)])
@@ -66,14 +66,13 @@ class GridWorld(SampledDomain):
     @classmethod
     def random(cls, rows, cols, seed=0, *, probabilities=(0.45, 0.15, 0.25, 0.15)):
         """A random layout with the default features; the goal in the top-right corner."""
-        base = load_domain("grid_10x10")
+        base = world_spec("grid_10x10", FORMAT, "GridWorld.random")
         rng = np.random.default_rng(seed)
         symbols = np.array([".", "p", "g", "x"])
         lines = ["".join(rng.choice(symbols, size=cols, p=probabilities)) for _ in range(rows)]
         lines[0] = lines[0][:-1] + "*"
         raw = dict(base.raw, name=f"grid_{rows}x{cols}_seed{seed}", rows=rows, cols=cols, cells=lines)
-        from .spec import parse_domain
-        return cls(parse_domain(raw, source=f"<random {rows}x{cols} seed {seed}>"))
+        return cls(parse_domain(raw, {FORMAT.kind: FORMAT}, source=f"<random {rows}x{cols} seed {seed}>"))
 
     # ---- numbering (ARCHITECTURE.md)
     def state(self, row, col):

@@ -40,12 +40,14 @@ import scipy.sparse as sp
 from ..limits import MAX_WEIGHT, shown
 from ..mdp import TabularMDP
 from .base import SampledDomain
-from .spec import DomainError, DomainSpec, _check_size, _weight, load_domain
+from .spec import DomainError, DomainSpec, FileFormat, _check_size, _weight, world_spec
 
 ACTIONS = ("left", "right", "speed_up", "slow_down", "no_op")
 ACTION_WORDS = ("move left", "move right", "speed up", "slow down", "keep going")
 LEFT, RIGHT, SPEED_UP, SLOW_DOWN, NO_OP = range(5)
 N_LANES = 3
+# a highway file: the road is generated from its own keys (parse_highway, its row's check), not drawn
+FORMAT = FileFormat("highway", keys=("lanes", "speeds", "window", "arrival", "styles", "style"), cells=False)
 
 
 class HighwayState(NamedTuple):
@@ -127,9 +129,7 @@ class HighwayWorld(SampledDomain):
     """
 
     def __init__(self, domain="highway", *, style=None, arrival=None, gamma=None):
-        spec = domain if isinstance(domain, DomainSpec) else load_domain(domain)
-        if spec.kind != "highway":
-            raise ValueError(f"{spec.source}: kind is {spec.kind!r}, HighwayWorld needs 'highway'")
+        spec = world_spec(domain, FORMAT, "HighwayWorld")
         hw = parse_highway(spec)
         self.spec, self.highway = spec, hw
         self.name = spec.name

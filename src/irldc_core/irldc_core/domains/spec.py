@@ -7,8 +7,9 @@ outside its range, a file that is not a regular file or over
 :data:`MAX_FILE_BYTES`, YAML nested too deeply, a map with no cell to start
 from, and a domain whose policy π (``n_states × n_actions``) could never be
 sent (over :data:`irldc_core.limits.MAX_ELEMENTS`; said before anything is
-allocated). A highway file's own keys are checked here too
-(:func:`irldc_core.domains.highway.parse_highway`).
+allocated). What a kind's file holds is its :class:`FileFormat`, carried by its row of the registry
+(:mod:`irldc_core.domains.registry`), so nothing here branches on a kind; a generated kind's own keys
+(the highway's, :func:`irldc_core.domains.highway.parse_highway`) are checked by its row.
 """
 
 from __future__ import annotations
@@ -24,22 +25,31 @@ import yaml
 from ..failures import ConfigError
 from ..limits import MAX_WEIGHT, TooLarge, check_policy_size, finite_number, read_regular_file, shown as _shown
 
-KINDS = ("grid", "arena", "highway")
 MAX_FILE_BYTES = 4 << 20            # a 447 × 447 map (the largest π allows) is ~200 kB
 MAX_NAME_CHARS = 100
 MAX_FEATURES = 1000
-N_HEADINGS = 4                      # an arena state is a cell and a heading
+N_HEADINGS = 4                      # a start entry's heading 0..3 (east, north, west, south: the arena's)
 COMMON_KEYS = ("name", "kind", "description", "features", "actions", "gamma")
-KEYS = {
-    "grid": COMMON_KEYS + ("rows", "cols", "legend", "cells", "goal", "start", "true_theta", "failure"),
-    "arena": COMMON_KEYS + ("rows", "cols", "legend", "cells", "goal", "start", "true_theta", "failure",
-                            "cell_size"),
-    "highway": COMMON_KEYS + ("lanes", "speeds", "window", "arrival", "styles", "style"),
-}
-DEFAULT_ACTIONS = {
-    "grid": ("up", "down", "left", "right", "stay"),
-    "arena": ("forward", "backward", "rotate_cw", "rotate_ccw", "stay"),
-}
+MAP_KEYS = ("rows", "cols", "legend", "cells", "goal", "start", "true_theta", "failure")
+
+
+@dataclass(frozen=True)
+class FileFormat:
+    """What a kind's domain file holds besides :data:`COMMON_KEYS`: its row of the domain registry
+    (:data:`irldc_core.domains.registry.KINDS`) carries it, its domain module defines it, so the parser
+    has no branch on a kind. A map kind (``cells``) has a drawn map (:data:`MAP_KEYS`); a generated one
+    (the highway) checks its own keys (its row's ``check``)."""
+    kind: str
+    keys: Tuple[str, ...] = MAP_KEYS        # its keys besides the common ones
+    actions: Tuple[str, ...] = ()           # the fixed action names of the numbering contract (none: its own check)
+    cells: bool = True                      # a map of cells: rows, cols, legend, cells, goal, start, true_theta
+    headings: int = 1                       # states per cell
+    failure: float = 0.0                    # the default probability that an action fails
+    cell_size: bool = False                 # a cell size in metres (a robot's arena)
+
+    def states(self, rows, cols):
+        """How many states a map of ``rows × cols`` cells has."""
+        return rows * cols * self.headings
 
 
 class DomainError(ConfigError):
@@ -81,8 +91,8 @@ def builtin_domain_path(name):
     return Path(str(ref))
 
 
-def load_domain(path_or_name) -> DomainSpec:
-    """Load and validate a domain file; a bare name refers to a shipped domain."""
+def load_domain(path_or_name, formats: Mapping[str, FileFormat], reader=None) -> DomainSpec:
+    """Load and validate a domain file of a kind in ``formats``; a bare name refers to a shipped domain."""
     path = Path(path_or_name)
     if not path.suffix and not path.exists():
         path = builtin_domain_path(str(path_or_name))
@@ -104,10 +114,21 @@ def load_domain(path_or_name) -> DomainSpec:
         raise DomainError(path, None, f"not valid YAML{deep}{where}") from None
     except (ValueError, TypeError, OverflowError) as exc:     # a value YAML's constructors refuse
         raise DomainError(path, None, f"not valid YAML: {exc}") from None
-    return parse_domain(data, source=str(path), sha256=hashlib.sha256(text).hexdigest())
+    return parse_domain(data, formats, source=str(path), sha256=hashlib.sha256(text).hexdigest(), reader=reader)
 
 
-def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
+def world_spec(domain, fmt: FileFormat, reader: str) -> DomainSpec:
+    """The spec a world of ``fmt``'s kind is built from: ``domain`` as a spec, or a domain file or shipped name
+    read with that kind's format; a file or spec of another kind is refused, naming the ``reader``."""
+    spec = domain if isinstance(domain, DomainSpec) else load_domain(domain, {fmt.kind: fmt}, reader)
+    if spec.kind != fmt.kind:
+        raise DomainError(spec.source, "kind", f"{spec.kind!r}: {reader} needs {fmt.kind!r}")
+    return spec
+
+
+def parse_domain(data, formats: Mapping[str, FileFormat], source="<domain>", sha256="", reader=None) -> DomainSpec:
+    """A domain file's data checked against its kind's :class:`FileFormat` in ``formats`` (the registry's, or
+    only the kinds a ``reader`` — a world class — takes)."""
     if not isinstance(data, dict):
         raise DomainError(source, None, "expected a mapping at the top level")
 
@@ -123,12 +144,15 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
     if not name or len(name) > MAX_NAME_CHARS or not name.isprintable():
         raise DomainError(source, "name", f"expected 1 to {MAX_NAME_CHARS} printable characters")
     kind = need("kind", str)
-    if kind not in KINDS:
-        raise DomainError(source, "kind", f"expected one of {', '.join(KINDS)}, got {_shown(kind)}")
+    fmt = formats.get(kind)
+    if fmt is None:
+        raise DomainError(source, "kind", f"expected one of {', '.join(formats)}, got {_shown(kind)}" if reader is None
+                          else f"{_shown(kind)}: {reader} needs {' or '.join(map(repr, formats))}")
+    keys = COMMON_KEYS + fmt.keys
     for key in data:
-        if key not in KEYS[kind]:
+        if key not in keys:
             name_shown = key if isinstance(key, str) and len(key) <= 40 and key.isprintable() else _shown(key)
-            raise DomainError(source, name_shown, f"unknown key (a {kind} file has {', '.join(KEYS[kind])})")
+            raise DomainError(source, name_shown, f"unknown key (a {kind} file has {', '.join(keys)})")
     if "description" in data and not isinstance(data["description"], str):
         raise DomainError(source, "description", "expected a string")
     features = need("features", list)
@@ -139,18 +163,17 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
     gamma = _number(data, "gamma", 0.95, source)
     if not 0.0 <= gamma < 1.0:
         raise DomainError(source, "gamma", f"must be in [0, 1), got {gamma}")
-    if kind == "highway":
-        # The highway domain is generated, not drawn: parse_highway checks its own keys.
+    if not fmt.cells:
+        # A generated domain (the highway), not drawn: its own keys are checked by its row of the registry.
         actions = data.get("actions", [])
         if not isinstance(actions, list) or not all(isinstance(a, str) for a in actions):
             raise DomainError(source, "actions", "expected a list of action names")
-        # its own keys are checked by its row of the registry (irldc_core.domains.registry: parse_highway)
-        return DomainSpec(name, kind, 0, 0, tuple(features), (), (), "uniform", None, tuple(actions), 0.0, gamma,
-                          None, source, sha256, data)
+        return DomainSpec(name, kind, 0, 0, tuple(features), (), (), "uniform", None, tuple(actions), fmt.failure,
+                          gamma, None, source, sha256, data)
     rows, cols = need("rows", int), need("cols", int)
     if rows < 1 or cols < 1:
         raise DomainError(source, "rows" if rows < 1 else "cols", "must be a positive integer")
-    _check_size(source, "rows", state_count(kind, rows, cols), len(DEFAULT_ACTIONS[kind]))
+    _check_size(source, "rows", fmt.states(rows, cols), len(fmt.actions))
     legend = need("legend", dict)
     for sym, feat in legend.items():
         if not isinstance(sym, str) or len(sym) != 1:
@@ -185,7 +208,7 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
                     or not all(isinstance(v, int) and not isinstance(v, bool) for v in entry)):
                 raise DomainError(source, "start", f"entry {i} must be [row, col] or [row, col, heading]")
             r, c = entry[0], entry[1]
-            if not (0 <= r < rows and 0 <= c < cols) or (len(entry) == 3 and not 0 <= entry[2] < 4):
+            if not (0 <= r < rows and 0 <= c < cols) or (len(entry) == 3 and not 0 <= entry[2] < N_HEADINGS):
                 raise DomainError(source, "start", f"entry {i} {entry} is outside the {rows}x{cols} map")
             parsed.append(tuple(entry))
         start = tuple(parsed)
@@ -206,16 +229,16 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
                                                         f"of at most {MAX_WEIGHT:g} in size")
         true_theta = tuple(float(tt.get(f, 0.0)) for f in features)
 
-    actions = data.get("actions", list(DEFAULT_ACTIONS.get(kind, ())))
+    actions = data.get("actions", list(fmt.actions))
     if not isinstance(actions, list) or not actions or not all(isinstance(a, str) for a in actions):
         raise DomainError(source, "actions", "expected a list of action names")
-    if kind in DEFAULT_ACTIONS and tuple(actions) != DEFAULT_ACTIONS[kind]:
-        raise DomainError(source, "actions", f"a {kind} uses {list(DEFAULT_ACTIONS[kind])} (the numbering contract)")
-    failure = _number(data, "failure", 0.1 if kind == "grid" else 0.0, source)
+    if fmt.actions and tuple(actions) != fmt.actions:
+        raise DomainError(source, "actions", f"a {kind} uses {list(fmt.actions)} (the numbering contract)")
+    failure = _number(data, "failure", fmt.failure, source)
     if not 0.0 <= failure <= 1.0:
         raise DomainError(source, "failure", f"must be a probability, got {failure}")
     cell_size = None
-    if kind == "arena":
+    if fmt.cell_size:
         cell_size = _number(data, "cell_size", None, source)
         if cell_size is None or not 0 < cell_size <= MAX_CELL_SIZE:
             raise DomainError(source, "cell_size", f"an arena needs a positive cell size in metres "
@@ -225,11 +248,6 @@ def parse_domain(data, source="<domain>", sha256="") -> DomainSpec:
 
 
 MAX_CELL_SIZE = 100.0                # metres
-
-
-def state_count(kind, rows, cols):
-    """How many states a ``grid`` (one per cell) or ``arena`` (one per cell and heading) domain has."""
-    return rows * cols * (N_HEADINGS if kind == "arena" else 1)
 
 
 def _one_line(text):

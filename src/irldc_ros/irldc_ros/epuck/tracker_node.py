@@ -48,7 +48,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from irldc_core.domains import registry
-from irldc_core.domains.spec import DomainError, load_domain
+from irldc_core.domains.spec import DomainError
 from irldc_ros_base import topics
 from irldc_ros_base.conversions import yaw_quaternion
 from irldc_ros_base.diagnostics import Diagnostics
@@ -86,7 +86,7 @@ class TrackerNode(Node):
                             "first), raw or compressed", read_only=True)
         if transport not in TRANSPORTS:
             raise ParameterError(f"transport: {transport!r}: expected one of {', '.join(TRANSPORTS)}")
-        spec = load_domain(domain)
+        spec = registry.load_domain(domain)
         if not registry.kind(spec).camera:          # the kinds an overhead camera watches (the arena)
             raise DomainError(spec.source, "kind", f"{spec.kind!r}: the tracker needs an arena")
         self.arena_size = (spec.cols * spec.cell_size, spec.rows * spec.cell_size)
