@@ -13,7 +13,7 @@ from irldc_core.domains.highway import HighwayWorld
 from irldc_core.domains.highway_cli import HighwayTeaching
 from irldc_core.estimator import OWN, Estimator
 from irldc_core.teaching.session_record import recorded_parameters
-from irldc_core.teaching.sessions import log_events, refit, replay_log
+from irldc_core.teaching.sessions import log_events, open_session, refit, replay_log
 
 
 @pytest.mark.parametrize("exploration", ["probabilistic", "active"])
@@ -30,6 +30,16 @@ def test_irldc_teach_theta_is_the_replay_of_its_own_event_log(tmp_path, explorat
     assert [m for _, m in loaded.modes] == ["demonstrate", "learn", "satisfied"]
     assert sum(e.source == OWN and e.critique != 0 for e in loaded.experience) == 30
     assert [u.theta for u in loaded.updates][-1] == list(theta)
+    # the reward estimator node's own session (what its irldc/experience callback calls) given the same stream
+    # logs the same updates
+    again = open_session(world.mdp, recorded_parameters(loaded.header), tmp_path / "again", "/reward_estimator",
+                         {"domain_sha256": world.spec.sha256, "parameters": loaded.header["parameters"]}, resume=False)
+    for ev in log_events(loaded.events):
+        again.take(ev)
+    again.log.close()
+    relogged = xlog.load(again.log.path)
+    assert relogged.events == loaded.events
+    assert [(u.records, u.theta) for u in relogged.updates] == [(u.records, u.theta) for u in loaded.updates]
 
 
 def test_the_replay_tells_a_log_with_one_critique_changed(tmp_path):
