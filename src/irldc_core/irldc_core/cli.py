@@ -45,7 +45,8 @@ def teach_parser():
     add_flag(p, "beta")
     add_flag(p, "demo_weight")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
-    p.add_argument("--out", default="out/teach", help="output folder for curve.png and run.json (default: %(default)s)")
+    p.add_argument("--out", default="out/teach", help="output folder for curve.png, run.json and the event log "
+                   "(sessions/: the reward estimator's session log) (default: %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 

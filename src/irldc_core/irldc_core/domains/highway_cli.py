@@ -4,8 +4,8 @@ The interactive framework of ALGORITHM.md §6 in a terminal, with the person as
 the teacher. First the person drives (demonstrations ``D_T``); then the
 learner drives with its Boltzmann policy and the person judges each decision
 while it is on screen (critiques ``F``; the critiqued pairs join ``D_L``);
-every ``--batch`` decisions that drew a critique the learner re-estimates θ
-with MLIRLDC (§5) and re-plans. The road is redrawn once per decision.
+every ``--batch`` decisions (when one of them drew a critique) the estimator
+re-fits θ by MLIRLDC (§5) and the learner acts on its new policy. The road is redrawn once per decision.
 
 On exit (``q``, Ctrl-C or an error) the terminal is restored and the session —
 demonstrations, experience, critiques, θ — is written as JSON to ``--out``. The loop and the
@@ -124,7 +124,7 @@ class HighwayTeaching:
         self.params = parameters({"beta": beta, "epsilon": epsilon, "batch": batch, "batch_mode": "steps",
                                   "demo_weight": demo_weight})
         self.log_dir = Path(out).parent / "sessions" if log_dir is None else Path(log_dir)
-        self.local: Optional[LocalSession] = None   # opened by run(): its session log is made then
+        self.local: Optional[LocalSession] = None   # open() makes it and its session log (main, or run())
         self.session = Session()
         self.mode = DEMONSTRATE
         self.decision = 0
