@@ -2,7 +2,8 @@
 simulated loop it replaced (:func:`irldc_core.framework.run_teaching` with :class:`IRLDCLearner`, as
 irldc-teach ran until 81b0321), on the same seeds, side by side.
 
-    ./project run python benchmarks/bench_teach_loop.py [--seeds 20] [--point A5] [--exploration probabilistic]
+    ./project run python benchmarks/bench_teach_loop.py [--seeds 20] [--first-seed 0] [--point A5]
+        [--exploration probabilistic] [--epsilon 0]
 
 Per arm: the mean normalised score at 0, 10, 20, 30, 50, 100 and 300 critiques, the mean critiques until
 0.98 is first reached (the budget when never), and the wall seconds of all seeds.
@@ -61,27 +62,29 @@ def at(crit, score, c):
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--first-seed", type=int, default=0)
     p.add_argument("--point", default="A5")
     p.add_argument("--budget", type=int, default=300)
     p.add_argument("--exploration", default="probabilistic")
     p.add_argument("--epsilon", type=float, default=0.0)
     args = p.parse_args()
     world, point = GridWorld(), parse_point(args.point)
-    print(f"irldc-teach's curve, {args.seeds} seeds, point {point.name}, {args.exploration}, ε = {args.epsilon}")
+    print(f"irldc-teach's curve, seeds {args.first_seed}..{args.first_seed + args.seeds - 1}, point {point.name}, {args.exploration}, ε = {args.epsilon}")
     print(f"{'arm':<8}" + "".join(f"{c:>8d}" for c in MARKS) + f"{'to 0.98':>9}{'seconds':>9}")
     with tempfile.TemporaryDirectory() as tmp:
         for arm in ("before", "graph"):
             t0 = time.perf_counter()
             rows, first = [], []
-            for seed in range(args.seeds):
+            for seed in range(args.first_seed, args.first_seed + args.seeds):
                 crit, score = curves(arm, world, seed, point, args.budget, args.exploration, args.epsilon,
                                      Path(tmp) / arm)
                 rows.append([at(crit, score, c) for c in MARKS])
                 hit = np.flatnonzero(score >= 0.98)
                 first.append(crit[hit[0]] if len(hit) else args.budget)
             mean = np.mean(rows, axis=0)
+            se = np.std(first, ddof=1) / np.sqrt(len(first)) if len(first) > 1 else float("nan")
             print(f"{arm:<8}" + "".join(f"{v:>8.3f}" for v in mean) + f"{np.mean(first):>9.1f}"
-                  f"{time.perf_counter() - t0:>9.1f}")
+                  f"{time.perf_counter() - t0:>9.1f}   (to 0.98: ± {se:.1f} s.e.)")
 
 
 if __name__ == "__main__":
