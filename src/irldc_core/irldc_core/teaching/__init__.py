@@ -4,7 +4,11 @@
   the refusals and their words);
 - :mod:`.acting`: the learner's acting loop (events in, records out);
 - :mod:`.settings`: the learner's run-time parameters and the acting side of the batch schedule;
-- :mod:`.stream`: the experience stream as the learner sends it (in order, held, kept, sent again).
+- :mod:`.stream`: the experience stream as the learner sends it (in order, held, kept, sent again);
+- :mod:`.intake`, :mod:`.sessions`, :mod:`.session_record`: the estimator's side (records taken, its
+  session and log, a log refitted: ``replay_log``);
+- :mod:`.bodies`: the simulated bodies (grid, highway); :mod:`.local`: learner loop and estimator session
+  wired in one process on a simulated clock (``irldc-teach``, ``irldc-highway``).
 
 The learner node, ``teleop_key``, ``teach_web`` and the simulated person call these and only carry
 their results over topics.
