@@ -26,7 +26,8 @@ constructor and creates its own subscriptions and publishers with
 
 :class:`GridBody` (``domain_mode: grid``) steps the grid world itself with
 :meth:`irldc_core.GridWorld.step`, so the whole teaching loop runs without a
-robot. ``domain_mode: epuck`` drives the e-puck (simulated or real) in an arena
+robot (it and :class:`HighwayBody` are :mod:`irldc_core.teaching.bodies`'s: ``irldc-teach``
+and ``irldc-highway`` drive them in one process). ``domain_mode: epuck`` drives the e-puck (simulated or real) in an arena
 domain through :class:`irldc_ros.epuck.arena_body.ArenaBody` (closed-loop primitives
 on ``epuck/pose``, stopped while localisation is lost).
 
@@ -36,100 +37,32 @@ same way. Loading a domain file as a world is :mod:`irldc_ros.worlds`.
 
 from __future__ import annotations
 
-from typing import Optional
-
-import numpy as np
-
-from irldc_core import GridWorld
-from irldc_core.domains.highway import HighwayWorld
+# the simulated bodies need no ROS: they are the core's (the one-process programs use them too); re-exported
+from irldc_core.domains import registry
+from irldc_core.teaching.bodies import GridBody, HighwayBody  # noqa: F401
 
 from .worlds import DomainNotSupported
 
-DOMAIN_MODES = ("grid", "epuck", "highway")
-BODY_KIND = {"grid": "grid", "epuck": "arena", "highway": "highway"}   # domain_mode -> the domain kind it drives
-
-
-class GridBody:
-    """A simulated grid-world body: actions sampled from ``T[s, a, ·]`` (ALGORITHM.md §11)."""
-
-    def __init__(self, world: GridWorld, rng=None):
-        self.world = world
-        self.n_states, self.n_actions = world.n_states, world.n_actions
-        self.rng = np.random.default_rng(rng)
-        self._state = None
-        self._next = None
-
-    def reset(self):
-        self._state = self.world.sample_start(self.rng)
-        self._next = None
-        return self._state
-
-    def state(self) -> Optional[int]:
-        return self._state
-
-    def execute(self, action):
-        if self._state is None:
-            raise RuntimeError(f"{type(self).__name__}.execute before reset")
-        self._next = self.world.step(self._state, int(action), self.rng)
-
-    def poll(self) -> Optional[int]:
-        if self._next is None:
-            return None
-        self._state, self._next = self._next, None
-        return self._state
-
-    def stop(self):
-        pass            # a grid step is instantaneous: nothing is ever left moving
-
-    def is_terminal(self, state):
-        return self.world.is_terminal(state)
-
-    def describe(self, state, action=None):
-        return self.world.describe(state, action)
-
-
-class HighwayBody(GridBody):
-    """A simulated car on the highway (``domain_mode: highway``): each decision samples ``T[s, a, ·]``.
-
-    Like :class:`GridBody` it steps its domain itself —
-    :meth:`irldc_core.domains.highway.HighwayWorld.step` samples the next traffic
-    snapshot from the exact model — so the whole teaching loop (learner, estimator,
-    a teacher at ``teleop_key`` or the simulated teacher) runs over the ROS graph
-    without a simulator process. The road is a continuing task: no state is
-    terminal, the learner's ``episode_length`` cuts episodes, and a new episode
-    starts from a random collision-free snapshot (the domain's start distribution).
-    State and action numbering are the domain's (ARCHITECTURE.md,
-    :meth:`~irldc_core.domains.highway.HighwayWorld.encode`).
-    """
-
-    def __init__(self, world: HighwayWorld, rng=None):
-        if not isinstance(world, HighwayWorld):
-            raise TypeError(f"HighwayBody drives a HighwayWorld, got {type(world).__name__}")
-        super().__init__(world, rng)
-
-    def execute(self, action):
-        if not 0 <= int(action) < self.n_actions:
-            raise ValueError(f"action {action} is outside 0..{self.n_actions - 1}")
-        super().execute(action)
+# domain_mode -> its body: the simulated ones in this process; "epuck", the robot's body on the graph (below)
+SIMULATED = {"grid": GridBody, "highway": HighwayBody}
+DOMAIN_MODES = tuple(row.domain_mode for row in registry.KINDS.values())     # the registry says which kind each drives
 
 
 def make_body(domain_mode, world, node=None, rng=None, **options):
-    """The body for ``domain_mode``; ``DomainNotSupported`` if it does not fit the domain's kind.
+    """The body for ``domain_mode``; ``DomainNotSupported`` if it does not fit the domain's kind (its row of
+    :data:`irldc_core.domains.registry.KINDS` names the domain_mode that drives it).
 
     ``options`` go to the arena body (``respawn_service``, ``lost_timeout``, ...).
     """
-    want = BODY_KIND.get(domain_mode)
-    if want is None:
+    drives = {row.domain_mode: row.name for row in registry.KINDS.values()}
+    if domain_mode not in drives:
         raise DomainNotSupported(f"domain_mode {domain_mode!r}: expected one of {', '.join(DOMAIN_MODES)}")
-    if world.spec.kind != want:
-        fits = [m for m, k in BODY_KIND.items() if k == world.spec.kind]
-        raise DomainNotSupported(f"{world.spec.source}: domain_mode {domain_mode} drives {want} domains, "
-                                 f"this one is a {world.spec.kind} domain"
-                                 + (f" (use domain_mode {fits[0]})" if fits else ""))
-    if domain_mode == "grid":
-        return GridBody(world, rng)
-    if domain_mode == "highway":
-        return HighwayBody(world, rng)
+    fits = registry.kind(world.spec).domain_mode
+    if fits != domain_mode:
+        raise DomainNotSupported(f"{world.spec.source}: domain_mode {domain_mode} drives {drives[domain_mode]} "
+                                 f"domains, this one is a {world.spec.kind} domain (use domain_mode {fits})")
+    if domain_mode in SIMULATED:
+        return SIMULATED[domain_mode](world, rng)
     if node is None:
         raise ValueError("domain_mode epuck: the arena body needs the node (epuck/pose in, cmd_vel out)")
     from .epuck.arena_body import ArenaBody         # here: rclpy messages only a robot needs
