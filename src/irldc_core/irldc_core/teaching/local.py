@@ -7,7 +7,7 @@ session log (the log the node writes, :mod:`irldc_core.experience_log`) and its
 :class:`~irldc_core.estimator.Estimator`; each fit's policy (and, for active exploration, its query table)
 goes back to the loop as the node publishes them. What the nodes carry over topics is carried here by
 :meth:`LocalSession.carry`, at once: a fit's policy reaches the loop before its next decision, as a
-scripted teacher's session over the graph with ``sync_batch`` gets it.
+scripted teacher's session over the graph with ``follow_fits`` gets it.
 
 So the θ of either program is the graph's: the log it writes, replayed through the estimator's code
 (:func:`irldc_core.teaching.sessions.replay_log`), gives it bit for bit (test/core/test_local_teaching.py).
@@ -152,4 +152,6 @@ class LocalSession:
             return
         if rebuild or self.queries is None:
             self.queries = active.for_estimator(self.est)
-        self.loop.on_query(self.queries.observe(self.est.data()[1][self.est.fitted_data[1]:]))
+        q = self.queries
+        q.observe(self.est.data()[1][self.est.fitted_data[1]:])          # the critiques since the fit
+        self.loop.on_query(q.table, q.info)
