@@ -343,37 +343,54 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
 
 
 @njit(cache=True, nogil=True)
-def _value_backup(indptr, indices, data, k, gamma, beta, R, V, q, e, BV):
-    """``BV = B(V)`` alone, the arithmetic of :func:`_soft_backup` (bit for bit) without storing ``Q``,
-    ``π`` or ``log π``; ``q``, ``e`` are scratch rows of ``k``. Returns ``(max |V − BV|, max |BV|)``."""
+def _value_backup(indptr, indices, data, k, gamma, beta, R, V, q, BV):
+    """``BV = B(V)`` alone (§2: ``Q = R + γ P V``, ``B(V) = Σ_a π(a) Q(a)`` with the Boltzmann ``π``), without
+    storing ``Q``, ``π`` or ``log π``; ``q`` is a scratch row of ``k``. Per state ``B(V) = q_max + Σ_a e_a
+    (q_a − q_max) / Σ_a e_a`` with ``e_a = exp(β (q_a − q_max))``: the greedy action's ``e`` is 1 without an
+    exponential, one division a state (the sweeps' cost is the gather and the exponentials). Returns
+    ``(max |V − BV|, max |BV|)``, NaN if any entry is."""
     n = V.shape[0]
     res = 0.0
     size = 0.0
     for s in range(n):
-        zmax = beta * _q_row(indptr, indices, data, k, gamma, R, V, s, q)
-        Z = 0.0
+        qmax = -np.inf
+        best = 0
         for a in range(k):
-            e[a] = np.exp(beta * q[a] - zmax)
-            Z += e[a]
-        v = 0.0
+            row = s * k + a
+            acc = 0.0
+            for p in range(indptr[row], indptr[row + 1]):
+                acc += data[p] * V[indices[p]]
+            qa = R[s, a] + gamma * acc
+            q[a] = qa
+            if qa > qmax:
+                qmax = qa
+                best = a
+        Z = 1.0
+        lift = 0.0
         for a in range(k):
-            v += (e[a] / Z) * q[a]
+            if a != best:
+                d = q[a] - qmax
+                e = np.exp(beta * d)
+                Z += e
+                lift += e * d
+        v = qmax + lift / Z
         BV[s] = v
         res, size = _tally(res, size, abs(V[s] - v), v)
     return res, size
 
 
 @njit(cache=True, nogil=True)
-def sweep_until(indptr, indices, data, k, gamma, beta, R, V, until, min_sweeps, max_sweeps, Q, pi, log_pi, BV):
+def sweep_until(indptr, indices, data, k, gamma, beta, R, V, until, min_sweeps, max_sweeps, BV):
     """Plain sweeps ``V ← B(V)`` in place (:func:`_value_backup`) until ``max|B(V) − V| ≤ until ·
     max(1, max|B(V)|)`` (after at least ``min_sweeps``) or ``max_sweeps``; ``V`` ends as the last iterate,
-    ``BV`` as its backup (``Q``, ``π`` and ``log π`` are scratch). Returns
-    ``(sweeps, residual, rate)``: ``rate`` is the residual's last ratio (``gamma`` if no sweep ran)."""
+    ``BV`` as its backup. Returns ``(sweeps, residual, rate)``: ``rate`` is the residual's last ratio
+    (``gamma`` if no sweep ran)."""
+    q = np.empty(k)
     rate = gamma
     prev = np.inf
     sweeps = 0
     while True:
-        res, size = _value_backup(indptr, indices, data, k, gamma, beta, R, V, Q[0], pi[0], BV)
+        res, size = _value_backup(indptr, indices, data, k, gamma, beta, R, V, q, BV)
         if sweeps > 0 and prev > 0.0:
             rate = res / prev
         if res != res or (res <= until * max(1.0, size) and sweeps >= min_sweeps) or sweeps >= max_sweeps:

@@ -58,7 +58,7 @@ from typing import Callable, NamedTuple, Optional
 import numpy as np
 
 from .mdp import TabularMDP
-from .planning import SoftSolution, soft_solve
+from .planning import SoftSolution, soft_solve, tangent_start
 
 DEFAULT_BETA = 5.0
 DEFAULT_L2 = 1e-3
@@ -281,11 +281,18 @@ def fit_from(mdp: TabularMDP, C, beta, theta0, *, method="lbfgs", l2=DEFAULT_L2,
     total = float(C.sum())
     lam = l2 * total
     t0 = time.perf_counter()
-    cache = {"sol": warm, "evals": 0}
+    cache = {"sol": warm, "theta": None, "evals": 0}
 
     def evaluate(theta):
-        sol = soft_solve(mdp, theta, beta, warm=cache["sol"], tol=solver_tol)
-        cache["sol"] = sol
+        theta = np.array(theta, dtype=float)
+        warm = cache["sol"]
+        if cache["theta"] is not None:      # the last solve, continued to θ along its tangent (planning.tangent_start)
+            if np.array_equal(theta, cache["theta"]):
+                L, g = table_log_likelihood(warm, C, beta)
+                return L, g, warm
+            warm = tangent_start(warm, beta, theta - cache["theta"])
+        sol = soft_solve(mdp, theta, beta, warm=warm, tol=solver_tol)
+        cache["sol"], cache["theta"] = sol, theta
         cache["evals"] += 1
         L, g = table_log_likelihood(sol, C, beta)
         return L, g, sol

@@ -125,6 +125,21 @@ def soft_solve(mdp: TabularMDP, theta, beta, *, warm=None, tol=1e-10, max_iter=N
     return sol
 
 
+def tangent_start(sol: SoftSolution, beta, dtheta) -> SoftSolution:
+    """``sol`` (the soft fixed point at θ, with its Jacobian) as the warm start for ``θ + Δθ``: its ``V``
+    continued along the tangent, ``V + dV Δθ`` with ``dV(s) = Σ_a w(s,a) dQ(s,a)``, ``w = π (1 + β (Q − V))``
+    (ALGORITHM.md §2, the differentiated recursion), and its factorisation kept for chord steps. The
+    fixed point is still the sweeps' limit from the start (:mod:`irldc_core.sweeps`, "Which fixed point");
+    the start is only nearer: a first-order continuation in θ, which leaves more of an optimiser's solves
+    near enough for Newton after two sweeps (docs/LIBRARY.md, "Which fixed point"). Without ``dQ``,
+    ``sol`` itself."""
+    if sol is None or sol.dQ is None:
+        return sol
+    W = sol.pi * (1.0 + beta * (sol.Q - sol.V[:, None]))
+    dV = np.einsum("sa,sam->sm", W, sol.dQ)
+    return sol._replace(V=sol.V + dV @ np.asarray(dtheta, dtype=float))
+
+
 def _softmax(Q, beta):
     """π and log π by a max-shifted log-sum-exp: large β·Q never overflows."""
     z = beta * Q

@@ -32,10 +32,9 @@ def until(mdp, R, beta, V, residual, max_sweeps, min_sweeps=MIN_SWEEPS):
     n, k = R.shape
     P = mdp.P
     V = np.array(V, dtype=float)
-    Q, pi, log_pi, BV = np.empty((n, k)), np.empty((n, k)), np.empty((n, k)), np.empty(n)
     sweeps, res, rate = sweep_until(P.indptr, P.indices, P.data, k, float(mdp.gamma), float(beta),
-                                    np.ascontiguousarray(R, dtype=float), V, float(residual), int(min_sweeps), int(max_sweeps),
-                                    Q, pi, log_pi, BV)
+                                    np.ascontiguousarray(R, dtype=float), V, float(residual), int(min_sweeps),
+                                    int(max_sweeps), np.empty(n))
     return V, int(sweeps), float(res), float(rate)
 
 
