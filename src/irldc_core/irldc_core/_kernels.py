@@ -252,6 +252,38 @@ def _lu_solve(LUt, piv, b):
 
 
 @njit(cache=True, nogil=True)
+def _lu_solve_many(LUt, piv, B):
+    """``X = J⁻¹ B`` for the columns of ``B`` (n, m) at once, in place: :func:`_lu_solve`'s steps with each
+    column of the factors read once for all right-hand sides."""
+    n, m = B.shape
+    for i in range(n):
+        p = piv[i] - 1
+        if p != i:
+            for c in range(m):
+                t = B[i, c]
+                B[i, c] = B[p, c]
+                B[p, c] = t
+    for j in range(n):
+        col = LUt[j]
+        for i in range(j + 1, n):
+            f = col[i]
+            if f != 0.0:
+                for c in range(m):
+                    B[i, c] -= f * B[j, c]
+    for j in range(n - 1, -1, -1):
+        d = LUt[j, j]
+        for c in range(m):
+            B[j, c] /= d
+        col = LUt[j]
+        for i in range(j):
+            f = col[i]
+            if f != 0.0:
+                for c in range(m):
+                    B[i, c] -= f * B[j, c]
+    return B
+
+
+@njit(cache=True, nogil=True)
 def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, max_iter, slack, Phi, jacobian):
     """Newton on ``F(V) = V − B(V)`` from ``V0`` with ``J = I − γ W P`` dense, then (``jacobian``)
     ``dV`` from ``(I − γ W P) dV = W Φ`` and ``dQ = Φ + γ P dV`` (§2).
@@ -321,14 +353,13 @@ def newton_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, ma
         if not ok:
             return False, it, res, Q, pi, log_pi, BV, dQ, LUt[:0, :0], piv, made
         dV = np.empty((n, m))
-        b = np.empty(n)
-        for c in range(m):
-            for s in range(n):
+        for s in range(n):
+            for c in range(m):
                 acc = 0.0
                 for a in range(k):
                     acc += W[s, a] * Phi[s, a, c]
-                b[s] = acc
-            dV[:, c] = _lu_solve(LUt, piv, b)
+                dV[s, c] = acc
+        _lu_solve_many(LUt, piv, dV)
         if not _finite(dV):
             return False, it, res, Q, pi, log_pi, BV, dQ, LUt, piv, made
         for s in range(n):
@@ -398,6 +429,42 @@ def sweep_until(indptr, indices, data, k, gamma, beta, R, V, until, min_sweeps, 
         V[:] = BV
         prev = res
         sweeps += 1
+
+
+@njit(cache=True, nogil=True)
+def solve_dense(indptr, indices, data, k, gamma, beta, R, V0, LUt, piv, tol, max_iter, slack, Phi, jacobian,
+                near, far, min_sweeps, max_sweeps, drift, fastest):
+    """:func:`irldc_core.planning._newton` for a dense map in one compiled call: the sweeps before Newton
+    (:func:`sweep_until`, to ``near`` · |V|, on to ``far`` unless the start was that near already), Newton
+    (:func:`newton_dense`, from the warm factors ``LUt``, ``piv`` each time), its answer kept within the drift
+    bound ``drift · res / (1 − ρ)`` (ρ the sweeps' rate, at least γ, at most ``fastest``) of the sweep
+    iterate, else sweeps to a residual a hundred times smaller and Newton again (:mod:`irldc_core.sweeps`,
+    "Which fixed point"). The same rule, without the per-call overhead of numpy and scipy (about half the
+    cost of a warm solve on the 10 × 10 grid).
+
+    Returns :func:`newton_dense`'s tuple with ``iterations`` counting the sweeps too; ``converged`` False
+    when a Newton step failed: the caller then solves on the general path.
+    """
+    V = V0.copy()
+    BV = np.empty(V.shape[0])
+    swept, res, rate = sweep_until(indptr, indices, data, k, gamma, beta, R, V, near, min_sweeps, max_sweeps, BV)
+    total = swept
+    residual = near if swept <= min_sweeps else far
+    capped = total >= max_sweeps
+    while True:
+        if res > max(residual, tol) * max(1.0, np.abs(V).max()) and not capped:
+            used, res, rate = sweep_until(indptr, indices, data, k, gamma, beta, R, V, max(residual, tol),
+                                          min_sweeps, max_sweeps, BV)
+            total += used
+            capped = used >= max_sweeps
+        out = newton_dense(indptr, indices, data, k, gamma, beta, R, V, LUt, piv, tol, max_iter, slack, Phi,
+                           jacobian)
+        if not out[0]:
+            return out
+        rho = min(max(rate, gamma), fastest)
+        if residual <= tol or capped or np.abs(out[6] - V).max() <= drift * res / (1.0 - rho):
+            return (out[0], out[1] + total) + out[2:]
+        residual *= 1e-2
 
 
 from ._kernels_hard import policy_iteration, policy_iteration_many, query_value_iteration  # noqa: E402,F401

@@ -264,7 +264,11 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
        until the sweeps hit ``MAX_SWEEPS``: then the last answer stands).
     ``max_iter`` caps the Newton steps; the reported ``iterations`` add the sweeps.
     """
-    from . import sweeps
+    from . import _kernels, sweeps
+    if R.shape[0] <= DENSE_MAX_STATES and _kernels.COMPILED:
+        sol = _solve_compiled(mdp, R, beta, V0, factor, tol, max_iter, jacobian)
+        if sol is not None:
+            return sol
     V = np.zeros(R.shape[0]) if V0 is None else V0
     V, swept, res, rate = sweeps.until(mdp, R, beta, V, SWEEP_NEAR, MAX_SWEEPS)
     far = SWEEP_UNTIL if V0 is None or R.shape[0] <= DENSE_MAX_STATES else SWEEP_NEAR   # warm, large: cost
@@ -275,13 +279,13 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
             V, used, res, rate = sweeps.until(mdp, R, beta, V, max(residual, tol), MAX_SWEEPS)
             swept += used
             capped = used >= MAX_SWEEPS          # the sweeps do not get there: no tighter iterate to offer
-        sol = _accelerated(mdp, R, beta, V, factor, tol, max_iter, jacobian)
+        sol = _accelerated(mdp, R, beta, V, factor, tol, max_iter, jacobian, compiled=False)
         if residual <= tol or capped or np.abs(sol.V - V).max() <= sweeps.drift_bound(res, rate, mdp.gamma):
             return sol._replace(iterations=sol.iterations + swept)
         residual *= 1e-2
 
 
-def _accelerated(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
+def _accelerated(mdp, R, beta, V0, factor, tol, max_iter, jacobian, compiled=True):
     """Steps 2–3 of the solve from a sweep iterate ``V0``: Newton (:func:`_newton_local`, compiled on a
     dense map: :func:`_newton_compiled`), quadratic once in its basin, for up to ``NEWTON_TRIES`` steps.
     The Boltzmann backup is not a contraction for every β (Asadi & Littman 2017): near-degenerate fixed
@@ -290,7 +294,7 @@ def _accelerated(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
     tolerance (at most ``MAX_SWEEPS``) and Newton polishes."""
     from . import _kernels, sweeps        # numba: imported on first use
     n, k = R.shape
-    if n <= DENSE_MAX_STATES and _kernels.COMPILED:
+    if compiled and n <= DENSE_MAX_STATES and _kernels.COMPILED:
         sol = _newton_compiled(mdp, R, beta, V0, factor, tol, min(max_iter, NEWTON_TRIES), jacobian)
         if sol is not None:
             return sol
@@ -343,6 +347,28 @@ def _newton_compiled(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
         P.indptr, P.indices, P.data, R.shape[1], float(mdp.gamma), beta, np.ascontiguousarray(R, dtype=float),
         np.ascontiguousarray(V, dtype=float), lu, piv, float(tol), int(max_iter), NONMONOTONE, mdp.features,
         bool(jacobian))
+    if not done:
+        return None
+    return SoftSolution(Q, dQ if jacobian else None, pi, log_pi, BV, int(it), True, float(res),
+                        DenseFactors(mdp, lu, piv) if jacobian and lu.shape == (n, n) else None)
+
+
+def _solve_compiled(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
+    """:func:`_newton` on a dense map in one compiled call (:func:`irldc_core._kernels.solve_dense`: the
+    same sweeps, Newton steps and drift bound); ``None`` when a Newton step fails, and the general path of
+    :func:`_newton` then solves from the start."""
+    from . import _kernels, sweeps
+    P = mdp.P
+    n = R.shape[0]
+    V = np.zeros(n) if V0 is None else np.ascontiguousarray(V0, dtype=float)
+    if isinstance(factor, DenseFactors) and factor.lu.shape == (n, n):
+        lu, piv = factor.lu, factor.piv
+    else:
+        lu, piv = np.empty((0, 0)), np.empty(0, dtype=_kernels.PIVOT_DTYPE)
+    done, it, res, Q, pi, log_pi, BV, dQ, lu, piv, _ = _kernels.solve_dense(
+        P.indptr, P.indices, P.data, R.shape[1], float(mdp.gamma), beta, np.ascontiguousarray(R, dtype=float), V,
+        lu, piv, float(tol), int(min(max_iter, NEWTON_TRIES)), NONMONOTONE, mdp.features, bool(jacobian),
+        SWEEP_NEAR, SWEEP_UNTIL, sweeps.MIN_SWEEPS, MAX_SWEEPS, sweeps.DRIFT, sweeps.FASTEST_RATE)
     if not done:
         return None
     return SoftSolution(Q, dQ if jacobian else None, pi, log_pi, BV, int(it), True, float(res),
