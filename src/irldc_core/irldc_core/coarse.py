@@ -124,19 +124,20 @@ def _coarsen(mdp):
     return Coarsening(labels, TabularMDP(Pc.tocsr(), features, mdp.gamma, start / start.sum()), sum_rows.tocsr())
 
 
-def screen(mdp, C, beta, first, starts, screen_iter, options):
+def screen(mdp, C, beta, first, starts, screened, options):
     """The restarts of :func:`irldc_core.likelihood.fit_table` found on the coarsened map (module
-    docstring): ``first`` is the warm start's full-map optimum, ``starts (r, m)`` the starting points."""
+    docstring): ``first`` is the warm start's full-map optimum, ``starts (r, m)`` the starting points,
+    ``screened(θ)`` the full-map screen from θ (``fit_table``'s)."""
     from .likelihood import TIE, fit_from
     coarse = coarsened(mdp)
     Cc = coarse.table(C)
     found = [fit_from(coarse.mdp, Cc, beta, start, **options) for start in starts]
     top = max(range(len(found)), key=lambda i: found[i].objective)
-    short = fit_from(mdp, C, beta, found[top].theta, **dict(options, max_iter=int(screen_iter)))
+    short = screened(found[top].theta)
     spent = [first, short] + found
     best = first
     if short.objective > first.objective + TIE * max(1.0, abs(first.objective)):
-        polished = fit_from(mdp, C, beta, short.theta, warm=short.solution, **options)
+        polished = fit_from(mdp, C, beta, short.theta, warm=short.solution, warm_theta=short.theta, **options)
         spent.append(polished)
         if polished.objective > first.objective:
             best = dataclasses.replace(polished, best_start=top + 1)

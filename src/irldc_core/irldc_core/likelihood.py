@@ -250,17 +250,22 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTART
     def fit(theta, is_warm):
         return first if is_warm else fit_from(mdp, C, beta, theta, **options)
 
+    def screened(theta):        # a start's first planning solve continues the warm optimum's (fit_from)
+        return fit_from(mdp, C, beta, theta, warm=first.solution, warm_theta=first.theta,
+                        **dict(options, max_iter=int(screen_iter)))
+
     if not screen_iter:
         return best_of_starts(fit, theta0, starts)
     from . import coarse
     if coarse.applies(mdp):         # a large map screens its starts on a coarsened one (irldc_core.coarse)
-        return coarse.screen(mdp, C, beta, first, starts, screen_iter, options)
+        return coarse.screen(mdp, C, beta, first, starts, screened, options)
     best = fit(theta0, True)
-    short = [fit_from(mdp, C, beta, start, **dict(options, max_iter=int(screen_iter))) for start in starts]
+    short = [screened(start) for start in starts]
     spent = [best] + short
     top = max(range(len(short)), key=lambda i: short[i].objective)
     if short[top].objective > best.objective + TIE * max(1.0, abs(best.objective)):
-        polished = fit(short[top].theta, False)
+        polished = fit_from(mdp, C, beta, short[top].theta, warm=short[top].solution, warm_theta=short[top].theta,
+                            **options)
         spent.append(polished)
         if polished.objective > best.objective:
             best = dataclasses.replace(polished, best_start=top + 1)
@@ -269,9 +274,11 @@ def fit_table(mdp: TabularMDP, C, beta, theta0=None, *, restarts=DEFAULT_RESTART
 
 
 def fit_from(mdp: TabularMDP, C, beta, theta0, *, method="lbfgs", l2=DEFAULT_L2,
-             max_iter=200, tol=1e-7, lr=0.01, bound=100.0, solver_tol=1e-10, warm=None) -> FitResult:
+             max_iter=200, tol=1e-7, lr=0.01, bound=100.0, solver_tol=1e-10, warm=None, warm_theta=None) -> FitResult:
     """One local maximisation of ``Σ C log π_θ − (l2/2) ΣC ‖θ‖²`` from ``theta0``, warm-starting
-    every planning solve from the last.
+    every planning solve from the last (continued along its tangent, :func:`irldc_core.planning.tangent_start`).
+    ``warm`` is a planning solution to start from; ``warm_theta``, when given, the θ it solves (it is then
+    continued to ``theta0`` likewise, and reused as it is when ``theta0`` is that θ).
 
     ``method``: ``"lbfgs"`` (L-BFGS-B within ``±bound``) or ``"gradient"`` (plain ascent, rate ``lr``).
     """
@@ -281,7 +288,8 @@ def fit_from(mdp: TabularMDP, C, beta, theta0, *, method="lbfgs", l2=DEFAULT_L2,
     total = float(C.sum())
     lam = l2 * total
     t0 = time.perf_counter()
-    cache = {"sol": warm, "theta": None, "evals": 0}
+    cache = {"sol": warm, "theta": None if warm is None or warm_theta is None else np.array(warm_theta, dtype=float),
+             "evals": 0}
 
     def evaluate(theta):
         theta = np.array(theta, dtype=float)

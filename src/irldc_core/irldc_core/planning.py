@@ -150,6 +150,16 @@ def _softmax(Q, beta):
 
 
 def _backup(mdp, R, V, beta):
+    """``(Q, π, log π, B(V))`` at ``V`` (§2): compiled where numba is (:func:`irldc_core._kernels._soft_backup`,
+    one pass; numpy's temporaries cost 8× more on 10⁴ states), else numpy's same arithmetic."""
+    from . import _kernels
+    if _kernels.COMPILED:
+        n, k = R.shape
+        Q, pi, log_pi, BV = np.empty((n, k)), np.empty((n, k)), np.empty((n, k)), np.empty(n)
+        P = mdp.P
+        _kernels._soft_backup(P.indptr, P.indices, P.data, k, float(mdp.gamma), float(beta),
+                              np.ascontiguousarray(R, dtype=float), np.ascontiguousarray(V, dtype=float), Q, pi, log_pi, BV)
+        return Q, pi, log_pi, BV
     Q = R + mdp.gamma * (mdp.P @ V).reshape(R.shape)
     pi, log_pi = _softmax(Q, beta)
     return Q, pi, log_pi, np.einsum("sa,sa->s", pi, Q)
