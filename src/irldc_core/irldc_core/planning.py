@@ -61,6 +61,10 @@ SWEEP_NEAR = 1e-3
 MAX_SWEEPS = 20_000
 NEWTON_TRIES = 40
 NONMONOTONE = 100.0
+# Iterative refinement of dV on a reused sparse factorisation goes on only while each step gains two digits;
+# slower, a fresh factorisation costs less (50×50 default update 0.22 → 0.18 s, 100×100 1.7 → 1.6 s; at 0.1
+# the refinement ran about ten solves a Jacobian).
+REFINE_CONTRACTION = 0.01
 # The sparse LU's fill-reducing ordering: minimum degree on the pattern of Aᵀ + A (a map's Jacobian is
 # near-symmetric in pattern), pivoting off the diagonal only below 1 % of the column's largest entry (full
 # partial pivoting undoes the ordering: 5 M entries of fill instead of 0.4 M on 100×100 in the saturated
@@ -412,7 +416,7 @@ def _jacobian_solve(mdp, W, b, solver, rtol=1e-13, max_refine=25):
             err = np.abs(r).max()
             if err <= rtol * scale:
                 return x, solver
-            if err > 0.1 * prev:           # slow contraction: a fresh factorisation is cheaper
+            if err > REFINE_CONTRACTION * prev:   # slow contraction: a fresh factorisation is cheaper
                 break
             prev = err
             dx = _safe_solve(solver, r)
