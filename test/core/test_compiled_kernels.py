@@ -114,6 +114,29 @@ def test_the_warm_factors_serve_chord_steps(python_path):
     np.testing.assert_allclose(runs["warm"][3], runs["none"][3], rtol=0, atol=1e-9 * max(1.0, np.abs(prev.Q).max()))
 
 
+def test_the_blocked_lu_solve_is_the_column_by_column_one():
+    """dV's right-hand sides in one pass over the factors (_lu_solve_many): bit for bit _lu_solve's."""
+    mdp, rng = random_mdp(80, 4, 3, 12)
+    sol = planning.soft_solve(mdp, rng.normal(size=3), 5.0)
+    B = rng.normal(size=(80, 5))
+    one = np.column_stack([_kernels._lu_solve(sol.factor.lu, sol.factor.piv, B[:, c].copy()) for c in range(5)])
+    np.testing.assert_array_equal(_kernels._lu_solve_many(sol.factor.lu, sol.factor.piv, B.copy()), one)
+
+
+def test_the_one_call_solve_is_the_python_rule(python_path):
+    """_kernels.solve_dense runs planning._newton's rule (sweeps, Newton, drift bound) in one call: cold and
+    warm, it ends where the general path ends."""
+    mdp, rng = random_mdp(60, 4, 3, 13)
+    theta = rng.normal(size=3)
+    near = planning.soft_solve(mdp, theta + 0.3 * rng.normal(size=3), 5.0)
+    for warm in (None, near.V, near):
+        fast = planning.soft_solve(mdp, theta, 5.0, warm=warm, tol=1e-12)
+        slow = python_path(planning.soft_solve, mdp, theta, 5.0, warm=warm, tol=1e-12)
+        assert fast.converged and slow.converged
+        np.testing.assert_allclose(fast.Q, slow.Q, rtol=0, atol=1e-10 * np.abs(slow.Q).max())
+        np.testing.assert_allclose(fast.dQ, slow.dQ, rtol=0, atol=1e-8 * np.abs(slow.dQ).max())
+
+
 def chain(n=300, gamma=0.99):
     """A corridor: action 1 steps right, 0 left; reward only at the far end (policy iteration from the
     immediate reward's argmax needs about n improvements)."""

@@ -100,3 +100,38 @@ def test_iteration_cap_reports_non_convergence():
     with pytest.warns(ConvergenceWarning):
         sol = soft_solve(mdp, rng.normal(size=2), 3.0, method="sweep", max_iter=5)
     assert not sol.converged and sol.iterations == 5
+
+
+@pytest.mark.parametrize("beta", [0.5, 5.0])
+def test_the_tangent_start_is_the_first_order_continuation_in_theta(beta):
+    """planning.tangent_start: V + dV·Δθ, dV = Σ_a w dQ (§2), is V(θ + Δθ) to second order; the error of the
+    plain warm start V(θ) is first order (finite differences along a direction, two step sizes)."""
+    from irldc_core.planning import tangent_start
+    mdp, rng = random_mdp(12, 4, 3, 5)
+    theta, d = rng.normal(size=3), rng.normal(size=3)
+    sol = soft_solve(mdp, theta, beta, tol=1e-13)
+    errors = []
+    for h in (2e-3, 1e-3):
+        exact = soft_solve(mdp, theta + h * d, beta, tol=1e-13, jacobian=False).V
+        errors.append((np.abs(tangent_start(sol, beta, h * d).V - exact).max(), np.abs(sol.V - exact).max()))
+    (tangent_2h, plain_2h), (tangent_h, plain_h) = errors
+    assert 3.0 < tangent_2h / tangent_h < 5.0          # O(h²)
+    assert 1.6 < plain_2h / plain_h < 2.4              # O(h)
+    assert tangent_h < 1e-2 * plain_h
+    bare = sol._replace(dQ=None)
+    assert tangent_start(bare, beta, d) is bare            # without dQ: the solution itself
+
+
+def test_a_fit_from_a_solution_at_its_own_theta_reuses_it():
+    """fit_from's warm_theta: the warm solution is that θ's, so at θ0 = that θ it is reused as it is: one
+    planning solve fewer than the same fit told only the solution, and the same optimum."""
+    from irldc_core.likelihood import fit_from, weight_table
+    mdp, rng = random_mdp(12, 4, 3, 6)
+    pairs = np.column_stack([rng.integers(12, size=40), rng.integers(4, size=40)])
+    C = weight_table(pairs, None, 12, 4)
+    first = fit_from(mdp, C, 2.0, np.zeros(3))
+    again = fit_from(mdp, C, 2.0, first.theta, warm=first.solution, warm_theta=first.theta)
+    told_less = fit_from(mdp, C, 2.0, first.theta, warm=first.solution)
+    assert first.converged and again.converged and told_less.converged
+    assert again.n_evals == told_less.n_evals - 1
+    np.testing.assert_allclose(again.theta, told_less.theta, rtol=0, atol=1e-6)     # the optimiser's tolerance

@@ -26,8 +26,9 @@ Two solvers for the same fixed point:
   together by one sparse product per iteration until the relative change of
   ``Q`` and ``dQ`` is below ``tol``.
 
-On maps of up to ``DENSE_MAX_STATES`` states Newton runs compiled
-(:func:`irldc_core._kernels.newton_dense`, when numba is there: the same
+On maps of up to ``DENSE_MAX_STATES`` states the whole solve runs compiled
+(:func:`irldc_core._kernels.solve_dense`: the sweeps before Newton, Newton and the drift bound of
+:func:`_newton`), its Newton (:func:`irldc_core._kernels.newton_dense`, when numba is there: the same
 guarded steps, the step rule shared as :func:`irldc_core._kernels.step_verdict`,
 chord steps also on the warm start's LU factors, :class:`DenseFactors`); a
 compiled solve that gives up hands over to the general path below, from the
