@@ -383,6 +383,7 @@ def _value_backup(indptr, indices, data, k, gamma, beta, R, V, q, BV):
     n = V.shape[0]
     res = 0.0
     size = 0.0
+    seen = 0.0
     for s in range(n):
         qmax = -np.inf
         best = 0
@@ -406,7 +407,14 @@ def _value_backup(indptr, indices, data, k, gamma, beta, R, V, q, BV):
                 lift += e * d
         v = qmax + lift / Z
         BV[s] = v
-        res, size = _tally(res, size, abs(V[s] - v), v)
+        d = abs(V[s] - v)
+        seen += d                       # NaN if any d is: checked once, after the loop
+        if d > res:
+            res = d
+        if abs(v) > size:
+            size = abs(v)
+    if seen != seen:
+        return seen, seen
     return res, size
 
 
