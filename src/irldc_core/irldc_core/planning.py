@@ -26,8 +26,9 @@ Two solvers for the same fixed point:
   together by one sparse product per iteration until the relative change of
   ``Q`` and ``dQ`` is below ``tol``.
 
-On maps of up to ``DENSE_MAX_STATES`` states Newton runs compiled
-(:func:`irldc_core._kernels.newton_dense`, when numba is there: the same
+On maps of up to ``DENSE_MAX_STATES`` states the whole solve runs compiled
+(:func:`irldc_core._kernels.solve_dense`: the sweeps before Newton, Newton and the drift bound of
+:func:`_newton`), its Newton (:func:`irldc_core._kernels.newton_dense`, when numba is there: the same
 guarded steps, the step rule shared as :func:`irldc_core._kernels.step_verdict`,
 chord steps also on the warm start's LU factors, :class:`DenseFactors`); a
 compiled solve that gives up hands over to the general path below, from the
@@ -61,6 +62,10 @@ SWEEP_NEAR = 1e-3
 MAX_SWEEPS = 20_000
 NEWTON_TRIES = 40
 NONMONOTONE = 100.0
+# Iterative refinement of dV on a reused sparse factorisation goes on only while each step gains two digits;
+# slower, a fresh factorisation costs less (50×50 default update 0.22 → 0.18 s, 100×100 1.7 → 1.6 s; at 0.1
+# the refinement ran about ten solves a Jacobian).
+REFINE_CONTRACTION = 0.01
 # The sparse LU's fill-reducing ordering: minimum degree on the pattern of Aᵀ + A (a map's Jacobian is
 # near-symmetric in pattern), pivoting off the diagonal only below 1 % of the column's largest entry (full
 # partial pivoting undoes the ordering: 5 M entries of fill instead of 0.4 M on 100×100 in the saturated
@@ -125,6 +130,21 @@ def soft_solve(mdp: TabularMDP, theta, beta, *, warm=None, tol=1e-10, max_iter=N
     return sol
 
 
+def tangent_start(sol: SoftSolution, beta, dtheta) -> SoftSolution:
+    """``sol`` (the soft fixed point at θ, with its Jacobian) as the warm start for ``θ + Δθ``: its ``V``
+    continued along the tangent, ``V + dV Δθ`` with ``dV(s) = Σ_a w(s,a) dQ(s,a)``, ``w = π (1 + β (Q − V))``
+    (ALGORITHM.md §2, the differentiated recursion), and its factorisation kept for chord steps. The
+    fixed point is still the sweeps' limit from the start (:mod:`irldc_core.sweeps`, "Which fixed point");
+    the start is only nearer: a first-order continuation in θ, which leaves more of an optimiser's solves
+    near enough for Newton after two sweeps (docs/LIBRARY.md, "Which fixed point"). Without ``dQ``,
+    ``sol`` itself."""
+    if sol is None or sol.dQ is None:
+        return sol
+    W = sol.pi * (1.0 + beta * (sol.Q - sol.V[:, None]))
+    dV = np.einsum("sa,sam->sm", W, sol.dQ)
+    return sol._replace(V=sol.V + dV @ np.asarray(dtheta, dtype=float))
+
+
 def _softmax(Q, beta):
     """π and log π by a max-shifted log-sum-exp: large β·Q never overflows."""
     z = beta * Q
@@ -135,6 +155,16 @@ def _softmax(Q, beta):
 
 
 def _backup(mdp, R, V, beta):
+    """``(Q, π, log π, B(V))`` at ``V`` (§2): compiled where numba is (:func:`irldc_core._kernels._soft_backup`,
+    one pass; numpy's temporaries cost 8× more on 10⁴ states), else numpy's same arithmetic."""
+    from . import _kernels
+    if _kernels.COMPILED:
+        n, k = R.shape
+        Q, pi, log_pi, BV = np.empty((n, k)), np.empty((n, k)), np.empty((n, k)), np.empty(n)
+        P = mdp.P
+        _kernels._soft_backup(P.indptr, P.indices, P.data, k, float(mdp.gamma), float(beta),
+                              np.ascontiguousarray(R, dtype=float), np.ascontiguousarray(V, dtype=float), Q, pi, log_pi, BV)
+        return Q, pi, log_pi, BV
     Q = R + mdp.gamma * (mdp.P @ V).reshape(R.shape)
     pi, log_pi = _softmax(Q, beta)
     return Q, pi, log_pi, np.einsum("sa,sa->s", pi, Q)
@@ -249,7 +279,11 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
        until the sweeps hit ``MAX_SWEEPS``: then the last answer stands).
     ``max_iter`` caps the Newton steps; the reported ``iterations`` add the sweeps.
     """
-    from . import sweeps
+    from . import _kernels, sweeps
+    if R.shape[0] <= DENSE_MAX_STATES and _kernels.COMPILED:
+        sol = _solve_compiled(mdp, R, beta, V0, factor, tol, max_iter, jacobian)
+        if sol is not None:
+            return sol
     V = np.zeros(R.shape[0]) if V0 is None else V0
     V, swept, res, rate = sweeps.until(mdp, R, beta, V, SWEEP_NEAR, MAX_SWEEPS)
     far = SWEEP_UNTIL if V0 is None or R.shape[0] <= DENSE_MAX_STATES else SWEEP_NEAR   # warm, large: cost
@@ -260,13 +294,13 @@ def _newton(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
             V, used, res, rate = sweeps.until(mdp, R, beta, V, max(residual, tol), MAX_SWEEPS)
             swept += used
             capped = used >= MAX_SWEEPS          # the sweeps do not get there: no tighter iterate to offer
-        sol = _accelerated(mdp, R, beta, V, factor, tol, max_iter, jacobian)
+        sol = _accelerated(mdp, R, beta, V, factor, tol, max_iter, jacobian, compiled=False)
         if residual <= tol or capped or np.abs(sol.V - V).max() <= sweeps.drift_bound(res, rate, mdp.gamma):
             return sol._replace(iterations=sol.iterations + swept)
         residual *= 1e-2
 
 
-def _accelerated(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
+def _accelerated(mdp, R, beta, V0, factor, tol, max_iter, jacobian, compiled=True):
     """Steps 2–3 of the solve from a sweep iterate ``V0``: Newton (:func:`_newton_local`, compiled on a
     dense map: :func:`_newton_compiled`), quadratic once in its basin, for up to ``NEWTON_TRIES`` steps.
     The Boltzmann backup is not a contraction for every β (Asadi & Littman 2017): near-degenerate fixed
@@ -275,7 +309,7 @@ def _accelerated(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
     tolerance (at most ``MAX_SWEEPS``) and Newton polishes."""
     from . import _kernels, sweeps        # numba: imported on first use
     n, k = R.shape
-    if n <= DENSE_MAX_STATES and _kernels.COMPILED:
+    if compiled and n <= DENSE_MAX_STATES and _kernels.COMPILED:
         sol = _newton_compiled(mdp, R, beta, V0, factor, tol, min(max_iter, NEWTON_TRIES), jacobian)
         if sol is not None:
             return sol
@@ -334,6 +368,28 @@ def _newton_compiled(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
                         DenseFactors(mdp, lu, piv) if jacobian and lu.shape == (n, n) else None)
 
 
+def _solve_compiled(mdp, R, beta, V0, factor, tol, max_iter, jacobian):
+    """:func:`_newton` on a dense map in one compiled call (:func:`irldc_core._kernels.solve_dense`: the
+    same sweeps, Newton steps and drift bound); ``None`` when a Newton step fails, and the general path of
+    :func:`_newton` then solves from the start."""
+    from . import _kernels, sweeps
+    P = mdp.P
+    n = R.shape[0]
+    V = np.zeros(n) if V0 is None else np.ascontiguousarray(V0, dtype=float)
+    if isinstance(factor, DenseFactors) and factor.lu.shape == (n, n):
+        lu, piv = factor.lu, factor.piv
+    else:
+        lu, piv = np.empty((0, 0)), np.empty(0, dtype=_kernels.PIVOT_DTYPE)
+    done, it, res, Q, pi, log_pi, BV, dQ, lu, piv, _ = _kernels.solve_dense(
+        P.indptr, P.indices, P.data, R.shape[1], float(mdp.gamma), beta, np.ascontiguousarray(R, dtype=float), V,
+        lu, piv, float(tol), int(min(max_iter, NEWTON_TRIES)), NONMONOTONE, mdp.features, bool(jacobian),
+        SWEEP_NEAR, SWEEP_UNTIL, sweeps.MIN_SWEEPS, MAX_SWEEPS, sweeps.DRIFT, sweeps.FASTEST_RATE)
+    if not done:
+        return None
+    return SoftSolution(Q, dQ if jacobian else None, pi, log_pi, BV, int(it), True, float(res),
+                        DenseFactors(mdp, lu, piv) if jacobian and lu.shape == (n, n) else None)
+
+
 def _factor(mdp, W):
     try:
         return LinearSolver(mdp, W)
@@ -361,7 +417,7 @@ def _jacobian_solve(mdp, W, b, solver, rtol=1e-13, max_refine=25):
             err = np.abs(r).max()
             if err <= rtol * scale:
                 return x, solver
-            if err > 0.1 * prev:           # slow contraction: a fresh factorisation is cheaper
+            if err > REFINE_CONTRACTION * prev:   # slow contraction: a fresh factorisation is cheaper
                 break
             prev = err
             dx = _safe_solve(solver, r)
