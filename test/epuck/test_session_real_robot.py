@@ -12,6 +12,7 @@ import json
 import os
 import subprocess
 
+import cv2
 import pytest
 
 from rosgraph import executable
@@ -50,6 +51,11 @@ def test_a_session_on_a_real_robots_topics_without_pybullet(ros_domain, tmp_path
     assert run["final"]["critiques"] >= 1 and run["final"]["records"] >= 4
     assert "the wall clock (a real e-puck)" in result.stdout
     assert not (out / "sim.log").exists()                     # no simulator was started by the session
+    # camera.png from the webcam's topic (the session's own node remapped as its processes are), not 30 s of
+    # waiting for a frame on the sim's name
+    assert "no camera frame" not in result.stderr, result.stderr[-2000:]
+    camera = cv2.imread(run["figures"]["camera"])
+    assert camera is not None and camera.shape[:2] == (480, 640)
     tracker = (out / "tracker.log").read_text()
     assert "images from /webcam/image_raw" in tracker and "calibrated" in tracker
     for name in ("tracker", "learner", "reward_estimator", "simulated_teacher"):

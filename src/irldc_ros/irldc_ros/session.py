@@ -268,7 +268,7 @@ def run(args, world, plan, mdp):
             mdp = start_robot(args, plan, world, mdp, children, out, log_dir, bars)
         params = robot_parameters(args, plan, node_parameters(args, plan, log_dir.resolve()))
         scorer = Scorer(mdp, world.true_theta)
-        monitor = Monitor(world, scorer, sim_time=sim_time(args, plan))
+        monitor = Monitor(world, scorer, sim_time=sim_time(args, plan), remaps=robot_remaps(args))
         executor = SingleThreadedExecutor() if plan.processes else MultiThreadedExecutor(num_threads=4)
         # the recorder hears every record: no teacher acts (and nothing here spins) before it reads them
         ready = (lambda: wait_for_recorder(children, monitor)) if bag is not None else (lambda: None)

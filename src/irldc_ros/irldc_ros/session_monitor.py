@@ -24,11 +24,13 @@ from . import messages as m
 class Monitor(Node):
     """Follows the session: critiques used, θ after each update, the teacher's mode; grabs a camera frame.
 
-    ``scorer`` scores each θ for the curve (critiques, normalised score); ``sim_time``: on the graph's clock.
+    ``scorer`` scores each θ for the curve (critiques, normalised score); ``sim_time``: on the graph's clock;
+    ``remaps``: ``-r`` rules, as the session's node processes get them (a real robot's webcam topics).
     """
 
-    def __init__(self, world, scorer, sim_time=False):
-        super().__init__("session_monitor", parameter_overrides=[Parameter("use_sim_time", value=sim_time)])
+    def __init__(self, world, scorer, sim_time=False, remaps=()):
+        super().__init__("session_monitor", cli_args=["--ros-args", *remaps] if remaps else None,
+                         parameter_overrides=[Parameter("use_sim_time", value=sim_time)])
         self.world, self.scorer = world, scorer
         self.critiques = 0
         self.demonstrations = 0
