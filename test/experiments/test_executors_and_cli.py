@@ -16,16 +16,24 @@ EXPLORATION_ARMS = ["IRLDC, probabilistic", "IRLDC, random"]
 ERROR_ARMS = ["IRLDC, ε = 0.1", "IRLDC, ε = 0.3"]
 
 
+@pytest.fixture(scope="module")
+def pools():
+    """One local pool of 1 worker and one of 2 for the module's run_studies tests. A spawned worker's start
+    (imports, the compiled kernels) cost more than most of their runs; a warm worker must give the same rows
+    as a fresh one, which the Dask check compares."""
+    with open_executor(1) as one, open_executor(2) as two:
+        yield {1: one, 2: two}
+
+
 def _csv(tmp_path, name, executor, seed=5, study="compare-b2", methods=None, budget=20):
     rows = run_studies([STUDIES[study]], reps=2, seed=seed, executor=executor, max_budget=budget, methods=methods,
                        show_progress=False)[study]
     return write_csv(tmp_path / name, rows).read_bytes()
 
 
-def test_the_same_seed_gives_the_same_csv_on_the_local_pool_and_on_a_dask_cluster(tmp_path):
+def test_the_same_seed_gives_the_same_csv_on_the_local_pool_and_on_a_dask_cluster(tmp_path, pools):
     distributed = pytest.importorskip("distributed")
-    with open_executor(2) as pool:
-        local = _csv(tmp_path, "local.csv", pool)
+    local = _csv(tmp_path, "local.csv", pools[2])
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         with open_executor(scheduler=cluster.scheduler_address) as executor:
             dask = _csv(tmp_path, "dask.csv", executor)
@@ -34,30 +42,26 @@ def test_the_same_seed_gives_the_same_csv_on_the_local_pool_and_on_a_dask_cluste
     assert local.count(b"\n") == 1 + len(STUDIES["compare-b2"].tasks(2, 5, 20)) * 3
 
 
-def test_each_study_is_handed_over_as_soon_as_its_last_repetition_is_in(tmp_path):
+def test_each_study_is_handed_over_as_soon_as_its_last_repetition_is_in(tmp_path, pools):
     """What `irldc-experiment all` writes per study, so a stopped long run keeps what it finished."""
     seen = []
-    with open_executor(2) as pool:
-        rows = run_studies([STUDIES["exploration"], STUDIES["feedback-error"]], reps=2, seed=1, executor=pool,
-                           max_budget=10, methods=EXPLORATION_ARMS + ERROR_ARMS, show_progress=False,
-                           on_study_done=lambda study, r: seen.append((study.name, r)))
+    rows = run_studies([STUDIES["exploration"], STUDIES["feedback-error"]], reps=2, seed=1, executor=pools[2],
+                       max_budget=10, methods=EXPLORATION_ARMS + ERROR_ARMS, show_progress=False,
+                       on_study_done=lambda study, r: seen.append((study.name, r)))
     assert sorted(name for name, _ in seen) == ["exploration", "feedback-error"]
     for name, r in seen:
         assert r == rows[name] and len(r) == 2 * 2 * 2     # arms × repetitions × budgets (0, 10)
         assert {row.method for row in r} == set(EXPLORATION_ARMS if name == "exploration" else ERROR_ARMS)
 
 
-def test_a_different_seed_gives_different_results(tmp_path):
-    with open_executor(1) as pool:
-        assert (_csv(tmp_path, "a.csv", pool, seed=1, study="exploration", methods=EXPLORATION_ARMS)
-                != _csv(tmp_path, "b.csv", pool, seed=2, study="exploration", methods=EXPLORATION_ARMS))
+def test_a_different_seed_gives_different_results(tmp_path, pools):
+    assert (_csv(tmp_path, "a.csv", pools[1], seed=1, study="exploration", methods=EXPLORATION_ARMS)
+            != _csv(tmp_path, "b.csv", pools[1], seed=2, study="exploration", methods=EXPLORATION_ARMS))
 
 
-def test_the_result_does_not_depend_on_the_number_of_workers(tmp_path):
-    with open_executor(1) as one:
-        a = _csv(tmp_path, "one.csv", one, study="feedback-error", methods=ERROR_ARMS, budget=10)
-    with open_executor(2) as two:
-        b = _csv(tmp_path, "two.csv", two, study="feedback-error", methods=ERROR_ARMS, budget=10)
+def test_the_result_does_not_depend_on_the_number_of_workers(tmp_path, pools):
+    a = _csv(tmp_path, "one.csv", pools[1], study="feedback-error", methods=ERROR_ARMS, budget=10)
+    b = _csv(tmp_path, "two.csv", pools[2], study="feedback-error", methods=ERROR_ARMS, budget=10)
     assert a == b and a.count(b"\n") == 1 + 2 * 2 * 2       # header + arms × repetitions × budgets (0, 10)
 
 
@@ -140,9 +144,9 @@ def test_a_run_with_other_settings_never_replaces_an_earlier_one(tmp_path, capsy
     assert "is not a summary this program wrote" in capsys.readouterr().err
 
 
-def test_run_studies_refuses_an_arm_of_none_of_its_studies():
-    with open_executor(1) as pool, pytest.raises(ValueError, match="'IRLDC, bogus' is an arm of none of exploration"):
-        run_studies([STUDIES["exploration"]], reps=1, seed=0, executor=pool, max_budget=10,
+def test_run_studies_refuses_an_arm_of_none_of_its_studies(pools):
+    with pytest.raises(ValueError, match="'IRLDC, bogus' is an arm of none of exploration"):
+        run_studies([STUDIES["exploration"]], reps=1, seed=0, executor=pools[1], max_budget=10,
                     methods=["IRLDC, bogus"], show_progress=False)
 
 
