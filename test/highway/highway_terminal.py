@@ -34,9 +34,11 @@ class Terminal:
         self.initial_attrs = termios.tcgetattr(self.slave)
         self.output = ""
         self.cursor = 0             # end of the last text read_until matched
+        # setsid(1) --ctty: a new session whose controlling terminal is the pty, so Ctrl-C is a SIGINT. Not a
+        # preexec_fn: Python code between fork and exec is unsafe in a process with threads (an xdist worker's).
         self.proc = subprocess.Popen(
-            [_find_program(), *args], stdin=self.slave, stdout=self.slave, stderr=self.slave,
-            start_new_session=True, preexec_fn=_take_controlling_tty, close_fds=True)
+            ["setsid", "--ctty", "--wait", _find_program(), *args], stdin=self.slave, stdout=self.slave,
+            stderr=self.slave, close_fds=True)
 
     def attrs(self):
         return termios.tcgetattr(self.slave)
@@ -89,11 +91,6 @@ class Terminal:
                 os.close(fd)
             except OSError:
                 pass
-
-
-def _take_controlling_tty():
-    # Runs in the child after setsid: make the pty its controlling terminal so Ctrl-C is a SIGINT.
-    fcntl.ioctl(0, termios.TIOCSCTTY, 0)
 
 
 @pytest.fixture
