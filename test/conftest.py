@@ -60,6 +60,28 @@ def pytest_runtest_protocol(item, nextitem):
             faulthandler.cancel_dump_traceback_later()
 
 
+# The files that took longest (summed test seconds, a loaded run's junit XML, 21 Dec), started first: with
+# `./project test` (pytest-xdist --dist loadfile --no-loadscope-reorder) a long file that starts last holds the
+# run's end while the other workers stand idle. The other files keep their collection order after these.
+LONGEST_FIRST = (
+    "experiments/test_executors_and_cli.py", "ros/test_estimator_link.py", "rosbag/test_rosbag_dds.py",
+    "epuck/test_end_to_end.py", "experiments/test_studies.py", "ros/test_active_learner.py",
+    "ros/test_log_failures.py", "ros/test_session.py", "core/test_active.py", "epuck/test_session_real_robot.py",
+    "ros/test_durability.py", "rosbag/test_rosbag_replay.py", "ros/test_session_out.py", "ros/test_bad_input.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    here = Path(__file__).resolve().parent
+
+    def key(item):
+        try:
+            return rank.get(item.path.resolve().relative_to(here).as_posix(), len(rank))
+        except ValueError:
+            return len(rank)
+    items.sort(key=key)         # stable: within a rank, collection order
+
+
 @pytest.fixture
 def ros_domain(monkeypatch):
     """Isolated DDS for one test: a fresh ROS_DOMAIN_ID and localhost-only discovery.
