@@ -16,34 +16,40 @@ def session(out, *args, timeout=60):
                           capture_output=True, text=True, timeout=timeout)
 
 
+def refused(capsys, out, *args):
+    """``(exit status, stderr)`` of the same command run in this process (a refusal comes before any node; the
+    program's own process refuses in test_session_real_robot's flag checks and the sessions below)."""
+    from test_session import refused_in_process
+    return refused_in_process(capsys, "--out", str(out), "--no-progress", *args)
+
+
 def session_logs(out):
     return sorted((out / "logs").glob("session-*.jsonl"))
 
 
-def test_a_folder_holding_a_finished_session_is_refused_and_its_results_kept(tmp_path):
+def test_a_folder_holding_a_finished_session_is_refused_and_its_results_kept(tmp_path, capsys):
     out = tmp_path / "s1"
     (out / "logs").mkdir(parents=True)
     earlier = {"run.json": b'{"final": {"normalised_score": 0.97}}\n', "learner.log": b"[INFO] [learner]: earlier\n",
                "logs/session-20261201T000000-000.jsonl": b'{"kind": "session"}\n'}
     for name, data in earlier.items():
         (out / name).write_bytes(data)
-    result = session(out, "--processes", "--budget", "10")
-    assert result.returncode == 2, result.stdout + result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert lines == [f"irldc-session: --out {out}: holds an earlier session's results (run.json); "
-                     "choose another --out or remove it"], result.stderr
+    status, err = refused(capsys, out, "--processes", "--budget", "10")
+    assert status == 2, err
+    assert err.strip().splitlines() == [f"irldc-session: --out {out}: holds an earlier session's results (run.json); "
+                                        "choose another --out or remove it"], err
     assert {name: (out / name).read_bytes() for name in earlier} == earlier      # nothing rewritten
     assert sorted(p.name for p in out.iterdir()) == ["learner.log", "logs", "run.json"]   # no node was started
 
 
-def test_with_collect_a_folder_holding_the_robots_triplets_is_refused(tmp_path):
+def test_with_collect_a_folder_holding_the_robots_triplets_is_refused(tmp_path, capsys):
     out = tmp_path / "b"
     (out / "transitions").mkdir(parents=True)
     triplets = b"# arena_b 0123\n# state,action,next_state\n3,1,4\n4,0,4\n"
     (out / "transitions" / "triplets.csv").write_bytes(triplets)
-    result = session(out, "--domain", "arena_b", "--collect", "5", "--budget", "1")
-    assert result.returncode == 2, result.stdout + result.stderr
-    assert f"--out {out}: holds an earlier session's results (transitions/triplets.csv, 2 triplets)" in result.stderr
+    status, err = refused(capsys, out, "--domain", "arena_b", "--collect", "5", "--budget", "1")
+    assert status == 2, err
+    assert f"--out {out}: holds an earlier session's results (transitions/triplets.csv, 2 triplets)" in err
     assert (out / "transitions" / "triplets.csv").read_bytes() == triplets
     assert not (out / "sim.log").exists() and not (out / "collect_transitions.log").exists()
 
@@ -90,21 +96,21 @@ def test_a_refused_session_names_the_flag_and_leaves_no_session_log(tmp_path, ca
     assert not out.exists() or session_logs(out) == []
 
 
-def test_a_highway_domain_is_refused_saying_which_domains_the_session_runs(tmp_path):
-    result = session(tmp_path / "sx", "--domain", "highway")
-    assert result.returncode == 2 and "irldc-session runs grid and arena domains" in result.stderr
+def test_a_highway_domain_is_refused_saying_which_domains_the_session_runs(tmp_path, capsys):
+    status, err = refused(capsys, tmp_path / "sx", "--domain", "highway")
+    assert status == 2 and "irldc-session runs grid and arena domains" in err
 
 
 @pytest.mark.parametrize("where, problem", [
     ("/proc/irldc-x", "--out /proc/irldc-x: cannot create the folder /proc/irldc-x: /proc does not take new folders"),
     ("FILE/x", "--out FILE/x: cannot create the folder: FILE is a file"),
 ])
-def test_an_out_folder_that_cannot_be_made_says_why(tmp_path, where, problem):
+def test_an_out_folder_that_cannot_be_made_says_why(tmp_path, capsys, where, problem):
     (tmp_path / "afile").write_text("")
     where, problem = (s.replace("FILE", str(tmp_path / "afile")) for s in (where, problem))
-    result = session(where)
-    assert result.returncode == 2 and result.stderr.strip() == f"irldc-session: {problem}", result.stderr
-    assert "Errno" not in result.stderr
+    status, err = refused(capsys, where)
+    assert status == 2 and err.strip() == f"irldc-session: {problem}", err
+    assert "Errno" not in err
 
 
 def bypass_the_flag_checks(monkeypatch):
@@ -147,7 +153,7 @@ def test_a_node_process_refusing_its_parameters_is_a_refusal_and_leaves_no_sessi
     assert session_logs(out) == []
 
 
-def test_a_folder_a_running_session_holds_is_refused_to_a_second_one(tmp_path):
+def test_a_folder_a_running_session_holds_is_refused_to_a_second_one(tmp_path, capsys):
     """Two sessions started together into one --out (two `./project demo` in the same second): the second is
     refused while the first holds the folder's lock, so their logs and run.json never mix."""
     import fcntl
@@ -156,9 +162,9 @@ def test_a_folder_a_running_session_holds_is_refused_to_a_second_one(tmp_path):
     out.mkdir()
     with open(out / ".irldc-session.lock", "a") as held:            # as a running irldc-session holds it
         fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        result = session(out, "--budget", "5")
-    assert result.returncode == 2
-    assert result.stderr.strip().splitlines() == [
+        status, err = refused(capsys, out, "--budget", "5")
+    assert status == 2
+    assert err.strip().splitlines() == [
         f"irldc-session: --out {out}: in use by another irldc-session; choose another --out"]
     assert not (out / "logs").exists() or session_logs(out) == []
 
