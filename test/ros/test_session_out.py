@@ -11,6 +11,16 @@ from graph_helpers import exe
 pytestmark = [pytest.mark.ros]
 
 
+@pytest.fixture(autouse=True)
+def process_log_level():
+    """A session run in this process sets the process's default log level (``--log-level warn`` for its nodes):
+    put back after each test, or the next file in this worker loses its INFO lines (the player's 'played ...')."""
+    import rclpy.logging
+    before = rclpy.logging.get_logger_effective_level("")
+    yield
+    rclpy.logging.set_logger_level("", before)
+
+
 def session(out, *args, timeout=60):
     return subprocess.run([exe("irldc-session"), "--out", str(out), "--no-progress", *args],
                           capture_output=True, text=True, timeout=timeout)
