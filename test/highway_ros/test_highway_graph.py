@@ -18,7 +18,7 @@ from irldc_ros_base import topics
 pytestmark = pytest.mark.ros
 
 LEARNER = {"domain_file": "highway", "domain_mode": "highway", "seed": 3, "critique_window": 30.0,
-           "step_period": 0.2, "policy_timeout": 0.5, "advance_on_critique": True}
+           "step_period": 0.2, "advance_on_critique": True}
 
 
 def test_the_person_sees_the_road_of_the_learners_decision_and_teaches_it(probe, nodes):

@@ -30,8 +30,8 @@ def uniform_policy():
 
 
 def test_the_learner_rejects_bad_input_and_keeps_working(nodes, probe):
-    learner = nodes.start("learner", {"mode": "learn", "critique_window": 5.0, "step_period": 0.0, "seed": 1,
-                                      "policy_timeout": 0.0}, namespace="/a")
+    learner = nodes.start("learner", {"mode": "learn", "critique_window": 5.0, "step_period": 0.0, "seed": 1},
+                           namespace="/a")
     diag = probe.listen_topic(topics.DIAGNOSTICS, "/a")
     decisions = probe.listen_topic(topics.DECISION, "/a")
     experience = probe.listen_topic(topics.EXPERIENCE, "/a")

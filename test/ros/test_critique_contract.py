@@ -25,7 +25,7 @@ def counts(values, *keys):
 
 def test_late_duplicate_and_unknown_step_critiques_are_rejected_and_counted(nodes, probe):
     learner = nodes.start("learner", {"mode": "learn", "critique_window": WINDOW, "advance_on_critique": False,
-                                      "step_period": 0.0, "seed": 3, "policy_timeout": 0.0}, namespace="/cc")
+                                      "step_period": 0.0, "seed": 3}, namespace="/cc")
     diag = probe.listen_topic(topics.DIAGNOSTICS, "/cc")
     decisions = probe.listen_topic(topics.DECISION, "/cc")
     experience = probe.listen_topic(topics.EXPERIENCE, "/cc")

@@ -15,7 +15,7 @@ pytestmark = pytest.mark.ros
 
 def test_the_critique_window_is_measured_in_sim_time(nodes, probe):
     nodes.start("learner", {"use_sim_time": True, "mode": "learn", "critique_window": 2.0, "step_period": 0.0,
-                            "policy_timeout": 0.0, "seed": 2})
+                            "seed": 2})
     clock = probe.node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
     policy = probe.publisher(topics.POLICY)
     decisions = probe.listen_topic(topics.DECISION)

@@ -56,7 +56,7 @@ def test_a_learner_on_sim_time_survives_a_clock_that_jumps_back_and_goes_negativ
     from irldc_ros_base import topics
     clock = probe.publisher(topics.CLOCK)
     learner = nodes.start("learner", {"use_sim_time": True, "mode": "learn", "critique_window": 2.0,
-                                      "step_period": 0.0, "policy_timeout": 0.0, "wait_for_estimator": False,
+                                      "step_period": 0.0, "wait_for_estimator": False,
                                       "seed": 1})
     policy = probe.publisher(topics.POLICY)
     decisions = probe.listen_topic(topics.DECISION)

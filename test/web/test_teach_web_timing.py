@@ -22,7 +22,7 @@ from web_helpers import open_page, screenshot, start_teach_web
 pytestmark = pytest.mark.ros
 WINDOW = 2.0
 LEARNER = {"mode": "pause", "critique_window": WINDOW, "critique_grace": GRACE, "step_period": 0.0, "seed": 4,
-           "exploration": "random", "policy_timeout": 0.5}
+           "exploration": "random"}
 
 
 def after_shown(page, seconds, step_above=None):
