@@ -185,28 +185,45 @@ def test_a_learner_started_again_continues_after_the_session_instead_of_having_i
         nodes, probe, tmp_path):
     """The estimator keeps its latched irldc/session current (``refresh``), so a learner killed and started
     again mid-session numbers on from the session's next step: every demonstration after it is kept."""
+    import time
+    session = probe.listen_topic(topics.SESSION)
     est = nodes.start("reward_estimator", {"log_dir": tmp_path / "logs", "resume": False, "batch": 1000})
     diag, experience, action = start_learner(nodes, probe, {"mode": "demonstrate", "seed": 1})
 
-    def estimator(key):
-        return int((probe.diag(diag, "/reward_estimator") or {}).get(key, 0))
+    def steps():
+        return [m.unpack_experience(x, 100, 5).step for x in probe.messages(experience)]
 
-    def demonstrate_until(records):
-        def sent():
-            if estimator("records") < records:
-                action.publish(m.pack_action(RIGHT))
-            return estimator("records") >= records
-        probe.wait_for(sent, 60, f"{records} records at the estimator")
+    def demonstrate(n):
+        """``n`` demonstrations, one at a time: each pressed again until its record is out (a key lost before
+        the match), never a flood of presses whose records are still in flight at the kill."""
+        for _ in range(n):
+            before, pressed = len(steps()), [0.0]
 
-    demonstrate_until(3)
+            def out():
+                if time.monotonic() - pressed[0] > 5.0:
+                    action.publish(m.pack_action(RIGHT))
+                    pressed[0] = time.monotonic()
+                return len(steps()) > before
+            probe.wait_for(out, 60, "a demonstration's record")
+
+    def latched_next_step():
+        latest = probe.messages(session)[-1:]
+        return json.loads(latest[0].data)["next_step"] if latest else -1
+
+    demonstrate(3)
     first = [proc for proc, _ in nodes.procs if proc is not est][0]
     first.kill()
     first.wait()
-    import time
-    time.sleep(1.5)                                # the refresh of the latched session follows the records
+    sent = steps()
+    probe.wait_for(lambda: latched_next_step() > max(sent), 30, "the latched irldc/session past every record sent")
     nodes.start("learner", {"mode": "demonstrate", "seed": 2})
-    demonstrate_until(estimator("records") + 3)
-    assert estimator("rejected total") == 0, probe.diag(diag, "/reward_estimator")
+    demonstrate(3)
+    later = steps()[len(sent):]
+    assert len(later) >= 3 and min(later) > max(sent), (sent, later)      # numbered on, past the first learner's
+
+    probe.wait_for(lambda: int((probe.diag(diag, "/reward_estimator") or {}).get("records", 0)) >= len(steps()),
+                   30, "every record the learners sent at the estimator")
+    assert int(probe.diag(diag, "/reward_estimator").get("rejected total", 0)) == 0, probe.diag(diag, "/reward_estimator")
     assert est.poll() is None
 
 

@@ -103,6 +103,7 @@ def test_q_in_teleop_key_ends_the_session_with_the_table_and_what_the_person_dem
         term.read(0.5)
         term.close()
     assert "teleop_key has exited: the person ended the session" in term.plain
+    assert "taught by a person (teleop_key), the teacher's ε estimated" in term.plain   # no simulated teacher's ε
     assert "[WARN]" not in term.plain and "[INFO]" not in term.plain       # no ROS log lines in the person's terminal
     assert "final normalised score" in term.plain and f"wrote {out / 'run.json'}" in term.plain
     run = json.loads((out / "run.json").read_text())

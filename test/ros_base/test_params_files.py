@@ -75,3 +75,32 @@ def test_a_node_given_a_misspelled_key_exits_2_with_one_line(tmp_path, ros_domai
                             timeout=60)
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
     assert "not YAML" in result.stderr
+
+
+def test_the_command_line_parameters_for_this_node_are_read_as_rcl_reads_them():
+    argv = ["learner", "--ros-args", "-p", "a:=1", "-p", "learner:b:=2", "-p", "other:c:=3", "--param", "d:=x",
+            "-r", "e:=f", "-p", "a:=2"]
+    assert params_files.command_line_parameters(argv, "learner") == ["a", "b", "d", "a"]
+    node = FakeNode("learner", "/", ["critique_window", "a", "use_sim_time"])
+    assert params_files.unknown_command_line_parameters(node, ["--ros-args", "-p", "critique_windw:=5.0", "-p", "a:=1",
+                                                               "-p", "zzz:=1"]) == \
+        [("critique_windw", "critique_window"), ("zzz", None)]
+
+
+def test_a_node_given_an_unknown_p_says_so_in_one_line_and_runs_on(ros_domain):
+    import signal
+    import time
+
+    from graph_helpers import exe, ros_args
+    proc = subprocess.Popen([exe("learner")] + ros_args() + ["-p", "critique_windw:=5.0"], stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        end, seen = time.monotonic() + 60, ""
+        while time.monotonic() < end and "no such parameter" not in seen:
+            seen += proc.stderr.readline()
+        assert ("-p critique_windw: learner has no such parameter; ignored (did you mean 'critique_window'?)"
+                in seen), seen
+        assert proc.poll() is None                       # it runs on, on the default
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)

@@ -5,6 +5,7 @@ carried on ``irldc/experience`` and ``irldc/experience_again``, held until the e
 from __future__ import annotations
 
 import json
+import time
 
 from irldc_core.teaching.stream import RecordStream
 from irldc_ros_base import topics
@@ -13,11 +14,15 @@ from irldc_ros_base.log_levels import log_at
 from . import messages as m
 
 
+SESSION_GRACE = 2.0      # seconds a matched estimator may take to be seen publishing irldc/session
+
+
 class ExperienceLink:
     def __init__(self, node, diag, wait_for_estimator: bool):
         self.node, self.diag, self.wait_for_estimator = node, diag, wait_for_estimator
         self.stream = RecordStream(resend=topics.EXPERIENCE_AGAIN.name)
         self.estimator_reads = not wait_for_estimator      # checked anew at each irldc/session
+        self.reader_seen_at = None                         # when the estimator's reader was first matched
         self.warned = set()
         self.pub = topics.publisher(node, topics.EXPERIENCE)
         self.pub_again = topics.publisher(node, topics.EXPERIENCE_AGAIN)
@@ -42,6 +47,7 @@ class ExperienceLink:
         if recheck:
             if self.wait_for_estimator:
                 self.estimator_reads = False  # a (re)started estimator: send once its reader is matched
+                self.reader_seen_at = None
             self.send_again()
             self.diag.set("session", sid)
         return next_step
@@ -88,10 +94,17 @@ class ExperienceLink:
     def estimator_reading(self):
         """wait_for_estimator: whether the estimator's reader of irldc/experience is matched (and its session
         heard, when one is published). Once it is, it stays so until the next irldc/session."""
-        heard = self.stream.session_id is not None or \
+        if self.estimator_reads or not topics.read_by_publisher_of(self.node, self.pub, topics.EXPERIENCE,
+                                                                   topics.POLICY):
+            return self.estimator_reads
+        # its session heard; or none published: but DDS may find the estimator's reader before its session's
+        # publisher, so "none" only after SESSION_GRACE (else a restarted learner could number from step 0)
+        now = time.monotonic()
+        self.reader_seen_at = self.reader_seen_at if self.reader_seen_at is not None else now
+        heard = self.stream.session_id is not None or (
             self.node.count_publishers(self.node.resolve_topic_name(topics.SESSION.name)) == 0
-        if not self.estimator_reads and heard and topics.read_by_publisher_of(
-                self.node, self.pub, topics.EXPERIENCE, topics.POLICY):
+            and now - self.reader_seen_at >= SESSION_GRACE)
+        if heard:
             self.estimator_reads = True
             kept = len(self.stream.outbox)
             self.node.get_logger().info(f"the estimator reads {topics.EXPERIENCE.name}"

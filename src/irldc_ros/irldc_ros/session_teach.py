@@ -83,7 +83,8 @@ def announce(args, world, plan, teacher):
                     f"{person['slip']:g})" if any(person.values()) else "")
                  if args.teacher == "simulated" else f"taught by a person ({teacher})")
     print(f"{PROG}: {world.name}, {plan_text}"
-          + f", ε = {args.epsilon}, {args.exploration} exploration"
+          + (f", the teacher's ε = {args.epsilon} (estimated, not told)" if args.teacher == "simulated"
+             else ", the teacher's ε estimated") + f", {args.exploration} exploration"
           + (f" asking at ≥ {args.ask_threshold:g} bit" if args.ask_threshold > 0 else "") + f", {graph}, "
           f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}" + (f"; {plan.model_note}" if plan.arena else ""),
           flush=True)

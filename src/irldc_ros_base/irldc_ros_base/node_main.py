@@ -158,6 +158,11 @@ def _run_node(args, cls):
             print(f"{node_prog(cls)}: {exc}", file=sys.stderr)
             return CONFIG_ERROR_STATUS
         diag = getattr(node, "diag", None)
+        for key, near in params_files.unknown_command_line_parameters(node, sys.argv if args is None else args):
+            node.get_logger().warning(f"-p {key}: {node.get_name()} has no such parameter; ignored"
+                                      + (f" (did you mean {near!r}?)" if near else ""))
+            if diag:
+                diag.count("unknown parameters ignored")
         guard_sim_time(node, diag.count if diag else (lambda key, n=1: None), publish=diag.publish if diag else None)
         executor = SingleThreadedExecutor()
         executor.add_node(node)

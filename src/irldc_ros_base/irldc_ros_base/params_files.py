@@ -29,6 +29,27 @@ def files_in(args):
     return out
 
 
+def command_line_parameters(args, name):
+    """The names ``-p``/``--param`` sets in a command line's ``--ros-args`` sections for the node ``name``
+    (``name:=value``, or ``NODE:name:=value`` when NODE is ``name``)."""
+    out, args = [], list(args or [])
+    for i, a in enumerate(args[:-1]):
+        if a in ("-p", "--param") and ":=" in args[i + 1]:
+            key = args[i + 1].split(":=", 1)[0]
+            node, _, key = key.rpartition(":")
+            if node in ("", name):
+                out.append(key)
+    return out
+
+
+def unknown_command_line_parameters(node, args):
+    """The ``-p`` names this node does not declare, each with its nearest declared name (or None): rclpy
+    ignores them silently (a ``-p bacth:=5`` runs on the default), so the node says so in one line."""
+    declared = sorted(node._parameters)
+    return [(key, (difflib.get_close_matches(key, declared, n=1) or [None])[0])
+            for key in dict.fromkeys(command_line_parameters(args, node.get_name())) if key not in node._parameters]
+
+
 def load(path):
     """``{section: {parameter: value}}`` of a parameters file (nested names joined with '.')."""
     try:
