@@ -8,6 +8,7 @@ estimator that does receive a record after a gap in the numbering says so and co
 """
 
 import json
+import time
 
 import pytest
 
@@ -185,7 +186,6 @@ def test_a_learner_started_again_continues_after_the_session_instead_of_having_i
         nodes, probe, tmp_path):
     """The estimator keeps its latched irldc/session current (``refresh``), so a learner killed and started
     again mid-session numbers on from the session's next step: every demonstration after it is kept."""
-    import time
     session = probe.listen_topic(topics.SESSION)
     est = nodes.start("reward_estimator", {"log_dir": tmp_path / "logs", "resume": False, "batch": 1000})
     diag, experience, action = start_learner(nodes, probe, {"mode": "demonstrate", "seed": 1})

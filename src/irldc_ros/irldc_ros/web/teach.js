@@ -54,6 +54,14 @@ function link(up) {
                  : "not connected (retrying)";
 }
 
+const ENDED_REFUSAL = "the session has ended: nothing was sent";
+
+// a mode button or key: sent, or after the session's end said in words
+function sendMode(mode) {
+  if (teach.ended) notify(ENDED_REFUSAL, "mode");
+  else send({type: "mode", mode});
+}
+
 function send(obj) {
   if (teach.ws && teach.ws.readyState === WebSocket.OPEN) teach.ws.send(JSON.stringify(obj));
 }
@@ -96,7 +104,7 @@ function setup(config) {
     const kbd = document.createElement("kbd");
     kbd.textContent = modeKey[mode] === " " ? "space" : (modeKey[mode] || "");
     b.append(kbd);
-    b.onclick = () => teach.ended ? notify("the session has ended: nothing was sent", "mode") : send({type: "mode", mode});
+    b.onclick = () => sendMode(mode);
     modes.append(b);
   }
   const actions = $("actions");
@@ -167,7 +175,7 @@ function asks(step) {
 function refusal(type) {
   const words = teach.config.refusals[type] || {};
   const mode = teach.mode || "pause";
-  if (teach.ended) return "the session has ended: nothing was sent";
+  if (teach.ended) return ENDED_REFUSAL;
   if (words[mode]) return words[mode];
   if (teach.listening === false) return "no learner is listening: nothing was sent";
   if (type !== "critique") return null;
@@ -243,7 +251,7 @@ document.addEventListener("keydown", (event) => {
   if (event.repeat) return;                    // a held key is one press
   if (k.type === "critique") critique(k.value, event);
   else if (k.type === "action") demonstrate(k.action);
-  else if (k.type === "mode") teach.ended ? notify("the session has ended: nothing was sent", "mode") : send({type: "mode", mode: k.mode});
+  else if (k.type === "mode") sendMode(k.mode);
 });
 
 function critiqued(msg) {
